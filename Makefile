@@ -1,0 +1,61 @@
+# agvfleet — `make test` and `make study` work as the first command on a fresh clone:
+# they find a Python >= 3.12, create .venv and install the project into it.
+SHELL := /bin/bash
+VENV := .venv
+VPY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+FULL ?=
+OUT ?= results
+JOBS ?= 2
+
+# An interpreter >= 3.12: $(PYTHON) if given, else the first of these that qualifies.
+PY_CANDIDATES := $(PYTHON) python3.13 python3.12 python3 \
+	$(wildcard $(HOME)/.pyenv/versions/3.1[2-9]*/bin/python3) \
+	$(wildcard /root/.pyenv/versions/3.1[2-9]*/bin/python3) \
+	$(wildcard /usr/local/bin/python3.1[2-9]) $(wildcard /usr/bin/python3.1[2-9])
+FIND_PY := for p in $(PY_CANDIDATES); do \
+	  command -v $$p >/dev/null 2>&1 || [ -x "$$p" ] || continue; \
+	  if $$p -c 'import sys; sys.exit(0 if sys.version_info >= (3, 12) else 1)' 2>/dev/null; then echo $$p; break; fi; \
+	done
+
+.PHONY: install test study exp1 table1 table2 exp3 bench clean help
+
+help:
+	@echo "make test    - install into .venv and run the test suite"
+	@echo "make study   - run every experiment into results/ (FULL=1 for full size)"
+	@echo "make exp1 | table1 | exp3 - one experiment"
+	@echo "make bench   - benchmarks (estimators, simulation, decisions)"
+
+$(STAMP): pyproject.toml
+	@py=$$($(FIND_PY)); \
+	if [ -z "$$py" ]; then \
+	  echo "error: agvfleet needs Python >= 3.12 (Mesa 3.5); none found. Install one or run 'make PYTHON=/path/to/python3.12'." >&2; exit 1; fi; \
+	if [ ! -x $(VPY) ]; then echo "creating $(VENV) with $$py"; $$py -m venv $(VENV); fi
+	$(VPY) -m pip install -q --upgrade pip
+	$(VPY) -m pip install -q -e '.[test]'
+	@touch $(STAMP)
+
+install: $(STAMP)
+
+test: $(STAMP)
+	$(VPY) -m pytest -n $(JOBS) tests
+
+exp1: $(STAMP)
+	$(VENV)/bin/agvfleet experiment estimators --out $(OUT) $(if $(FULL),--full)
+
+table1: $(STAMP)
+	$(VENV)/bin/agvfleet experiment costs --out $(OUT) $(if $(FULL),--full)
+
+table2: table1
+
+exp3: $(STAMP)
+	$(VENV)/bin/agvfleet experiment policies --out $(OUT) $(if $(FULL),--full)
+
+study: $(STAMP)
+	$(VENV)/bin/agvfleet experiment all --out $(OUT) $(if $(FULL),--full)
+
+bench: $(STAMP)
+	$(VPY) benchmarks/run_all.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache

@@ -1,0 +1,402 @@
+"""The shop floor: a directed topological graph of ports, junctions and chargers.
+
+Nodes carry ``x``/``y`` in cm and a ``kind`` (``port``, ``junction``, ``charger``).
+Arcs carry ``length`` (cm, default the Euclidean distance of their end nodes),
+``surface`` (floor friction factor, 1.0 = the reference floor), an optional
+``region`` and an optional ``name`` (the paper's arc names, e.g. ``"516"``).
+An arc given once is two-way unless ``oneway`` is set.
+
+Built-in layouts
+----------------
+``paper-fig``
+    The paper's Fig. "transportation floor" (Experiment I set-up): nodes n1..n12,
+    AGV1 drives n7 -> n9 -> n12 over arcs a79 and a912; AGV2 drives n1 -> n4 -> n6
+    and AGV3 n10 -> n11 -> n8, each on its own two-arc path.
+``paper-map``
+    The floor of Experiment II: Arc516 (Port#5 - Port#16, 30 cm), Arc245
+    (Port#24 - Port#5, 17 cm) and Arc912 (Port#9 - Port#12, 45 cm) plus the
+    free-ways that join them, a charger, and three floor regions whose surfaces
+    differ (rough tiles around Port#5, a worn patch, and a smooth lane); the
+    surface values are the ones calibrated in :mod:`agvfleet.physics`.
+``grid:ROWSxCOLS``
+    A generated lattice for scale work. Node ``J{r}_{c}`` stands at
+    ``x = 50*c``, ``y = 50*r`` cm, joined two-way to its 4-neighbours (50 cm arcs).
+    Placement rule: the four corners are chargers; every other border node with
+    ``(r + c)`` even is a port; interior nodes are junctions (their kind name stays
+    ``junction`` but their id keeps the ``J`` prefix for all nodes). Floors too small
+    to have two such ports make every non-charger node a port. Surfaces are set by
+    quadrant (1.0, 1.15, 1.3, 1.05 for NW, NE, SW, SE) so that costs vary by region.
+
+Example
+-------
+>>> floor = ShopFloor.builtin("paper-map")
+>>> round(floor.arc_length_cm("P5", "P16"), 1)
+30.0
+>>> floor.named_arc("912")
+('P9', 'P12')
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+from typing import Any, Iterable
+
+import networkx as nx
+import yaml
+
+NODE_KINDS = ("port", "junction", "charger")
+
+#: Floor friction factor of the paper-map regions (calibrated in physics.py).
+PAPER_MAP_SURFACES = {"rough": 1.42, "worn": 1.30, "smooth": 1.12, "plain": 1.0}
+
+
+class FloorError(ValueError):
+    """A floor description is invalid. ``field`` names the offending entry."""
+
+    def __init__(self, field: str, message: str):
+        super().__init__(f"{field}: {message}")
+        self.field = field
+        self.message = message
+
+
+class ShopFloor:
+    """A validated shop-floor graph.
+
+    Parameters
+    ----------
+    graph : networkx.DiGraph
+        Nodes with ``x``, ``y`` (cm) and ``kind``; arcs with ``length`` (cm),
+        ``surface`` (friction factor, > 0) and optionally ``region`` and ``name``.
+    name : str
+        A label for the floor (the layout name or the file it came from).
+    """
+
+    def __init__(self, graph: nx.DiGraph, name: str = "floor"):
+        self.graph = graph
+        self.name = name
+        self.validate()
+        self._named = {d["name"]: (u, v) for u, v, d in graph.edges(data=True) if d.get("name")}
+        self.ports = self.nodes_of_kind("port")
+        self.chargers = self.nodes_of_kind("charger")
+        self.junctions = self.nodes_of_kind("junction")
+
+    # ------------------------------------------------------------------ queries
+    def nodes_of_kind(self, kind: str) -> list[str]:
+        """Node ids of one kind, in insertion order."""
+        return [n for n, d in self.graph.nodes(data=True) if d["kind"] == kind]
+
+    def position(self, node: str) -> tuple[float, float]:
+        """(x, y) of a node in cm."""
+        d = self.graph.nodes[node]
+        return (d["x"], d["y"])
+
+    def euclidean_cm(self, a: str, b: str) -> float:
+        """Straight-line distance between two nodes in cm."""
+        (xa, ya), (xb, yb) = self.position(a), self.position(b)
+        return math.hypot(xb - xa, yb - ya)
+
+    def arc_length_cm(self, u: str, v: str) -> float:
+        return self.graph.edges[u, v]["length"]
+
+    def arc_surface(self, u: str, v: str) -> float:
+        return self.graph.edges[u, v]["surface"]
+
+    def named_arc(self, name: str) -> tuple[str, str]:
+        """The (from, to) of the arc called ``name`` (e.g. the paper's ``"516"``)."""
+        try:
+            return self._named[name]
+        except KeyError:
+            raise KeyError(f"floor {self.name!r} has no arc named {name!r}") from None
+
+    @property
+    def arc_names(self) -> dict[str, tuple[str, str]]:
+        return dict(self._named)
+
+    def __repr__(self) -> str:
+        g = self.graph
+        return f"ShopFloor({self.name!r}, nodes={g.number_of_nodes()}, arcs={g.number_of_edges()})"
+
+    # --------------------------------------------------------------- validation
+    def validate(self) -> None:
+        """Raise :class:`FloorError` unless the graph is a usable floor."""
+        g = self.graph
+        if g.number_of_nodes() == 0:
+            raise FloorError("floor.nodes", "the floor has no nodes")
+        for n, d in g.nodes(data=True):
+            if d.get("kind") not in NODE_KINDS:
+                raise FloorError(f"floor.nodes[{n}].kind", f"unknown kind {d.get('kind')!r} (expected one of {', '.join(NODE_KINDS)})")
+            for axis in ("x", "y"):
+                if not _finite(d.get(axis)):
+                    raise FloorError(f"floor.nodes[{n}].{axis}", f"must be a finite number, got {d.get(axis)!r}")
+        for u, v, d in g.edges(data=True):
+            if u == v:
+                raise FloorError(f"floor.arcs[{u}->{v}]", "an arc must join two different nodes")
+            if not _finite(d.get("length")) or d["length"] <= 0:
+                raise FloorError(f"floor.arcs[{u}->{v}].length", f"must be a positive number of cm, got {d.get('length')!r}")
+            if not _finite(d.get("surface")) or d["surface"] <= 0:
+                raise FloorError(f"floor.arcs[{u}->{v}].surface", f"must be a positive friction factor, got {d.get('surface')!r}")
+        ports = [n for n, d in g.nodes(data=True) if d["kind"] == "port"]
+        if ports:
+            reach = set(nx.descendants(g, ports[0])) | {ports[0]}
+            back = set(nx.ancestors(g, ports[0])) | {ports[0]}
+            for p in ports[1:]:
+                if p not in reach or p not in back:
+                    raise FloorError(f"floor.nodes[{p}]", f"port {p} and port {ports[0]} cannot reach each other")
+
+    # ------------------------------------------------------------ construction
+    @classmethod
+    def from_spec(cls, spec: dict[str, Any], name: str | None = None) -> "ShopFloor":
+        """Build a floor from the ``floor:`` mapping of a scenario file (DESIGN.md §5).
+
+        ``layout`` (optional) starts from a built-in; ``nodes`` add to it and ``arcs``
+        add to it or override its arcs.
+
+        >>> f = ShopFloor.from_spec({"nodes": [{"id": "A", "x": 0, "y": 0, "kind": "port"},
+        ...                                     {"id": "B", "x": 30, "y": 40, "kind": "port"}],
+        ...                          "arcs": [{"from": "A", "to": "B"}]})
+        >>> f.arc_length_cm("B", "A")
+        50.0
+        """
+        if not isinstance(spec, dict):
+            raise FloorError("floor", "must be a mapping with layout, nodes and/or arcs")
+        unknown = set(spec) - {"layout", "nodes", "arcs", "name"}
+        if unknown:
+            raise FloorError(f"floor.{sorted(unknown)[0]}", "unknown field (expected layout, nodes, arcs)")
+        layout = spec.get("layout")
+        if layout is not None:
+            g = cls.builtin(str(layout)).graph.copy()
+        else:
+            g = nx.DiGraph()
+        for i, node in enumerate(spec.get("nodes") or []):
+            field = f"floor.nodes[{i}]"
+            if not isinstance(node, dict):
+                raise FloorError(field, "must be a mapping {id, x, y, kind}")
+            extra = set(node) - {"id", "x", "y", "kind"}
+            if extra:
+                raise FloorError(f"{field}.{sorted(extra)[0]}", "unknown field (expected id, x, y, kind)")
+            if "id" not in node or node["id"] in (None, ""):
+                raise FloorError(f"{field}.id", "missing")
+            nid = str(node["id"])
+            if nid in g:
+                raise FloorError(f"{field}.id", f"duplicate node id {nid!r}")
+            for axis in ("x", "y"):
+                if axis not in node:
+                    raise FloorError(f"{field}.{axis}", "missing")
+                if isinstance(node[axis], bool) or not _finite(node[axis]):
+                    raise FloorError(f"{field}.{axis}", f"must be a finite number, got {node[axis]!r}")
+            kind = node.get("kind", "junction")
+            if kind not in NODE_KINDS:
+                raise FloorError(f"{field}.kind", f"unknown kind {kind!r} (expected one of {', '.join(NODE_KINDS)})")
+            g.add_node(nid, x=float(node["x"]), y=float(node["y"]), kind=kind)
+        for i, arc in enumerate(spec.get("arcs") or []):
+            _add_arc_spec(g, arc, f"floor.arcs[{i}]")
+        if g.number_of_nodes() == 0:
+            raise FloorError("floor", "needs a layout or nodes")
+        return cls(g, name=name or str(layout or "floor"))
+
+    @classmethod
+    def builtin(cls, layout: str) -> "ShopFloor":
+        """One of the built-in layouts: ``paper-fig``, ``paper-map``, ``grid:ROWSxCOLS``."""
+        if layout == "paper-fig":
+            return cls(_paper_fig(), name=layout)
+        if layout == "paper-map":
+            return cls(_paper_map(), name=layout)
+        m = re.fullmatch(r"grid:(\d+)x(\d+)", layout)
+        if m:
+            rows, cols = int(m.group(1)), int(m.group(2))
+            if rows < 1 or cols < 1 or rows * cols < 2 or rows * cols > 1_000_000:
+                raise FloorError("floor.layout", f"grid size {rows}x{cols} out of range (2 to 1,000,000 nodes)")
+            return cls(grid_graph(rows, cols), name=layout)
+        raise FloorError("floor.layout", f"unknown layout {layout!r} (expected paper-fig, paper-map or grid:ROWSxCOLS)")
+
+    # ------------------------------------------------------------------- I/O
+    def to_spec(self) -> dict[str, Any]:
+        """The floor as a ``floor:`` mapping (every arc direction listed, ``oneway``)."""
+        nodes = [{"id": n, "x": d["x"], "y": d["y"], "kind": d["kind"]} for n, d in self.graph.nodes(data=True)]
+        arcs = []
+        for u, v, d in self.graph.edges(data=True):
+            arc = {"from": u, "to": v, "length": d["length"], "surface": d["surface"], "oneway": True}
+            for key in ("region", "name"):
+                if d.get(key) is not None:
+                    arc[key] = d[key]
+            arcs.append(arc)
+        return {"nodes": nodes, "arcs": arcs}
+
+    def save(self, path: str | Path) -> None:
+        """Write the floor as ``.yaml``/``.yml``, ``.json`` or ``.graphml``."""
+        path = Path(path)
+        suffix = path.suffix.lower()
+        if suffix == ".graphml":
+            g = self.graph.copy()
+            for _, _, d in g.edges(data=True):
+                for key in ("region", "name"):
+                    if d.get(key) is None:
+                        d.pop(key, None)
+            nx.write_graphml(g, path)
+        elif suffix == ".json":
+            path.write_text(json.dumps(self.to_spec(), indent=1) + "\n")
+        elif suffix in (".yaml", ".yml"):
+            path.write_text(yaml.safe_dump(self.to_spec(), sort_keys=False))
+        else:
+            raise FloorError("path", f"unknown floor file type {suffix!r} (use .yaml, .json or .graphml)")
+
+    @classmethod
+    def load(cls, path: str | Path) -> "ShopFloor":
+        """Read a floor written by :meth:`save` (or a ``floor:`` mapping by hand)."""
+        path = Path(path)
+        suffix = path.suffix.lower()
+        if suffix == ".graphml":
+            g = nx.read_graphml(path)
+            out = nx.DiGraph()
+            for n, d in g.nodes(data=True):
+                out.add_node(str(n), x=float(d["x"]), y=float(d["y"]), kind=d["kind"])
+            for u, v, d in g.edges(data=True):
+                attrs = {"length": float(d["length"]), "surface": float(d["surface"])}
+                for key in ("region", "name"):
+                    if key in d:
+                        attrs[key] = str(d[key])
+                out.add_edge(str(u), str(v), **attrs)
+            return cls(out, name=path.stem)
+        text = path.read_text()
+        data = json.loads(text) if suffix == ".json" else yaml.safe_load(text)
+        if isinstance(data, dict) and "floor" in data:
+            data = data["floor"]
+        return cls.from_spec(data, name=path.stem)
+
+
+# ---------------------------------------------------------------- helpers
+def _finite(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _add_arc_spec(g: nx.DiGraph, arc: Any, field: str) -> None:
+    if not isinstance(arc, dict):
+        raise FloorError(field, "must be a mapping {from, to, length?, surface?, region?, oneway?}")
+    extra = set(arc) - {"from", "to", "length", "surface", "region", "oneway", "name"}
+    if extra:
+        raise FloorError(f"{field}.{sorted(extra)[0]}", "unknown field (expected from, to, length, surface, region, oneway, name)")
+    for end in ("from", "to"):
+        if end not in arc:
+            raise FloorError(f"{field}.{end}", "missing")
+        if str(arc[end]) not in g:
+            raise FloorError(f"{field}.{end}", f"unknown node {arc[end]!r}")
+    u, v = str(arc["from"]), str(arc["to"])
+    if u == v:
+        raise FloorError(field, f"an arc must join two different nodes, got {u!r} twice")
+    length = arc.get("length")
+    if length is None:
+        (xa, ya), (xb, yb) = (g.nodes[u]["x"], g.nodes[u]["y"]), (g.nodes[v]["x"], g.nodes[v]["y"])
+        length = math.hypot(xb - xa, yb - ya)
+        if length <= 0:
+            raise FloorError(f"{field}.length", f"nodes {u} and {v} coincide, give a length")
+    elif isinstance(length, bool) or not _finite(length) or length <= 0:
+        raise FloorError(f"{field}.length", f"must be a positive number of cm, got {length!r}")
+    surface = arc.get("surface", 1.0)
+    if isinstance(surface, bool) or not _finite(surface) or surface <= 0:
+        raise FloorError(f"{field}.surface", f"must be a positive friction factor, got {surface!r}")
+    oneway = arc.get("oneway", False)
+    if not isinstance(oneway, bool):
+        raise FloorError(f"{field}.oneway", f"must be true or false, got {oneway!r}")
+    attrs = {"length": float(length), "surface": float(surface)}
+    if arc.get("region") is not None:
+        attrs["region"] = str(arc["region"])
+    if arc.get("name") is not None:
+        attrs["name"] = str(arc["name"])
+    g.add_edge(u, v, **attrs)
+    if not oneway:
+        back = dict(attrs)
+        back.pop("name", None)
+        g.add_edge(v, u, **back)
+
+
+def _build(nodes: Iterable[tuple], arcs: Iterable[tuple]) -> nx.DiGraph:
+    """nodes: (id, x, y, kind); arcs: (from, to, surface, region, name|None), two-way."""
+    g = nx.DiGraph()
+    for nid, x, y, kind in nodes:
+        g.add_node(nid, x=float(x), y=float(y), kind=kind)
+    for u, v, surface, region, name in arcs:
+        _add_arc_spec(g, {"from": u, "to": v, "surface": surface, "region": region, "name": name}, f"{u}->{v}")
+    return g
+
+
+def _paper_fig() -> nx.DiGraph:
+    s = PAPER_MAP_SURFACES
+    nodes = [
+        ("n1", 0, 0, "port"), ("n2", 40, 0, "junction"), ("n3", 80, 0, "port"),
+        ("n4", 0, 40, "junction"), ("n5", 40, 40, "junction"), ("n6", 80, 40, "port"),
+        ("n7", 0, 80, "port"), ("n8", 40, 80, "port"), ("n9", 80, 80, "junction"),
+        ("n10", 0, 120, "port"), ("n11", 40, 120, "junction"), ("n12", 80, 120, "port"),
+    ]
+    arcs = [
+        ("n1", "n2", s["plain"], "plain", None), ("n2", "n3", s["plain"], "plain", None),
+        ("n1", "n4", s["smooth"], "smooth", "14"), ("n4", "n5", s["plain"], "plain", None),
+        ("n5", "n6", s["plain"], "plain", None), ("n4", "n6", s["smooth"], "smooth", "46"),
+        ("n2", "n5", s["plain"], "plain", None), ("n3", "n6", s["plain"], "plain", None),
+        ("n4", "n7", s["plain"], "plain", None), ("n5", "n8", s["plain"], "plain", None),
+        ("n6", "n9", s["plain"], "plain", None), ("n7", "n8", s["plain"], "plain", None),
+        ("n7", "n9", s["rough"], "rough", "79"), ("n8", "n9", s["plain"], "plain", None),
+        ("n9", "n12", s["worn"], "worn", "912"), ("n7", "n10", s["plain"], "plain", None),
+        ("n10", "n11", s["worn"], "worn", "1011"), ("n11", "n8", s["worn"], "worn", "118"),
+        ("n11", "n12", s["plain"], "plain", None),
+    ]
+    return _build(nodes, arcs)
+
+
+def _paper_map() -> nx.DiGraph:
+    s = PAPER_MAP_SURFACES
+    nodes = [
+        ("P24", 0, 17, "port"), ("P5", 0, 0, "port"), ("P16", 30, 0, "port"),
+        ("J1", 30, 17, "junction"), ("J2", 75, 17, "junction"), ("J3", 120, 17, "junction"),
+        ("P9", 75, 0, "port"), ("P12", 120, 0, "port"),
+        ("P1", 30, 45, "port"), ("P2", 75, 45, "port"), ("P3", 120, 45, "port"),
+        ("C1", 0, 45, "charger"),
+    ]
+    arcs = [
+        ("P5", "P16", s["rough"], "rough", "516"),
+        ("P24", "P5", s["worn"], "worn", "245"),
+        ("P9", "P12", s["smooth"], "smooth", "912"),
+        ("P16", "J1", s["rough"], "rough", None), ("P24", "J1", s["plain"], "plain", None),
+        ("J1", "J2", s["plain"], "plain", None), ("P16", "P9", s["plain"], "plain", None),
+        ("J2", "P9", s["smooth"], "smooth", None), ("J2", "J3", s["plain"], "plain", None),
+        ("J3", "P12", s["smooth"], "smooth", None), ("J1", "P1", s["plain"], "plain", None),
+        ("J2", "P2", s["plain"], "plain", None), ("J3", "P3", s["plain"], "plain", None),
+        ("P24", "C1", s["plain"], "plain", None), ("C1", "P1", s["plain"], "plain", None),
+    ]
+    return _build(nodes, arcs)
+
+
+def grid_graph(rows: int, cols: int, spacing_cm: float = 50.0) -> nx.DiGraph:
+    """The ``grid:ROWSxCOLS`` layout (see the module docstring for the placement rule).
+
+    >>> g = grid_graph(3, 4)
+    >>> sorted({d["kind"] for _, d in g.nodes(data=True)})
+    ['charger', 'junction', 'port']
+    """
+    g = nx.DiGraph()
+    corners = {(0, 0), (0, cols - 1), (rows - 1, 0), (rows - 1, cols - 1)}
+
+    def kind_of(r: int, c: int) -> str:
+        if (r, c) in corners:
+            return "charger"
+        border = r in (0, rows - 1) or c in (0, cols - 1)
+        return "port" if border and (r + c) % 2 == 0 else "junction"
+
+    kinds = {(r, c): kind_of(r, c) for r in range(rows) for c in range(cols)}
+    if sum(k == "port" for k in kinds.values()) < 2:
+        kinds = {rc: ("charger" if rc in corners and len(corners) < len(kinds) - 1 else "port") for rc in kinds}
+    mid_r, mid_c = (rows - 1) / 2, (cols - 1) / 2
+    quadrant_surface = {(False, False): 1.0, (False, True): 1.15, (True, False): 1.3, (True, True): 1.05}
+    for (r, c), kind in kinds.items():
+        g.add_node(f"J{r}_{c}", x=c * spacing_cm, y=r * spacing_cm, kind=kind)
+    for r in range(rows):
+        for c in range(cols):
+            for dr, dc in ((0, 1), (1, 0)):
+                r2, c2 = r + dr, c + dc
+                if r2 < rows and c2 < cols:
+                    surface = quadrant_surface[((r + r2) / 2 > mid_r, (c + c2) / 2 > mid_c)]
+                    for a, b in (((r, c), (r2, c2)), ((r2, c2), (r, c))):
+                        g.add_edge(f"J{a[0]}_{a[1]}", f"J{b[0]}_{b[1]}", length=spacing_cm, surface=surface)
+    return g
