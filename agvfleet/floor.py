@@ -50,7 +50,7 @@ import yaml
 NODE_KINDS = ("port", "junction", "charger")
 
 #: Floor friction factor of the paper-map regions (calibrated in physics.py).
-PAPER_MAP_SURFACES = {"rough": 1.42, "worn": 1.30, "smooth": 1.12, "plain": 1.0}
+PAPER_MAP_SURFACES = {"rough": 1.073, "worn": 1.175, "smooth": 0.951, "plain": 1.0}
 
 
 class FloorError(ValueError):
@@ -195,7 +195,7 @@ class ShopFloor:
             _add_arc_spec(g, arc, f"floor.arcs[{i}]")
         if g.number_of_nodes() == 0:
             raise FloorError("floor", "needs a layout or nodes")
-        return cls(g, name=name or str(layout or "floor"))
+        return cls(g, name=name or str(spec.get("name") or layout or "floor"))
 
     @classmethod
     def builtin(cls, layout: str) -> "ShopFloor":
@@ -400,3 +400,21 @@ def grid_graph(rows: int, cols: int, spacing_cm: float = 50.0) -> nx.DiGraph:
                     for a, b in (((r, c), (r2, c2)), ((r2, c2), (r, c))):
                         g.add_edge(f"J{a[0]}_{a[1]}", f"J{b[0]}_{b[1]}", length=spacing_cm, surface=surface)
     return g
+
+
+# ------------------------------------------------------- the heuristic cost
+#: Nominal (spec-sheet) speed and fixed per-arc overhead of the Euclidean heuristic:
+#: a least-squares fit of t = overhead + length / speed to the paper's Table I
+#: Euclidean column (30 cm -> 1.5 s, 17 cm -> 1.2 s, 45 cm -> 2.0 s), which gives
+#: 1.547, 1.176 and 1.976 s. The overhead stands for start, stop and port alignment.
+NOMINAL_SPEED_CM_S = 35.0
+NOMINAL_OVERHEAD_S = 0.69
+
+
+def heuristic_time_s(length_cm: float) -> float:
+    """Euclidean heuristic traversal time of an arc of ``length_cm`` cm, in s.
+
+    >>> round(heuristic_time_s(30.0), 3)
+    1.547
+    """
+    return NOMINAL_OVERHEAD_S + length_cm / NOMINAL_SPEED_CM_S

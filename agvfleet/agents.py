@@ -1,0 +1,598 @@
+"""Mesa agents of the fleet: AGVs, ports and the coordinator.
+
+Where the paper's controller levels live:
+
+* **L0.0** (micro-controller: motion on one arc) -- :meth:`AGV._traverse`: the drive
+  on one arc, timed by the ground-truth physics (:mod:`agvfleet.physics`).
+* **L0.1** (on-board computer: reports to L1) -- the report an AGV sends after
+  each arc (:meth:`Coordinator.report`): arc, observed time, SoC, position. Never
+  the physics' true cost.
+* **L1** (PC: path planning, task assignment, inter-agent) -- :class:`Coordinator`:
+  keeps one estimator per (AGV, arc) through :class:`agvfleet.planning.CostModel`,
+  assigns and re-assigns tasks and plans paths with :class:`agvfleet.planning.Planner`.
+
+AGVs are simpy processes with explicit states (:data:`STATES`). Time belongs to
+simpy; the agents belong to Mesa (the model's ``agents`` and DataCollector).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Generator
+
+import mesa
+import simpy
+
+from agvfleet.physics import Battery, Vehicle
+from agvfleet.planning import Candidate, CostModel, Decision, Planner, ReassignState, reassign_choice
+
+if TYPE_CHECKING:  # pragma: no cover
+    from agvfleet.model import FleetModel
+    from agvfleet.scenario import CoordinatorConfig, VehicleSpec
+
+IDLE, TO_PICKUP, LOADING, TO_DROPOFF, UNLOADING = "idle", "to_pickup", "loading", "to_dropoff", "unloading"
+TO_CHARGER, CHARGING, HALTED = "to_charger", "charging", "halted"
+STATES = (IDLE, TO_PICKUP, LOADING, TO_DROPOFF, UNLOADING, TO_CHARGER, CHARGING, HALTED)
+
+#: Payload fraction an AGV carries between pickup and dropoff.
+CARRIED_LOAD = 1.0
+#: Seconds an AGV waits for a held node before it tries to re-plan around it.
+PATIENCE_S = 20.0
+#: Seconds until an operator tows a halted AGV off the floor (its nodes become free).
+TOW_S = 120.0
+#: Charge until this SoC, then go back to work.
+CHARGE_TO = 0.95
+
+
+@dataclass
+class Task:
+    """A transport task: carry a load from ``pickup`` to ``dropoff`` (node ids)."""
+
+    task_id: str
+    pickup: str
+    dropoff: str
+    release_s: float
+    pinned_agv: str | None = None
+    agv_id: str | None = None
+    assigned_s: float | None = None
+    pickup_s: float | None = None
+    dropoff_s: float | None = None
+    status: str = "pending"  # pending | assigned | loaded | completed | failed | open
+    reason: str = ""
+    cost_s: float = math.inf  # estimated completion (duration from the decision), s
+    decided_s: float = 0.0
+
+    @property
+    def loaded(self) -> bool:
+        return self.pickup_s is not None
+
+    @property
+    def ended(self) -> bool:
+        return self.status in ("completed", "failed")
+
+
+class Backoff(Exception):
+    """Raised inside an AGV's wait when the deadlock resolver tells it to back off."""
+
+
+class Port(mesa.Agent):
+    """A load/unload station on a port node.
+
+    Parameters
+    ----------
+    node : str
+        The port's node id.
+    load_s, unload_s : float
+        Service times in seconds.
+    """
+
+    def __init__(self, model: "FleetModel", node: str, load_s: float, unload_s: float):
+        super().__init__(model)
+        self.node = node
+        self.load_s = load_s
+        self.unload_s = unload_s
+        self.queue: list[Task] = []  # released tasks waiting here for pickup
+        self.loads = 0
+        self.unloads = 0
+
+    def release(self, task: Task) -> None:
+        self.queue.append(task)
+
+    def load(self, task: Task) -> float:
+        """Hand the load of ``task`` to an AGV; returns the service time (s)."""
+        if task in self.queue:
+            self.queue.remove(task)
+        self.loads += 1
+        return self.load_s
+
+    def unload(self, task: Task) -> float:
+        self.unloads += 1
+        return self.unload_s
+
+
+class AGV(mesa.Agent):
+    """One automated guided vehicle (L0.0 drive + L0.1 reports).
+
+    Parameters
+    ----------
+    spec : VehicleSpec
+        Id, start node, initial SoC (charge fraction) and tyre wear.
+    """
+
+    def __init__(self, model: "FleetModel", spec: "VehicleSpec"):
+        super().__init__(model)
+        self.agv_id = spec.id
+        self.node: str | None = spec.at
+        self.vehicle = Vehicle(battery=Battery(soc=spec.soc), tyre_wear=spec.tyre_wear)
+        self.state = IDLE
+        self.task: Task | None = None
+        self.carrying = False
+        self.charger: str | None = None
+        self.nudged_by: str | None = None
+        self.wait_s = 0.0
+        self.traversals = 0
+        self._wake: simpy.Event = model.env.event()
+        self._waiting = False
+        if model.traffic.acquire(self, spec.at) is not None:
+            raise ValueError(f"fleet: two AGVs start on node {spec.at}")
+        self.process = model.env.process(self._run())
+
+    # ------------------------------------------------------------- reporters
+    @property
+    def soc(self) -> float:
+        return self.vehicle.battery.soc
+
+    @property
+    def level(self) -> float:
+        return self.vehicle.battery.level
+
+    def __str__(self) -> str:
+        return self.agv_id
+
+    # ----------------------------------------------------------- commands
+    def wake(self, reason: str = "assign") -> None:
+        """Wake an idle AGV (a new task, a nudge, a free charger)."""
+        if not self._wake.triggered:
+            self._wake.succeed(reason)
+
+    def nudge(self, requester: "AGV") -> None:
+        """Another AGV needs the node this one is parked on."""
+        if self.state == IDLE and self.task is None:
+            self.nudged_by = requester.agv_id
+            self.wake("nudge")
+
+    def backoff(self) -> None:
+        """Leave a deadlock: give up the node this AGV is waiting for and step aside."""
+        if self._waiting and self.process.is_alive:
+            self.process.interrupt("backoff")
+
+    # ------------------------------------------------------------ process
+    def _run(self) -> Generator:
+        model = self.model
+        coordinator = model.coordinator
+        while True:
+            if self.state == HALTED:
+                return
+            if self.task is not None:
+                yield from self._serve(self.task)
+                continue
+            if coordinator.needs_charge(self):
+                charger = coordinator.reserve_charger(self)
+                if charger is not None:
+                    yield from self._charge(charger)
+                    continue
+            coordinator.agv_idle(self)
+            if self.task is not None:
+                continue
+            reason = yield self._wake
+            self._wake = model.env.event()
+            if reason == "nudge" and self.task is None and self.state == IDLE:
+                yield from self._move_aside()
+
+    def _serve(self, task: Task) -> Generator:
+        env = self.model.env
+        coordinator = self.model.coordinator
+        self.state = TO_PICKUP
+        arrived = yield from self._drive_to(task.pickup, task)
+        if not arrived:
+            return
+        self.state = LOADING
+        coordinator.loading_started(self, task)
+        yield env.timeout(self.model.ports[task.pickup].load(task))
+        coordinator.task_loaded(self, task)
+        self.carrying = True
+        self.state = TO_DROPOFF
+        arrived = yield from self._drive_to(task.dropoff, task)
+        if not arrived:
+            return
+        self.state = UNLOADING
+        yield env.timeout(self.model.ports[task.dropoff].unload(task))
+        self.carrying = False
+        self.task = None
+        self.state = IDLE
+        coordinator.task_completed(self, task)
+
+    def _charge(self, charger: str) -> Generator:
+        env = self.model.env
+        self.state = TO_CHARGER
+        arrived = yield from self._drive_to(charger, None)
+        if not arrived:
+            return
+        self.state = CHARGING
+        battery = self.vehicle.battery
+        start = env.now
+        duration = max(0.0, (CHARGE_TO - battery.soc) / battery.charge_rate_per_s)
+        self.model.record_event("charge_start", self, charger, f"soc={battery.soc:.4f}")
+        yield env.timeout(duration)
+        battery.charge(duration)
+        self.model.record_event("charge_end", self, charger, f"soc={battery.soc:.4f} after {env.now - start:.1f} s")
+        self.state = IDLE
+        self.model.coordinator.release_charger(self, charger)
+
+    def _move_aside(self) -> Generator:
+        """Step off the node another AGV asked for."""
+        requester, self.nudged_by = self.nudged_by, None
+        yield from self._step_aside(avoid_agv=requester)
+
+    def _drive_to(self, goal: str, task: Task | None) -> Generator:
+        """Drive arc by arc to ``goal`` on the path the L1 plans.
+
+        Returns True on arrival; False when the task was taken away (the AGV stops at
+        its next node and becomes free) or when the AGV halted.
+        """
+        coordinator = self.model.coordinator
+        traffic = self.model.traffic
+        env = self.model.env
+        avoid: set[str] = set()
+        while self.node != goal:
+            path = coordinator.plan(self, self.node, goal, avoid)
+            avoid = set()
+            replan = False
+            for nxt in path[1:]:
+                if task is not None and self.task is not task:
+                    self.state = IDLE
+                    return False
+                request = traffic.acquire(self, nxt)
+                wait_s = 0.0
+                if request is not None:
+                    t0 = env.now
+                    outcome = yield from self._wait_for(request, nxt)
+                    wait_s = env.now - t0
+                    self.wait_s += wait_s
+                    if self.state == HALTED:
+                        return False
+                    if outcome != "granted":
+                        if outcome == "replan":
+                            avoid = {nxt}
+                        replan = True
+                        break
+                ok = yield from self._traverse(self.node, nxt, task, wait_s)
+                if not ok:
+                    return False
+            if replan:
+                continue
+        if task is not None and self.task is not task:
+            self.state = IDLE
+            return False
+        return True
+
+    def _wait_for(self, request: simpy.Event, node: str) -> Generator:
+        """Wait for a held node: 'granted', 'replan' (patience ran out and a detour
+        exists), or 'backoff' (stepped aside to break a deadlock)."""
+        model = self.model
+        traffic = model.traffic
+        env = model.env
+        while True:
+            cycle = traffic.cycle_from(self)
+            if cycle is not None:
+                chosen = model.resolve_deadlock(cycle)
+                if chosen is self:
+                    traffic.cancel(self, node)
+                    yield from self._step_aside(avoid_node=node, why="backoff")
+                    return "backoff"
+                if chosen is not None:
+                    chosen.backoff()
+            self._waiting = True
+            try:
+                yield request | env.timeout(PATIENCE_S)
+            except simpy.Interrupt:
+                self._waiting = False
+                traffic.cancel(self, node)
+                yield from self._step_aside(avoid_node=node, why="backoff")
+                return "backoff"
+            self._waiting = False
+            if request.triggered:
+                return "granted"
+            holder = traffic.holder.get(node)
+            if holder is not None:
+                holder.nudge(self)
+            if model.coordinator.has_detour(self, node):
+                traffic.cancel(self, node)
+                return "replan"
+
+    def _step_aside(self, avoid_node: str | None = None, avoid_agv: str | None = None,
+                    why: str = "move_aside") -> Generator:
+        """Drive to a free neighbour (not a port if possible); False if none or halted."""
+        model = self.model
+        target = model.free_neighbour(self.node, avoid_node=avoid_node, avoid_agv=avoid_agv)
+        if target is None:
+            return False
+        model.traffic.acquire(self, target)
+        model.record_event(why, self, self.node, f"to {target}" + (f" for {avoid_agv}" if avoid_agv else ""))
+        ok = yield from self._traverse(self.node, target, self.task)
+        return ok
+
+    def _traverse(self, u: str, v: str, task: Task | None, wait_s: float = 0.0) -> Generator:
+        """L0.0: drive the arc u -> v (this AGV already holds both nodes); L0.1: report."""
+        model = self.model
+        env = model.env
+        length_cm, surface = model.arc_data[u, v]
+        start = env.now
+        drive = model.physics.drive(self.vehicle, length_cm, surface, model.rng,
+                                    load=CARRIED_LOAD if self.carrying else 0.0)
+        yield env.timeout(drive.duration_s)
+        if not drive.completed:
+            model.record_traversal(self, u, v, start, drive, math.nan, wait_s, task, False)
+            self._halt(u, v)
+            return False
+        model.traffic.release(self, u)
+        self.node = v
+        self.traversals += 1
+        predicted_s = model.coordinator.report(self, u, v, drive)
+        model.record_traversal(self, u, v, start, drive, predicted_s, wait_s, task, True)
+        return True
+
+    def _halt(self, u: str, v: str) -> None:
+        self.state = HALTED
+        self.model.record_event("halt", self, f"{u}->{v}", f"battery empty, soc={self.vehicle.battery.soc:.4f}")
+        task, self.task = self.task, None
+        self.model.coordinator.agv_halted(self, task)
+        self.model.env.process(self._tow(u, v))
+
+    def _tow(self, u: str, v: str) -> Generator:
+        yield self.model.env.timeout(TOW_S)
+        self.model.traffic.release(self, u)
+        self.model.traffic.release(self, v)
+        self.node = None
+        self.model.record_event("towed", self, f"{u}->{v}", "off the floor")
+
+
+class Coordinator(mesa.Agent):
+    """The L1 controller: receives AGV reports, estimates costs, assigns, re-assigns, plans.
+
+    Parameters
+    ----------
+    config : CoordinatorConfig
+        Policy, estimator (and its parameters), re-assignment margin, charging threshold.
+    characterisation : dict
+        One-time measured traversal time (s) per arc at full battery (the "static" costs).
+    """
+
+    def __init__(self, model: "FleetModel", config: "CoordinatorConfig", characterisation: dict):
+        super().__init__(model)
+        self.config = config
+        self.costs = CostModel(model.floor, config.policy, config.estimator, dict(config.estimator_params),
+                               characterisation)
+        self.planner = Planner(model.floor, self.costs)
+        self.pending: list[Task] = []
+        self.idle: dict[str, AGV] = {}
+        self.unloaded: dict[str, Task] = {}  # assigned, not yet loaded (re-assignable)
+        self.reassign_state = ReassignState()
+        self.charger_holder: dict[str, str] = {}
+        self.charge_waiters: dict[str, AGV] = {}
+        self.reassignments = 0
+        self._factor_at_check: dict[str, float] = {}
+        self.has_chargers = bool(model.floor.chargers)
+
+    # ---------------------------------------------------------------- L0.1 in
+    def report(self, agv: AGV, u: str, v: str, drive) -> float:
+        """An AGV's report after an arc; returns the prediction the L1 had for it."""
+        predicted = self.costs.observe(agv.agv_id, u, v, drive.duration_s, drive.soc_end)
+        task = agv.task
+        if task is not None and self.idle and task.task_id in self.unloaded:
+            factor = self.costs.factor(agv.agv_id)
+            last = self._factor_at_check.get(agv.agv_id, 1.0)
+            if abs(factor - last) > 0.5 * self.config.reassign_margin * last:
+                self._factor_at_check[agv.agv_id] = factor
+                self._recheck(task, agv, list(self.idle.values()))
+        return predicted
+
+    # -------------------------------------------------------------- tasks
+    def release(self, task: Task) -> None:
+        self.model.ports[task.pickup].release(task)
+        self.pending.append(task)
+        self.dispatch()
+
+    def available(self, agv: AGV) -> bool:
+        return agv.state == IDLE and agv.task is None and not (self.has_chargers and self.needs_charge(agv))
+
+    def dispatch(self) -> None:
+        """Assign pending tasks to idle AGVs (pinned ones to their AGV)."""
+        if not self.pending:
+            return
+        now = self.model.env.now
+        still = []
+        unpinned = []
+        for task in self.pending:
+            if task.pinned_agv is not None:
+                agv = self.model.agvs[task.pinned_agv]
+                if agv.state == HALTED:
+                    self.model.fail_task(task, f"pinned AGV {agv.agv_id} halted")
+                elif agv.agv_id in self.idle and self.available(agv):
+                    cost = self.planner.completion_s(agv.agv_id, agv.node, task.pickup, task.dropoff, 0.0,
+                                                     self.config.load_s, self.config.unload_s)
+                    self._assign(task, agv, Decision(agv.agv_id, cost, None, None), "assign", None)
+                else:
+                    still.append(task)
+            else:
+                unpinned.append(task)
+        candidates = [Candidate(a.agv_id, a.node) for a in self.idle.values() if self.available(a)]
+        if unpinned and candidates:
+            if self.config.batch:
+                pairs = self.planner.assign_batch([(t.task_id, t.pickup, t.dropoff) for t in unpinned], candidates,
+                                                  self.config.load_s, self.config.unload_s)
+                by_id = {t.task_id: t for t in unpinned}
+                for task_id, decision in pairs:
+                    task = by_id[task_id]
+                    if decision.agv_id is None:
+                        still.append(task)
+                    else:
+                        self._assign(task, self.model.agvs[decision.agv_id], decision, "assign", None)
+            else:
+                for i, task in enumerate(unpinned):
+                    if not candidates:
+                        still.extend(unpinned[i:])
+                        break
+                    decision = self.planner.choose(task.pickup, task.dropoff, candidates,
+                                                   self.config.load_s, self.config.unload_s)
+                    agv = self.model.agvs[decision.agv_id]
+                    self._assign(task, agv, decision, "assign", None)
+                    candidates = [c for c in candidates if c.agv_id != agv.agv_id]
+        else:
+            still.extend(unpinned)
+        order = {id(t): k for k, t in enumerate(self.pending)}
+        self.pending = sorted(still, key=lambda t: order[id(t)])
+        if self.pending:
+            self.model.check_starvation(now)
+
+    def _assign(self, task: Task, agv: AGV, decision: Decision, kind: str, previous: AGV | None) -> None:
+        now = self.model.env.now
+        task.agv_id = agv.agv_id
+        task.status = "assigned"
+        if task.assigned_s is None:
+            task.assigned_s = now
+        task.cost_s = decision.cost_s
+        task.decided_s = now
+        agv.task = task
+        self.idle.pop(agv.agv_id, None)
+        if task.pinned_agv is None:
+            self.unloaded[task.task_id] = task
+        self._factor_at_check[agv.agv_id] = self.costs.factor(agv.agv_id)
+        self.model.record_assignment(now, task, agv.agv_id, previous.agv_id if previous else None, kind, decision)
+        agv.wake("assign")
+
+    def _recheck(self, task: Task, current: AGV, candidates: list[AGV]) -> None:
+        """Re-assign ``task`` if a candidate's estimated completion beats the current AGV's."""
+        cands = [Candidate(a.agv_id, a.node) for a in candidates if self.available(a)]
+        if not cands or current.node is None:
+            return
+        cfg = self.config
+        current_cost = self.planner.completion_s(current.agv_id, current.node, task.pickup, task.dropoff, 0.0,
+                                                 cfg.load_s, cfg.unload_s)
+        best = self.planner.choose(task.pickup, task.dropoff, cands, cfg.load_s, cfg.unload_s)
+        now = self.model.env.now
+        switch_to = reassign_choice(task.task_id, (current.agv_id, current_cost), best, cfg.reassign_margin,
+                                    self.reassign_state, task.loaded, task.pinned_agv is not None, now)
+        if switch_to is None:
+            return
+        new = self.model.agvs[switch_to]
+        new_cost = best.cost_s if best.agv_id == switch_to else best.runner_up_cost_s
+        decision = Decision(switch_to, new_cost, current.agv_id, current_cost)
+        current.task = None  # the displaced AGV stops at its next node and becomes free
+        self.reassignments += 1
+        self._assign(task, new, decision, "reassign", current)
+
+    def loading_started(self, agv: AGV, task: Task) -> None:
+        self.unloaded.pop(task.task_id, None)  # from now on the task stays with this AGV
+
+    def task_loaded(self, agv: AGV, task: Task) -> None:
+        task.pickup_s = self.model.env.now
+        task.status = "loaded"
+        self.unloaded.pop(task.task_id, None)
+
+    def task_completed(self, agv: AGV, task: Task) -> None:
+        task.dropoff_s = self.model.env.now
+        task.status = "completed"
+        self.model.task_ended(task)
+
+    def agv_idle(self, agv: AGV) -> None:
+        """An AGV has nothing to do: give it work, or let it take over a slow AGV's task."""
+        self.idle[agv.agv_id] = agv
+        self.dispatch()
+        if agv.task is None and self.unloaded and self.available(agv):
+            for task in list(self.unloaded.values()):
+                holder = self.model.agvs[task.agv_id]
+                if holder is not agv and holder.task is task:
+                    self._recheck(task, holder, [agv])
+                    if agv.task is not None:
+                        break
+
+    def agv_halted(self, agv: AGV, task: Task | None) -> None:
+        self.idle.pop(agv.agv_id, None)
+        if task is not None and not task.ended:
+            self.unloaded.pop(task.task_id, None)
+            # the operator returns a load that was on board to its pickup port
+            task.status = "pending"
+            task.agv_id = None
+            task.pickup_s = None
+            self.model.record_event("task_returned", agv, task.pickup, task.task_id)
+            self.pending.append(task)
+            self.pending.sort(key=lambda t: (t.release_s, t.task_id))
+        if agv.charger is not None:
+            self.release_charger(agv, agv.charger)
+        self.dispatch()
+        self.model.check_starvation(self.model.env.now)
+
+    # ------------------------------------------------------------- planning
+    def plan(self, agv: AGV, src: str, dst: str, avoid: set[str]) -> list[str]:
+        if avoid:
+            try:
+                return self.planner.path(agv.agv_id, src, dst, avoid=avoid)[1]
+            except ValueError:
+                pass
+        return self.planner.path(agv.agv_id, src, dst)[1]
+
+    def has_detour(self, agv: AGV, blocked: str) -> bool:
+        """Is there a path to the AGV's goal that avoids ``blocked``?"""
+        goal = self._goal(agv)
+        if goal is None or goal == blocked:
+            return False
+        try:
+            path = self.planner.path(agv.agv_id, agv.node, goal, avoid={blocked})[1]
+        except ValueError:
+            return False
+        return blocked not in path
+
+    def _goal(self, agv: AGV) -> str | None:
+        if agv.state == TO_PICKUP and agv.task is not None:
+            return agv.task.pickup
+        if agv.state == TO_DROPOFF and agv.task is not None:
+            return agv.task.dropoff
+        if agv.state == TO_CHARGER:
+            return agv.charger
+        return None
+
+    # ------------------------------------------------------------- charging
+    def needs_charge(self, agv: AGV) -> bool:
+        return self.has_chargers and agv.vehicle.battery.soc < self.config.charge_below
+
+    def reserve_charger(self, agv: AGV) -> str | None:
+        """The nearest free charger for ``agv`` (reserved), or None (then it waits for one)."""
+        free = [c for c in self.model.floor.chargers if c not in self.charger_holder]
+        best, best_cost = None, math.inf
+        for charger in free:
+            holder = self.model.traffic.holder.get(charger)
+            if holder is not None and holder is not agv and holder.state != IDLE:
+                continue
+            try:
+                cost = self.planner.path(agv.agv_id, agv.node, charger)[0]
+            except ValueError:
+                continue
+            if cost < best_cost:
+                best, best_cost = charger, cost
+        if best is None:
+            self.charge_waiters[agv.agv_id] = agv
+            return None
+        self.charge_waiters.pop(agv.agv_id, None)
+        self.idle.pop(agv.agv_id, None)
+        self.charger_holder[best] = agv.agv_id
+        agv.charger = best
+        return best
+
+    def release_charger(self, agv: AGV, charger: str) -> None:
+        self.charger_holder.pop(charger, None)
+        agv.charger = None
+        for waiter in list(self.charge_waiters.values()):
+            waiter.wake("charger")
+            break

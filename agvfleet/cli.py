@@ -1,0 +1,184 @@
+"""The ``agvfleet`` command (DESIGN.md §4).
+
+    agvfleet run SCENARIO.yaml [--out DIR] [--seed N] [--until SECONDS]
+                               [--policy euclidean|static|estimated] [--estimator NAME]
+    agvfleet scenario NAME            # print a built-in scenario as YAML
+    agvfleet experiment NAME|all [--out DIR] [--full]
+    agvfleet table2 TABLE1.csv [--out DIR]
+
+Exit 0 on success; exit 2 on bad input with one line on stderr naming the file,
+the field and what is wrong -- never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+#: ``agvfleet experiment NAME`` -> module in the experiments package (run in this order by ``all``).
+EXPERIMENTS = {
+    "estimators": "experiments.exp1_estimators",
+    "costs": "experiments.exp2_costs",
+    "policies": "experiments.exp3_policies",
+}
+
+
+class UsageError(Exception):
+    """Bad command-line input (exit 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2 (argparse prints usage too)
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="agvfleet", description="AGV fleet simulation and on-line cost-parameter estimation.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    run = sub.add_parser("run", help="run a scenario file and write summary.json and the csv files")
+    run.add_argument("scenario", help="scenario YAML file (DESIGN.md §5)")
+    run.add_argument("--out", help="output folder (default results/runs/<scenario name>)")
+    run.add_argument("--seed", type=_nonneg_int, help="random seed (overrides the file)")
+    run.add_argument("--until", type=_positive_float, help="simulated seconds to run (overrides the file)")
+    run.add_argument("--policy", help="cost policy: euclidean | static | estimated")
+    run.add_argument("--estimator", help="estimator name (see `agvfleet estimators`)")
+    run.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                     help="progress bar on stderr (default: only on a terminal)")
+
+    scen = sub.add_parser("scenario", help="print a built-in scenario as YAML")
+    scen.add_argument("name", nargs="?", help="built-in scenario name (omit to list them)")
+
+    exp = sub.add_parser("experiment", help="run a study experiment into results/")
+    exp.add_argument("name", help=f"{' | '.join(EXPERIMENTS)} | all")
+    exp.add_argument("--out", default="results", help="output folder (default results)")
+    exp.add_argument("--full", action="store_true", help="full-size version (slow)")
+    exp.add_argument("--seed", type=_nonneg_int, default=2016, help="master seed (default 2016)")
+
+    t2 = sub.add_parser("table2", help="Table II (percent differences) from a Table I csv")
+    t2.add_argument("table1", help="Table I csv: arc, euclidean_cm, euclidean_s, static_s, soc_90_s .. soc_50_s")
+    t2.add_argument("--out", help="output folder (default: the input's folder)")
+
+    sub.add_parser("estimators", help="list the estimator names")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from agvfleet.scenario import ScenarioError
+    from agvfleet.tables import TableError
+
+    try:
+        args = build_parser().parse_args(argv)
+        return _dispatch(args)
+    except (ScenarioError, TableError, UsageError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "run":
+        return _run(args)
+    if args.command == "scenario":
+        from agvfleet.scenario import builtin_names, builtin_yaml
+
+        if args.name is None:
+            print("\n".join(builtin_names()))
+        else:
+            sys.stdout.write(builtin_yaml(args.name))
+        return 0
+    if args.command == "experiment":
+        return _experiment(args)
+    if args.command == "table2":
+        from agvfleet.tables import table2_main
+
+        return table2_main(args.table1, args.out)
+    if args.command == "estimators":
+        from agvfleet.estimators import names
+
+        print("\n".join(names()))
+        return 0
+    raise UsageError(f"unknown command {args.command!r}")
+
+
+def _run(args: argparse.Namespace) -> int:
+    from agvfleet.model import run_scenario
+    from agvfleet.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    # validate the overrides before any work is done
+    scenario = scenario.with_overrides(seed=args.seed, until_s=args.until, policy=args.policy,
+                                       estimator=args.estimator)
+    out = Path(args.out) if args.out else Path("results") / "runs" / scenario.name
+    result = run_scenario(scenario, out, progress=args.progress)
+    s = result.summary
+    lead = s["mean_lead_time_s"]
+    print(f"{s['scenario']}: policy={s['policy']} estimator={s['estimator']} seed={s['seed']} "
+          f"sim_time={s['sim_time_s']:.1f}s tasks={json.dumps(s['tasks'])} "
+          f"mean_lead={'n/a' if lead is None else f'{lead:.2f}s'} conflicts={s['conflicts']} "
+          f"reassignments={s['reassignments']} -> {out}")
+    return 0
+
+
+def _experiment(args: argparse.Namespace) -> int:
+    names = list(EXPERIMENTS) if args.name == "all" else [args.name]
+    for name in names:
+        if name not in EXPERIMENTS:
+            raise UsageError(f"experiment: unknown name {name!r} (expected {', '.join(EXPERIMENTS)} or all)")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        module = importlib.import_module(EXPERIMENTS[name])
+        start = time.perf_counter()
+        print(f"== experiment {name}", file=sys.stderr)
+        written = module.run(out, full=args.full, seed=args.seed)
+        print(f"   {name}: {len(written)} files in {time.perf_counter() - start:.1f} s", file=sys.stderr)
+    if args.name == "all":
+        from experiments.report import write_study_readme
+
+        command = "make study" + (" FULL=1" if args.full else "")
+        write_study_readme(out, [importlib.import_module(EXPERIMENTS[n]) for n in names], _commit(), args.seed,
+                           command)
+    return 0
+
+
+def _commit() -> str:
+    try:
+        sha = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                             check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "agvfleet",
+                                "experiments"], capture_output=True, text=True).stdout.strip()
+        return sha + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got {text!r}")
+    return value
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

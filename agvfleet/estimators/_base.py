@@ -1,0 +1,103 @@
+"""Shared pieces of the on-line estimators: the base class and input checks."""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+_INF = math.inf
+
+
+class NotReadyError(RuntimeError):
+    """``predict()`` was called before the estimator has seen enough data to predict."""
+
+
+def bad_observation(y: object) -> ValueError:
+    """The ValueError raised for an observation that is not a finite positive time."""
+    return ValueError(
+        f"observation y={y!r} is not a valid traversal time: it must be a finite number > 0 seconds"
+    )
+
+
+def check_observation(y: object) -> float:
+    """Return ``y`` as a float, or raise ValueError naming it (NaN, inf, <= 0, non-number)."""
+    try:
+        ok = 0.0 < y < _INF  # type: ignore[operator]  # NaN compares False, so it fails too
+    except TypeError:
+        ok = False
+    if not ok:
+        raise bad_observation(y)
+    return float(y)  # type: ignore[arg-type]
+
+
+def check_soc(soc: object) -> float:
+    """Return ``soc`` as a float in [0, 1], or raise ValueError naming it."""
+    try:
+        ok = 0.0 <= soc <= 1.0  # type: ignore[operator]
+    except TypeError:
+        ok = False
+    if not ok:
+        raise ValueError(f"soc={soc!r} is not a state of charge: it must be a number in [0, 1]")
+    return float(soc)  # type: ignore[arg-type]
+
+
+def check_param(name: str, value: object, *, lo: float | None = None, hi: float | None = None,
+                lo_open: bool = False, hi_open: bool = False, integer: bool = False) -> float:
+    """Validate one numeric constructor parameter; ValueError names the parameter and the value."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"parameter {name}={value!r} must be a number")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"parameter {name}={value!r} must be finite")
+    if integer and v != int(v):
+        raise ValueError(f"parameter {name}={value!r} must be an integer")
+    if lo is not None and (v < lo or (lo_open and v == lo)):
+        raise ValueError(f"parameter {name}={value!r} must be {'>' if lo_open else '>='} {lo}")
+    if hi is not None and (v > hi or (hi_open and v == hi)):
+        raise ValueError(f"parameter {name}={value!r} must be {'<' if hi_open else '<='} {hi}")
+    return int(v) if integer else v
+
+
+class Estimator:
+    """Base of the scalar on-line estimators of one cost parameter (one AGV, one arc).
+
+    The cycle is filterpy-like but with a side-effect-free ``predict``:
+
+    * ``update(y, soc=None)`` ingests one observed traversal time ``y`` (s), running the
+      filter's whole prediction + correction cycle; ``soc`` is the state of charge the AGV
+      reported with it (used by battery-aware estimators, ignored by the others).
+    * ``predict(soc=None)`` returns the one-step-ahead prediction of the next observation
+      (s) without changing the state. Raises :class:`NotReadyError` while the estimator has
+      no basis for a prediction (see ``ready``).
+    * ``estimate`` is the a-posteriori estimate after the last update (s), NaN before any.
+    * ``n_obs`` counts the observations ingested.
+    """
+
+    __slots__ = ("n_obs", "estimate")
+    name = "estimator"
+
+    def __init__(self) -> None:
+        self.n_obs = 0
+        self.estimate = math.nan
+
+    @property
+    def ready(self) -> bool:
+        """True when ``predict()`` can answer."""
+        return self.n_obs > 0
+
+    def _not_ready(self) -> NotReadyError:
+        return NotReadyError(f"{self.name}: no observation yet, nothing to predict from")
+
+    def update(self, y: float, soc: float | None = None) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def predict(self, soc: float | None = None) -> float:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def params(self) -> dict:
+        """The constructor parameters (so that ``create(name, **est.params())`` clones it fresh)."""
+        return {}
+
+    def __repr__(self) -> str:
+        p = ", ".join(f"{k}={v!r}" for k, v in self.params().items())
+        return f"<{type(self).__name__} {self.name}({p}) n_obs={self.n_obs} estimate={self.estimate:.6g}>"

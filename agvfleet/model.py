@@ -1,0 +1,316 @@
+"""FleetModel: the shop floor, the agents and a simpy clock, wired together.
+
+simpy owns time (every AGV is a simpy process); Mesa owns the agents and the data
+collection: :meth:`FleetModel.step` advances the simpy clock by ``step_s`` seconds
+and collects, so Mesa's tooling (DataCollector, a SolaraViz page) works as usual.
+All randomness comes from the model's seeded generator ``self.rng``.
+
+Example
+-------
+>>> from agvfleet.scenario import load_builtin
+>>> result = FleetModel(load_builtin("paper-fig"), seed=1).run()
+>>> result.summary["tasks"]["open"]
+0
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any, Iterable
+
+import mesa
+import numpy as np
+import simpy
+
+from agvfleet.agents import AGV, HALTED, IDLE, Coordinator, Port, Task
+from agvfleet.floor import ShopFloor
+from agvfleet.physics import Battery, Physics, Vehicle
+from agvfleet.records import (ASSIGNMENT_COLUMNS, EVENT_COLUMNS, TASK_COLUMNS, TRAVERSAL_COLUMNS, RunRecords,
+                              RunResult, frame)
+from agvfleet.scenario import Scenario
+from agvfleet.traffic import Traffic
+
+#: With no ``until``, a run stops this long after the last release at the latest;
+#: tasks not ended by then fail with reason "not served by the horizon".
+HORIZON_AFTER_LAST_RELEASE_S = 24 * 3600.0
+
+
+def characterise(floor: ShopFloor, physics: Physics, rng: np.random.Generator, repeats: int = 3,
+                 warmup_arcs: int = 50) -> dict[tuple[str, str], float]:
+    """One-time characterisation at full battery: the measured time of every arc.
+
+    A warmed-up reference AGV (no tyre wear, empty) drives each arc ``repeats``
+    times on a full battery; the mean of the *measured* (noisy) durations is the
+    arc's static cost -- what the paper calls the realistic static cost.
+    """
+    reference = Vehicle(battery=Battery(soc=1.0), tyre_wear=0.0)
+    for _ in range(warmup_arcs):
+        physics.drive(reference, 30.0, 1.0, rng)
+    costs = {}
+    for u, v, d in floor.graph.edges(data=True):
+        total = 0.0
+        for _ in range(repeats):
+            reference.battery = Battery(soc=1.0)
+            total += physics.drive(reference, d["length"], d["surface"], rng).duration_s
+        costs[u, v] = total / repeats
+    return costs
+
+
+class FleetModel(mesa.Model):
+    """A fleet of AGVs on a shop floor, run on a simpy clock.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Floor, fleet, tasks and coordinator settings (see :mod:`agvfleet.scenario`).
+    seed, until_s, policy, estimator : optional
+        Override the scenario's values (the CLI flags).
+    step_s : float
+        Simulated seconds per Mesa step (data collection interval).
+    physics : Physics, optional
+        The ground truth (default: the Table-I calibration).
+    collect_agents : bool
+        Also collect per-AGV SoC and state at every step (costly for large fleets).
+    """
+
+    def __init__(self, scenario: Scenario, *, seed: int | None = None, until_s: float | None = None,
+                 policy: str | None = None, estimator: str | None = None, step_s: float = 10.0,
+                 physics: Physics | None = None, collect_agents: bool = False):
+        scenario = scenario.with_overrides(seed=seed, until_s=until_s, policy=policy, estimator=estimator)
+        super().__init__(rng=scenario.seed)
+        self.scenario = scenario
+        self.floor = scenario.floor
+        self.config = scenario.coordinator
+        self.until_s = scenario.until_s
+        self.step_s = float(step_s)
+        self.env = simpy.Environment()
+        self.physics = physics or Physics()
+        self.records = RunRecords()
+        self.arc_data = {(u, v): (d["length"], d["surface"]) for u, v, d in self.floor.graph.edges(data=True)}
+        self.traffic = _traffic(self)
+        commissioning_rng = self.rng.spawn(1)[0]
+        self.characterisation = characterise(self.floor, self.physics, commissioning_rng)
+        self.coordinator = Coordinator(self, self.config, self.characterisation)
+        self.ports = {n: Port(self, n, self.config.load_s, self.config.unload_s) for n in self.floor.ports}
+        self.agvs: dict[str, AGV] = {}
+        self.vehicle_specs = scenario.vehicles(self.rng)
+        for spec in self.vehicle_specs:
+            self.agvs[spec.id] = AGV(self, spec)
+        self.tasks: list[Task] = [Task(t.id, t.pickup, t.dropoff, t.release_s, t.agv)
+                                  for t in scenario.tasks(self.rng)]
+        self._ended = 0
+        self._released = 0
+        self._done = self.env.event()
+        self.last_release_s = max((t.release_s for t in self.tasks), default=0.0)
+        self.halts = 0
+        self.env.process(self._releaser())
+        self.datacollector = mesa.DataCollector(
+            model_reporters={
+                "time_s": lambda m: m.env.now,
+                "completed": lambda m: sum(t.status == "completed" for t in m.tasks),
+                "pending": lambda m: len(m.coordinator.pending),
+                "idle_agvs": lambda m: len(m.coordinator.idle),
+                "mean_soc": lambda m: float(np.mean([a.soc for a in m.agvs.values()])) if m.agvs else math.nan,
+            },
+            agenttype_reporters={AGV: {"soc": "soc", "state": "state"}} if collect_agents else None,
+        )
+        self.datacollector.collect(self)
+
+    # ---------------------------------------------------------------- run
+    @property
+    def finished(self) -> bool:
+        return self._done.triggered or (self.until_s is not None and self.env.now >= self.until_s)
+
+    def step(self) -> None:
+        """Advance the simpy clock by ``step_s`` (or to the end) and collect data."""
+        target = self.env.now + self.step_s
+        if self.until_s is not None:
+            target = min(target, self.until_s)
+        else:
+            target = min(target, self.last_release_s + HORIZON_AFTER_LAST_RELEASE_S)
+        if target > self.env.now:
+            self.env.run(until=self._done | self.env.timeout(target - self.env.now))
+        self.datacollector.collect(self)
+        if self.until_s is None and self.env.now >= self.last_release_s + HORIZON_AFTER_LAST_RELEASE_S:
+            for task in self.tasks:
+                if not task.ended:
+                    self.fail_task(task, "not served by the horizon")
+        if self.finished:
+            self.running = False
+
+    def run(self, progress: bool | None = None) -> RunResult:
+        """Run to the end (``until`` or every task ended) and return the results."""
+        total = self.until_s if self.until_s is not None else None
+        bar = _progress(total, progress)
+        while self.running and not self.finished:
+            before = self.env.now
+            self.step()
+            if bar is not None:
+                bar.update(self.env.now - before)
+        if bar is not None:
+            bar.close()
+        return self.result()
+
+    # ------------------------------------------------------------- events
+    def _releaser(self):
+        for task in sorted(self.tasks, key=lambda t: (t.release_s, t.task_id)):
+            if task.release_s > self.env.now:
+                yield self.env.timeout(task.release_s - self.env.now)
+            self._released += 1
+            if task.pinned_agv is not None and task.pinned_agv not in self.agvs:
+                self.fail_task(task, f"pinned to unknown AGV {task.pinned_agv}")
+                continue
+            self.coordinator.release(task)
+            self.check_starvation(self.env.now)
+
+    def task_ended(self, task: Task) -> None:
+        self._ended += 1
+        self.coordinator.unloaded.pop(task.task_id, None)
+        if self._ended == len(self.tasks) and not self._done.triggered:
+            self._done.succeed()
+
+    def fail_task(self, task: Task, reason: str) -> None:
+        if task.ended:
+            return
+        task.status = "failed"
+        task.reason = reason
+        if task in self.coordinator.pending:
+            self.coordinator.pending.remove(task)
+        self.record_event("task_failed", None, task.pickup, f"{task.task_id}: {reason}")
+        self.task_ended(task)
+
+    def check_starvation(self, now: float) -> None:
+        """Fail pending tasks that no AGV can ever serve (every AGV halted)."""
+        if any(a.state != HALTED for a in self.agvs.values()):
+            return
+        for task in list(self.coordinator.pending):
+            self.fail_task(task, "no operational AGV left")
+
+    # ------------------------------------------------------------ traffic
+    def free_neighbour(self, node: str, avoid_node: str | None = None, avoid_agv: str | None = None) -> str | None:
+        """A free successor of ``node`` to step aside to: junctions first, then the rest."""
+        holder = self.traffic.holder
+        requester = self.agvs.get(avoid_agv) if avoid_agv else None
+        banned = {avoid_node}
+        if requester is not None and requester.node is not None:
+            banned.add(requester.node)
+        best = None
+        for succ in self.floor.graph.successors(node):
+            if succ in holder or succ in banned:
+                continue
+            if self.traffic.queues.get(succ):
+                continue
+            kind = self.floor.graph.nodes[succ]["kind"]
+            rank = 0 if kind == "junction" else 1
+            if best is None or rank < best[0]:
+                best = (rank, succ)
+        return None if best is None else best[1]
+
+    def resolve_deadlock(self, cycle: list[AGV]) -> AGV | None:
+        """Record a wait-for cycle; pick the AGV of it that backs off (one with a free neighbour)."""
+        self.traffic.record_deadlock(cycle)
+        self.record_event("deadlock", None, "", " ".join(a.agv_id for a in cycle))
+        for agv in sorted(cycle, key=lambda a: a.agv_id):
+            if self.free_neighbour(agv.node, avoid_node=self.traffic.waiting_for.get(agv)) is not None:
+                return agv
+        return None
+
+    # ------------------------------------------------------------ records
+    def record_traversal(self, agv: AGV, u: str, v: str, start_s: float, drive, predicted_s: float,
+                         wait_s: float, task: Task | None, completed: bool) -> None:
+        self.records.traversals.append((
+            start_s - wait_s, self.env.now, agv.agv_id, u, v, drive.duration_s, predicted_s, drive.soc_start,
+            drive.soc_end, wait_s, drive.level_start, task.task_id if task is not None else "", completed))
+
+    def record_assignment(self, now: float, task: Task, agv_id: str, previous: str | None, kind: str,
+                          decision) -> None:
+        self.records.assignments.append((now, task.task_id, agv_id, previous or "", kind, self.config.policy,
+                                         decision.cost_s, decision.runner_up_agv_id or "",
+                                         decision.runner_up_cost_s if decision.runner_up_cost_s is not None
+                                         else math.nan))
+
+    def record_event(self, kind: str, agv: AGV | None, node: str, detail: str = "") -> None:
+        if kind == "halt":
+            self.halts += 1
+        self.records.events.append((self.env.now, kind, agv.agv_id if agv is not None else "", node, detail))
+
+    # ------------------------------------------------------------ results
+    def result(self) -> RunResult:
+        now = self.env.now
+        for task in self.tasks:
+            if not task.ended:
+                task.status = "open"
+                if task.release_s > now:
+                    task.reason = "released after the end of the run"
+        task_rows = [(t.task_id, t.agv_id or "", t.release_s, _nan(t.assigned_s), _nan(t.pickup_s),
+                      _nan(t.dropoff_s), t.status, t.reason) for t in self.tasks]
+        completed = [t for t in self.tasks if t.status == "completed"]
+        lead = [t.dropoff_s - t.release_s for t in completed]
+        sim_time_s = now
+        cfg = self.config
+        summary: dict[str, Any] = {
+            "scenario": self.scenario.name,
+            "policy": cfg.policy,
+            "estimator": cfg.estimator,
+            "seed": self.scenario.seed,
+            "sim_time_s": sim_time_s,
+            "until_s": self.until_s,
+            "tasks": {
+                "total": len(self.tasks),
+                "completed": len(completed),
+                "failed": sum(t.status == "failed" for t in self.tasks),
+                "open": sum(t.status == "open" for t in self.tasks),
+            },
+            "throughput_per_h": len(completed) / (sim_time_s / 3600.0) if sim_time_s > 0 else 0.0,
+            "mean_lead_time_s": float(np.mean(lead)) if lead else None,
+            "wait_time_s": float(sum(a.wait_s for a in self.agvs.values())),
+            "conflicts": self.traffic.conflicts,
+            "deadlocks": len(self.traffic.deadlocks),
+            "reassignments": self.coordinator.reassignments,
+            "traversals": sum(1 for r in self.records.traversals if r[-1]),
+            "halts": self.halts,
+            "agvs": {
+                a.agv_id: {"state": a.state, "soc": a.soc, "traversals": a.traversals, "wait_s": a.wait_s}
+                for a in sorted(self.agvs.values(), key=lambda a: a.agv_id)
+            },
+        }
+        return RunResult(
+            summary=summary,
+            tasks=frame(task_rows, TASK_COLUMNS),
+            assignments=frame(self.records.assignments, ASSIGNMENT_COLUMNS),
+            traversals=frame(self.records.traversals, TRAVERSAL_COLUMNS),
+            events=frame(self.records.events, EVENT_COLUMNS),
+        )
+
+
+def run_scenario(scenario: Scenario, out_dir=None, **overrides) -> RunResult:
+    """Run a scenario (with CLI-style overrides) and write its files when ``out_dir`` is given."""
+    progress = overrides.pop("progress", None)
+    result = FleetModel(scenario, **overrides).run(progress=progress)
+    if out_dir is not None:
+        result.write(out_dir)
+    return result
+
+
+def _traffic(model: FleetModel) -> Traffic:
+    def on_blocked(holder: AGV, node: str, requester: AGV) -> None:
+        if holder.state == IDLE and holder.task is None:
+            holder.nudge(requester)
+
+    return Traffic(model.env, on_blocked=on_blocked)
+
+
+def _nan(value: float | None) -> float:
+    return math.nan if value is None else value
+
+
+def _progress(total: float | None, enabled: bool | None):
+    """A tqdm bar over simulated seconds on stderr, only on a terminal."""
+    if enabled is None:
+        enabled = sys.stderr.isatty()
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="sim s", file=sys.stderr, mininterval=2.0, delay=2.0, leave=False)

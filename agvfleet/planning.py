@@ -1,0 +1,688 @@
+"""The L1 controller's decision logic: cost policies, shortest paths, assignment, re-assignment.
+
+Nothing here knows the true cost of an arc. A :class:`CostModel` believes what its
+policy lets it believe from the AGVs' reports (L0.1 -> L1); a :class:`Planner` plans
+paths and picks AGVs on those beliefs; :func:`reassign_choice` decides whether a task
+moves to a better AGV. The simulation (model.py / agents.py) wires them together.
+
+Cost policies (``POLICIES``)
+----------------------------
+``euclidean``
+    ``floor.heuristic_time_s(length)`` for every arc and AGV, whatever is observed.
+``static``
+    The one-time characterisation (a reference AGV at full battery, measured in a
+    commissioning run), the same for every AGV, never changed by reports.
+``estimated``
+    The on-line estimate per (AGV, arc): the estimator's prediction for arcs the AGV
+    has driven, corrected for staleness; for arcs it has not driven, the arc's
+    characterisation scaled by the AGV's learned *condition factor*.
+
+Condition factor
+    Per AGV, a scalar Kalman filter on the log-ratio ln(observed_s / characterisation_s)
+    over every characterised arc the AGV drives
+    (:class:`agvfleet.estimators.condition.ConditionFactor`), so a drained AGV's slowness
+    learned on arc A raises its cost on arc B. Arcs missing from the characterisation do
+    not feed it (their reference would be the surface-blind heuristic, which would bias
+    the ratio), but they still feed the AGV's own per-arc estimator.
+
+Staleness rule
+    An (AGV, arc) estimator's prediction reflects the AGV as it was when it last drove
+    that arc. Its cost is therefore ``prediction * factor_now / factor_at_last_update``,
+    where ``factor_at_last_update`` is the AGV's factor right after that update. A fresh
+    estimate (factor unchanged since) is used as is; one learned 100 reports ago, before
+    the battery sagged, is scaled by how much the AGV has slowed since. Resetting the
+    factor after a charge (:meth:`CostModel.reset_condition`) rescales every old
+    estimate of that AGV at once.
+
+Example
+-------
+>>> from agvfleet.floor import ShopFloor
+>>> floor = ShopFloor.builtin("paper-map")
+>>> ch = {(u, v): 2.0 for u, v in floor.graph.edges}
+>>> costs = CostModel(floor, "estimated", characterisation=ch)
+>>> costs.observe("AGV1", "P5", "P16", 2.6)      # the prediction before this report
+2.0
+>>> round(costs.arc_cost_s("AGV1", "P24", "P5"), 2) > 2.0   # slowness transfers to an unseen arc
+True
+>>> planner = Planner(floor, costs)
+>>> planner.path("AGV1", "P5", "P12")[1]
+['P5', 'P16', 'P9', 'P12']
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from .estimators import create as create_estimator
+from .estimators import names as estimator_names
+from .estimators.condition import ConditionFactor
+from .floor import ShopFloor, heuristic_time_s
+
+POLICIES = ("euclidean", "static", "estimated")
+
+__all__ = ["POLICIES", "CostModel", "Candidate", "Decision", "Planner", "ReassignState",
+           "reassign_choice"]
+
+
+def _check_time(name: str, value: Any) -> float:
+    """A finite, non-negative duration in s, or ValueError naming it."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
+            or not math.isfinite(value) or value < 0:
+        raise ValueError(f"{name}={value!r} must be a finite number of seconds >= 0")
+    return float(value)
+
+
+class CostModel:
+    """What the L1 controller believes each arc costs each AGV, in seconds, under one policy.
+
+    Parameters
+    ----------
+    floor : ShopFloor
+        The floor whose arcs are costed.
+    policy : str
+        One of ``POLICIES``: ``euclidean``, ``static`` or ``estimated`` (module docstring).
+    estimator : str
+        Name for ``agvfleet.estimators.create`` of the per-(AGV, arc) estimator
+        (``estimated`` policy only), default ``kf``.
+    estimator_params : dict or None
+        Keyword parameters of that estimator.
+    characterisation : dict[(u, v), float] or None
+        One-time measured traversal time per arc (s), at full battery, by a reference AGV
+        (noisy measurements, not the truth). Required for ``static`` and ``estimated``.
+        Arcs missing from it fall back to ``heuristic_time_s(length)`` as their reference
+        (and do not feed the condition factor, see the module docstring).
+    factor_params : dict or None
+        Parameters of each AGV's :class:`ConditionFactor` (``q``, ``r``, ``factor0``, ``p0``).
+
+    Attributes
+    ----------
+    nodes : list[str]
+        Node ids, in the floor's order; ``node_index`` maps id -> position.
+    arcs : list[(u, v)]
+        Arcs sorted by (tail position, head position); ``arc_index`` maps (u, v) -> position.
+    tail_idx, head_idx : numpy int arrays
+        Node positions of each arc's ends.
+    base_s : numpy float array
+        The AGV-independent reference cost of each arc (s): heuristic for ``euclidean``,
+        the characterisation (or heuristic fallback) otherwise. Fixed for the run.
+    characterised : numpy bool array
+        Which arcs have a characterisation.
+    agv_dependent : bool
+        True when costs differ per AGV (the ``estimated`` policy).
+    """
+
+    def __init__(self, floor: ShopFloor, policy: str, estimator: str = "kf",
+                 estimator_params: dict | None = None,
+                 characterisation: dict[tuple[str, str], float] | None = None,
+                 factor_params: dict | None = None) -> None:
+        if policy not in POLICIES:
+            raise ValueError(f"policy={policy!r} is unknown (expected one of {', '.join(POLICIES)})")
+        self.floor = floor
+        self.policy = policy
+        self.agv_dependent = policy == "estimated"
+        g = floor.graph
+        self.nodes: list[str] = list(g.nodes)
+        self.node_index: dict[str, int] = {n: i for i, n in enumerate(self.nodes)}
+        ni = self.node_index
+        self.arcs: list[tuple[str, str]] = sorted(g.edges, key=lambda e: (ni[e[0]], ni[e[1]]))
+        self.arc_index: dict[tuple[str, str], int] = {a: i for i, a in enumerate(self.arcs)}
+        self.tail_idx = np.array([ni[u] for u, _ in self.arcs], dtype=np.int32)
+        self.head_idx = np.array([ni[v] for _, v in self.arcs], dtype=np.int32)
+        self.heuristic_s = np.array([heuristic_time_s(g.edges[a]["length"]) for a in self.arcs])
+
+        if policy != "euclidean" and characterisation is None:
+            raise ValueError(f"characterisation is required for policy {policy!r} "
+                             "(a dict (u, v) -> measured traversal time, s)")
+        self.characterised = np.zeros(len(self.arcs), dtype=bool)
+        base = self.heuristic_s.copy()
+        if policy != "euclidean":
+            for arc, t in characterisation.items():  # type: ignore[union-attr]
+                i = self.arc_index.get(tuple(arc))  # type: ignore[arg-type]
+                if i is None:
+                    raise ValueError(f"characterisation[{arc!r}]: no such arc on floor {floor.name!r}")
+                if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) or t <= 0:
+                    raise ValueError(f"characterisation[{arc!r}]={t!r} must be a finite time > 0 s")
+                base[i] = float(t)
+                self.characterised[i] = True
+        self.base_s = base
+        self.base_s.flags.writeable = False
+        self._base_list = base.tolist()  # python floats: cheaper than numpy scalars per report
+        self._char_list = self.characterised.tolist()
+
+        self.estimator = estimator
+        self.estimator_params = dict(estimator_params or {})
+        self.factor_params = dict(factor_params or {})
+        if self.agv_dependent:
+            if estimator not in estimator_names():
+                raise ValueError(f"estimator={estimator!r} is unknown "
+                                 f"(expected one of {', '.join(estimator_names())})")
+            # fail fast on bad parameters; later estimators are built from the class directly
+            # (create() inspects the signature each call, too slow for the first report of every arc)
+            self._estimator_cls = type(create_estimator(estimator, **self.estimator_params))
+            ConditionFactor(**self.factor_params)
+        # agv -> ConditionFactor, and its factor as a float (read by every cost query)
+        self._cond: dict[str, ConditionFactor] = {}
+        self._factor: dict[str, float] = {}
+        # agv -> {arc position: [estimator, prediction_s, factor_at_last_update]}
+        self._own: dict[str, dict[int, list]] = {}
+        self.n_reports = 0
+
+    # ------------------------------------------------------------------ reports
+    def _arc(self, u: str, v: str) -> int:
+        try:
+            return self.arc_index[(u, v)]
+        except KeyError:
+            raise ValueError(f"arc ({u!r}, {v!r}) is not on floor {self.floor.name!r}") from None
+
+    def observe(self, agv_id: str, u: str, v: str, observed_s: float, soc: float | None = None) -> float:
+        """Ingest one AGV report: it drove ``u -> v`` in ``observed_s`` seconds (``soc`` at start).
+
+        Returns the cost this policy predicted for that traversal *before* the report
+        (for ``traversals.csv`` ``predicted_s``). Under ``estimated`` the report feeds the
+        (AGV, arc) estimator (created on first use) and, for characterised arcs, the
+        AGV's condition factor; the other policies ignore it. Report completed traversals
+        only: a halted AGV's partial time is not a traversal time of the arc.
+        O(1): no loop over the fleet or the floor.
+        """
+        i = self._arc(u, v)
+        if not (isinstance(observed_s, (int, float)) and 0.0 < observed_s < math.inf):
+            raise ValueError(f"observed_s={observed_s!r} must be a finite traversal time > 0 s "
+                             f"(AGV {agv_id!r}, arc {u}->{v})")
+        self.n_reports += 1
+        if not self.agv_dependent:
+            return self._base_list[i]
+        own = self._own.get(agv_id)
+        if own is None:
+            own = self._own[agv_id] = {}
+            self._cond[agv_id] = ConditionFactor(**self.factor_params)
+            self._factor[agv_id] = self._cond[agv_id].factor
+        f_now = self._factor[agv_id]
+        entry = own.get(i)
+        if entry is None:
+            before = f_now * self._base_list[i]
+            est = self._estimator_cls(**self.estimator_params)
+            entry = own[i] = [est, 0.0, 1.0]
+        else:
+            est = entry[0]
+            before = entry[1] * f_now / entry[2]
+        if getattr(est, "uses_soc", False):
+            if soc is None:
+                raise ValueError(f"soc=None: estimator {self.estimator!r} needs the state of charge "
+                                 f"reported with each traversal (AGV {agv_id!r}, arc {u}->{v})")
+            est.update(observed_s, soc=soc)
+        else:
+            est.update(observed_s)
+        # predict() is side-effect free; cached once per update so cost queries stay cheap.
+        # (A battery-aware estimator then assumes the same SoC step as last time.)
+        entry[1] = est.predict()
+        if self._char_list[i]:
+            cond = self._cond[agv_id]
+            cond.update(observed_s, self._base_list[i])
+            f_now = self._factor[agv_id] = cond.factor
+        entry[2] = f_now
+        return before
+
+    def reset_condition(self, agv_id: str, factor: float = 1.0) -> None:
+        """Restart an AGV's condition factor at ``factor`` (e.g. after a full charge).
+
+        Its own per-arc estimates are kept; by the staleness rule they are rescaled by
+        ``factor / factor_at_last_update`` until the AGV drives those arcs again.
+        """
+        if self.agv_dependent:
+            params = dict(self.factor_params, factor0=factor)
+            self._cond[agv_id] = ConditionFactor(**params)
+            self._factor[agv_id] = self._cond[agv_id].factor
+            self._own.setdefault(agv_id, {})
+
+    # ------------------------------------------------------------------ beliefs
+    def factor(self, agv_id: str) -> float:
+        """The AGV's learned condition factor (1.0 for euclidean/static and before any report)."""
+        return self._factor.get(agv_id, 1.0)
+
+    def arc_cost_s(self, agv_id: str, u: str, v: str) -> float:
+        """The believed traversal time of ``u -> v`` for this AGV now, s."""
+        i = self._arc(u, v)
+        if not self.agv_dependent:
+            return self._base_list[i]
+        return self._cost(agv_id, i)
+
+    def _cost(self, agv_id: str, i: int) -> float:
+        f_now = self._factor.get(agv_id, 1.0)
+        own = self._own.get(agv_id)
+        if own is not None:
+            entry = own.get(i)
+            if entry is not None:
+                return entry[1] * f_now / entry[2]
+        return f_now * self._base_list[i]
+
+    def has_own_estimates(self, agv_id: str) -> bool:
+        """True when some arc cost of this AGV comes from its own estimator (not factor x base)."""
+        return bool(self._own.get(agv_id))
+
+    def agv_weights(self, agv_id: str, out: np.ndarray | None = None) -> np.ndarray:
+        """Every arc's believed cost for this AGV (s), in ``arcs`` order; written into ``out`` if given."""
+        if out is None:
+            out = np.empty(len(self.arcs))
+        if not self.agv_dependent:
+            out[:] = self.base_s
+            return out
+        f_now = self._factor.get(agv_id, 1.0)
+        np.multiply(self.base_s, f_now, out=out)
+        own = self._own.get(agv_id)
+        if own:
+            for i, entry in own.items():
+                out[i] = entry[1] * f_now / entry[2]
+        return out
+
+    def __repr__(self) -> str:
+        return (f"CostModel({self.policy!r}, floor={self.floor.name!r}, estimator={self.estimator!r}, "
+                f"agvs={len(self._own)}, reports={self.n_reports})")
+
+
+# ============================================================== planning
+@dataclass(frozen=True)
+class Candidate:
+    """An AGV that could take a task: it will be free at ``node`` in ``ready_in_s`` seconds."""
+
+    agv_id: str
+    node: str
+    ready_in_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The AGV chosen for a task and its estimated completion time (s from now), with the runner-up.
+
+    ``agv_id`` is None (and ``cost_s`` inf) when no candidate can do the task.
+    """
+
+    agv_id: str | None
+    cost_s: float
+    runner_up_agv_id: str | None
+    runner_up_cost_s: float | None
+
+
+_NO_DECISION = Decision(None, math.inf, None, None)
+
+
+class Planner:
+    """Shortest paths, single-task choice and batch assignment on a :class:`CostModel`'s beliefs.
+
+    Two fixed CSR matrices hold the base (AGV-independent) arc costs, forwards and
+    reversed. ``choose`` runs one reversed Dijkstra from the pickup (every node's base
+    time to the pickup) and one forward (base pickup -> dropoff), estimates each
+    candidate's completion as
+    ``ready + f_a * base_to_pickup[node_a] + load + f_a * base_pickup_to_dropoff + unload``
+    (f_a = the AGV's condition factor; exact when the AGV's costs are f_a x base, an
+    approximation once it has its own per-arc estimates), vectorised over the
+    candidates, then refines the best ``max(refine, 2)`` with exact per-AGV searches
+    (:meth:`completion_s`) and picks among those. The runner-up is therefore always an
+    exactly costed AGV.
+
+    Parameters
+    ----------
+    floor : ShopFloor
+        The floor (the same one ``costs`` was built on).
+    costs : CostModel
+        The beliefs to plan with.
+    refine : int
+        How many of the best estimated candidates are re-costed exactly (>= 1; at least 2
+        are, so that the runner-up is exact). Default 3.
+    exact_batch_pairs : int
+        ``assign_batch`` uses exact per-AGV costs when tasks x candidates is at most this,
+        the vectorised estimates above it. Default 256.
+
+    Example
+    -------
+    >>> from agvfleet.floor import ShopFloor
+    >>> floor = ShopFloor.builtin("grid:3x3")
+    >>> planner = Planner(floor, CostModel(floor, "euclidean"))
+    >>> d = planner.choose("J0_1", "J2_1", [Candidate("A", "J0_0"), Candidate("B", "J2_2", 1.0)], 5.0, 5.0)
+    >>> d.agv_id, round(d.cost_s, 3), d.runner_up_agv_id
+    ('A', 16.356, 'B')
+    """
+
+    def __init__(self, floor: ShopFloor, costs: CostModel, refine: int = 3,
+                 exact_batch_pairs: int = 256) -> None:
+        if costs.floor is not floor and (list(floor.graph.nodes) != costs.nodes
+                                         or set(floor.graph.edges) != set(costs.arcs)):
+            raise ValueError("costs: the CostModel was built on a different floor")
+        if isinstance(refine, bool) or not isinstance(refine, int) or refine < 1:
+            raise ValueError(f"refine={refine!r} must be an integer >= 1")
+        if isinstance(exact_batch_pairs, bool) or not isinstance(exact_batch_pairs, int) or exact_batch_pairs < 0:
+            raise ValueError(f"exact_batch_pairs={exact_batch_pairs!r} must be an integer >= 0")
+        self.floor = floor
+        self.costs = costs
+        self.refine = refine
+        self.exact_batch_pairs = exact_batch_pairs
+        self.node_index = costs.node_index
+        n = len(costs.nodes)
+        tail, head = costs.tail_idx, costs.head_idx
+        indptr = np.zeros(n + 1, dtype=np.int32)
+        np.cumsum(np.bincount(tail, minlength=n), out=indptr[1:])
+        self._fwd = csr_matrix((costs.base_s.copy(), head.copy(), indptr), shape=(n, n))
+        # arcs are sorted by (tail, head), so CSR data order == arc order: per-AGV weights
+        # are written straight into a copy's data array.
+        assert self._fwd.has_sorted_indices and np.array_equal(self._fwd.indices, head)
+        perm = np.lexsort((tail, head))
+        rptr = np.zeros(n + 1, dtype=np.int32)
+        np.cumsum(np.bincount(head, minlength=n), out=rptr[1:])
+        self._rev = csr_matrix((costs.base_s[perm], tail[perm].copy(), rptr), shape=(n, n))
+        self._work = self._fwd.copy()
+
+    # ----------------------------------------------------------------- helpers
+    def _node(self, field_name: str, node: str) -> int:
+        try:
+            return self.node_index[node]
+        except (KeyError, TypeError):
+            raise ValueError(f"{field_name}={node!r} is not a node of floor {self.floor.name!r}") from None
+
+    def _matrix(self, agv_id: str) -> csr_matrix:
+        """The forward graph weighted with this AGV's believed arc costs."""
+        if not self.costs.agv_dependent:
+            return self._fwd
+        self.costs.agv_weights(agv_id, out=self._work.data)
+        return self._work
+
+    def _exact(self, agv_id: str, node_i: int, pickup_i: int, dropoff_i: int) -> float:
+        """Believed node -> pickup + pickup -> dropoff time of one AGV (inf if unreachable)."""
+        dist = dijkstra(self._matrix(agv_id), directed=True, indices=[node_i, pickup_i])
+        return float(dist[0, pickup_i] + dist[1, dropoff_i])
+
+    # -------------------------------------------------------------- public API
+    def path(self, agv_id: str, src: str, dst: str, avoid: set[str] | None = None) -> tuple[float, list[str]]:
+        """The cheapest path ``src -> dst`` for this AGV on its believed costs: (cost_s, nodes).
+
+        ``avoid``: nodes to route around if any path without them exists (``src`` and
+        ``dst`` themselves are never avoided); if none exists the plain cheapest path is
+        returned. Raises ValueError if ``dst`` cannot be reached at all.
+        """
+        i, j = self._node("src", src), self._node("dst", dst)
+        if i == j:
+            return 0.0, [src]
+        mat = self._matrix(agv_id)
+        if avoid:
+            blocked = [self._node("avoid", a) for a in avoid]
+            blocked = np.array([b for b in blocked if b != i and b != j], dtype=np.int32)
+            if blocked.size:
+                masked = mat.copy()
+                cut = np.isin(self.costs.head_idx, blocked) | np.isin(self.costs.tail_idx, blocked)
+                masked.data[cut] = np.inf  # scipy treats inf weight as no arc
+                dist, pred = dijkstra(masked, directed=True, indices=i, return_predecessors=True)
+                if math.isfinite(dist[j]):
+                    return float(dist[j]), self._walk(pred, i, j)
+        dist, pred = dijkstra(mat, directed=True, indices=i, return_predecessors=True)
+        if not math.isfinite(dist[j]):
+            raise ValueError(f"dst={dst!r} cannot be reached from src={src!r} on floor {self.floor.name!r}")
+        return float(dist[j]), self._walk(pred, i, j)
+
+    def _walk(self, pred: np.ndarray, i: int, j: int) -> list[str]:
+        nodes = self.costs.nodes
+        out = [nodes[j]]
+        while j != i:
+            j = int(pred[j])
+            out.append(nodes[j])
+        out.reverse()
+        return out
+
+    def completion_s(self, agv_id: str, node: str, pickup: str, dropoff: str, ready_in_s: float,
+                     load_s: float, unload_s: float) -> float:
+        """Believed time (s from now) for this AGV, free at ``node`` in ``ready_in_s``, to finish the task.
+
+        ``ready_in_s + time(node -> pickup) + load_s + time(pickup -> dropoff) + unload_s``
+        on the AGV's own believed arc costs; inf when it cannot reach the pickup or dropoff.
+        """
+        a = self._node("node", node)
+        p, d = self._node("pickup", pickup), self._node("dropoff", dropoff)
+        extra = _check_time("ready_in_s", ready_in_s) + _check_time("load_s", load_s) \
+            + _check_time("unload_s", unload_s)
+        return extra + self._exact(agv_id, a, p, d)
+
+    def _candidate_arrays(self, candidates: Sequence[Candidate]) -> tuple[list[str], np.ndarray, np.ndarray]:
+        ids = [c.agv_id for c in candidates]
+        if len(set(ids)) != len(ids):
+            seen: set[str] = set()
+            dup = next(x for x in ids if x in seen or seen.add(x))  # type: ignore[func-returns-value]
+            raise ValueError(f"candidates: agv_id {dup!r} appears more than once")
+        index = self.node_index
+        try:
+            nodes = np.fromiter((index[c.node] for c in candidates), dtype=np.int64, count=len(ids))
+        except KeyError:
+            bad = next(c for c in candidates if c.node not in index)
+            raise ValueError(f"candidates[{bad.agv_id}].node={bad.node!r} is not a node of floor "
+                             f"{self.floor.name!r}") from None
+        ready = np.fromiter((c.ready_in_s for c in candidates), dtype=float, count=len(ids))
+        if not np.all(np.isfinite(ready) & (ready >= 0)):
+            bad = candidates[int(np.argmin(np.isfinite(ready) & (ready >= 0)))]
+            raise ValueError(f"candidates[{bad.agv_id}].ready_in_s={bad.ready_in_s!r} must be a finite "
+                             "number of seconds >= 0")
+        return ids, nodes, ready
+
+    def _factors(self, ids: list[str]) -> np.ndarray:
+        f = self.costs._factor
+        return np.fromiter((f.get(a, 1.0) for a in ids), dtype=float, count=len(ids))
+
+    def _estimates(self, p: int, d: int, nodes: np.ndarray, ready: np.ndarray, factors: np.ndarray,
+                   handling_s: float) -> np.ndarray:
+        """Vectorised completion estimates of all candidates for one task (two base searches)."""
+        to_pickup = dijkstra(self._rev, directed=True, indices=p)
+        pickup_to_dropoff = dijkstra(self._fwd, directed=True, indices=p)[d]
+        if not math.isfinite(pickup_to_dropoff):
+            raise ValueError(f"dropoff={self.costs.nodes[d]!r} cannot be reached from "
+                             f"pickup={self.costs.nodes[p]!r}")
+        return ready + handling_s + factors * (to_pickup[nodes] + pickup_to_dropoff)
+
+    def choose(self, pickup: str, dropoff: str, candidates: Sequence[Candidate], load_s: float,
+               unload_s: float) -> Decision:
+        """The candidate with the earliest believed completion of ``pickup -> dropoff``, and the runner-up.
+
+        Ties (equal cost) go to the smaller ``agv_id``. With no candidate, or none able
+        to reach the pickup, the decision is ``Decision(None, inf, None, None)``.
+        Raises ValueError if the dropoff cannot be reached from the pickup.
+        """
+        p, d = self._node("pickup", pickup), self._node("dropoff", dropoff)
+        handling = _check_time("load_s", load_s) + _check_time("unload_s", unload_s)
+        if not candidates:
+            return _NO_DECISION
+        ids, nodes, ready = self._candidate_arrays(candidates)
+        est = self._estimates(p, d, nodes, ready, self._factors(ids), handling)
+        k = min(len(ids), max(self.refine, 2))
+        if len(ids) > k:
+            kth = np.partition(est, k - 1)[k - 1]
+            pool = np.flatnonzero(est <= kth)  # every candidate tied with the k-th best, too
+        else:
+            pool = np.arange(len(ids))
+        order = sorted(pool.tolist(), key=lambda c: (est[c], ids[c]))[:k]
+        exact = []
+        for c in order:
+            cost = (float(ready[c]) + handling + self._exact(ids[c], int(nodes[c]), p, d))
+            exact.append((cost, ids[c]))
+        exact.sort()
+        best_cost, best_id = exact[0]
+        if not math.isfinite(best_cost):
+            return _NO_DECISION
+        if len(exact) > 1 and math.isfinite(exact[1][0]):
+            return Decision(best_id, best_cost, exact[1][1], exact[1][0])
+        return Decision(best_id, best_cost, None, None)
+
+    def assign_batch(self, tasks: Sequence[tuple[str, str, str]], candidates: Sequence[Candidate],
+                     load_s: float, unload_s: float) -> list[tuple[str, Decision]]:
+        """One-to-one assignment of ``tasks`` ((task_id, pickup, dropoff)) minimising total completion.
+
+        Builds the tasks x candidates matrix of believed completion times -- exact per-AGV
+        costs when it has at most ``exact_batch_pairs`` entries, the vectorised estimates
+        otherwise -- and solves it with ``scipy.optimize.linear_sum_assignment``
+        (candidates sorted by ``agv_id`` first, so ties are broken by it). Returns
+        ``(task_id, Decision)`` in task order; a Decision's runner-up is the next best AGV
+        for that task alone. Tasks left without an AGV (fewer AGVs than tasks, or none
+        able to reach them) get ``Decision(None, inf, None, None)``.
+        """
+        handling = _check_time("load_s", load_s) + _check_time("unload_s", unload_s)
+        seen: set[str] = set()
+        idx_tasks = []
+        for k, task in enumerate(tasks):
+            try:
+                task_id, pickup, dropoff = task
+            except (TypeError, ValueError):
+                raise ValueError(f"tasks[{k}]={task!r} must be (task_id, pickup, dropoff)") from None
+            if task_id in seen:
+                raise ValueError(f"tasks[{k}]: task_id {task_id!r} appears more than once")
+            seen.add(task_id)
+            idx_tasks.append((task_id, self._node(f"tasks[{task_id}].pickup", pickup),
+                              self._node(f"tasks[{task_id}].dropoff", dropoff)))
+        if not idx_tasks:
+            return []
+        if not candidates:
+            return [(t, _NO_DECISION) for t, _, _ in idx_tasks]
+        cands = sorted(candidates, key=lambda c: c.agv_id)
+        ids, nodes, ready = self._candidate_arrays(cands)
+        n_t, n_c = len(idx_tasks), len(ids)
+        cost = np.empty((n_t, n_c))
+        if n_t * n_c <= self.exact_batch_pairs:
+            pickups = sorted({p for _, p, _ in idx_tasks})
+            col = {p: k + 1 for k, p in enumerate(pickups)}
+            for t, (_, p, d) in enumerate(idx_tasks):
+                if not math.isfinite(dijkstra(self._fwd, directed=True, indices=p)[d]):
+                    raise ValueError(f"dropoff={self.costs.nodes[d]!r} cannot be reached from "
+                                     f"pickup={self.costs.nodes[p]!r}")
+            for c in range(n_c):
+                dist = dijkstra(self._matrix(ids[c]), directed=True, indices=[int(nodes[c])] + pickups)
+                for t, (_, p, d) in enumerate(idx_tasks):
+                    cost[t, c] = ready[c] + handling + dist[0, p] + dist[col[p], d]
+        else:
+            factors = self._factors(ids)
+            for t, (_, p, d) in enumerate(idx_tasks):
+                cost[t] = self._estimates(p, d, nodes, ready, factors, handling)
+        finite = np.isfinite(cost)
+        big = (float(cost[finite].max()) + 1.0) * (n_t + n_c + 1) if finite.any() else 1.0
+        rows, cols = linear_sum_assignment(np.where(finite, cost, big))
+        chosen = {int(r): int(c) for r, c in zip(rows, cols) if finite[r, c]}
+        out = []
+        for t, (task_id, _, _) in enumerate(idx_tasks):
+            c = chosen.get(t)
+            if c is None:
+                out.append((task_id, _NO_DECISION))
+                continue
+            others = [(cost[t, o], ids[o]) for o in range(n_c) if o != c and finite[t, o]]
+            ru = min(others) if others else None
+            out.append((task_id, Decision(ids[c], float(cost[t, c]), ru[1] if ru else None,
+                                          float(ru[0]) if ru else None)))
+        return out
+
+
+# ============================================================ re-assignment
+@dataclass
+class ReassignState:
+    """Per-task re-assignment history, the memory behind :func:`reassign_choice`'s hysteresis.
+
+    Parameters
+    ----------
+    max_switches : int
+        At most this many re-assignments per task (default 2).
+    min_hold_s : float
+        A task stays at least this long (s) with the AGV it was last moved to (default 0).
+
+    Attributes
+    ----------
+    holders : dict[task_id, list[agv_id]]
+        Every AGV that has held the task, in order (the current one last).
+    switches : dict[task_id, int]
+        Re-assignments made so far.
+    last_switch_s : dict[task_id, float]
+        Simulation time of the last re-assignment (or of the first assignment).
+    """
+
+    max_switches: int = 2
+    min_hold_s: float = 0.0
+    holders: dict[str, list[str]] = field(default_factory=dict)
+    switches: dict[str, int] = field(default_factory=dict)
+    last_switch_s: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.max_switches, bool) or not isinstance(self.max_switches, int) or self.max_switches < 0:
+            raise ValueError(f"max_switches={self.max_switches!r} must be an integer >= 0")
+        _check_time("min_hold_s", self.min_hold_s)
+
+    def record_assign(self, task_id: str, agv_id: str, now_s: float) -> None:
+        """Note the first assignment of a task (optional: reassign_choice notes it on first sight)."""
+        if task_id not in self.holders:
+            self.holders[task_id] = [agv_id]
+            self.switches[task_id] = 0
+            self.last_switch_s[task_id] = float(now_s)
+
+    def record_switch(self, task_id: str, to_agv: str, now_s: float) -> None:
+        """Note that the task moved to ``to_agv`` at ``now_s`` (reassign_choice does it when commit=True)."""
+        self.holders.setdefault(task_id, []).append(to_agv)
+        self.switches[task_id] = self.switches.get(task_id, 0) + 1
+        self.last_switch_s[task_id] = float(now_s)
+
+    def history(self, task_id: str) -> tuple[str, ...]:
+        """The AGVs that have held the task, in order."""
+        return tuple(self.holders.get(task_id, ()))
+
+
+def reassign_choice(task_id: str, current: Any, best: Decision, margin: float, state: ReassignState,
+                    loaded: bool, pinned: bool, now_s: float, commit: bool = True) -> str | None:
+    """The AGV a task should switch to now, or None to keep it where it is.
+
+    ``current`` is the holder and its believed completion time: anything with
+    ``agv_id`` and ``cost_s`` (a :class:`Decision`) or a tuple ``(agv_id, cost_s)``;
+    ``best`` a :meth:`Planner.choose` decision over the other AGVs (compare like with
+    like: both completion times from now). Rules, in order:
+
+    1. never once the task is loaded; never for a pinned task;
+    2. the options are ``best.agv_id`` then ``best.runner_up_agv_id``, skipping the
+       current holder and -- hysteresis -- *every AGV that has held this task before*
+       (a task is never handed back, so A -> B -> A ping-pong and any longer cycle
+       are impossible);
+    3. at most ``state.max_switches`` switches per task, and not within
+       ``state.min_hold_s`` of the last one;
+    4. an option wins only if ``option_cost_s < (1 - margin) * current_cost_s``
+       (strictly better by more than the fraction ``margin``).
+
+    The first option passing all rules is returned and, with ``commit`` (default),
+    recorded in ``state``; with ``commit=False`` the call changes nothing and the caller
+    records the switch it makes with ``state.record_switch``.
+
+    >>> st = ReassignState()
+    >>> reassign_choice("T1", ("AGV6", 100.0), Decision("AGV7", 80.0, None, None), 0.10, st,
+    ...                 loaded=False, pinned=False, now_s=5.0)
+    'AGV7'
+    >>> reassign_choice("T1", ("AGV7", 80.0), Decision("AGV6", 10.0, None, None), 0.10, st,
+    ...                 loaded=False, pinned=False, now_s=9.0) is None      # never handed back
+    True
+    """
+    if isinstance(current, tuple):
+        cur_agv, cur_cost = current
+    else:
+        cur_agv, cur_cost = current.agv_id, current.cost_s
+    if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not 0.0 <= margin < 1.0:
+        raise ValueError(f"margin={margin!r} must be a fraction in [0, 1)")
+    if cur_cost is None or isinstance(cur_cost, bool) or not isinstance(cur_cost, (int, float)) \
+            or math.isnan(cur_cost) or cur_cost < 0:
+        raise ValueError(f"current cost_s={cur_cost!r} must be a number of seconds >= 0 (inf allowed)")
+    now_s = _check_time("now_s", now_s)
+    state.record_assign(task_id, cur_agv, now_s)
+    if loaded or pinned:
+        return None
+    if state.switches.get(task_id, 0) >= state.max_switches:
+        return None
+    if now_s - state.last_switch_s.get(task_id, -math.inf) < state.min_hold_s and state.switches.get(task_id, 0):
+        return None
+    held = state.holders[task_id]
+    threshold = (1.0 - margin) * cur_cost
+    for agv, cost in ((best.agv_id, best.cost_s), (best.runner_up_agv_id, best.runner_up_cost_s)):
+        if agv is None or cost is None or agv == cur_agv or agv in held:
+            continue
+        if cost <= threshold:
+            if commit:
+                state.record_switch(task_id, agv, now_s)
+            return agv
+    return None

@@ -1,0 +1,78 @@
+"""What a run writes: event records -> pandas frames -> the output files (DESIGN.md §4).
+
+Records are appended as plain tuples during the run (cheap in the per-event path)
+and turned into DataFrames once at the end. Floats are written with a fixed format
+so that the same scenario and seed give byte-identical files.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+TASK_COLUMNS = ["task_id", "agv_id", "release_s", "assigned_s", "pickup_s", "dropoff_s", "status", "reason"]
+ASSIGNMENT_COLUMNS = ["time_s", "task_id", "agv_id", "previous_agv_id", "kind", "policy", "cost_s",
+                      "runner_up_agv_id", "runner_up_cost_s"]
+TRAVERSAL_COLUMNS = ["start_s", "end_s", "agv_id", "from", "to", "observed_s", "predicted_s", "soc_start",
+                     "soc_end", "wait_s", "level_start", "task_id", "completed"]
+EVENT_COLUMNS = ["time_s", "kind", "agv_id", "node", "detail"]
+FLOAT_FORMAT = "%.6f"
+
+
+@dataclass
+class RunRecords:
+    """Rows appended while a model runs; one list of tuples per output table."""
+
+    traversals: list[tuple] = field(default_factory=list)
+    assignments: list[tuple] = field(default_factory=list)
+    events: list[tuple] = field(default_factory=list)
+
+
+@dataclass
+class RunResult:
+    """A finished run: the summary and the four tables as pandas DataFrames."""
+
+    summary: dict[str, Any]
+    tasks: pd.DataFrame
+    assignments: pd.DataFrame
+    traversals: pd.DataFrame
+    events: pd.DataFrame
+
+    def write(self, out_dir: str | Path) -> list[Path]:
+        """Write summary.json, tasks.csv, assignments.csv, traversals.csv, events.csv."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        paths = []
+        for name in ("tasks", "assignments", "traversals", "events"):
+            path = out / f"{name}.csv"
+            getattr(self, name).to_csv(path, index=False, float_format=FLOAT_FORMAT, lineterminator="\n")
+            paths.append(path)
+        path = out / "summary.json"
+        path.write_text(json.dumps(_clean(self.summary), indent=2, sort_keys=True) + "\n")
+        paths.insert(0, path)
+        return paths
+
+
+def frame(rows: list[tuple], columns: list[str]) -> pd.DataFrame:
+    """A DataFrame of ``rows`` with exactly ``columns`` (also when there are no rows)."""
+    return pd.DataFrame.from_records(rows, columns=columns)
+
+
+def _clean(value: Any) -> Any:
+    """JSON-safe, rounded values (byte-stable across runs)."""
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            return None
+        return round(value, 6)
+    if hasattr(value, "item"):  # numpy scalars
+        return _clean(value.item())
+    return value

@@ -1,0 +1,392 @@
+"""Tables I and II of the paper: reading, checking, computing and writing them.
+
+Table I (``arc, euclidean_cm, euclidean_s, static_s, soc_90_s .. soc_50_s``) holds,
+per arc, its Euclidean length (cm), the Euclidean heuristic time (s), the realistic
+static cost measured at full battery (s) and the estimated cost when the battery
+gauge reads 90, 80, 70, 60 and 50 % (s).
+
+Table II holds the percentage difference of each real cost from *that arc's*
+heuristic cost::
+
+    pct = (real_s - euclidean_s) / euclidean_s * 100
+
+which is the formula the paper's own numbers imply (e.g. arc 516 static:
+(1.7 - 1.5) / 1.5 = 13.3 %, printed "13 %").
+
+Every experiment writes its tables through :func:`write_table` (``.csv`` with full
+precision, ``.md`` pipe table and ``.tex`` tabular, both rounded for display).
+
+Example
+-------
+>>> t1 = paper_table1()
+>>> t2 = table2(t1)
+>>> round(float(t2.loc[t2.arc == "516", "static_vs_heuristic_pct"].iloc[0]), 1)
+13.3
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import sys
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+import pandas as pd
+
+#: Battery levels (gauge, %) of the paper's Table I / II columns.
+BATTERY_LEVELS_PCT = (90, 80, 70, 60, 50)
+SOC_COLUMNS = tuple(f"soc_{level}_s" for level in BATTERY_LEVELS_PCT)
+COST_COLUMNS = ("static_s",) + SOC_COLUMNS
+TABLE1_COLUMNS = ("arc", "euclidean_cm", "euclidean_s") + COST_COLUMNS
+TABLE1_NUMERIC = TABLE1_COLUMNS[1:]
+TABLE2_COLUMNS = ("arc", "static_vs_heuristic_pct") + tuple(f"soc_{level}_pct" for level in BATTERY_LEVELS_PCT)
+#: Which Table I column each Table II column is computed from.
+TABLE2_FROM = dict(zip(TABLE2_COLUMNS[1:], COST_COLUMNS))
+
+# The paper's Tables I and II as printed (Das & Ribas-Xirgo, ETFA 2016), kept in the
+# package so a fresh clone can recompute Table II without the shared data folder.
+PAPER_TABLE1_CSV = """\
+arc,euclidean_cm,euclidean_s,static_s,soc_90_s,soc_80_s,soc_70_s,soc_60_s,soc_50_s
+516,30,1.5,1.7,1.7,1.9,2.3,2.5,2.8
+245,17,1.2,1.3,1.5,1.5,1.8,1.97,2.0
+912,45,2.0,2.2,2.2,2.4,2.7,2.9,3.0
+"""
+PAPER_TABLE2_CSV = """\
+arc,static_vs_heuristic_pct,soc_90_pct,soc_80_pct,soc_70_pct,soc_60_pct,soc_50_pct
+516,13,13,26,53,66,86
+245,8.3,25,25,55,64,66.4
+912,10,10,20,35,40,50
+"""
+
+
+class TableError(ValueError):
+    """A table file or frame is unusable.
+
+    Attributes
+    ----------
+    source : str
+        The file (or frame label) the table came from.
+    cell : str
+        Where the problem is, e.g. ``"row 2 (arc 245), column soc_70_s"``. Rows count
+        data rows from 1 (row N is line N + 1 of a csv file with its header).
+    message : str
+        What is wrong.
+    """
+
+    def __init__(self, source: str, cell: str, message: str):
+        self.source = str(source)
+        self.cell = cell
+        self.message = message
+        super().__init__(" ".join(f"{self.source}: {cell}: {message}".split()))
+
+
+# ------------------------------------------------------------------ reading
+def _read_csv_text(path: str | Path | io.StringIO, source: str) -> pd.DataFrame:
+    try:
+        frame = pd.read_csv(path, dtype=object, keep_default_na=False, skipinitialspace=True)
+    except FileNotFoundError:
+        raise TableError(source, "file", "no such file") from None
+    except IsADirectoryError:
+        raise TableError(source, "file", "is a directory, expected a csv file") from None
+    except pd.errors.EmptyDataError:
+        raise TableError(source, "file", "empty file: expected a header row and data rows") from None
+    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise TableError(source, "file", f"not a readable csv file ({str(exc).splitlines()[0]})") from None
+    frame.columns = [str(c).strip() for c in frame.columns]
+    return frame
+
+
+def _cell(row: int, arc: str, column: str) -> str:
+    return f"row {row} (arc {arc}), column {column}" if arc else f"row {row}, column {column}"
+
+
+def _check(frame: pd.DataFrame, source: str, columns: tuple[str, ...], positive: bool) -> pd.DataFrame:
+    """Validate ``frame`` against ``columns`` and return arc (str) + float columns."""
+    missing = [c for c in columns if c not in frame.columns]
+    if missing:
+        raise TableError(source, "header", f"missing column {missing[0]!r} (expected {', '.join(columns)})")
+    if len(frame) == 0:
+        raise TableError(source, "file", "no data rows below the header")
+    out = {"arc": []} | {c: [] for c in columns[1:]}
+    seen: dict[str, int] = {}
+    for i, (_, record) in enumerate(frame.iterrows(), start=1):
+        raw_arc = record["arc"]
+        arc = "" if raw_arc is None or (isinstance(raw_arc, float) and math.isnan(raw_arc)) else str(raw_arc).strip()
+        if arc.endswith(".0") and arc[:-2].isdigit():  # a numeric frame turned 516 into 516.0
+            arc = arc[:-2]
+        if not arc:
+            raise TableError(source, _cell(i, "", "arc"), "empty arc name")
+        if arc in seen:
+            raise TableError(source, _cell(i, arc, "arc"), f"duplicate arc (also row {seen[arc]})")
+        seen[arc] = i
+        out["arc"].append(arc)
+        for column in columns[1:]:
+            raw = record[column]
+            text = "" if raw is None else str(raw).strip()
+            try:
+                if isinstance(raw, bool):
+                    raise ValueError
+                value = float(text)
+            except ValueError:
+                raise TableError(source, _cell(i, arc, column), f"not a number: {text!r}") from None
+            if not math.isfinite(value):
+                raise TableError(source, _cell(i, arc, column), f"must be a finite number, got {text!r}")
+            if positive and value <= 0:
+                what = "heuristic cost" if column == "euclidean_s" else ("length" if column == "euclidean_cm" else "cost")
+                raise TableError(source, _cell(i, arc, column), f"{what} must be positive, got {text!r}")
+            out[column].append(value)
+    result = pd.DataFrame(out)
+    result["arc"] = result["arc"].astype(object)
+    return result
+
+
+def validate_table1(frame: pd.DataFrame, source: str = "table1") -> pd.DataFrame:
+    """Check a Table I frame; return ``arc`` (str) and the numeric columns as floats.
+
+    Raises :class:`TableError` naming the cell for a missing column, an empty table,
+    an empty or duplicate arc, a non-numeric, NaN or infinite cell, and a zero or
+    negative length, heuristic cost or cost. Extra columns are dropped.
+    """
+    return _check(frame, source, TABLE1_COLUMNS, positive=True)
+
+
+def read_table1(path: str | Path) -> pd.DataFrame:
+    """Read and validate a Table I csv (see :func:`validate_table1`).
+
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "t1.csv"
+    >>> _ = p.write_text(PAPER_TABLE1_CSV)
+    >>> read_table1(p).loc[1, "soc_60_s"]
+    np.float64(1.97)
+    """
+    return validate_table1(_read_csv_text(path, str(path)), str(path))
+
+
+def read_table2(path: str | Path) -> pd.DataFrame:
+    """Read and validate a Table II csv (percentages may be zero or negative)."""
+    return _check(_read_csv_text(path, str(path)), str(path), TABLE2_COLUMNS, positive=False)
+
+
+def paper_table1() -> pd.DataFrame:
+    """The paper's Table I as printed."""
+    return validate_table1(_read_csv_text(io.StringIO(PAPER_TABLE1_CSV), "paper Table I"), "paper Table I")
+
+
+def paper_table2() -> pd.DataFrame:
+    """The paper's Table II as printed (percent)."""
+    return _check(_read_csv_text(io.StringIO(PAPER_TABLE2_CSV), "paper Table II"), "paper Table II",
+                  TABLE2_COLUMNS, positive=False)
+
+
+# ---------------------------------------------------------------- computing
+def table2(table1: pd.DataFrame) -> pd.DataFrame:
+    """Table II: percent difference of each real cost from that arc's heuristic cost.
+
+    ``pct = (cost - euclidean_s) / euclidean_s * 100`` with ``euclidean_s`` of the same
+    row. Values are not rounded (display rounding is :func:`write_table`'s job).
+
+    >>> t1 = pd.DataFrame({"arc": ["a", "b"], "euclidean_cm": [10, 20], "euclidean_s": [1.0, 2.0],
+    ...                    "static_s": [1.1, 2.1], "soc_90_s": [1.2, 2.2], "soc_80_s": [1.3, 2.3],
+    ...                    "soc_70_s": [1.4, 2.4], "soc_60_s": [1.5, 2.5], "soc_50_s": [2.0, 3.0]})
+    >>> table2(t1)["soc_50_pct"].round(1).tolist()
+    [100.0, 50.0]
+    """
+    t1 = validate_table1(table1)
+    out = pd.DataFrame({"arc": t1["arc"]})
+    for column, source_column in TABLE2_FROM.items():
+        out[column] = (t1[source_column] - t1["euclidean_s"]) / t1["euclidean_s"] * 100.0
+    return out
+
+
+def _printed_decimals(value: float) -> int:
+    """Decimals a printed number was given with (13 -> 0, 8.3 -> 1, 66.45 -> 2)."""
+    text = repr(float(value))
+    if "e" in text or "E" in text:
+        return 6
+    decimals = text.split(".")[1].rstrip("0")
+    return len(decimals)
+
+
+def _rounding_kind(computed: float, printed: float) -> str:
+    """How ``printed`` relates to ``computed`` at the precision it was printed with."""
+    digits = _printed_decimals(printed)
+    scale = 10.0 ** digits
+    if abs(computed - printed) < 1e-9:
+        return "exact"
+    rounded = abs(math.floor(computed * scale + 0.5) / scale - printed) < 1e-9
+    truncated = abs(math.trunc(computed * scale) / scale - printed) < 1e-9
+    if rounded and truncated:
+        return "rounded/truncated"
+    return "rounded" if rounded else ("truncated" if truncated else "other")
+
+
+def compare_printed_table2(computed: pd.DataFrame, printed: pd.DataFrame, tol_pct: float = 1.0,
+                           *, all_cells: bool = False) -> pd.DataFrame:
+    """The cells where a printed Table II differs from the arithmetic of its Table I.
+
+    Parameters
+    ----------
+    computed : DataFrame
+        Table II computed by :func:`table2` from the printed Table I.
+    printed : DataFrame
+        The printed Table II (same arcs; columns as :data:`TABLE2_COLUMNS`).
+    tol_pct : float
+        Tolerance in percentage points. The paper prints most values truncated to whole
+        percent (26.7 -> "26"), an error below 1 point, so 1.0 flags only real slips.
+    all_cells : bool
+        Return every cell with a ``slip`` flag instead of the slips only.
+
+    Returns
+    -------
+    DataFrame with ``arc, column, printed_pct, computed_pct, difference_pct``
+    (printed - computed, points), ``rounding`` (exact | rounded | truncated | rounded/truncated | other: how
+    the printed value relates to the computed one at its printed precision) and ``slip``.
+
+    >>> comp = table2(paper_table1())
+    >>> slips = compare_printed_table2(comp, paper_table2())
+    >>> [(r.arc, r.column) for r in slips.itertuples()]
+    [('245', 'soc_70_pct'), ('912', 'soc_60_pct')]
+    """
+    if tol_pct < 0 or not math.isfinite(tol_pct):
+        raise ValueError(f"tol_pct must be a finite number >= 0, got {tol_pct!r}")
+    comp = _check(computed, "computed Table II", TABLE2_COLUMNS, positive=False)
+    prin = _check(printed, "printed Table II", TABLE2_COLUMNS, positive=False)
+    comp_by_arc = comp.set_index("arc")
+    rows = []
+    for i, record in enumerate(prin.itertuples(index=False), start=1):
+        if record.arc not in comp_by_arc.index:
+            raise TableError("printed Table II", _cell(i, record.arc, "arc"),
+                             f"arc not in the computed table (arcs: {', '.join(comp_by_arc.index)})")
+        for column in TABLE2_COLUMNS[1:]:
+            p = float(getattr(record, column))
+            c = float(comp_by_arc.at[record.arc, column])
+            diff = p - c
+            rows.append({"arc": record.arc, "column": column, "printed_pct": p, "computed_pct": c,
+                         "difference_pct": diff, "rounding": _rounding_kind(c, p),
+                         "slip": abs(diff) > tol_pct})
+    result = pd.DataFrame(rows, columns=["arc", "column", "printed_pct", "computed_pct",
+                                         "difference_pct", "rounding", "slip"])
+    if not all_cells:
+        result = result[result["slip"]].reset_index(drop=True)
+    return result
+
+
+# ------------------------------------------------------------------ writing
+def _fmt(value, decimals: int) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return ""
+    if isinstance(value, (bool, np.bool_)):
+        return "yes" if value else "no"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, float) or hasattr(value, "dtype"):
+        try:
+            f = float(value)
+        except (TypeError, ValueError):
+            return str(value)
+        if f.is_integer() and decimals == 0:
+            return str(int(f))
+        return f"{f:.{decimals}f}"
+    return str(value)
+
+
+_TEX_ESCAPES = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#",
+                "_": r"\_", "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}"}
+
+
+def _tex(text: str) -> str:
+    return "".join(_TEX_ESCAPES.get(ch, ch) for ch in text)
+
+
+def _md(text: str) -> str:
+    return text.replace("|", r"\|").replace("\n", " ")
+
+
+def write_table(df: pd.DataFrame, path_stem: Path, caption: str, *,
+                decimals: int | Mapping[str, int] = 1) -> list[Path]:
+    """Write ``df`` as ``<stem>.csv``, ``<stem>.md`` and ``<stem>.tex``; return the paths.
+
+    The csv keeps full precision (machine-readable); the Markdown pipe table and the
+    LaTeX ``tabular`` (plain ``\\hline`` rules, no booktabs) show floats with
+    ``decimals`` decimals (one number, or a per-column mapping; columns not in the
+    mapping get 1). Floats are written to the csv with ``repr`` precision, so the
+    same frame gives byte-identical files.
+
+    >>> import tempfile
+    >>> stem = Path(tempfile.mkdtemp()) / "t"
+    >>> [p.name for p in write_table(pd.DataFrame({"a": [1.25]}), stem, "A table")]
+    ['t.csv', 't.md', 't.tex']
+    """
+    path_stem = Path(path_stem)
+    if not isinstance(df, pd.DataFrame):
+        raise TypeError(f"write_table needs a pandas DataFrame, got {type(df).__name__}")
+    if not str(caption).strip():
+        raise ValueError("caption must be a non-empty string")
+    path_stem.parent.mkdir(parents=True, exist_ok=True)
+
+    columns = [str(c) for c in df.columns]
+    numeric = _numeric_columns(df)
+    cells = [[_fmt(v, _digits(decimals, col)) for v, col in zip(row, columns)] for row in df.itertuples(index=False)]
+
+    csv_path = path_stem.parent / (path_stem.name + ".csv")
+    df.to_csv(csv_path, index=False, lineterminator="\n")
+
+    md_path = path_stem.parent / (path_stem.name + ".md")
+    md_path.write_text(f"**{_md(caption)}**\n\n" + table_markdown(df, decimals) + "\n")
+
+    tex_path = path_stem.parent / (path_stem.name + ".tex")
+    spec = "".join("r" if n else "l" for n in numeric)
+    tex = ["\\begin{table}[ht]", "\\centering", f"\\caption{{{_tex(caption)}}}",
+           f"\\begin{{tabular}}{{{spec}}}", "\\hline",
+           " & ".join(_tex(c) for c in columns) + " \\\\", "\\hline"]
+    tex += [" & ".join(_tex(c) for c in row) + " \\\\" for row in cells]
+    tex += ["\\hline", "\\end{tabular}", "\\end{table}"]
+    tex_path.write_text("\n".join(tex) + "\n")
+    return [csv_path, md_path, tex_path]
+
+
+def _digits(decimals: int | Mapping[str, int], column: str) -> int:
+    d = decimals.get(column, 1) if isinstance(decimals, Mapping) else decimals
+    if not isinstance(d, int) or isinstance(d, bool) or d < 0:
+        raise ValueError(f"decimals for column {column!r} must be an int >= 0, got {d!r}")
+    return d
+
+
+def _numeric_columns(df: pd.DataFrame) -> list[bool]:
+    return [pd.api.types.is_numeric_dtype(df[c]) and not pd.api.types.is_bool_dtype(df[c]) for c in df.columns]
+
+
+def table_markdown(df: pd.DataFrame, decimals: int | Mapping[str, int] = 1) -> str:
+    """``df`` as a Markdown pipe table string (the body :func:`write_table` writes)."""
+    columns = [str(c) for c in df.columns]
+    lines = ["| " + " | ".join(_md(c) for c in columns) + " |",
+             "|" + "|".join("---:" if n else ":---" for n in _numeric_columns(df)) + "|"]
+    for row in df.itertuples(index=False):
+        lines.append("| " + " | ".join(_md(_fmt(v, _digits(decimals, c))) for v, c in zip(row, columns)) + " |")
+    return "\n".join(lines)
+
+
+TABLE2_CAPTION = "Table II: difference of real costs from the Euclidean heuristic cost, % ((real - heuristic) / heuristic x 100)"
+
+
+def table2_main(table1_path: str, out_dir: str | None) -> int:
+    """``agvfleet table2 TABLE1.csv [--out DIR]``: print Table II, write table2.csv/.md/.tex.
+
+    Files go into ``out_dir`` (created if needed) or beside the input. Returns 0;
+    raises :class:`TableError` for bad input (the CLI turns it into exit 2).
+    """
+    t1 = read_table1(table1_path)
+    t2 = table2(t1)
+    target = Path(out_dir) if out_dir is not None else Path(table1_path).resolve().parent
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise TableError(str(target), "--out", "exists and is not a directory") from None
+    except PermissionError:
+        raise TableError(str(target), "--out", "cannot create the output directory (permission denied)") from None
+    paths = write_table(t2, target / "table2", TABLE2_CAPTION)
+    sys.stdout.write(table_markdown(t2) + "\n")
+    sys.stdout.write("wrote " + ", ".join(str(p) for p in paths) + "\n")
+    return 0

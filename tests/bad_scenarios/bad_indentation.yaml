@@ -1,0 +1,5 @@
+# expect: yaml
+name: broken
+floor:
+  layout: paper-map
+   nodes: []

@@ -1,0 +1,6 @@
+# expect: fleet.count
+name: x
+floor:
+  layout: grid:2x3
+fleet:
+  count: 7

@@ -1,0 +1,5 @@
+# expect: fleet
+name: x
+floor:
+  layout: paper-map
+fleet: 3

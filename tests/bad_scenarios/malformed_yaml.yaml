@@ -1,0 +1,4 @@
+# expect: yaml
+name: broken
+floor: {layout: paper-map
+fleet: []

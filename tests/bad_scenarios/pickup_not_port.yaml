@@ -1,0 +1,9 @@
+# expect: tasks[0].pickup
+name: x
+floor:
+  layout: paper-map
+fleet:
+  - {id: AGV1, at: J1, soc: 0.9}
+  - {id: AGV2, at: J2, soc: 0.8}
+tasks:
+  - {id: T1, pickup: J3, dropoff: P16}

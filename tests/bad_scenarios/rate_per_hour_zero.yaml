@@ -1,0 +1,9 @@
+# expect: tasks.generator.rate_per_hour
+name: x
+floor:
+  layout: paper-map
+fleet:
+  - {id: AGV1, at: J1, soc: 0.9}
+  - {id: AGV2, at: J2, soc: 0.8}
+tasks:
+  generator: {rate_per_hour: 0, until: 600}

@@ -1,0 +1,3 @@
+# expect: top-level
+- name: x
+- floor: {layout: paper-map}

@@ -1,0 +1,7 @@
+# expect: floor.layout
+name: x
+floor:
+  layout: paper-plan
+fleet:
+  - {id: AGV1, at: J1, soc: 0.9}
+  - {id: AGV2, at: J2, soc: 0.8}

@@ -1,0 +1,206 @@
+"""The fleet simulation end to end: invariants, determinism, deadlocks, battery deaths, charging."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+import numpy as np
+import pytest
+
+from agvfleet.agents import TOW_S
+from agvfleet.model import FleetModel
+from agvfleet.records import ASSIGNMENT_COLUMNS, TASK_COLUMNS, TRAVERSAL_COLUMNS
+from agvfleet.scenario import load_builtin, parse_scenario
+
+
+def occupancy(result, fleet_start: dict[str, str]) -> dict[str, list[tuple[float, float, str]]]:
+    """Node -> [(from_s, to_s, agv)] reconstructed from the traversal records.
+
+    An AGV holds the node it drives to from the start of that drive, and the node it
+    leaves until it has arrived at the next one (block signalling).
+    """
+    spans = defaultdict(list)
+    trav = result.traversals.sort_values(["agv_id", "end_s"], kind="stable")
+    for agv, rows in trav.groupby("agv_id", sort=True):
+        node, since = fleet_start[agv], 0.0
+        for r in rows.itertuples(index=False):
+            drive_start = r.end_s - r.observed_s
+            assert r._3 == node, f"{agv} left {r._3} but was on {node}"
+            if r.completed:
+                spans[node].append((since, r.end_s, agv))
+                node, since = r.to, drive_start
+            else:  # halted mid-arc: holds both ends until towed away
+                spans[node].append((since, r.end_s + TOW_S, agv))
+                spans[r.to].append((drive_start, r.end_s + TOW_S, agv))
+                node = None
+                break
+        if node is not None:
+            spans[node].append((since, float("inf"), agv))
+    for agv in fleet_start:
+        if agv not in set(trav["agv_id"]):
+            spans[fleet_start[agv]].append((0.0, float("inf"), agv))
+    return spans
+
+
+def assert_invariants(model: FleetModel, result) -> None:
+    eps = 1e-9
+    starts = {v.id: v.at for v in model.vehicle_specs}
+    for node, spans in occupancy(result, starts).items():
+        spans.sort()
+        for (a0, a1, agv_a), (b0, b1, agv_b) in zip(spans, spans[1:]):
+            assert b0 >= a1 - eps, f"{agv_a} and {agv_b} both on {node} at {b0:.3f}..{a1:.3f}"
+    drives = defaultdict(list)
+    for r in result.traversals.itertuples(index=False):
+        drives[frozenset((r._3, r.to))].append((r.end_s - r.observed_s, r.end_s, r._3, r.agv_id))
+    for arc, items in drives.items():
+        for i, (s0, e0, frm0, agv0) in enumerate(items):
+            for s1, e1, frm1, agv1 in items[i + 1:]:
+                if frm0 != frm1 and agv0 != agv1:
+                    assert s1 >= e0 - eps or s0 >= e1 - eps, f"head-on on {set(arc)}: {agv0} and {agv1}"
+    tasks = result.tasks
+    assert len(tasks) == len(model.tasks) == result.summary["tasks"]["total"]
+    assert set(tasks["status"]) <= {"completed", "failed", "open"}
+    assert (tasks.loc[tasks.status == "failed", "reason"].str.len() > 0).all(), "a failed task needs a reason"
+    done = tasks[tasks.status == "completed"]
+    assert (done.dropoff_s >= done.pickup_s).all() and (done.pickup_s >= done.release_s).all()
+    soc = result.traversals[["soc_start", "soc_end"]].to_numpy()
+    assert ((soc >= 0) & (soc <= 1)).all()
+    if model.until_s is None:
+        assert (tasks.status != "open").all()
+    # a task is served once: one load per completed task
+    assert sum(p.loads for p in model.ports.values()) >= len(done)
+
+
+def random_scenario(rng: np.random.Generator, index: int) -> dict:
+    rows, cols = int(rng.integers(2, 6)), int(rng.integers(3, 6))
+    agvs = int(rng.integers(1, min(6, rows * cols // 2) + 1))
+    return {
+        "name": f"random-{index}", "seed": int(rng.integers(0, 10_000)),
+        "until": float(rng.choice([300.0, 900.0])),
+        "floor": {"layout": f"grid:{rows}x{cols}"},
+        "fleet": {"count": agvs, "soc": [float(rng.uniform(0.0, 0.5)), 1.0]},
+        "tasks": {"generator": {"rate_per_hour": float(rng.uniform(30, 400)), "until": 600.0}},
+        "coordinator": {"policy": str(rng.choice(["euclidean", "static", "estimated"])),
+                        "estimator": str(rng.choice(["kf", "lsmw", "rls"])),
+                        "charge_below": float(rng.choice([0.0, 0.2]))},
+    }
+
+
+def test_invariants_on_200_random_scenarios():
+    rng = np.random.default_rng(20161)
+    totals = defaultdict(int)
+    for i in range(200):
+        scenario = parse_scenario(random_scenario(rng, i), source=f"<random {i}>")
+        model = FleetModel(scenario)
+        result = model.run(progress=False)
+        assert_invariants(model, result)
+        for key in ("conflicts", "traversals", "reassignments", "deadlocks", "halts"):
+            totals[key] += result.summary[key]
+        totals["completed"] += result.summary["tasks"]["completed"]
+    # the sample must exercise traffic, not just empty floors
+    assert totals["traversals"] > 2000 and totals["conflicts"] > 20 and totals["completed"] > 300, dict(totals)
+
+
+def test_same_seed_gives_byte_identical_files(tmp_path):
+    scenario = load_builtin("grid-small")
+    FleetModel(scenario).run(progress=False).write(tmp_path / "a")
+    FleetModel(scenario).run(progress=False).write(tmp_path / "b")
+    FleetModel(scenario, seed=scenario.seed + 1).run(progress=False).write(tmp_path / "c")
+    for name in ("summary.json", "tasks.csv", "assignments.csv", "traversals.csv"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    assert (tmp_path / "a" / "traversals.csv").read_bytes() != (tmp_path / "c" / "traversals.csv").read_bytes()
+
+
+def test_output_frames_have_the_contract_columns():
+    result = FleetModel(load_builtin("paper-map"), until_s=300).run(progress=False)
+    assert list(result.tasks.columns) == TASK_COLUMNS
+    assert list(result.assignments.columns) == ASSIGNMENT_COLUMNS
+    assert list(result.traversals.columns)[:10] == TRAVERSAL_COLUMNS[:10]
+    for key in ("scenario", "policy", "estimator", "seed", "sim_time_s", "tasks", "throughput_per_h",
+                "mean_lead_time_s", "wait_time_s", "conflicts", "reassignments", "traversals"):
+        assert key in result.summary
+    assert set(result.summary["tasks"]) == {"total", "completed", "failed", "open"}
+
+
+CORRIDOR = {
+    "nodes": [{"id": "A", "x": 0, "y": 0, "kind": "port"}, {"id": "B", "x": 40, "y": 0, "kind": "junction"},
+              {"id": "C", "x": 80, "y": 0, "kind": "port"}, {"id": "S", "x": 40, "y": 40, "kind": "junction"}],
+    "arcs": [{"from": "A", "to": "B"}, {"from": "B", "to": "C"}, {"from": "B", "to": "S"}],
+}
+
+
+def test_head_on_deadlock_is_detected_recorded_and_resolved():
+    scenario = parse_scenario({
+        "name": "corridor", "seed": 3, "floor": CORRIDOR,
+        "fleet": [{"id": "AGV1", "at": "A", "soc": 1.0}, {"id": "AGV2", "at": "C", "soc": 1.0}],
+        "tasks": [{"id": "T1", "pickup": "A", "dropoff": "C", "release": 0, "agv": "AGV1"},
+                  {"id": "T2", "pickup": "C", "dropoff": "A", "release": 0, "agv": "AGV2"}],
+        "coordinator": {"policy": "euclidean", "load_s": 1.0},
+    }, source="<corridor>")
+    model = FleetModel(scenario)
+    result = model.run(progress=False)
+    assert result.summary["deadlocks"] >= 1
+    events = result.events
+    deadlock = events[events.kind == "deadlock"]
+    assert set(deadlock.iloc[0].detail.split()) == {"AGV1", "AGV2"}
+    assert (events.kind == "backoff").any()
+    assert result.summary["tasks"]["completed"] == 2
+    assert_invariants(model, result)
+
+
+def test_battery_death_hands_the_task_to_another_agv():
+    # AGV1 starts on the pickup with a nearly empty battery; no charger on this floor.
+    scenario = parse_scenario({
+        "name": "battery-death", "seed": 5,
+        "floor": {"nodes": [{"id": f"N{i}", "x": 40 * i, "y": 0, "kind": "port" if i in (0, 9) else "junction"}
+                            for i in range(10)] + [{"id": "D", "x": 0, "y": 40, "kind": "junction"}],
+                  "arcs": [{"from": f"N{i}", "to": f"N{i+1}"} for i in range(9)] + [{"from": "N0", "to": "D"}]},
+        "fleet": [{"id": "AGV1", "at": "N0", "soc": 0.0015}, {"id": "AGV2", "at": "D", "soc": 1.0}],
+        "tasks": [{"id": "T1", "pickup": "N0", "dropoff": "N9", "release": 0}],
+        "coordinator": {"policy": "euclidean"},
+    }, source="<battery-death>")
+    model = FleetModel(scenario)
+    result = model.run(progress=False)
+    events = result.events
+    assert (events.kind == "halt").any() and (events[events.kind == "halt"].agv_id == "AGV1").all()
+    assert (events.kind == "task_returned").any()
+    task = result.tasks.set_index("task_id").loc["T1"]
+    assert task.status == "completed" and task.agv_id == "AGV2"
+    assert list(result.assignments.agv_id) == ["AGV1", "AGV2"]
+    assert result.summary["agvs"]["AGV1"]["state"] == "halted"
+    assert_invariants(model, result)
+
+
+def test_a_low_agv_drives_to_the_charger_and_charges():
+    result = FleetModel(load_builtin("charging")).run(progress=False)
+    kinds = set(result.events.kind)
+    assert {"charge_start", "charge_end"} <= kinds
+    assert result.summary["tasks"]["completed"] > 0
+
+
+def test_pinned_tasks_go_only_to_their_agv():
+    model = FleetModel(load_builtin("paper-fig"))
+    result = model.run(progress=False)
+    pinned = {t.task_id: t.pinned_agv for t in model.tasks if t.pinned_agv}
+    assert pinned
+    done = result.tasks.set_index("task_id")
+    for task_id, agv in pinned.items():
+        assert done.loc[task_id, "agv_id"] == agv
+    assert result.summary["tasks"]["completed"] == len(model.tasks)
+
+
+@pytest.mark.parametrize("name", ["paper-fig", "paper-map", "agv6-swap", "grid-small", "charging"])
+def test_every_builtin_runs(name):
+    model = FleetModel(load_builtin(name))
+    result = model.run(progress=False)
+    assert_invariants(model, result)
+    assert result.summary["traversals"] > 0
+
+
+def test_mesa_step_and_datacollector():
+    model = FleetModel(load_builtin("paper-map"), until_s=100, step_s=10.0)
+    for _ in range(3):
+        model.step()
+    assert model.env.now == pytest.approx(30.0)
+    frame = model.datacollector.get_model_vars_dataframe()
+    assert len(frame) == 4 and list(frame["time_s"])[-1] == pytest.approx(30.0)

@@ -1,0 +1,448 @@
+"""Tests of agvfleet.planning: cost policies, paths, choice, batch assignment, re-assignment."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from agvfleet.estimators import ConditionFactor, create
+from agvfleet.floor import ShopFloor, heuristic_time_s
+from agvfleet.planning import (POLICIES, Candidate, CostModel, Decision, Planner, ReassignState,
+                               reassign_choice)
+
+
+def characterise(floor: ShopFloor, rng: np.random.Generator, skip: int = 0) -> dict:
+    """A fake commissioning run: heuristic x surface x a few % noise (skip: leave some arcs out)."""
+    out = {}
+    for k, (u, v, d) in enumerate(floor.graph.edges(data=True)):
+        if skip and k % skip == 0:
+            continue
+        out[(u, v)] = heuristic_time_s(d["length"]) * d["surface"] * (1 + 0.03 * rng.standard_normal())
+    return out
+
+
+def drive_randomly(costs: CostModel, floor: ShopFloor, agvs: list[str], rng: np.random.Generator,
+                   n: int = 40) -> None:
+    """Feed each AGV n reports on random arcs, slower by an AGV-specific factor."""
+    arcs = list(floor.graph.edges)
+    for a in agvs:
+        slow = rng.uniform(0.9, 1.6)
+        for _ in range(n):
+            u, v = arcs[rng.integers(len(arcs))]
+            ref = heuristic_time_s(floor.arc_length_cm(u, v)) * floor.arc_surface(u, v)
+            costs.observe(a, u, v, ref * slow * rng.uniform(0.9, 1.1))
+
+
+@pytest.fixture(scope="module")
+def paper_map():
+    return ShopFloor.builtin("paper-map")
+
+
+# ---------------------------------------------------------------- CostModel
+def test_policies_tuple():
+    assert POLICIES == ("euclidean", "static", "estimated")
+
+
+def test_bad_input_named(paper_map):
+    rng = np.random.default_rng(0)
+    ch = characterise(paper_map, rng)
+    with pytest.raises(ValueError, match="policy"):
+        CostModel(paper_map, "magic")
+    for policy in ("static", "estimated"):
+        with pytest.raises(ValueError, match="characterisation"):
+            CostModel(paper_map, policy)
+    with pytest.raises(ValueError, match="no such arc"):
+        CostModel(paper_map, "static", characterisation={("P5", "P12"): 1.0})
+    with pytest.raises(ValueError, match="characterisation"):
+        CostModel(paper_map, "static", characterisation={("P5", "P16"): -1.0})
+    with pytest.raises(ValueError, match="estimator"):
+        CostModel(paper_map, "estimated", estimator="nope", characterisation=ch)
+    with pytest.raises(ValueError, match="q"):
+        CostModel(paper_map, "estimated", estimator_params={"q": -1.0}, characterisation=ch)
+    costs = CostModel(paper_map, "estimated", characterisation=ch)
+    with pytest.raises(ValueError, match="observed_s"):
+        costs.observe("A", "P5", "P16", float("nan"))
+    with pytest.raises(ValueError, match="observed_s"):
+        costs.observe("A", "P5", "P16", 0.0)
+    with pytest.raises(ValueError, match="P5.*P12"):
+        costs.observe("A", "P5", "P12", 1.0)
+    with pytest.raises(ValueError, match="P5.*P12"):
+        costs.arc_cost_s("A", "P5", "P12")
+
+
+def test_euclidean_ignores_everything(paper_map):
+    costs = CostModel(paper_map, "euclidean")
+    for _ in range(20):
+        assert costs.observe("A", "P5", "P16", 9.0) == pytest.approx(heuristic_time_s(30.0))
+    for u, v in paper_map.graph.edges:
+        assert costs.arc_cost_s("A", u, v) == heuristic_time_s(paper_map.arc_length_cm(u, v))
+    assert costs.factor("A") == 1.0
+
+
+def test_static_is_characterisation(paper_map):
+    rng = np.random.default_rng(1)
+    ch = characterise(paper_map, rng, skip=4)
+    costs = CostModel(paper_map, "static", characterisation=ch)
+    for _ in range(20):
+        assert costs.observe("A", "P5", "P16", 9.0) == costs.arc_cost_s("B", "P5", "P16")
+    for u, v in paper_map.graph.edges:
+        expected = ch.get((u, v), heuristic_time_s(paper_map.arc_length_cm(u, v)))
+        assert costs.arc_cost_s("A", u, v) == expected
+        assert costs.arc_cost_s("B", u, v) == expected
+    assert costs.factor("A") == 1.0
+
+
+def test_estimated_follows_observations_and_factor_transfers(paper_map):
+    ch = {arc: 2.0 for arc in paper_map.graph.edges}
+    costs = CostModel(paper_map, "estimated", characterisation=ch)
+    assert costs.arc_cost_s("A", "P9", "P12") == 2.0 and costs.factor("A") == 1.0
+    for _ in range(60):                 # a drained AGV: 50 % slower on arc 516
+        costs.observe("A", "P5", "P16", 3.0)
+    assert costs.arc_cost_s("A", "P5", "P16") == pytest.approx(3.0, rel=0.01)
+    assert costs.factor("A") == pytest.approx(1.5, rel=0.02)
+    # unseen arc: characterisation x this AGV's factor, not the Euclidean value
+    assert costs.arc_cost_s("A", "P9", "P12") == pytest.approx(2.0 * costs.factor("A"), rel=1e-12)
+    assert costs.arc_cost_s("A", "P9", "P12") > 2.9
+    # another AGV knows nothing of A's condition
+    assert costs.arc_cost_s("B", "P9", "P12") == 2.0 and costs.factor("B") == 1.0
+    assert costs.has_own_estimates("A") and not costs.has_own_estimates("B")
+
+
+def test_observe_returns_prediction_before_update(paper_map):
+    rng = np.random.default_rng(2)
+    costs = CostModel(paper_map, "estimated", estimator="kf-trend", characterisation=characterise(paper_map, rng))
+    arcs = list(paper_map.graph.edges)
+    for _ in range(200):
+        a = f"A{rng.integers(3)}"
+        u, v = arcs[rng.integers(len(arcs))]
+        before = costs.arc_cost_s(a, u, v)
+        y = float(rng.uniform(1.0, 4.0))
+        assert costs.observe(a, u, v, y) == before
+        after = costs.arc_cost_s(a, u, v)
+        assert after != before
+
+
+def test_factor_and_estimates_replicate_their_filters(paper_map):
+    """The cost equals KF prediction x factor_now / factor_at_last_update (the staleness rule)."""
+    ch = {arc: 2.0 for arc in paper_map.graph.edges}
+    ch.pop(("P24", "C1"))   # an uncharacterised arc: must not feed the factor
+    params = {"q": 1e-3, "r": 1e-2}
+    costs = CostModel(paper_map, "estimated", estimator="kf", estimator_params=params, characterisation=ch)
+    kf_a, cf = create("kf", **params), ConditionFactor()
+    kf_a.update(2.1); cf.update(2.1, 2.0)
+    costs.observe("A", "P5", "P16", 2.1)
+    f_then = cf.factor
+    assert costs.arc_cost_s("A", "P5", "P16") == pytest.approx(kf_a.predict())     # fresh: no correction
+    for k in range(30):                                   # then the AGV sags on another arc
+        costs.observe("A", "P9", "P12", 2.0 + 0.03 * k)
+        cf.update(2.0 + 0.03 * k, 2.0)
+    costs.observe("A", "P24", "C1", 5.0)                 # uncharacterised: factor unchanged
+    assert costs.factor("A") == pytest.approx(cf.factor, rel=1e-12)
+    assert costs.factor("A") > 1.3 * f_then
+    stale = costs.arc_cost_s("A", "P5", "P16")
+    assert stale == pytest.approx(kf_a.predict() * cf.factor / f_then, rel=1e-12)
+    # reset after a charge rescales every old estimate of the AGV
+    costs.reset_condition("A")
+    assert costs.factor("A") == 1.0
+    assert costs.arc_cost_s("A", "P5", "P16") == pytest.approx(kf_a.predict() / f_then, rel=1e-12)
+    assert costs.arc_cost_s("A", "P16", "P9") == ch[("P16", "P9")]
+
+
+def test_soc_only_for_estimators_that_use_it(paper_map):
+    ch = {arc: 2.0 for arc in paper_map.graph.edges}
+    costs = CostModel(paper_map, "estimated", estimator="kf", characterisation=ch)
+    costs.observe("A", "P5", "P16", 2.0, soc=0.5)   # kf ignores soc: update(y) only
+    assert costs.arc_cost_s("A", "P5", "P16") == pytest.approx(2.0)
+
+
+def test_observe_is_cheap():
+    floor = ShopFloor.builtin("grid:50x50")
+    rng = np.random.default_rng(3)
+    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    arcs = list(floor.graph.edges)[:50]
+    reports = [(f"A{k % 100}", *arcs[k % 50], 2.0 + 0.001 * k) for k in range(20000)]
+    for r in reports[:5000]:   # warm: estimators created
+        costs.observe(*r)
+    t0 = time.perf_counter()
+    for r in reports:
+        costs.observe(*r)
+    per_call_us = (time.perf_counter() - t0) / len(reports) * 1e6
+    assert per_call_us < 40.0, per_call_us    # ~5 us on an idle core; loose for a shared machine
+
+
+# -------------------------------------------------------------------- paths
+def _nx_weights(costs: CostModel, floor: ShopFloor, agv: str) -> nx.DiGraph:
+    g = nx.DiGraph()
+    for u, v in floor.graph.edges:
+        g.add_edge(u, v, w=costs.arc_cost_s(agv, u, v))
+    return g
+
+
+@pytest.mark.parametrize("layout", ["paper-map", "paper-fig", "grid:6x7"])
+def test_path_matches_networkx(layout):
+    floor = ShopFloor.builtin(layout)
+    rng = np.random.default_rng(4)
+    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    drive_randomly(costs, floor, ["A", "B"], rng, n=60)   # random per-AGV weights: no ties
+    planner = Planner(floor, costs)
+    nodes = list(floor.graph.nodes)
+    for agv in ("A", "B", "C"):
+        g = _nx_weights(costs, floor, agv)
+        for _ in range(15):
+            s, t = (nodes[i] for i in rng.choice(len(nodes), 2, replace=False))
+            cost, path = planner.path(agv, s, t)
+            ref_len, ref_path = nx.single_source_dijkstra(g, s, t, weight="w")
+            assert cost == pytest.approx(ref_len, rel=1e-12)
+            assert path == ref_path
+
+
+def test_path_with_ties_is_a_cheapest_path():
+    floor = ShopFloor.builtin("grid:5x5")
+    costs = CostModel(floor, "euclidean")
+    planner = Planner(floor, costs)
+    g = _nx_weights(costs, floor, "A")
+    cost, path = planner.path("A", "J0_0", "J4_4")
+    assert cost == pytest.approx(nx.dijkstra_path_length(g, "J0_0", "J4_4", weight="w"))
+    assert path[0] == "J0_0" and path[-1] == "J4_4" and len(path) == 9
+    assert sum(g.edges[a, b]["w"] for a, b in zip(path, path[1:])) == pytest.approx(cost)
+    assert planner.path("A", "J2_2", "J2_2") == (0.0, ["J2_2"])
+
+
+def test_path_avoid_and_unreachable():
+    floor = ShopFloor.builtin("grid:3x3")
+    planner = Planner(floor, CostModel(floor, "euclidean"))
+    direct_cost, direct = planner.path("A", "J1_0", "J1_2")
+    assert direct == ["J1_0", "J1_1", "J1_2"]
+    cost, around = planner.path("A", "J1_0", "J1_2", avoid={"J1_1"})
+    assert "J1_1" not in around and around[0] == "J1_0" and around[-1] == "J1_2"
+    assert cost > direct_cost and len(around) == 5
+    # avoiding every way round is impossible: plain cheapest path
+    assert planner.path("A", "J1_0", "J1_2", avoid={"J1_1", "J0_1", "J2_1"})[1] == direct
+    assert planner.path("A", "J1_0", "J1_2", avoid={"J1_0"})[1] == direct   # src never avoided
+    oneway = ShopFloor.from_spec({
+        "nodes": [{"id": "A", "x": 0, "y": 0, "kind": "junction"}, {"id": "B", "x": 30, "y": 0, "kind": "junction"}],
+        "arcs": [{"from": "A", "to": "B", "oneway": True}]})
+    p2 = Planner(oneway, CostModel(oneway, "euclidean"))
+    assert p2.path("X", "A", "B")[1] == ["A", "B"]
+    with pytest.raises(ValueError, match="cannot be reached"):
+        p2.path("X", "B", "A")
+    with pytest.raises(ValueError, match="src"):
+        p2.path("X", "Z", "A")
+
+
+# ------------------------------------------------------------------- choose
+def _brute(planner: Planner, cands, pickup, dropoff, load, unload):
+    scored = sorted((planner.completion_s(c.agv_id, c.node, pickup, dropoff, c.ready_in_s, load, unload), c.agv_id)
+                    for c in cands)
+    return scored
+
+
+def _random_case(rng, policy, factor_only=False):
+    rows, cols = int(rng.integers(3, 7)), int(rng.integers(3, 7))
+    floor = ShopFloor.builtin(f"grid:{rows}x{cols}")
+    costs = CostModel(floor, policy, characterisation=characterise(floor, rng))
+    n = int(rng.integers(1, 9))
+    agvs = [f"AGV{k}" for k in rng.permutation(n)]
+    if policy == "estimated":
+        if factor_only:
+            for a in agvs:
+                costs.reset_condition(a, float(rng.uniform(0.8, 1.8)))
+        else:
+            drive_randomly(costs, floor, agvs, rng, n=int(rng.integers(0, 40)))
+    nodes = list(floor.graph.nodes)
+    picks = rng.choice(len(nodes), n, replace=False)
+    cands = [Candidate(a, nodes[i], float(rng.choice([0.0, rng.uniform(0, 20)]))) for a, i in zip(agvs, picks)]
+    pickup, dropoff = (nodes[i] for i in rng.choice(len(nodes), 2, replace=False))
+    return floor, costs, cands, pickup, dropoff
+
+
+def _check_choice(dec: Decision, scored):
+    best_cost = scored[0][0]
+    assert dec.cost_s == pytest.approx(best_cost, rel=1e-12)
+    assert dict((a, c) for c, a in scored)[dec.agv_id] == pytest.approx(best_cost, rel=1e-12)
+    if len(scored) > 1:
+        assert dec.runner_up_cost_s == pytest.approx(scored[1][0], rel=1e-12)
+        assert dec.runner_up_agv_id != dec.agv_id
+    else:
+        assert dec.runner_up_agv_id is None and dec.runner_up_cost_s is None
+
+
+def test_choose_equals_brute_force_full_refine():
+    rng = np.random.default_rng(5)
+    for trial in range(50):
+        policy = POLICIES[trial % 3]
+        floor, costs, cands, pickup, dropoff = _random_case(rng, policy)
+        planner = Planner(floor, costs, refine=len(cands))
+        dec = planner.choose(pickup, dropoff, cands, 5.0, 4.0)
+        _check_choice(dec, _brute(planner, cands, pickup, dropoff, 5.0, 4.0))
+
+
+def test_choose_default_refine_exact_when_costs_factorise():
+    rng = np.random.default_rng(6)
+    for trial in range(50):
+        policy = POLICIES[trial % 3]
+        floor, costs, cands, pickup, dropoff = _random_case(rng, policy, factor_only=True)
+        planner = Planner(floor, costs)            # refine=3
+        dec = planner.choose(pickup, dropoff, cands, 5.0, 4.0)
+        _check_choice(dec, _brute(planner, cands, pickup, dropoff, 5.0, 4.0))
+
+
+def test_choose_ties_by_agv_id_and_edge_cases():
+    floor = ShopFloor.builtin("grid:3x3")
+    planner = Planner(floor, CostModel(floor, "euclidean"))
+    # J0_0 and J0_2 are equally far from J0_1
+    dec = planner.choose("J0_1", "J2_1", [Candidate("B", "J0_2"), Candidate("A", "J0_0")], 1.0, 1.0)
+    assert (dec.agv_id, dec.runner_up_agv_id) == ("A", "B")
+    assert dec.cost_s == dec.runner_up_cost_s
+    assert planner.choose("J0_1", "J2_1", [], 1.0, 1.0) == Decision(None, math.inf, None, None)
+    with pytest.raises(ValueError, match="more than once"):
+        planner.choose("J0_1", "J2_1", [Candidate("A", "J0_2"), Candidate("A", "J0_0")], 1.0, 1.0)
+    with pytest.raises(ValueError, match="node='nowhere'"):
+        planner.choose("J0_1", "J2_1", [Candidate("A", "nowhere")], 1.0, 1.0)
+    with pytest.raises(ValueError, match="ready_in_s"):
+        planner.choose("J0_1", "J2_1", [Candidate("A", "J0_0", -1.0)], 1.0, 1.0)
+    with pytest.raises(ValueError, match="load_s"):
+        planner.choose("J0_1", "J2_1", [Candidate("A", "J0_0")], -1.0, 1.0)
+    with pytest.raises(ValueError, match="pickup"):
+        planner.choose("nowhere", "J2_1", [Candidate("A", "J0_0")], 1.0, 1.0)
+    # a candidate that cannot reach the pickup
+    oneway = ShopFloor.from_spec({
+        "nodes": [{"id": n, "x": 30 * k, "y": 0, "kind": "junction" if n == "A" else "port"}
+                  for k, n in enumerate("ABC")],
+        "arcs": [{"from": "A", "to": "B", "oneway": True}, {"from": "B", "to": "C"}]})
+    p2 = Planner(oneway, CostModel(oneway, "euclidean"))
+    assert p2.choose("A", "B", [Candidate("X", "C")], 0, 0) == Decision(None, math.inf, None, None)
+    dec = p2.choose("B", "C", [Candidate("X", "C"), Candidate("Y", "B", 100.0)], 0, 0)
+    assert dec.agv_id == "X" and dec.runner_up_agv_id == "Y"
+    with pytest.raises(ValueError, match="cannot be reached"):
+        p2.choose("B", "A", [Candidate("X", "C")], 0, 0)
+
+
+# -------------------------------------------------------------- assign_batch
+def _brute_assign(planner, tasks, cands, load, unload):
+    cost = {(t[0], c.agv_id): planner.completion_s(c.agv_id, c.node, t[1], t[2], c.ready_in_s, load, unload)
+            for t in tasks for c in cands}
+    m = min(len(tasks), len(cands))
+    best = math.inf
+    for ts in itertools.combinations([t[0] for t in tasks], m):
+        for perm in itertools.permutations([c.agv_id for c in cands], m):
+            best = min(best, sum(cost[t, a] for t, a in zip(ts, perm)))
+    return best, cost
+
+
+@pytest.mark.parametrize("n_tasks,n_agvs,exact_pairs", [(4, 4, 256), (5, 3, 256), (3, 5, 256), (4, 4, 0)])
+def test_assign_batch_optimal(n_tasks, n_agvs, exact_pairs):
+    floor = ShopFloor.builtin("grid:4x4")
+    rng = np.random.default_rng(7 + n_tasks)
+    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    agvs = [f"AGV{k}" for k in range(n_agvs)]
+    if exact_pairs:
+        drive_randomly(costs, floor, agvs, rng, n=30)
+    else:                          # estimates are exact only when costs factorise
+        for a in agvs:
+            costs.reset_condition(a, float(rng.uniform(0.8, 1.8)))
+    planner = Planner(floor, costs, exact_batch_pairs=exact_pairs)
+    nodes = list(floor.graph.nodes)
+    for _ in range(5):
+        cands = [Candidate(a, nodes[i], float(rng.uniform(0, 10)))
+                 for a, i in zip(agvs, rng.choice(len(nodes), n_agvs, replace=False))]
+        tasks = []
+        for k in range(n_tasks):
+            p, d = rng.choice(len(nodes), 2, replace=False)
+            tasks.append((f"T{k}", nodes[p], nodes[d]))
+        out = planner.assign_batch(tasks, cands, 3.0, 2.0)
+        assert [t for t, _ in out] == [t[0] for t in tasks]
+        best, cost = _brute_assign(planner, tasks, cands, 3.0, 2.0)
+        assigned = [(t, d) for t, d in out if d.agv_id is not None]
+        assert len(assigned) == min(n_tasks, n_agvs)
+        assert len({d.agv_id for _, d in assigned}) == len(assigned)
+        assert sum(cost[t, d.agv_id] for t, d in assigned) == pytest.approx(best, rel=1e-9)
+        for t, d in assigned:
+            assert d.cost_s == pytest.approx(cost[t, d.agv_id], rel=1e-9)
+            others = sorted(cost[t, a] for a in agvs if a != d.agv_id)
+            if others:
+                assert d.runner_up_cost_s == pytest.approx(others[0], rel=1e-9)
+        for t, d in out:
+            if d.agv_id is None:
+                assert d == Decision(None, math.inf, None, None)
+
+
+def test_assign_batch_edge_cases():
+    floor = ShopFloor.builtin("grid:3x3")
+    planner = Planner(floor, CostModel(floor, "euclidean"))
+    assert planner.assign_batch([], [Candidate("A", "J0_0")], 1, 1) == []
+    assert planner.assign_batch([("T1", "J0_1", "J2_1")], [], 1, 1) == [("T1", Decision(None, math.inf, None, None))]
+    with pytest.raises(ValueError, match="more than once"):
+        planner.assign_batch([("T1", "J0_1", "J2_1"), ("T1", "J0_0", "J2_1")], [Candidate("A", "J0_0")], 1, 1)
+    with pytest.raises(ValueError, match="T1.*dropoff"):
+        planner.assign_batch([("T1", "J0_1", "nowhere")], [Candidate("A", "J0_0")], 1, 1)
+
+
+# ----------------------------------------------------------------- reassign
+def _call(state, cur, best, margin=0.10, loaded=False, pinned=False, now=10.0, task="T1", commit=True):
+    return reassign_choice(task, cur, best, margin, state, loaded=loaded, pinned=pinned, now_s=now, commit=commit)
+
+
+def test_reassign_margin():
+    # best must beat (1 - margin) * current strictly: 100 s, margin 0.10 -> below 90 s
+    assert _call(ReassignState(), ("A", 100.0), Decision("B", 89.999, None, None)) == "B"
+    assert _call(ReassignState(), ("A", 100.0), Decision("B", 90.0, None, None)) is None
+    assert _call(ReassignState(), ("A", 100.0), Decision("B", 90.001, None, None)) is None
+    assert _call(ReassignState(), ("A", 100.0), Decision("B", 79.0, None, None), margin=0.2) == "B"
+    assert _call(ReassignState(), ("A", 100.0), Decision("B", 81.0, None, None), margin=0.2) is None
+    assert _call(ReassignState(), Decision("A", math.inf, None, None), Decision("B", 500.0, None, None)) == "B"
+    assert _call(ReassignState(), ("A", 100.0), Decision(None, math.inf, None, None)) is None
+    assert _call(ReassignState(), ("A", 100.0), Decision("A", 10.0, None, None)) is None
+    for bad in (-0.1, 1.0, float("nan")):
+        with pytest.raises(ValueError, match="margin"):
+            _call(ReassignState(), ("A", 100.0), Decision("B", 10.0, None, None), margin=bad)
+
+
+def test_reassign_never_loaded_or_pinned():
+    st = ReassignState()
+    much_better = Decision("B", 1.0, "C", 2.0)
+    assert _call(st, ("A", 100.0), much_better, loaded=True) is None
+    assert _call(st, ("A", 100.0), much_better, pinned=True) is None
+    assert st.history("T1") == ("A",) and st.switches["T1"] == 0
+
+
+def test_reassign_no_ping_pong_and_limits():
+    st = ReassignState(max_switches=2)
+    assert _call(st, ("A", 100.0), Decision("B", 50.0, None, None), now=1.0) == "B"
+    # B -> A refused, however much better A looks now
+    assert _call(st, ("B", 50.0), Decision("A", 1.0, None, None), now=2.0) is None
+    # ... but the runner-up C, never a holder, may take it
+    assert _call(st, ("B", 50.0), Decision("A", 1.0, "C", 20.0), now=3.0) == "C"
+    assert st.history("T1") == ("A", "B", "C")
+    # max_switches reached: even a fresh, far better D is refused
+    assert _call(st, ("C", 20.0), Decision("D", 1.0, None, None), now=4.0) is None
+    # hold-down timer
+    st2 = ReassignState(min_hold_s=30.0)
+    assert _call(st2, ("A", 100.0), Decision("B", 50.0, None, None), now=0.0) == "B"
+    assert _call(st2, ("B", 50.0), Decision("C", 10.0, None, None), now=29.0) is None
+    assert _call(st2, ("B", 50.0), Decision("C", 10.0, None, None), now=30.0) == "C"
+    # tasks are independent
+    assert _call(st, ("A", 100.0), Decision("B", 50.0, None, None), task="T2") == "B"
+
+
+def test_reassign_commit_and_determinism():
+    st = ReassignState()
+    assert _call(st, ("A", 100.0), Decision("B", 50.0, None, None), commit=False) == "B"
+    assert st.history("T1") == ("A",) and st.switches["T1"] == 0
+    st.record_switch("T1", "B", 10.0)
+    assert _call(st, ("B", 50.0), Decision("A", 1.0, None, None)) is None
+
+    def run():
+        s = ReassignState()
+        seq = [(("A", 100.0), Decision("B", 80.0, "C", 85.0)), (("B", 80.0), Decision("A", 10.0, "C", 60.0)),
+               (("C", 60.0), Decision("B", 1.0, "D", 1.0)), (("C", 60.0), Decision("E", 1.0, None, None))]
+        return [_call(s, cur, best, now=float(k)) for k, (cur, best) in enumerate(seq)]
+
+    assert run() == run() == ["B", "C", None, None]
+    with pytest.raises(ValueError, match="max_switches"):
+        ReassignState(max_switches=-1)
