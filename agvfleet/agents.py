@@ -226,6 +226,7 @@ class AGV(mesa.Agent):
         self.model.record_event("charge_start", self, charger, f"soc={battery.soc:.4f}")
         yield env.timeout(duration)
         battery.charge(duration)
+        self.model.coordinator.costs.reset_condition(self.agv_id)  # its old slowness is gone
         self.model.record_event("charge_end", self, charger, f"soc={battery.soc:.4f} after {env.now - start:.1f} s")
         self.state = IDLE
         self.model.coordinator.release_charger(self, charger)
@@ -388,7 +389,7 @@ class Coordinator(mesa.Agent):
     # ---------------------------------------------------------------- L0.1 in
     def report(self, agv: AGV, u: str, v: str, drive) -> float:
         """An AGV's report after an arc; returns the prediction the L1 had for it."""
-        predicted = self.costs.observe(agv.agv_id, u, v, drive.duration_s, drive.soc_end)
+        predicted = self.costs.observe(agv.agv_id, u, v, drive.duration_s, drive.soc_start)
         task = agv.task
         if task is not None and self.idle and task.task_id in self.unloaded:
             factor = self.costs.factor(agv.agv_id)

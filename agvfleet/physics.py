@@ -104,9 +104,11 @@ cost") and at gauge levels 0.9 ... 0.5, on arcs 516 (30 cm, region rough), 245
 error 3.9 %, worst cell 8.4 % (516 at 90 %), by simulation (``table1_comparison``,
 n = 200, seed 0). The residual is structural: t = a + L / v with v linear in the
 voltage is convex in the gauge level, while the paper's columns are nearly linear
-and rounded to 0.1 s. At full charge 912 runs at the speed cap and 516 just below
-it, which is why the static cost and the 90 % column are close on both. On the
-worn arc 245 the motors stall at gauge level 0.07, just before cut-off (the knee).
+and rounded to 0.1 s. On the smooth arc 912 the speed loop holds the cap at full
+charge and still at 90 %, which is why its static and 90 % columns coincide; 516
+runs just below the cap at full charge. On the worn arc 245 the motors stall at
+gauge level 0.07, just before cut-off (in the knee, soc ~0.003). ``fit_table1()``
+reproduces the defaults above to within 0.1 % (tested).
 Not in Table I (which is characterised warmed up and averaged) and set by hand so
 that one drain of arc 516 shows Experiment I's three phases: warmup_gain = 2.0,
 warmup_tau_s = 300 s (an early fall from ~3.9 s to ~2.6 s over the first ~300
@@ -134,6 +136,7 @@ Example
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
@@ -148,7 +151,7 @@ __all__ = [
 
 
 def _check_number(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) or math.isnan(value):
         raise ValueError(f"{name} must be a number, got {value!r}")
     return float(value)
 
@@ -487,9 +490,11 @@ class Physics:
         wait_charge = p.i_idle_a * obstacle_s
         completed = True
         fraction = 1.0
-        if wait_charge >= avail:
+        if avail <= 0.0:
+            duration, motion_done, fraction, completed, used = 0.0, 0.0, 0.0, False, 0.0
+        elif wait_charge >= avail:
             # halts while waiting for the obstacle to clear
-            duration = avail / p.i_idle_a if p.i_idle_a > 0 else obstacle_s
+            duration = avail / p.i_idle_a
             motion_done, fraction, completed, used = 0.0, 0.0, False, avail
         else:
             need = current * motion
@@ -548,7 +553,8 @@ def _table1_arcs() -> dict[str, tuple[float, str]]:
     return out
 
 
-def fit_table1(table: dict[str, dict[str, float]] | None = None) -> dict[str, Any]:
+def fit_table1(table: dict[str, dict[str, float]] | None = None,
+               base: PhysicsParams | None = None) -> dict[str, Any]:
     """Least-squares fit of the drive model to Table I (see the module docstring).
 
     Fits overhead_s, v_max_cm_s, k_v_cm_s_per_v and the rough/worn/smooth surfaces
@@ -557,11 +563,19 @@ def fit_table1(table: dict[str, dict[str, float]] | None = None) -> dict[str, An
     dict with ``params`` (a PhysicsParams), ``surfaces`` (region -> factor),
     ``expected_s`` (arc -> column -> s), ``mare`` and ``max_rel_error``.
     Starts from a generic guess, so it reproduces the defaults independently.
-    ``table`` maps arc name -> column -> paper seconds (default :data:`PAPER_TABLE1`).
+    ``table`` maps arc name -> column -> paper seconds (default :data:`PAPER_TABLE1`);
+    ``base`` holds the parameters not fitted (default ``PhysicsParams()``).
+
+    >>> fit = fit_table1()
+    >>> round(fit["surfaces"]["rough"], 3), round(fit["mare"], 3)
+    (1.073, 0.039)
     """
     from scipy.optimize import least_squares
 
     rows = PAPER_TABLE1 if table is None else table
+    base = PhysicsParams() if base is None else base
+    if not isinstance(base, PhysicsParams):
+        raise ValueError(f"base must be a PhysicsParams, got {base!r}")
     arcs = _table1_arcs()
     cells = [(name, col, TABLE1_LEVELS[col], float(rows[name][col]))
              for name in TABLE1_ARCS for col in TABLE1_LEVELS]
@@ -569,7 +583,7 @@ def fit_table1(table: dict[str, dict[str, float]] | None = None) -> dict[str, An
     regions = ("rough", "worn", "smooth")
 
     def model(x: np.ndarray) -> tuple[Physics, dict[str, float]]:
-        params = replace(PhysicsParams(), overhead_s=float(x[0]), v_max_cm_s=float(x[1]),
+        params = replace(base, overhead_s=float(x[0]), v_max_cm_s=float(x[1]),
                          k_v_cm_s_per_v=float(x[2]))
         return Physics(params), {r: float(f) for r, f in zip(regions, x[3:])}
 
@@ -623,6 +637,8 @@ def table1_comparison(physics: Physics | None = None, n: int = 200, seed: int = 
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ValueError(f"n must be a positive integer, got {n!r}")
     phys = DEFAULT_PHYSICS if physics is None else physics
+    if not isinstance(phys, Physics):
+        raise ValueError(f"physics must be a Physics, got {physics!r}")
     rng = np.random.default_rng(seed)
     rows = PAPER_TABLE1
     floor = ShopFloor.builtin("paper-map")

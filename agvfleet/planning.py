@@ -51,6 +51,7 @@ True
 
 from __future__ import annotations
 
+import inspect
 import math
 from dataclasses import dataclass, field
 from typing import Any, Sequence
@@ -67,7 +68,11 @@ from .floor import ShopFloor, heuristic_time_s
 
 POLICIES = ("euclidean", "static", "estimated")
 
-__all__ = ["POLICIES", "CostModel", "Candidate", "Decision", "Planner", "ReassignState",
+#: An estimate is never believed below this fraction of the arc's reference cost
+#: (shortest-path searches need positive weights; no AGV is 10x faster than the reference).
+MIN_COST_FRACTION = 0.1
+
+__all__ = ["POLICIES", "MIN_COST_FRACTION", "CostModel", "Candidate", "Decision", "Planner", "ReassignState",
            "reassign_choice"]
 
 
@@ -159,6 +164,7 @@ class CostModel:
         self.estimator = estimator
         self.estimator_params = dict(estimator_params or {})
         self.factor_params = dict(factor_params or {})
+        self._needs_length = False
         if self.agv_dependent:
             if estimator not in estimator_names():
                 raise ValueError(f"estimator={estimator!r} is unknown "
@@ -166,12 +172,18 @@ class CostModel:
             # fail fast on bad parameters; later estimators are built from the class directly
             # (create() inspects the signature each call, too slow for the first report of every arc)
             self._estimator_cls = type(create_estimator(estimator, **self.estimator_params))
+            # arc-aware estimators (the ``euclidean`` baseline) get each arc's own length
+            self._needs_length = ("length_cm" in inspect.signature(self._estimator_cls).parameters
+                                  and "length_cm" not in self.estimator_params)
             ConditionFactor(**self.factor_params)
         # agv -> ConditionFactor, and its factor as a float (read by every cost query)
         self._cond: dict[str, ConditionFactor] = {}
         self._factor: dict[str, float] = {}
-        # agv -> {arc position: [estimator, prediction_s, factor_at_last_update]}
+        # agv -> {arc position: [estimator, prediction_s, factor_at_last_update, slot]}
         self._own: dict[str, dict[int, list]] = {}
+        # agv -> the same as arrays (arc positions, prediction_s / factor_at_last_update), so that
+        # a whole weight vector is built with one numpy scatter however many arcs the AGV knows
+        self._own_arrays: dict[str, _OwnArcs] = {}
         self.n_reports = 0
 
     # ------------------------------------------------------------------ reports
@@ -201,14 +213,18 @@ class CostModel:
         own = self._own.get(agv_id)
         if own is None:
             own = self._own[agv_id] = {}
-            self._cond[agv_id] = ConditionFactor(**self.factor_params)
-            self._factor[agv_id] = self._cond[agv_id].factor
+            self._own_arrays[agv_id] = _OwnArcs()
+            if agv_id not in self._cond:
+                self._cond[agv_id] = ConditionFactor(**self.factor_params)
+                self._factor[agv_id] = self._cond[agv_id].factor
         f_now = self._factor[agv_id]
         entry = own.get(i)
         if entry is None:
             before = f_now * self._base_list[i]
-            est = self._estimator_cls(**self.estimator_params)
-            entry = own[i] = [est, 0.0, 1.0]
+            params = self.estimator_params
+            if self._needs_length:
+                params = dict(params, length_cm=self.floor.graph.edges[u, v]["length"])
+            est = self._estimator_cls(**params)
         else:
             est = entry[0]
             before = entry[1] * f_now / entry[2]
@@ -219,14 +235,24 @@ class CostModel:
             est.update(observed_s, soc=soc)
         else:
             est.update(observed_s)
-        # predict() is side-effect free; cached once per update so cost queries stay cheap.
-        # (A battery-aware estimator then assumes the same SoC step as last time.)
-        entry[1] = est.predict()
+        # predict() is side-effect free: cached once per update so cost queries stay cheap
+        # (a battery-aware estimator then assumes the same SoC step as last time). Floored at
+        # MIN_COST_FRACTION of the reference: searches need positive weights, and a trend
+        # extrapolation can dive.
+        pred = est.predict()
+        if not pred == pred:
+            raise ValueError(f"estimator {self.estimator!r} predicted {pred!r} for AGV {agv_id!r}, arc {u}->{v}")
+        pred = max(pred, MIN_COST_FRACTION * self._base_list[i])
         if self._char_list[i]:
             cond = self._cond[agv_id]
             cond.update(observed_s, self._base_list[i])
             f_now = self._factor[agv_id] = cond.factor
-        entry[2] = f_now
+        if entry is None:
+            entry = own[i] = [est, pred, f_now, self._own_arrays[agv_id].add(i)]
+        else:
+            entry[1] = pred
+            entry[2] = f_now
+        self._own_arrays[agv_id].ratio[entry[3]] = pred / f_now
         return before
 
     def reset_condition(self, agv_id: str, factor: float = 1.0) -> None:
@@ -239,7 +265,6 @@ class CostModel:
             params = dict(self.factor_params, factor0=factor)
             self._cond[agv_id] = ConditionFactor(**params)
             self._factor[agv_id] = self._cond[agv_id].factor
-            self._own.setdefault(agv_id, {})
 
     # ------------------------------------------------------------------ beliefs
     def factor(self, agv_id: str) -> float:
@@ -275,15 +300,33 @@ class CostModel:
             return out
         f_now = self._factor.get(agv_id, 1.0)
         np.multiply(self.base_s, f_now, out=out)
-        own = self._own.get(agv_id)
-        if own:
-            for i, entry in own.items():
-                out[i] = entry[1] * f_now / entry[2]
+        own = self._own_arrays.get(agv_id)
+        if own is not None and own.n:
+            out[own.idx[:own.n]] = own.ratio[:own.n] * f_now
         return out
 
     def __repr__(self) -> str:
         return (f"CostModel({self.policy!r}, floor={self.floor.name!r}, estimator={self.estimator!r}, "
                 f"agvs={len(self._own)}, reports={self.n_reports})")
+
+
+class _OwnArcs:
+    """Growable arrays of one AGV's own-estimate arcs: positions and prediction / factor then."""
+
+    __slots__ = ("idx", "ratio", "n")
+
+    def __init__(self) -> None:
+        self.idx = np.empty(16, dtype=np.int64)
+        self.ratio = np.empty(16)
+        self.n = 0
+
+    def add(self, arc: int) -> int:
+        if self.n == len(self.idx):
+            self.idx = np.concatenate([self.idx, np.empty_like(self.idx)])
+            self.ratio = np.concatenate([self.ratio, np.empty_like(self.ratio)])
+        self.idx[self.n] = arc
+        self.n += 1
+        return self.n - 1
 
 
 # ============================================================== planning
@@ -448,8 +491,7 @@ class Planner:
     def _candidate_arrays(self, candidates: Sequence[Candidate]) -> tuple[list[str], np.ndarray, np.ndarray]:
         ids = [c.agv_id for c in candidates]
         if len(set(ids)) != len(ids):
-            seen: set[str] = set()
-            dup = next(x for x in ids if x in seen or seen.add(x))  # type: ignore[func-returns-value]
+            dup = next(x for k, x in enumerate(ids) if x in ids[:k])
             raise ValueError(f"candidates: agv_id {dup!r} appears more than once")
         index = self.node_index
         try:
@@ -681,7 +723,7 @@ def reassign_choice(task_id: str, current: Any, best: Decision, margin: float, s
     for agv, cost in ((best.agv_id, best.cost_s), (best.runner_up_agv_id, best.runner_up_cost_s)):
         if agv is None or cost is None or agv == cur_agv or agv in held:
             continue
-        if cost <= threshold:
+        if cost < threshold:
             if commit:
                 state.record_switch(task_id, agv, now_s)
             return agv

@@ -2,7 +2,7 @@
 
 Builds ``grid:50x50``, a synthetic characterisation (heuristic x surface x 3 % noise: a
 stand-in for a commissioning run), 1,000 candidate AGVs on distinct random nodes whose
-condition factors are learned from reports (each AGV a random slowness 0.9-1.6 and 12
+condition factors are learned from reports (each AGV a random slowness 0.9-1.6 and 40
 reports on random arcs), then times ``Planner.choose`` over 200 random port-to-port
 tasks and prints median / p95 in ms. Also: ``CostModel.observe`` per report, the
 regret of refining the best 3 against refining all 1,000 on a few tasks, and one
@@ -21,7 +21,7 @@ from agvfleet.floor import ShopFloor, heuristic_time_s
 from agvfleet.planning import Candidate, CostModel, Planner
 
 
-def build(policy: str, rng: np.random.Generator, n_agvs: int = 1000, reports_per_agv: int = 12):
+def build(policy: str, rng: np.random.Generator, n_agvs: int = 1000, reports_per_agv: int = 40):
     floor = ShopFloor.builtin("grid:50x50")
     edges = list(floor.graph.edges(data=True))
     ch = {(u, v): heuristic_time_s(d["length"]) * d["surface"] * (1 + 0.03 * rng.standard_normal())
@@ -38,10 +38,14 @@ def build(policy: str, rng: np.random.Generator, n_agvs: int = 1000, reports_per
     for r in reports:
         costs.observe(*r)
     observe_us = (time.perf_counter() - t0) / len(reports) * 1e6
+    t0 = time.perf_counter()
+    for a, u, v, y in reports[: len(reports) // 4]:   # steady state: estimators exist
+        costs.observe(a, u, v, y)
+    observe_steady_us = (time.perf_counter() - t0) / (len(reports) // 4) * 1e6
     nodes = list(floor.graph.nodes)
     cands = [Candidate(a, nodes[i], float(rng.uniform(0, 30)))
              for a, i in zip(agvs, rng.choice(len(nodes), n_agvs, replace=False))]
-    return floor, costs, cands, observe_us
+    return floor, costs, cands, (observe_us, observe_steady_us)
 
 
 def random_tasks(floor: ShopFloor, rng: np.random.Generator, n: int) -> list[tuple[str, str]]:
@@ -65,17 +69,18 @@ def main() -> dict:
         med, p95 = float(np.median(times)), float(np.percentile(times, 95))
         print(f"{policy:9s} choose(): 1000 candidates, grid:50x50, 200 tasks: "
               f"median {med:.2f} ms, p95 {p95:.2f} ms, max {max(times):.2f} ms")
-        print(f"{policy:9s} observe(): {observe_us:.2f} us per report")
+        print(f"{policy:9s} observe(): {observe_us[0]:.2f} us per report (first reports: estimators "
+              f"created), {observe_us[1]:.2f} us in steady state")
         out[policy] = {"median_ms": med, "p95_ms": p95, "observe_us": observe_us}
         if policy == "estimated":
             full = Planner(floor, costs, refine=len(cands))
             regrets = []
-            for pickup, dropoff in tasks[:5]:
+            for pickup, dropoff in tasks[:10]:
                 fast = planner.choose(pickup, dropoff, cands, 10.0, 10.0)
                 exact = full.choose(pickup, dropoff, cands, 10.0, 10.0)
                 regrets.append(fast.cost_s - exact.cost_s)
-            print(f"{policy:9s} refine=3 vs refine=all on 5 tasks: regret max {max(regrets):.3f} s, "
-                  f"same AGV in {sum(r == 0 for r in regrets)}/5")
+            print(f"{policy:9s} refine=3 vs refine=all on 10 tasks: regret max {max(regrets):.3f} s, "
+                  f"same AGV in {sum(r == 0 for r in regrets)}/10")
             out[policy]["regret_max_s"] = max(regrets)
             batch = [(f"T{k}", p, d) for k, (p, d) in enumerate(tasks[:20])]
             t0 = time.perf_counter()

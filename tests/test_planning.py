@@ -446,3 +446,78 @@ def test_reassign_commit_and_determinism():
     assert run() == run() == ["B", "C", None, None]
     with pytest.raises(ValueError, match="max_switches"):
         ReassignState(max_switches=-1)
+
+
+def test_choose_refinement_overrules_estimate():
+    """An AGV's own fast estimate on the first arc beats what its (slow) factor suggests."""
+    floor = ShopFloor.builtin("grid:3x3")
+    rng = np.random.default_rng(8)
+    ch = characterise(floor, rng)
+    fast_arc = ("J0_0", "J0_1")
+    del ch[fast_arc]                      # uncharacterised: its reports do not move A's factor
+    costs = CostModel(floor, "estimated", characterisation=ch)
+    for _ in range(40):
+        costs.observe("A", "J2_0", "J2_1", 1.5 * ch[("J2_0", "J2_1")])
+    for _ in range(10):
+        costs.observe("A", *fast_arc, 0.3)
+    assert costs.factor("A") > 1.4 and costs.arc_cost_s("A", *fast_arc) == pytest.approx(0.3, rel=0.05)
+    planner = Planner(floor, costs, refine=2)
+    cands = [Candidate("B", "J0_2"), Candidate("A", "J0_0")]
+    fa, fb = costs.factor("A"), 1.0
+    base_pd = ch[("J0_1", "J0_2")]
+    assert fb * (ch[("J0_2", "J0_1")] + base_pd) < fa * (heuristic_time_s(50.0) + base_pd)   # B looks better
+    dec = planner.choose("J0_1", "J0_2", cands, 0.0, 0.0)
+    assert dec.agv_id == "A" and dec.runner_up_agv_id == "B"                                   # A is better
+    _check_choice(dec, _brute(planner, cands, "J0_1", "J0_2", 0.0, 0.0))
+
+
+def test_arc_aware_estimator_gets_each_arcs_length(paper_map):
+    ch = {arc: 2.0 for arc in paper_map.graph.edges}
+    costs = CostModel(paper_map, "estimated", estimator="euclidean", characterisation=ch)
+    for u, v in (("P9", "P12"), ("P24", "P5")):
+        costs.observe("A", u, v, 2.0)
+        assert costs.arc_cost_s("A", u, v) == pytest.approx(heuristic_time_s(paper_map.arc_length_cm(u, v)))
+
+
+def test_many_own_arcs_weights_vector(paper_map):
+    """agv_weights (used by every search) agrees with arc_cost_s arc by arc."""
+    floor = ShopFloor.builtin("grid:8x8")
+    rng = np.random.default_rng(9)
+    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng, skip=5))
+    drive_randomly(costs, floor, ["A", "B"], rng, n=400)     # > 16 own arcs: arrays grow
+    for agv in ("A", "B", "C"):
+        w = costs.agv_weights(agv)
+        assert w.tolist() == pytest.approx([costs.arc_cost_s(agv, u, v) for u, v in costs.arcs], rel=1e-12)
+
+
+def test_failed_report_leaves_no_trace_and_estimates_stay_positive(paper_map):
+    ch = {arc: 2.0 for arc in paper_map.graph.edges}
+    costs = CostModel(paper_map, "estimated", estimator="kf-trend",
+                      estimator_params={"q": 1.0, "q_slope": 1.0, "r": 1e-4}, characterisation=ch)
+    with pytest.raises(ValueError):
+        costs.observe("A", "P5", "P16", -1.0)
+    assert not costs.has_own_estimates("A") and costs.arc_cost_s("A", "P5", "P16") == 2.0
+    for y in (5.0, 3.0, 1.0, 0.2):       # a diving trend would extrapolate below zero
+        costs.observe("A", "P5", "P16", y)
+    assert costs.arc_cost_s("A", "P5", "P16") >= 0.1 * 2.0 * costs.factor("A") - 1e-12
+    assert np.all(costs.agv_weights("A") > 0)
+
+
+def test_soc_passed_to_estimators_that_advertise_it(paper_map, monkeypatch):
+    import agvfleet.estimators as estimators
+
+    class SocAware(estimators.KF):
+        uses_soc = True
+        seen: list = []
+
+        def update(self, y, soc=None):
+            SocAware.seen.append(soc)
+            super().update(y)
+
+    monkeypatch.setitem(estimators.REGISTRY, "test-soc", SocAware)
+    ch = {arc: 2.0 for arc in paper_map.graph.edges}
+    costs = CostModel(paper_map, "estimated", estimator="test-soc", characterisation=ch)
+    costs.observe("A", "P5", "P16", 2.0, soc=0.7)
+    assert SocAware.seen == [0.7]
+    with pytest.raises(ValueError, match="soc"):
+        costs.observe("A", "P5", "P16", 2.0)

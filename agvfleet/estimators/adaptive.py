@@ -185,6 +185,8 @@ class KFSoc(KFAdaptive):
         30 cm arc 516 uses ~1/2500 of the charge in :mod:`agvfleet.physics`). Other parameters as in :class:`KFAdaptive`.
     """
 
+    uses_soc = True  # the coordinator passes the reported SoC to update()
+
     __slots__ = ("soc_unit", "soc", "last_dt")
     name = "kf-soc"
 

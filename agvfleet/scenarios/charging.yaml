@@ -3,11 +3,11 @@
 # take over the remaining tasks.
 name: charging
 seed: 4
-until: 1800
+until: 7200
 floor:
   layout: paper-map
 fleet:
-  - {id: AGV1, at: P24, soc: 0.23}
+  - {id: AGV1, at: P24, soc: 0.205}
   - {id: AGV2, at: J2, soc: 0.9}
   - {id: AGV3, at: J3, soc: 0.85}
 tasks:

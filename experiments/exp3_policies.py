@@ -1,0 +1,261 @@
+"""Experiment III: does deciding on estimated costs beat deciding on Euclidean ones?
+
+Policies ``euclidean``, ``static`` and ``estimated`` (with several estimators) on the
+``paper-map`` floor and on a larger ``grid`` floor, with battery-mixed fleets, at
+least 30 replications per cell with independent seeds (numpy ``SeedSequence``).
+Replication *r* uses the same fleet, task stream and seed under every policy
+(common random numbers), so policy differences are also reported paired.
+
+Runs go through a ``concurrent.futures.Executor`` -- local processes by default; any
+executor with ``map`` (e.g. a Dask distributed client's ``get_executor()``) can be
+passed in.
+
+Writes ``exp3_policies.csv`` (floor, policy, estimator, replications, metric, mean,
+ci95_low, ci95_high), ``exp3_policies.md``, ``exp3_paired.csv`` (paired change
+against ``euclidean``), ``exp3_runs.csv`` (every run) and ``exp3_policies.png``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from concurrent.futures import Executor, ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from agvfleet.model import FleetModel
+from agvfleet.physics import Battery
+from agvfleet.scenario import parse_scenario
+from agvfleet.tables import write_table
+
+TITLE = "Experiment III - dispatching on estimated vs Euclidean costs"
+
+#: (policy, estimator) cells; the estimator only matters for ``estimated``.
+CELLS = [("euclidean", "kf"), ("static", "kf"), ("estimated", "kf"), ("estimated", "kf-trend"),
+         ("estimated", "kf-adaptive")]
+METRICS = ["mean_lead_time_s", "throughput_per_h", "wait_time_s", "conflicts", "reassignments", "failed_tasks"]
+
+#: floor -> fleet size, task rate per hour, simulated seconds
+FLOORS = {
+    "paper-map": {"layout": "paper-map", "agvs": 4, "rate_per_hour": 150.0, "until_s": 1800.0},
+    "grid:8x8": {"layout": "grid:8x8", "agvs": 12, "rate_per_hour": 420.0, "until_s": 1800.0},
+}
+#: the fleet's battery gauge levels are drawn uniformly from this range (battery-mixed)
+LEVEL_RANGE = (0.35, 1.0)
+
+FILES = {
+    "exp3_policies.csv": "per floor, policy and estimator: mean and 95% CI of each metric over the replications",
+    "exp3_policies.md": "the same as a table, with the paired comparison and the explanation",
+    "exp3_paired.csv": "paired change of each policy against euclidean (same seeds), mean and 95% CI, percent",
+    "exp3_runs.csv": "one row per run: floor, policy, estimator, replication, seed and every metric",
+    "exp3_policies.png": "mean task lead time and waiting time per policy with 95% CIs",
+}
+
+
+def replication_scenario(floor_name: str, replication_seed: np.random.SeedSequence, policy: str,
+                         estimator: str) -> dict:
+    """The scenario of one replication: fleet and task stream depend only on the seed."""
+    spec = FLOORS[floor_name]
+    rng = np.random.default_rng(_child(replication_seed, 0))
+    levels = rng.uniform(*LEVEL_RANGE, size=spec["agvs"])
+    wear = rng.uniform(0.0, 0.3, size=spec["agvs"])
+    seed = int(rng.integers(0, 2**31 - 1))
+    return {
+        "name": f"exp3-{floor_name.replace(':', '-')}",
+        "seed": seed,
+        "until": spec["until_s"],
+        "floor": {"layout": spec["layout"]},
+        "fleet": {"count": spec["agvs"], "soc": [0.0, 1.0]},  # replaced below by the drawn gauge levels
+        "tasks": {"generator": {"rate_per_hour": spec["rate_per_hour"], "until": spec["until_s"]}},
+        "coordinator": {"policy": policy, "estimator": estimator, "charge_below": 0.0},
+        "_levels": [float(x) for x in levels],
+        "_wear": [float(x) for x in wear],
+    }
+
+
+def _child(seq: np.random.SeedSequence, k: int) -> np.random.SeedSequence:
+    """The k-th child of ``seq``, without mutating it (``spawn`` would)."""
+    return np.random.SeedSequence(seq.entropy, spawn_key=tuple(seq.spawn_key) + (k,))
+
+
+def run_one(job: tuple[str, str, str, int, Any]) -> dict:
+    """One replication of one cell (a top-level function, so executors can pickle it)."""
+    floor_name, policy, estimator, replication, seed_seq = job
+    data = replication_scenario(floor_name, seed_seq, policy, estimator)
+    levels, wear = data.pop("_levels"), data.pop("_wear")
+    scenario = parse_scenario(data, source=f"<exp3 {floor_name} r{replication}>")
+    # the same start nodes for every policy: drawn by the scenario's own generator
+    start_rng = np.random.default_rng(_child(seed_seq, 1))
+    starts = [v.at for v in scenario.vehicles(start_rng)]
+    data["fleet"] = [{"id": f"AGV{i + 1}", "at": at, "soc": round(Battery.soc_at_level(level), 6),
+                      "tyre_wear": round(w, 4)} for i, (at, level, w) in enumerate(zip(starts, levels, wear))]
+    scenario = parse_scenario(data, source=f"<exp3 {floor_name} r{replication}>")
+    summary = FleetModel(scenario).run(progress=False).summary
+    return {
+        "floor": floor_name, "policy": policy, "estimator": estimator if policy == "estimated" else "",
+        "replication": replication, "seed": scenario.seed,
+        "mean_lead_time_s": summary["mean_lead_time_s"] if summary["mean_lead_time_s"] is not None else math.nan,
+        "throughput_per_h": summary["throughput_per_h"], "wait_time_s": summary["wait_time_s"],
+        "conflicts": summary["conflicts"], "reassignments": summary["reassignments"],
+        "failed_tasks": summary["tasks"]["failed"], "completed_tasks": summary["tasks"]["completed"],
+        "halts": summary["halts"], "deadlocks": summary["deadlocks"],
+    }
+
+
+def ci95(values: np.ndarray) -> tuple[float, float, float]:
+    """Mean and Student-t 95% confidence interval."""
+    values = np.asarray(values, dtype=float)
+    values = values[np.isfinite(values)]
+    n = len(values)
+    if n == 0:
+        return math.nan, math.nan, math.nan
+    mean = float(values.mean())
+    if n == 1:
+        return mean, math.nan, math.nan
+    half = float(stats.t.ppf(0.975, n - 1) * values.std(ddof=1) / math.sqrt(n))
+    return mean, mean - half, mean + half
+
+
+def run(out_dir: Path, full: bool = False, seed: int = 2016, executor: Executor | None = None,
+        replications: int | None = None, floors: list[str] | None = None,
+        cells: list[tuple[str, str]] | None = None) -> list[Path]:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    replications = replications or (100 if full else 30)
+    floors = floors or list(FLOORS)
+    cells = cells or CELLS
+    seeds = np.random.SeedSequence(seed).spawn(replications)
+    jobs = [(f, p, e, r, seeds[r]) for f in floors for (p, e) in cells for r in range(replications)]
+    own = executor is None
+    if own:
+        executor = ProcessPoolExecutor(max_workers=max(1, min(os.cpu_count() or 1, 4)))
+    try:
+        rows = list(_progress(executor.map(run_one, jobs, chunksize=4), len(jobs)))
+    finally:
+        if own:
+            executor.shutdown()
+    runs = pd.DataFrame(rows)
+    runs.to_csv(out_dir / "exp3_runs.csv", index=False, float_format="%.6f", lineterminator="\n")
+
+    table = []
+    for (floor_name, policy, estimator), group in runs.groupby(["floor", "policy", "estimator"], sort=False):
+        for metric in METRICS:
+            mean, low, high = ci95(group[metric].to_numpy())
+            table.append({"floor": floor_name, "policy": policy, "estimator": estimator,
+                          "replications": len(group), "metric": metric, "mean": mean, "ci95_low": low,
+                          "ci95_high": high})
+    table = pd.DataFrame(table)
+    table.to_csv(out_dir / "exp3_policies.csv", index=False, float_format="%.6f", lineterminator="\n")
+
+    paired = []
+    for floor_name, group in runs.groupby("floor", sort=False):
+        base = group[group.policy == "euclidean"].set_index("replication")
+        for (policy, estimator), cell in group.groupby(["policy", "estimator"], sort=False):
+            if policy == "euclidean":
+                continue
+            cell = cell.set_index("replication")
+            for metric in ("mean_lead_time_s", "wait_time_s", "throughput_per_h"):
+                change = 100.0 * (cell[metric] - base[metric]) / base[metric]
+                mean, low, high = ci95(change.to_numpy())
+                paired.append({"floor": floor_name, "policy": policy, "estimator": estimator, "metric": metric,
+                               "replications": int(change.notna().sum()), "change_pct": mean,
+                               "ci95_low": low, "ci95_high": high})
+    paired = pd.DataFrame(paired)
+    paired.to_csv(out_dir / "exp3_paired.csv", index=False, float_format="%.6f", lineterminator="\n")
+    _write_md(out_dir, table, paired, replications)
+    _figure(out_dir, table)
+    return [out_dir / name for name in FILES]
+
+
+def _label(policy: str, estimator: str) -> str:
+    return policy if policy != "estimated" else f"estimated/{estimator}"
+
+
+def _write_md(out_dir: Path, table: pd.DataFrame, paired: pd.DataFrame, replications: int) -> None:
+    lines = [f"# {TITLE}", "",
+             f"{replications} replications per cell; fleets' battery gauge levels uniform in "
+             f"{LEVEL_RANGE[0]:.2f}..{LEVEL_RANGE[1]:.2f}, tyre wear 0..0.3; the same seeds for every policy.", ""]
+    for floor_name, group in table.groupby("floor", sort=False):
+        spec = FLOORS[floor_name]
+        lines += [f"## {floor_name} ({spec['agvs']} AGVs, {spec['rate_per_hour']:.0f} tasks/h, "
+                  f"{spec['until_s']:.0f} s)", "",
+                  "| policy | " + " | ".join(METRICS) + " |", "|---|" + "---|" * len(METRICS)]
+        for (policy, estimator), cell in group.groupby(["policy", "estimator"], sort=False):
+            cells = []
+            for metric in METRICS:
+                r = cell[cell.metric == metric].iloc[0]
+                cells.append(f"{r['mean']:.2f} [{r.ci95_low:.2f}, {r.ci95_high:.2f}]")
+            lines.append(f"| {_label(policy, estimator)} | " + " | ".join(cells) + " |")
+        lines.append("")
+        sub = paired[paired.floor == floor_name]
+        if len(sub):
+            lines += ["Paired change against `euclidean` (percent, mean [95% CI]):", "",
+                      "| policy | lead time | waiting time | throughput |", "|---|---|---|---|"]
+            for (policy, estimator), cell in sub.groupby(["policy", "estimator"], sort=False):
+                vals = {r.metric: f"{r.change_pct:+.1f} [{r.ci95_low:+.1f}, {r.ci95_high:+.1f}]"
+                        for r in cell.itertuples()}
+                lines.append(f"| {_label(policy, estimator)} | {vals['mean_lead_time_s']} | "
+                             f"{vals['wait_time_s']} | {vals['throughput_per_h']} |")
+            lines.append("")
+    (out_dir / "exp3_policies.md").write_text("\n".join(lines) + "\n")
+
+
+def _figure(out_dir: Path, table: pd.DataFrame) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    floors = list(dict.fromkeys(table.floor))
+    fig, axes = plt.subplots(2, len(floors), figsize=(5.5 * len(floors), 7), squeeze=False)
+    for col, floor_name in enumerate(floors):
+        for row, metric in enumerate(("mean_lead_time_s", "wait_time_s")):
+            ax = axes[row][col]
+            sub = table[(table.floor == floor_name) & (table.metric == metric)]
+            labels = [_label(p, e) for p, e in zip(sub.policy, sub.estimator)]
+            x = np.arange(len(sub))
+            err = np.vstack([sub["mean"] - sub.ci95_low, sub.ci95_high - sub["mean"]])
+            colours = ["#999999" if p == "euclidean" else "#d08c2a" if p == "static" else "#2a6fd0"
+                       for p in sub.policy]
+            ax.bar(x, sub["mean"], yerr=err, capsize=4, color=colours)
+            ax.set_xticks(x, labels, rotation=25, ha="right", fontsize=8)
+            ax.set_title(f"{floor_name}: {metric.replace('_', ' ')}", fontsize=10)
+            ax.grid(axis="y", alpha=0.3)
+    fig.suptitle("Experiment III: policies, mean with 95% CI")
+    fig.tight_layout()
+    fig.savefig(out_dir / "exp3_policies.png", dpi=110)
+    plt.close(fig)
+
+
+def _progress(iterable, total: int):
+    if not sys.stderr.isatty():
+        return iterable
+    from tqdm import tqdm
+
+    return tqdm(iterable, total=total, desc="exp3 runs", file=sys.stderr)
+
+
+def summary(out_dir: Path) -> dict:
+    """The README section of Experiment III, read from the files :func:`run` wrote."""
+    out_dir = Path(out_dir)
+    for name in FILES:
+        if not (out_dir / name).is_file():
+            raise FileNotFoundError(f"{out_dir / name} (run `agvfleet experiment policies` first)")
+    paired = pd.read_csv(out_dir / "exp3_paired.csv", keep_default_na=False)
+    table = pd.read_csv(out_dir / "exp3_policies.csv", keep_default_na=False)
+    reps = int(table.replications.min())
+    lines = [f"{reps} replications per cell, common random numbers across policies. "
+             "Paired change of mean task lead time against `euclidean` (negative = faster):", "",
+             "| floor | policy | lead time change, % [95% CI] |", "|---|---|---|"]
+    for r in paired[paired.metric == "mean_lead_time_s"].itertuples():
+        lines.append(f"| {r.floor} | {_label(r.policy, r.estimator)} | "
+                     f"{float(r.change_pct):+.1f} [{float(r.ci95_low):+.1f}, {float(r.ci95_high):+.1f}] |")
+    lines += ["", "Full table with every metric: `exp3_policies.md`."]
+    return {"title": TITLE, "files": dict(FILES), "headline_md": "\n".join(lines),
+            "figures": ["exp3_policies.png"], "command": "agvfleet experiment policies --out results",
+            "order": 3}
