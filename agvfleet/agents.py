@@ -35,8 +35,8 @@ IDLE, TO_PICKUP, LOADING, TO_DROPOFF, UNLOADING = "idle", "to_pickup", "loading"
 TO_CHARGER, CHARGING, HALTED = "to_charger", "charging", "halted"
 STATES = (IDLE, TO_PICKUP, LOADING, TO_DROPOFF, UNLOADING, TO_CHARGER, CHARGING, HALTED)
 
-#: Payload fraction an AGV carries between pickup and dropoff.
-CARRIED_LOAD = 1.0
+#: Payload fraction (of the rated payload) an AGV carries between pickup and dropoff.
+CARRIED_LOAD = 0.5
 #: Seconds an AGV waits for a held node before it tries to re-plan around it.
 PATIENCE_S = 20.0
 #: Seconds until an operator tows a halted AGV off the floor (its nodes become free).
@@ -124,7 +124,8 @@ class AGV(mesa.Agent):
         super().__init__(model)
         self.agv_id = spec.id
         self.node: str | None = spec.at
-        self.vehicle = Vehicle(battery=Battery(soc=spec.soc), tyre_wear=spec.tyre_wear)
+        # a plant already running: drivetrains are warm (no cold-grease drag)
+        self.vehicle = Vehicle(battery=Battery(soc=spec.soc), tyre_wear=spec.tyre_wear, driven_s=math.inf)
         self.state = IDLE
         self.task: Task | None = None
         self.carrying = False

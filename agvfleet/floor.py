@@ -25,7 +25,7 @@ Built-in layouts
     ``(r + c)`` even is a port; interior nodes are junctions (their kind name stays
     ``junction`` but their id keeps the ``J`` prefix for all nodes). Floors too small
     to have two such ports make every non-charger node a port. Surfaces are set by
-    quadrant (1.0, 1.15, 1.3, 1.05 for NW, NE, SW, SE) so that costs vary by region.
+    quadrant (1.0, 1.05, 1.1, 0.95 for NW, NE, SW, SE) so that costs vary by region.
 
 Example
 -------
@@ -388,7 +388,7 @@ def grid_graph(rows: int, cols: int, spacing_cm: float = 50.0) -> nx.DiGraph:
     if sum(k == "port" for k in kinds.values()) < 2:
         kinds = {rc: ("charger" if rc in corners and len(corners) < len(kinds) - 1 else "port") for rc in kinds}
     mid_r, mid_c = (rows - 1) / 2, (cols - 1) / 2
-    quadrant_surface = {(False, False): 1.0, (False, True): 1.15, (True, False): 1.3, (True, True): 1.05}
+    quadrant_surface = {(False, False): 1.0, (False, True): 1.05, (True, False): 1.1, (True, True): 0.95}
     for (r, c), kind in kinds.items():
         g.add_node(f"J{r}_{c}", x=c * spacing_cm, y=r * spacing_cm, kind=kind)
     for r in range(rows):

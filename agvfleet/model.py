@@ -36,17 +36,15 @@ from agvfleet.traffic import Traffic
 HORIZON_AFTER_LAST_RELEASE_S = 24 * 3600.0
 
 
-def characterise(floor: ShopFloor, physics: Physics, rng: np.random.Generator, repeats: int = 3,
-                 warmup_arcs: int = 50) -> dict[tuple[str, str], float]:
+def characterise(floor: ShopFloor, physics: Physics, rng: np.random.Generator,
+                 repeats: int = 3) -> dict[tuple[str, str], float]:
     """One-time characterisation at full battery: the measured time of every arc.
 
     A warmed-up reference AGV (no tyre wear, empty) drives each arc ``repeats``
     times on a full battery; the mean of the *measured* (noisy) durations is the
     arc's static cost -- what the paper calls the realistic static cost.
     """
-    reference = Vehicle(battery=Battery(soc=1.0), tyre_wear=0.0)
-    for _ in range(warmup_arcs):
-        physics.drive(reference, 30.0, 1.0, rng)
+    reference = Vehicle(battery=Battery(soc=1.0), tyre_wear=0.0, driven_s=math.inf)
     costs = {}
     for u, v, d in floor.graph.edges(data=True):
         total = 0.0
@@ -120,7 +118,10 @@ class FleetModel(mesa.Model):
     # ---------------------------------------------------------------- run
     @property
     def finished(self) -> bool:
-        return self._done.triggered or (self.until_s is not None and self.env.now >= self.until_s)
+        """With ``until``: the clock reached it; without: every task has ended."""
+        if self.until_s is not None:
+            return self.env.now >= self.until_s
+        return self._done.triggered
 
     def step(self) -> None:
         """Advance the simpy clock by ``step_s`` (or to the end) and collect data."""
@@ -130,7 +131,8 @@ class FleetModel(mesa.Model):
         else:
             target = min(target, self.last_release_s + HORIZON_AFTER_LAST_RELEASE_S)
         if target > self.env.now:
-            self.env.run(until=self._done | self.env.timeout(target - self.env.now))
+            stop = self.env.timeout(target - self.env.now)
+            self.env.run(until=stop if self.until_s is not None else self._done | stop)
         self.datacollector.collect(self)
         if self.until_s is None and self.env.now >= self.last_release_s + HORIZON_AFTER_LAST_RELEASE_S:
             for task in self.tasks:
