@@ -37,8 +37,10 @@ STATES = (IDLE, TO_PICKUP, LOADING, TO_DROPOFF, UNLOADING, TO_CHARGER, CHARGING,
 
 #: Payload fraction (of the rated payload) an AGV carries between pickup and dropoff.
 CARRIED_LOAD = 0.5
-#: Seconds an AGV waits for a held node before it tries to re-plan around it.
+#: Seconds an AGV waits for a node held by a moving AGV before it looks for a detour.
 PATIENCE_S = 20.0
+#: ... and for a node where an idle AGV is parked (it was asked to move aside).
+PARKED_PATIENCE_S = 3.0
 #: Seconds until an operator tows a halted AGV off the floor (its nodes become free).
 TOW_S = 120.0
 #: Charge until this SoC, then go back to work.
@@ -130,6 +132,8 @@ class AGV(mesa.Agent):
         self.task: Task | None = None
         self.carrying = False
         self.charger: str | None = None
+        self.route: tuple[str, ...] = ()  # nodes still ahead on the current plan
+        self.next_leg: tuple[str, ...] = ()  # the planned pickup -> dropoff leg, while going to pick up
         self.nudged_by: str | None = None
         self.wait_s = 0.0
         self.traversals = 0
@@ -186,6 +190,12 @@ class AGV(mesa.Agent):
             coordinator.agv_idle(self)
             if self.task is not None:
                 continue
+            bay = self.model.free_bay(self.node)
+            if bay is not None:  # park off the port, where it blocks no one
+                self.model.traffic.acquire(self, bay)
+                self.model.record_event("park", self, self.node, f"to bay {bay}")
+                yield from self._traverse(self.node, bay, None)
+                continue
             reason = yield self._wake
             self._wake = model.env.event()
             if reason == "nudge" and self.task is None and self.state == IDLE:
@@ -195,7 +205,9 @@ class AGV(mesa.Agent):
         env = self.model.env
         coordinator = self.model.coordinator
         self.state = TO_PICKUP
+        self.next_leg = tuple(coordinator.plan(self, task.pickup, task.dropoff, set()))
         arrived = yield from self._drive_to(task.pickup, task)
+        self.next_leg = ()
         if not arrived:
             return
         self.state = LOADING
@@ -251,9 +263,11 @@ class AGV(mesa.Agent):
             path = coordinator.plan(self, self.node, goal, avoid)
             avoid = set()
             replan = False
-            for nxt in path[1:]:
+            for k, nxt in enumerate(path[1:], start=2):
+                self.route = tuple(path[k - 1:])
                 if task is not None and self.task is not task:
                     self.state = IDLE
+                    self.route = ()
                     return False
                 request = traffic.acquire(self, nxt)
                 wait_s = 0.0
@@ -274,6 +288,7 @@ class AGV(mesa.Agent):
                     return False
             if replan:
                 continue
+        self.route = ()
         if task is not None and self.task is not task:
             self.state = IDLE
             return False
@@ -295,9 +310,11 @@ class AGV(mesa.Agent):
                     return "backoff"
                 if chosen is not None:
                     chosen.backoff()
+            holder = traffic.holder.get(node)
+            parked = holder is not None and holder.state == IDLE and holder.task is None
             self._waiting = True
             try:
-                yield request | env.timeout(PATIENCE_S)
+                yield request | env.timeout(PARKED_PATIENCE_S if parked else PATIENCE_S)
             except simpy.Interrupt:
                 self._waiting = False
                 traffic.cancel(self, node)

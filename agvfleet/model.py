@@ -87,6 +87,14 @@ class FleetModel(mesa.Model):
         self.records = RunRecords()
         self.arc_data = {(u, v): (d["length"], d["surface"]) for u, v, d in self.floor.graph.edges(data=True)}
         self.traffic = _traffic(self)
+        graph = self.floor.graph
+        self._bays: dict[str, list[str]] = {}
+        for n, d in graph.nodes(data=True):
+            neighbours = set(graph.successors(n)) | set(graph.predecessors(n))
+            if d["kind"] == "junction" and len(neighbours) == 1:
+                (port,) = neighbours
+                if graph.nodes[port]["kind"] == "port" and graph.has_edge(port, n) and graph.has_edge(n, port):
+                    self._bays.setdefault(port, []).append(n)
         commissioning_rng = self.rng.spawn(1)[0]
         self.characterisation = characterise(self.floor, self.physics, commissioning_rng)
         self.coordinator = Coordinator(self, self.config, self.characterisation)
@@ -191,23 +199,37 @@ class FleetModel(mesa.Model):
 
     # ------------------------------------------------------------ traffic
     def free_neighbour(self, node: str, avoid_node: str | None = None, avoid_agv: str | None = None) -> str | None:
-        """A free successor of ``node`` to step aside to: junctions first, then the rest."""
+        """A free successor of ``node`` to step aside to, where it blocks least.
+
+        Never the requester's node or a node on its route ahead; prefers junctions over
+        ports and chargers (work places), then nodes with fewer arcs (fewer paths run
+        through a bay), then the node id (deterministic).
+        """
         holder = self.traffic.holder
+        graph = self.floor.graph
         requester = self.agvs.get(avoid_agv) if avoid_agv else None
         banned = {avoid_node}
-        if requester is not None and requester.node is not None:
+        if requester is not None:
             banned.add(requester.node)
+            banned.update(requester.route)
+            banned.update(requester.next_leg)
         best = None
-        for succ in self.floor.graph.successors(node):
-            if succ in holder or succ in banned:
+        for succ in graph.successors(node):
+            if succ in holder or succ in banned or self.traffic.queues.get(succ):
                 continue
-            if self.traffic.queues.get(succ):
-                continue
-            kind = self.floor.graph.nodes[succ]["kind"]
-            rank = 0 if kind == "junction" else 1
-            if best is None or rank < best[0]:
-                best = (rank, succ)
-        return None if best is None else best[1]
+            rank = (graph.nodes[succ]["kind"] != "junction", graph.out_degree(succ), succ)
+            if best is None or rank < best:
+                best = rank
+        return None if best is None else best[2]
+
+    def free_bay(self, node: str) -> str | None:
+        """A free parking bay next to a port: a junction whose only neighbour is ``node``."""
+        if node is None or self.floor.graph.nodes[node]["kind"] != "port":
+            return None
+        for bay in self._bays.get(node, ()):
+            if bay not in self.traffic.holder:
+                return bay
+        return None
 
     def resolve_deadlock(self, cycle: list[AGV]) -> AGV | None:
         """Record a wait-for cycle; pick the AGV of it that backs off (one with a free neighbour)."""

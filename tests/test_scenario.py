@@ -84,7 +84,7 @@ def test_agv6_swap_paths_cross_at_one_junction():
     g2.remove_node("X1")
     assert nx.has_path(g2, "P4", "H4")
     vehicles = {v.id: v for v in s.vehicles(rng())}
-    assert vehicles["AGV6"].at == "P4" and vehicles["AGV6"].soc < 0.5 < vehicles["AGV7"].soc
+    assert vehicles["AGV6"].at == "B6" and vehicles["AGV6"].soc < 0.5 < vehicles["AGV7"].soc
     assert vehicles["AGV3"].at == "W2"
     tasks = {t.id: t for t in s.tasks(rng())}
     key = tasks["T1"]

@@ -1,18 +1,21 @@
-# The paper's introductory example (Fig. "example"): AGV6 must carry a load from port
-# P4 to port H4. At full battery its best path is PATH#1 (P4-K1-X1-K2-H4), which crosses
-# AGV3's PATH#3 (W2-X1-J1) at junction X1. After earlier tasks AGV6 is drained and
-# slow: it would hold X1 while AGV3 needs it. With on-line estimates the coordinator
-# gives T1 to the nearby, full AGV7 instead (from P3, over P4 and then PATH#1 or the
-# detour PATH#2 P4-K3-K4-H4), which also avoids the conflict with AGV3.
+# The paper's introductory example (Fig. "example"): a load must go from port P4 to
+# port H4. At full battery the best path is PATH#1 (P4-K1-X1-K2-H4), which crosses
+# AGV3's PATH#3 (W2-X1-J1) at junction X1.
 #
-# Warm-up tasks (pinned) let the estimators learn AGV6's slowness on PATH#1 arcs and
-# AGV7's speed on PATH#2 before T1 and AGV3's task W2 -> J1 are released together.
-# SoC values and release times are starting points: the NiMH plateau is flat, so the
-# drained AGV must sit near the knee of the discharge curve to be clearly slower.
+# AGV6 waits in the bay B6 beside P4 -- the nearest AGV -- but its battery is drained
+# (SoC 0.06: the knee of the NiMH curve, about 2.3x slower than a full AGV). Its warm-up
+# tasks over PATH#1 let the coordinator's estimators learn that. AGV7, full, waits at P3,
+# 90 cm further away; its warm-ups run over PATH#2 (P3-K3-K4-H4).
+#
+# At t = 180 s T1 (P4 -> H4, unpinned) is released; at 190 s AGV3's pinned T3 (W2 -> J1).
+#   --policy euclidean : T1 goes to AGV6 (nearest). Slow on PATH#1, it holds X1 when AGV3
+#                        needs it, so AGV3 waits, and T1 ends late.
+#   --policy estimated : T1 goes to AGV7 (estimated completion earlier despite the longer
+#                        approach); it clears X1 quickly, AGV3 barely waits, T1 ends earlier.
 #
 #        P3 --- K3 ----------- K4
 #        |    /                  \
-#        P4 - K1 ---- X1 ---- K2 - H4        PATH#1: P4 K1 X1 K2 H4
+#  B6 -- P4 - K1 ---- X1 ---- K2 - H4        PATH#1: P4 K1 X1 K2 H4
 #                     |                       PATH#2: P4 K3 K4 H4
 #              J1 ----+ (above), W2 (below)   PATH#3: W2 X1 J1
 name: agv6-swap
@@ -30,6 +33,7 @@ floor:
     - {id: K2, x: 150, y: 60, kind: junction}
     - {id: K3, x: 50, y: 150, kind: junction}
     - {id: K4, x: 160, y: 150, kind: junction}
+    - {id: B6, x: -30, y: 60, kind: junction}   # a parking bay beside P4
   arcs:
     # PATH#1 (200 cm)
     - {from: P4, to: K1, region: path1}
@@ -46,9 +50,10 @@ floor:
     # AGV7's home port next to P4
     - {from: P3, to: P4}
     - {from: P3, to: K3}
+    - {from: P4, to: B6}
 fleet:
-  - {id: AGV6, at: P4, soc: 0.35}
-  - {id: AGV7, at: P3, soc: 0.95}
+  - {id: AGV6, at: B6, soc: 0.06}
+  - {id: AGV7, at: P3, soc: 1.0}
   - {id: AGV3, at: W2, soc: 0.9}
 tasks:
   # AGV6 shuttles PATH#1 and ends back at P4
@@ -61,7 +66,7 @@ tasks:
   - {id: W7-2, pickup: H4, dropoff: P3, release: 135, agv: AGV7}
   # the key moment: T1 (unpinned) and AGV3's crossing task at the same time
   - {id: T1, pickup: P4, dropoff: H4, release: 180}
-  - {id: T3, pickup: W2, dropoff: J1, release: 182, agv: AGV3}
+  - {id: T3, pickup: W2, dropoff: J1, release: 190, agv: AGV3}
 coordinator:
   policy: estimated
   estimator: kf
