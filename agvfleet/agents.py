@@ -43,11 +43,13 @@ PATIENCE_S = 20.0
 PARKED_PATIENCE_S = 3.0
 #: Seconds until an operator tows a halted AGV off the floor (its nodes become free).
 TOW_S = 120.0
+#: Seconds an operator needs to lift a boxed-in AGV to the nearest free node.
+LIFT_S = 60.0
 #: Charge until this SoC, then go back to work.
 CHARGE_TO = 0.95
 
 
-@dataclass
+@dataclass(eq=False)  # identity semantics: a task is one object, compared by identity
 class Task:
     """A transport task: carry a load from ``pickup`` to ``dropoff`` (node ids)."""
 
@@ -64,6 +66,7 @@ class Task:
     reason: str = ""
     cost_s: float = math.inf  # estimated completion (duration from the decision), s
     decided_s: float = 0.0
+    leg_base_s: float | None = None  # base-cost pickup -> dropoff time (for quick re-checks)
 
     @property
     def loaded(self) -> bool:
@@ -72,10 +75,6 @@ class Task:
     @property
     def ended(self) -> bool:
         return self.status in ("completed", "failed")
-
-
-class Backoff(Exception):
-    """Raised inside an AGV's wait when the deadlock resolver tells it to back off."""
 
 
 class Port(mesa.Agent):
@@ -94,18 +93,24 @@ class Port(mesa.Agent):
         self.node = node
         self.load_s = load_s
         self.unload_s = unload_s
-        self.queue: list[Task] = []  # released tasks waiting here for pickup
-        self.loads = 0
+        self.queue: dict[str, Task] = {}  # released tasks waiting here for pickup, by id
+        self.loaded_ids: list[str] = []  # every load handed out, in order
         self.unloads = 0
 
+    @property
+    def loads(self) -> int:
+        return len(self.loaded_ids)
+
     def release(self, task: Task) -> None:
-        self.queue.append(task)
+        self.queue[task.task_id] = task
+
+    def withdraw(self, task: Task) -> None:
+        self.queue.pop(task.task_id, None)
 
     def load(self, task: Task) -> float:
         """Hand the load of ``task`` to an AGV; returns the service time (s)."""
-        if task in self.queue:
-            self.queue.remove(task)
-        self.loads += 1
+        self.queue.pop(task.task_id, None)
+        self.loaded_ids.append(task.task_id)
         return self.load_s
 
     def unload(self, task: Task) -> float:
@@ -128,17 +133,20 @@ class AGV(mesa.Agent):
         self.node: str | None = spec.at
         # a plant already running: drivetrains are warm (no cold-grease drag)
         self.vehicle = Vehicle(battery=Battery(soc=spec.soc), tyre_wear=spec.tyre_wear, driven_s=math.inf)
+        self.reported_soc = spec.soc  # what the L1 knows of the battery: the last report
         self.state = IDLE
         self.task: Task | None = None
         self.carrying = False
         self.charger: str | None = None
-        self.route: tuple[str, ...] = ()  # nodes still ahead on the current plan
+        self._path: list[str] = []  # the current plan and how far along it the AGV is
+        self._path_i = 0
         self.next_leg: tuple[str, ...] = ()  # the planned pickup -> dropoff leg, while going to pick up
         self.nudged_by: str | None = None
+        self.lift_to: str | None = None
         self.wait_s = 0.0
         self.traversals = 0
-        self._wake: simpy.Event = model.env.event()
-        self._waiting = False
+        self._wake: simpy.Event | None = None  # set only while the AGV waits, idle
+        self._waiting = False  # True only while it waits for a node
         if model.traffic.acquire(self, spec.at) is not None:
             raise ValueError(f"fleet: two AGVs start on node {spec.at}")
         self.process = model.env.process(self._run())
@@ -152,69 +160,97 @@ class AGV(mesa.Agent):
     def level(self) -> float:
         return self.vehicle.battery.level
 
+    @property
+    def route(self) -> list[str]:
+        """Nodes still ahead on the current plan."""
+        return self._path[self._path_i:]
+
+    @property
+    def parked(self) -> bool:
+        return self.state == IDLE and self.task is None and self._wake is not None
+
     def __str__(self) -> str:
         return self.agv_id
 
     # ----------------------------------------------------------- commands
     def wake(self, reason: str = "assign") -> None:
-        """Wake an idle AGV (a new task, a nudge, a free charger)."""
-        if not self._wake.triggered:
+        """Wake an AGV that waits idle (a new task, a nudge, a free charger, a lift)."""
+        if self._wake is not None and not self._wake.triggered:
             self._wake.succeed(reason)
 
     def nudge(self, requester: "AGV") -> None:
         """Another AGV needs the node this one is parked on."""
-        if self.state == IDLE and self.task is None:
+        if self.parked:
             self.nudged_by = requester.agv_id
             self.wake("nudge")
 
-    def backoff(self) -> None:
-        """Leave a deadlock: give up the node this AGV is waiting for and step aside."""
+    def interrupt_wait(self, cause: tuple) -> bool:
+        """Tell an AGV waiting for a node to back off or be lifted; False if it is not waiting."""
         if self._waiting and self.process.is_alive:
-            self.process.interrupt("backoff")
+            self._waiting = False
+            self.process.interrupt(cause)
+            return True
+        return False
 
     # ------------------------------------------------------------ process
     def _run(self) -> Generator:
         model = self.model
         coordinator = model.coordinator
+        env = model.env
         while True:
             if self.state == HALTED:
                 return
+            if self.lift_to is not None:
+                yield from self._lifted()
+                continue
             if self.task is not None:
                 yield from self._serve(self.task)
                 continue
+            waiting_for_charger = False
             if coordinator.needs_charge(self):
                 charger = coordinator.reserve_charger(self)
                 if charger is not None:
                     yield from self._charge(charger)
                     continue
+                waiting_for_charger = True
             coordinator.agv_idle(self)
-            if self.task is not None:
+            if self.task is not None or self.lift_to is not None:
                 continue
-            bay = self.model.free_bay(self.node)
+            bay = model.free_bay(self.node)
             if bay is not None:  # park off the port, where it blocks no one
-                self.model.traffic.acquire(self, bay)
-                self.model.record_event("park", self, self.node, f"to bay {bay}")
+                model.traffic.acquire(self, bay)
+                model.record_event("park", self, self.node, f"to bay {bay}")
                 yield from self._traverse(self.node, bay, None)
                 continue
-            reason = yield self._wake
-            self._wake = model.env.event()
-            if reason == "nudge" and self.task is None and self.state == IDLE:
-                yield from self._move_aside()
+            self._wake = env.event()
+            if waiting_for_charger:  # look again now and then: a charger may have freed
+                reason = yield self._wake | env.timeout(PATIENCE_S)
+                reason = next(iter(reason.values()), None)
+            else:
+                reason = yield self._wake
+            self._wake = None
+            if reason == "nudge" and self.task is None and self.lift_to is None:
+                requester = model.agvs.get(self.nudged_by)
+                self.nudged_by = None
+                if requester is not None and model.traffic.waiting_for.get(requester) == self.node:
+                    yield from self._step_aside(avoid_agv=requester.agv_id)
 
     def _serve(self, task: Task) -> Generator:
+        """Carry ``task`` out from wherever it stands (resumes after a lift)."""
         env = self.model.env
         coordinator = self.model.coordinator
-        self.state = TO_PICKUP
-        self.next_leg = tuple(coordinator.plan(self, task.pickup, task.dropoff, set()))
-        arrived = yield from self._drive_to(task.pickup, task)
-        self.next_leg = ()
-        if not arrived:
-            return
-        self.state = LOADING
-        coordinator.loading_started(self, task)
-        yield env.timeout(self.model.ports[task.pickup].load(task))
-        coordinator.task_loaded(self, task)
-        self.carrying = True
+        if not task.loaded:
+            self.state = TO_PICKUP
+            self.next_leg = tuple(coordinator.plan(self, task.pickup, task.dropoff, set()))
+            arrived = yield from self._drive_to(task.pickup, task)
+            self.next_leg = ()
+            if not arrived:
+                return
+            self.state = LOADING
+            coordinator.loading_started(self, task)
+            yield env.timeout(self.model.ports[task.pickup].load(task))
+            coordinator.task_loaded(self, task)
+            self.carrying = True
         self.state = TO_DROPOFF
         arrived = yield from self._drive_to(task.dropoff, task)
         if not arrived:
@@ -231,6 +267,9 @@ class AGV(mesa.Agent):
         self.state = TO_CHARGER
         arrived = yield from self._drive_to(charger, None)
         if not arrived:
+            if self.state != HALTED:
+                self.state = IDLE
+                self.model.coordinator.release_charger(self, charger)
             return
         self.state = CHARGING
         battery = self.vehicle.battery
@@ -238,107 +277,143 @@ class AGV(mesa.Agent):
         duration = max(0.0, (CHARGE_TO - battery.soc) / battery.charge_rate_per_s)
         self.model.record_event("charge_start", self, charger, f"soc={battery.soc:.4f}")
         yield env.timeout(duration)
-        battery.charge(duration)
+        battery.charge(duration)  # the charger itself (L0) stops at CHARGE_TO
+        self.reported_soc = battery.soc
         self.model.coordinator.costs.reset_condition(self.agv_id)  # its old slowness is gone
         self.model.record_event("charge_end", self, charger, f"soc={battery.soc:.4f} after {env.now - start:.1f} s")
         self.state = IDLE
         self.model.coordinator.release_charger(self, charger)
 
-    def _move_aside(self) -> Generator:
-        """Step off the node another AGV asked for."""
-        requester, self.nudged_by = self.nudged_by, None
-        yield from self._step_aside(avoid_agv=requester)
-
     def _drive_to(self, goal: str, task: Task | None) -> Generator:
         """Drive arc by arc to ``goal`` on the path the L1 plans.
 
         Returns True on arrival; False when the task was taken away (the AGV stops at
-        its next node and becomes free) or when the AGV halted.
+        its next node and becomes free), when it was lifted off by an operator, or when
+        it halted.
         """
         coordinator = self.model.coordinator
         traffic = self.model.traffic
-        env = self.model.env
         avoid: set[str] = set()
-        while self.node != goal:
-            path = coordinator.plan(self, self.node, goal, avoid)
-            avoid = set()
-            replan = False
-            for k, nxt in enumerate(path[1:], start=2):
-                self.route = tuple(path[k - 1:])
-                if task is not None and self.task is not task:
-                    self.state = IDLE
-                    self.route = ()
-                    return False
-                request = traffic.acquire(self, nxt)
-                wait_s = 0.0
-                if request is not None:
-                    t0 = env.now
-                    outcome = yield from self._wait_for(request, nxt)
-                    wait_s = env.now - t0
-                    self.wait_s += wait_s
-                    if self.state == HALTED:
+        carried_wait_s = 0.0  # waits of attempts that ended in a detour or a back-off
+        try:
+            while self.node != goal:
+                self._path = coordinator.plan(self, self.node, goal, avoid)
+                self._path_i = 1
+                avoid = set()
+                while self._path_i < len(self._path):
+                    nxt = self._path[self._path_i]
+                    if task is not None and self.task is not task:
+                        self.state = IDLE
                         return False
-                    if outcome != "granted":
-                        if outcome == "replan":
-                            avoid = {nxt}
-                        replan = True
-                        break
-                ok = yield from self._traverse(self.node, nxt, task, wait_s)
-                if not ok:
-                    return False
-            if replan:
-                continue
-        self.route = ()
-        if task is not None and self.task is not task:
-            self.state = IDLE
-            return False
-        return True
+                    request = traffic.acquire(self, nxt)
+                    if request is not None:
+                        outcome, waited = yield from self._wait_for(request, nxt, task)
+                        carried_wait_s += waited
+                        if self.state == HALTED:
+                            return False
+                        if outcome == "dropped" or outcome == "lifted":
+                            if outcome == "dropped":
+                                self.state = IDLE
+                            return False
+                        if outcome != "granted":
+                            avoid = {nxt}  # re-plan, around the node if there is a way
+                            break
+                    ok = yield from self._traverse(self.node, nxt, task, carried_wait_s)
+                    carried_wait_s = 0.0
+                    if not ok:
+                        return False
+                    self._path_i += 1
+            if task is not None and self.task is not task:
+                self.state = IDLE
+                return False
+            return True
+        finally:
+            self._path, self._path_i = [], 0
 
-    def _wait_for(self, request: simpy.Event, node: str) -> Generator:
-        """Wait for a held node: 'granted', 'replan' (patience ran out and a detour
-        exists), or 'backoff' (stepped aside to break a deadlock)."""
+    def _wait_for(self, request: simpy.Event, node: str, task: Task | None) -> Generator:
+        """Wait for a held node. Returns (outcome, seconds waited); outcome is 'granted',
+        'replan' (patience ran out and a detour exists), 'backoff' (stepped aside to
+        break a deadlock), 'lifted' (an operator moved it) or 'dropped' (its task was
+        taken away meanwhile)."""
         model = self.model
         traffic = model.traffic
         env = model.env
+        waited = 0.0
         while True:
+            if task is not None and self.task is not task:
+                traffic.cancel(self, node)
+                return "dropped", waited
             cycle = traffic.cycle_from(self)
             if cycle is not None:
-                chosen = model.resolve_deadlock(cycle)
+                chosen, target, how = model.resolve_deadlock(cycle)
                 if chosen is self:
                     traffic.cancel(self, node)
-                    yield from self._step_aside(avoid_node=node, why="backoff")
-                    return "backoff"
+                    outcome = yield from self._leave(how, target, node)
+                    return outcome, waited
                 if chosen is not None:
-                    chosen.backoff()
+                    chosen.interrupt_wait((how, target))
             holder = traffic.holder.get(node)
-            parked = holder is not None and holder.state == IDLE and holder.task is None
+            parked = holder is not None and holder.parked
             self._waiting = True
+            t0 = env.now
             try:
                 yield request | env.timeout(PARKED_PATIENCE_S if parked else PATIENCE_S)
-            except simpy.Interrupt:
+            except simpy.Interrupt as stop:
                 self._waiting = False
+                waited += env.now - t0
                 traffic.cancel(self, node)
-                yield from self._step_aside(avoid_node=node, why="backoff")
-                return "backoff"
+                how, target = stop.cause
+                if how == "drop":
+                    return "dropped", waited
+                outcome = yield from self._leave(how, target, node)
+                return outcome, waited
             self._waiting = False
+            waited += env.now - t0
             if request.triggered:
-                return "granted"
+                return "granted", waited
             holder = traffic.holder.get(node)
-            if holder is not None:
-                holder.nudge(self)
+            if holder is not None and holder.parked:
+                if model.free_neighbour(holder.node, avoid_agv=self.agv_id) is not None:
+                    holder.nudge(self)
+                elif not model.coordinator.has_detour(self, node):
+                    model.lift(holder, avoid_agv=self)  # boxed in: an operator moves it
             if model.coordinator.has_detour(self, node):
                 traffic.cancel(self, node)
-                return "replan"
+                return "replan", waited
 
-    def _step_aside(self, avoid_node: str | None = None, avoid_agv: str | None = None,
-                    why: str = "move_aside") -> Generator:
+    def _leave(self, how: str, target: str | None, waited_node: str) -> Generator:
+        """Back off to ``target`` (a free neighbour) or be lifted there by an operator."""
+        if how == "lift":
+            self.lift_to = target
+            yield from self._lifted()
+            return "lifted"
+        if target is None or not self.model.traffic.is_free(target):
+            target = self.model.free_neighbour(self.node, avoid_node=waited_node)
+        if target is not None:
+            self.model.traffic.acquire(self, target)
+            self.model.record_event("backoff", self, self.node, f"to {target}")
+            yield from self._traverse(self.node, target, self.task)
+        return "backoff"
+
+    def _lifted(self) -> Generator:
+        """An operator carries this AGV to ``lift_to`` (reserved for it) to clear a jam."""
+        target, self.lift_to = self.lift_to, None
+        model = self.model
+        model.traffic.acquire(self, target)  # reserved by the model; a no-op then
+        model.record_event("lift", self, self.node, f"operator moves it to {target}")
+        model.traffic.release(self, self.node)
+        self.node = None
+        yield model.env.timeout(LIFT_S)
+        self.node = target
+
+    def _step_aside(self, avoid_node: str | None = None, avoid_agv: str | None = None) -> Generator:
         """Drive to a free neighbour (not a port if possible); False if none or halted."""
         model = self.model
         target = model.free_neighbour(self.node, avoid_node=avoid_node, avoid_agv=avoid_agv)
         if target is None:
             return False
         model.traffic.acquire(self, target)
-        model.record_event(why, self, self.node, f"to {target}" + (f" for {avoid_agv}" if avoid_agv else ""))
+        model.record_event("move_aside", self, self.node, f"to {target}" + (f" for {avoid_agv}" if avoid_agv else ""))
         ok = yield from self._traverse(self.node, target, self.task)
         return ok
 
@@ -351,6 +426,7 @@ class AGV(mesa.Agent):
         drive = model.physics.drive(self.vehicle, length_cm, surface, model.rng,
                                     load=CARRIED_LOAD if self.carrying else 0.0)
         yield env.timeout(drive.duration_s)
+        self.wait_s += wait_s
         if not drive.completed:
             model.record_traversal(self, u, v, start, drive, math.nan, wait_s, task, False)
             self._halt(u, v)
@@ -358,7 +434,9 @@ class AGV(mesa.Agent):
         model.traffic.release(self, u)
         self.node = v
         self.traversals += 1
-        predicted_s = model.coordinator.report(self, u, v, drive)
+        self.reported_soc = drive.soc_end
+        # L0.1 report: the arc, the observed time, the battery -- never the true cost
+        predicted_s = model.coordinator.report(self, u, v, drive.duration_s, drive.soc_start)
         model.record_traversal(self, u, v, start, drive, predicted_s, wait_s, task, True)
         return True
 
@@ -405,9 +483,10 @@ class Coordinator(mesa.Agent):
         self.has_chargers = bool(model.floor.chargers)
 
     # ---------------------------------------------------------------- L0.1 in
-    def report(self, agv: AGV, u: str, v: str, drive) -> float:
-        """An AGV's report after an arc; returns the prediction the L1 had for it."""
-        predicted = self.costs.observe(agv.agv_id, u, v, drive.duration_s, drive.soc_start)
+    def report(self, agv: AGV, u: str, v: str, observed_s: float, soc_start: float) -> float:
+        """An AGV's L0.1 report after an arc (observed time, SoC at its start);
+        returns the prediction the L1 had for that traversal."""
+        predicted = self.costs.observe(agv.agv_id, u, v, observed_s, soc_start)
         task = agv.task
         if task is not None and self.idle and task.task_id in self.unloaded:
             factor = self.costs.factor(agv.agv_id)
@@ -418,10 +497,11 @@ class Coordinator(mesa.Agent):
         return predicted
 
     # -------------------------------------------------------------- tasks
-    def release(self, task: Task) -> None:
+    def release(self, task: Task, dispatch: bool = True) -> None:
         self.model.ports[task.pickup].release(task)
         self.pending.append(task)
-        self.dispatch()
+        if dispatch:
+            self.dispatch()
 
     def available(self, agv: AGV) -> bool:
         return agv.state == IDLE and agv.task is None and not (self.has_chargers and self.needs_charge(agv))
@@ -470,8 +550,8 @@ class Coordinator(mesa.Agent):
                     candidates = [c for c in candidates if c.agv_id != agv.agv_id]
         else:
             still.extend(unpinned)
-        order = {id(t): k for k, t in enumerate(self.pending)}
-        self.pending = sorted(still, key=lambda t: order[id(t)])
+        keep = set(still)
+        self.pending = [t for t in self.pending if t in keep]
         if self.pending:
             self.model.check_starvation(now)
 
@@ -487,6 +567,10 @@ class Coordinator(mesa.Agent):
         self.idle.pop(agv.agv_id, None)
         if task.pinned_agv is None:
             self.unloaded[task.task_id] = task
+            if kind == "assign":
+                holders = self.reassign_state.holders.get(task.task_id)
+                if holders is not None and holders[-1] != agv.agv_id:
+                    holders.append(agv.agv_id)  # a task back from a halted AGV: never hand it back there
         self._factor_at_check[agv.agv_id] = self.costs.factor(agv.agv_id)
         self.model.record_assignment(now, task, agv.agv_id, previous.agv_id if previous else None, kind, decision)
         agv.wake("assign")
@@ -509,6 +593,7 @@ class Coordinator(mesa.Agent):
         new_cost = best.cost_s if best.agv_id == switch_to else best.runner_up_cost_s
         decision = Decision(switch_to, new_cost, current.agv_id, current_cost)
         current.task = None  # the displaced AGV stops at its next node and becomes free
+        current.interrupt_wait(("drop", None))
         self.reassignments += 1
         self._assign(task, new, decision, "reassign", current)
 
@@ -529,16 +614,32 @@ class Coordinator(mesa.Agent):
         """An AGV has nothing to do: give it work, or let it take over a slow AGV's task."""
         self.idle[agv.agv_id] = agv
         self.dispatch()
-        if agv.task is None and self.unloaded and self.available(agv):
-            for task in list(self.unloaded.values()):
-                holder = self.model.agvs[task.agv_id]
-                if holder is not agv and holder.task is task:
-                    self._recheck(task, holder, [agv])
-                    if agv.task is not None:
-                        break
+        if agv.task is not None or not self.unloaded or not self.available(agv):
+            return
+        # one search from the idle AGV bounds its completion of every re-assignable task;
+        # only tasks it could win by more than the margin get an exact re-check.
+        now = self.model.env.now
+        handling = self.config.load_s + self.config.unload_s
+        reach = self.planner.base_from(agv.node)
+        factor = self.costs.factor(agv.agv_id)
+        index = self.planner.node_index
+        keep = 1.0 - self.config.reassign_margin
+        for task in list(self.unloaded.values()):
+            holder = self.model.agvs[task.agv_id]
+            if holder is agv or holder.task is not task or holder.node is None:
+                continue
+            if task.leg_base_s is None:
+                task.leg_base_s = self.planner.base_leg(task.pickup, task.dropoff)
+            bound = factor * (reach[index[task.pickup]] + task.leg_base_s) + handling
+            remaining = task.cost_s - (now - task.decided_s)
+            if bound < keep * remaining * 1.5:  # 1.5: slack, the holder may be slower than believed
+                self._recheck(task, holder, [agv])
+                if agv.task is not None:
+                    break
 
     def agv_halted(self, agv: AGV, task: Task | None) -> None:
         self.idle.pop(agv.agv_id, None)
+        self.charge_waiters.pop(agv.agv_id, None)
         if task is not None and not task.ended:
             self.unloaded.pop(task.task_id, None)
             # the operator returns a load that was on board to its pickup port
@@ -546,6 +647,7 @@ class Coordinator(mesa.Agent):
             task.agv_id = None
             task.pickup_s = None
             self.model.record_event("task_returned", agv, task.pickup, task.task_id)
+            self.model.ports[task.pickup].release(task)
             self.pending.append(task)
             self.pending.sort(key=lambda t: (t.release_s, t.task_id))
         if agv.charger is not None:
@@ -584,7 +686,8 @@ class Coordinator(mesa.Agent):
 
     # ------------------------------------------------------------- charging
     def needs_charge(self, agv: AGV) -> bool:
-        return self.has_chargers and agv.vehicle.battery.soc < self.config.charge_below
+        """Below ``charge_below`` by the AGV's last report (the L1 does not read batteries)."""
+        return self.has_chargers and agv.reported_soc < self.config.charge_below
 
     def reserve_charger(self, agv: AGV) -> str | None:
         """The nearest free charger for ``agv`` (reserved), or None (then it waits for one)."""
@@ -613,5 +716,4 @@ class Coordinator(mesa.Agent):
         self.charger_holder.pop(charger, None)
         agv.charger = None
         for waiter in list(self.charge_waiters.values()):
-            waiter.wake("charger")
-            break
+            waiter.wake("charger")  # each looks again; one wins the charger

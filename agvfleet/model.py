@@ -23,7 +23,7 @@ import mesa
 import numpy as np
 import simpy
 
-from agvfleet.agents import AGV, HALTED, IDLE, Coordinator, Port, Task
+from agvfleet.agents import AGV, Coordinator, Port, Task
 from agvfleet.floor import ShopFloor
 from agvfleet.physics import Battery, Physics, Vehicle
 from agvfleet.records import (ASSIGNMENT_COLUMNS, EVENT_COLUMNS, TASK_COLUMNS, TRAVERSAL_COLUMNS, RunRecords,
@@ -108,6 +108,8 @@ class FleetModel(mesa.Model):
         self._ended = 0
         self._released = 0
         self._done = self.env.event()
+        if not self.tasks:
+            self._done.succeed()
         self.last_release_s = max((t.release_s for t in self.tasks), default=0.0)
         self.halts = 0
         self.env.process(self._releaser())
@@ -146,6 +148,7 @@ class FleetModel(mesa.Model):
             for task in self.tasks:
                 if not task.ended:
                     self.fail_task(task, "not served by the horizon")
+            self.running = False
         if self.finished:
             self.running = False
 
@@ -164,14 +167,23 @@ class FleetModel(mesa.Model):
 
     # ------------------------------------------------------------- events
     def _releaser(self):
-        for task in sorted(self.tasks, key=lambda t: (t.release_s, t.task_id)):
-            if task.release_s > self.env.now:
-                yield self.env.timeout(task.release_s - self.env.now)
-            self._released += 1
-            if task.pinned_agv is not None and task.pinned_agv not in self.agvs:
-                self.fail_task(task, f"pinned to unknown AGV {task.pinned_agv}")
-                continue
-            self.coordinator.release(task)
+        """Release tasks at their times; tasks released together are dispatched together
+        (so that batch assignment sees them all)."""
+        queue = sorted(self.tasks, key=lambda t: (t.release_s, t.task_id))
+        k = 0
+        while k < len(queue):
+            release_s = queue[k].release_s
+            if release_s > self.env.now:
+                yield self.env.timeout(release_s - self.env.now)
+            while k < len(queue) and queue[k].release_s == release_s:
+                task = queue[k]
+                k += 1
+                self._released += 1
+                if task.pinned_agv is not None and task.pinned_agv not in self.agvs:
+                    self.fail_task(task, f"pinned to unknown AGV {task.pinned_agv}")
+                    continue
+                self.coordinator.release(task, dispatch=False)
+            self.coordinator.dispatch()
             self.check_starvation(self.env.now)
 
     def task_ended(self, task: Task) -> None:
@@ -187,12 +199,13 @@ class FleetModel(mesa.Model):
         task.reason = reason
         if task in self.coordinator.pending:
             self.coordinator.pending.remove(task)
+        self.ports[task.pickup].withdraw(task)
         self.record_event("task_failed", None, task.pickup, f"{task.task_id}: {reason}")
         self.task_ended(task)
 
     def check_starvation(self, now: float) -> None:
         """Fail pending tasks that no AGV can ever serve (every AGV halted)."""
-        if any(a.state != HALTED for a in self.agvs.values()):
+        if self.halts < len(self.agvs):  # halts counts each AGV once: it never restarts
             return
         for task in list(self.coordinator.pending):
             self.fail_task(task, "no operational AGV left")
@@ -231,13 +244,73 @@ class FleetModel(mesa.Model):
                 return bay
         return None
 
-    def resolve_deadlock(self, cycle: list[AGV]) -> AGV | None:
-        """Record a wait-for cycle; pick the AGV of it that backs off (one with a free neighbour)."""
-        self.traffic.record_deadlock(cycle)
-        self.record_event("deadlock", None, "", " ".join(a.agv_id for a in cycle))
-        for agv in sorted(cycle, key=lambda a: a.agv_id):
-            if self.free_neighbour(agv.node, avoid_node=self.traffic.waiting_for.get(agv)) is not None:
-                return agv
+    def resolve_deadlock(self, cycle: list[AGV]) -> tuple[AGV | None, str | None, str | None]:
+        """Record a wait-for cycle and pick how to break it: (agv, target node, how).
+
+        ``how`` is "backoff" -- the first AGV of the cycle (by id) with a free neighbour
+        off its partner's route steps there -- or, when none has one, "lift": an
+        operator carries one AGV of the cycle to the nearest free node (reserved here).
+        """
+        traffic = self.traffic
+        if traffic.record_deadlock(cycle):
+            self.record_event("deadlock", None, "", " ".join(a.agv_id for a in cycle))
+        members = sorted(cycle, key=lambda a: a.agv_id)
+        for agv in members:
+            waited = traffic.waiting_for.get(agv)
+            partner = traffic.holder.get(waited) if waited is not None else None
+            target = self.free_neighbour(agv.node, avoid_node=waited,
+                                         avoid_agv=partner.agv_id if partner is not None else None)
+            if target is not None:
+                return agv, target, "backoff"
+        agv = next((a for a in members if not a.carrying), members[0])
+        banned = set()
+        for other in members:
+            banned.update(other.route)
+            banned.add(other.node)
+        target = self.nearest_free_node(agv.node, banned)
+        if target is None:
+            return None, None, None
+        traffic.acquire(agv, target)
+        return agv, target, "lift"
+
+    def lift(self, agv: AGV, avoid_agv: AGV | None = None) -> bool:
+        """An operator carries a boxed-in idle AGV to the nearest free node; False if none."""
+        if agv.lift_to is not None:
+            return True
+        banned = {agv.node}
+        if avoid_agv is not None:
+            banned.update(avoid_agv.route)
+            banned.update(avoid_agv.next_leg)
+            banned.add(avoid_agv.node)
+        target = self.nearest_free_node(agv.node, banned)
+        if target is None:
+            return False
+        self.traffic.acquire(agv, target)
+        agv.lift_to = target
+        self.coordinator.idle.pop(agv.agv_id, None)
+        agv.wake("lift")
+        return True
+
+    def nearest_free_node(self, node: str, banned: set[str]) -> str | None:
+        """The closest (in arcs, either direction) free node not in ``banned``: junctions first."""
+        graph = self.floor.graph
+        holder, queues = self.traffic.holder, self.traffic.queues
+        seen = {node}
+        frontier = [node]
+        while frontier:
+            found = []
+            nxt_frontier = []
+            for n in frontier:
+                for m in sorted(set(graph.successors(n)) | set(graph.predecessors(n))):
+                    if m in seen:
+                        continue
+                    seen.add(m)
+                    nxt_frontier.append(m)
+                    if m not in holder and m not in banned and not queues.get(m):
+                        found.append((graph.nodes[m]["kind"] != "junction", m))
+            if found:
+                return min(found)[1]
+            frontier = nxt_frontier
         return None
 
     # ------------------------------------------------------------ records
@@ -319,8 +392,7 @@ def run_scenario(scenario: Scenario, out_dir=None, **overrides) -> RunResult:
 
 def _traffic(model: FleetModel) -> Traffic:
     def on_blocked(holder: AGV, node: str, requester: AGV) -> None:
-        if holder.state == IDLE and holder.task is None:
-            holder.nudge(requester)
+        holder.nudge(requester)  # only a parked AGV moves aside
 
     return Traffic(model.env, on_blocked=on_blocked)
 

@@ -475,6 +475,14 @@ class Planner:
         out.reverse()
         return out
 
+    def base_from(self, node: str) -> np.ndarray:
+        """Base-cost travel time (s) from ``node`` to every node (indexed like ``node_index``)."""
+        return dijkstra(self._fwd, directed=True, indices=self._node("node", node))
+
+    def base_leg(self, src: str, dst: str) -> float:
+        """Base-cost travel time (s) of the cheapest path ``src -> dst`` (inf if unreachable)."""
+        return float(self.base_from(src)[self._node("dst", dst)])
+
     def completion_s(self, agv_id: str, node: str, pickup: str, dropoff: str, ready_in_s: float,
                      load_s: float, unload_s: float) -> float:
         """Believed time (s from now) for this AGV, free at ``node`` in ``ready_in_s``, to finish the task.

@@ -53,6 +53,7 @@ class Traffic:
         self.on_blocked = on_blocked
         self.conflicts = 0
         self.deadlocks: list[tuple[float, tuple]] = []
+        self._open_cycles: set[frozenset] = set()  # recorded, not yet broken
 
     # ------------------------------------------------------------------ core
     def is_free(self, node: str) -> bool:
@@ -81,6 +82,7 @@ class Traffic:
         """Withdraw a pending request (or give the node back if it was just granted)."""
         if self.waiting_for.get(agv) == node:
             del self.waiting_for[agv]
+            self._close_cycles(agv)
         queue = self.queues.get(node)
         if queue:
             for item in queue:
@@ -103,6 +105,7 @@ class Traffic:
             self.holder[node] = nxt
             if self.waiting_for.get(nxt) == node:
                 del self.waiting_for[nxt]
+                self._close_cycles(nxt)
             event.succeed(node)
             break
 
@@ -124,5 +127,15 @@ class Traffic:
                 return None
             seen.append(current)
 
-    def record_deadlock(self, cycle: list[Any], key: Callable[[Any], str] = str) -> None:
+    def record_deadlock(self, cycle: list[Any], key: Callable[[Any], str] = str) -> bool:
+        """Record a wait-for cycle once per episode; True if it is a new one."""
+        members = frozenset(cycle)
+        if members in self._open_cycles:
+            return False
+        self._open_cycles.add(members)
         self.deadlocks.append((self.env.now, tuple(key(a) for a in cycle)))
+        return True
+
+    def _close_cycles(self, agv: Any) -> None:
+        if self._open_cycles:
+            self._open_cycles = {c for c in self._open_cycles if agv not in c}

@@ -14,31 +14,36 @@ from agvfleet.scenario import load_builtin, parse_scenario
 
 
 def occupancy(result, fleet_start: dict[str, str]) -> dict[str, list[tuple[float, float, str]]]:
-    """Node -> [(from_s, to_s, agv)] reconstructed from the traversal records.
+    """Node -> [(from_s, to_s, agv)] reconstructed from the traversal and lift records.
 
     An AGV holds the node it drives to from the start of that drive, and the node it
-    leaves until it has arrived at the next one (block signalling).
+    leaves until it has arrived at the next one (block signalling). An operator's lift
+    frees the AGV's node at once and holds the target from then on.
     """
     spans = defaultdict(list)
-    trav = result.traversals.sort_values(["agv_id", "end_s"], kind="stable")
-    for agv, rows in trav.groupby("agv_id", sort=True):
-        node, since = fleet_start[agv], 0.0
-        for r in rows.itertuples(index=False):
-            drive_start = r.end_s - r.observed_s
-            assert r._3 == node, f"{agv} left {r._3} but was on {node}"
-            if r.completed:
+    moves = defaultdict(list)  # agv -> (time, order, kind, from, to, row)
+    for r in result.traversals.itertuples(index=False):
+        moves[r.agv_id].append((r.end_s - r.observed_s, 1, "drive", r._3, r.to, r))
+    lifts = result.events[result.events.kind == "lift"]
+    for r in lifts.itertuples(index=False):
+        moves[r.agv_id].append((r.time_s, 0, "lift", r.node, r.detail.rsplit(" ", 1)[-1], r))
+    for agv, start in fleet_start.items():
+        node, since = start, 0.0
+        for t, _, kind, frm, to, r in sorted(moves[agv], key=lambda m: (m[0], m[1])):
+            assert frm == node, f"{agv} left {frm} at {t:.3f} but was on {node}"
+            if kind == "lift":
+                spans[node].append((since, t, agv))
+                node, since = to, t
+            elif r.completed:
                 spans[node].append((since, r.end_s, agv))
-                node, since = r.to, drive_start
+                node, since = to, t
             else:  # halted mid-arc: holds both ends until towed away
                 spans[node].append((since, r.end_s + TOW_S, agv))
-                spans[r.to].append((drive_start, r.end_s + TOW_S, agv))
+                spans[to].append((t, r.end_s + TOW_S, agv))
                 node = None
                 break
         if node is not None:
             spans[node].append((since, float("inf"), agv))
-    for agv in fleet_start:
-        if agv not in set(trav["agv_id"]):
-            spans[fleet_start[agv]].append((0.0, float("inf"), agv))
     return spans
 
 

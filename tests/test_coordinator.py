@@ -1,0 +1,539 @@
+"""The L1 coordinator's assignment and re-assignment, end to end (issue #5).
+
+Every scenario here is small and hand-made so that the decision it exercises is
+forced by the geometry (arc counts, a drained battery), not by luck: the paper's
+AGV#6/AGV#7 example, a drained AGV beside the pickup, an AGV that becomes idle at
+the pickup while another one is still on its way, the re-assignment margin, pinned
+tasks, batch assignment, and invariants (no task lost or served twice) on seeded
+random grids.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import pandas as pd
+import pytest
+
+from agvfleet.agents import IDLE, LOADING, TO_PICKUP, UNLOADING
+from agvfleet.model import FleetModel
+from agvfleet.physics import Battery
+from agvfleet.scenario import load_builtin, parse_scenario
+
+EPS = 1e-9
+
+
+# ------------------------------------------------------------------ helpers
+def _run(scenario, **overrides):
+    model = FleetModel(scenario, **overrides)
+    return model, model.run(progress=False)
+
+
+def _rows(result, task_id: str) -> pd.DataFrame:
+    """The assignment rows of one task, in decision order."""
+    a = result.assignments
+    return a[a.task_id == task_id].reset_index(drop=True)
+
+
+def _task(result, task_id: str):
+    t = result.tasks
+    return t[t.task_id == task_id].iloc[0]
+
+
+def _tagged(result, agv_id: str, task_id: str) -> pd.DataFrame:
+    """Traversals ``agv_id`` drove for ``task_id``, with the drive start (after any wait)."""
+    tr = result.traversals
+    rows = tr[(tr.agv_id == agv_id) & (tr.task_id == task_id)].copy()
+    rows["drive_start_s"] = rows.end_s - rows.observed_s
+    return rows
+
+
+def _scenario(name: str, nodes, arcs, fleet, tasks, seed: int = 1, until=None, **coordinator):
+    data = {"name": name, "seed": seed, "floor": {"nodes": nodes, "arcs": arcs}, "fleet": fleet,
+            "tasks": tasks, "coordinator": coordinator}
+    if until is not None:
+        data["until"] = until
+    return parse_scenario(data, f"{name}.test")
+
+
+def _node(node_id: str, x: float, y: float, kind: str = "junction") -> dict:
+    return {"id": node_id, "x": x, "y": y, "kind": kind}
+
+
+def _arcs(*pairs: str) -> list[dict]:
+    return [{"from": p.split("-")[0], "to": p.split("-")[1]} for p in pairs]
+
+
+#: The NiMH knee: a drained AGV is markedly slower (about 1.8x on a plain floor).
+DRAINED_SOC = 0.05
+
+
+def test_drained_soc_is_on_the_knee():
+    # the premise of the drained-AGV scenarios: 0.05 is well below the plateau's gauge level
+    assert Battery.level_at(DRAINED_SOC) < 0.5 * Battery.level_at(1.0)
+    assert Battery.level_at(DRAINED_SOC) < Battery.level_at(0.3) - 0.05
+
+
+# ====================================================== 1. the paper's example
+@lru_cache(maxsize=None)
+def agv6_swap(policy: str):
+    return _run(load_builtin("agv6-swap"), policy=policy)
+
+
+def test_agv6_swap_euclidean_t1_to_nearest_drained_agv6_and_agv3_waits():
+    _, res = agv6_swap("euclidean")
+    rows = _rows(res, "T1")
+    assert list(rows.kind) == ["assign"], "T1 must be assigned once and never re-assigned"
+    assert rows.agv_id[0] == "AGV6"
+    assert rows.runner_up_agv_id[0] == "AGV7" and rows.cost_s[0] < rows.runner_up_cost_s[0]
+    t1 = _task(res, "T1")
+    assert t1.status == "completed" and t1.agv_id == "AGV6"
+    assert res.summary["agvs"]["AGV3"]["wait_s"] > 0.0  # AGV3 waits at X1 for the slow AGV6
+    assert _tagged(res, "AGV7", "T1").empty
+
+
+def test_agv6_swap_estimated_t1_to_agv7_agv3_waits_less_t1_earlier():
+    _, eu = agv6_swap("euclidean")
+    _, es = agv6_swap("estimated")
+    rows = _rows(es, "T1")
+    assert list(rows.kind) == ["assign"]
+    row = rows.iloc[0]
+    assert row.agv_id == "AGV7"
+    assert row.runner_up_agv_id not in ("", "AGV7")
+    assert math.isfinite(row.runner_up_cost_s) and row.cost_s < row.runner_up_cost_s
+    t1 = _task(es, "T1")
+    assert t1.status == "completed" and t1.agv_id == "AGV7"
+    assert _tagged(es, "AGV6", "T1").empty, "AGV6 must not move for T1"
+    assert es.summary["agvs"]["AGV3"]["wait_s"] < eu.summary["agvs"]["AGV3"]["wait_s"]
+    lead = {name: _task(r, "T1").dropoff_s - _task(r, "T1").release_s for name, r in (("eu", eu), ("es", es))}
+    assert lead["es"] < lead["eu"]
+
+
+def test_agv6_swap_pinned_warm_ups_stay_with_their_agv():
+    for policy in ("euclidean", "estimated"):
+        _, res = agv6_swap(policy)
+        a = res.assignments
+        assert (a.kind == "assign").all()
+        pinned = {"W6-1": "AGV6", "W6-2": "AGV6", "W6-3": "AGV6", "W6-4": "AGV6", "W7-1": "AGV7",
+                  "W7-2": "AGV7", "T3": "AGV3"}
+        for task_id, agv in pinned.items():
+            assert list(_rows(res, task_id).agv_id) == [agv]
+            assert _task(res, task_id).agv_id == agv
+
+
+# ================================= 2. a drained AGV beside the pickup, a full one further
+def drained_scenario(warm_up: bool):
+    """D (drained) waits at WD, one arc from the pickup P; F (full) at JF, two arcs away.
+
+    With ``warm_up``, D first shuttles WD <-> VD (pinned, away from P) so that the
+    coordinator sees its slowness; T (P -> Q) is released at 120 s, once D is back at WD.
+
+        VD -- WD -- P -- Q
+                    |
+                    K
+                    |
+                    JF
+    """
+    nodes = [_node("VD", -100, 0, "port"), _node("WD", 0, 0, "port"), _node("P", 100, 0, "port"),
+             _node("Q", 200, 0, "port"), _node("K", 100, 100), _node("JF", 100, 200)]
+    arcs = _arcs("VD-WD", "WD-P", "P-Q", "P-K", "K-JF")
+    tasks = []
+    if warm_up:
+        legs = [("WD", "VD"), ("VD", "WD")] * 2
+        tasks = [{"id": f"W{i}", "pickup": a, "dropoff": b, "release": 0, "agv": "D"}
+                 for i, (a, b) in enumerate(legs, start=1)]
+    tasks.append({"id": "T", "pickup": "P", "dropoff": "Q", "release": 120})
+    fleet = [{"id": "D", "at": "WD", "soc": DRAINED_SOC}, {"id": "F", "at": "JF", "soc": 1.0}]
+    return _scenario("drained", nodes, arcs, fleet, tasks, policy="estimated")
+
+
+def test_drained_agv_nearer_is_chosen_under_euclidean():
+    _, res = _run(drained_scenario(warm_up=True), policy="euclidean")
+    rows = _rows(res, "T")
+    assert list(rows.kind) == ["assign"] and rows.agv_id[0] == "D"
+    assert rows.runner_up_agv_id[0] == "F" and rows.cost_s[0] < rows.runner_up_cost_s[0]
+    assert _task(res, "T").agv_id == "D" and _task(res, "T").status == "completed"
+
+
+def test_drained_agv_passed_over_under_estimated_once_observed():
+    model, res = _run(drained_scenario(warm_up=True))
+    _, eu = _run(drained_scenario(warm_up=True), policy="euclidean")
+    assert all(_task(res, f"W{i}").status == "completed" for i in range(1, 5))
+    assert _task(res, "W4").dropoff_s < 120.0, "warm-ups must be over before T is released"
+    rows = _rows(res, "T")
+    assert list(rows.kind) == ["assign"]
+    assert rows.agv_id[0] == "F"
+    assert rows.runner_up_agv_id[0] == "D" and rows.cost_s[0] < rows.runner_up_cost_s[0]
+    t = _task(res, "T")
+    assert t.agv_id == "F" and t.status == "completed"
+    assert _tagged(res, "D", "T").empty
+    assert model.coordinator.costs.factor("D") > 1.5  # the slowness the warm-ups revealed
+    # and passing it over pays: T ends earlier than with the drained AGV
+    assert t.dropoff_s - t.release_s < _task(eu, "T").dropoff_s - _task(eu, "T").release_s
+
+
+def test_drained_agv_not_passed_over_before_any_observation():
+    """Without warm-ups nothing is known about D yet (factor 1): the nearer AGV wins."""
+    model, res = _run(drained_scenario(warm_up=False))
+    rows = _rows(res, "T")
+    assert rows.kind[0] == "assign" and rows.agv_id[0] == "D"
+    assert rows.runner_up_agv_id[0] == "F"
+    ch = model.characterisation
+    cfg = model.config
+    # the decision was made on the bare characterisation: D's factor was still 1
+    expected = ch["WD", "P"] + cfg.load_s + ch["P", "Q"] + cfg.unload_s
+    assert rows.cost_s[0] == pytest.approx(expected, rel=1e-9)
+    expected_f = ch["JF", "K"] + ch["K", "P"] + cfg.load_s + ch["P", "Q"] + cfg.unload_s
+    assert rows.runner_up_cost_s[0] == pytest.approx(expected_f, rel=1e-9)
+    assert _task(res, "T").agv_id == "D" and _task(res, "T").status == "completed"
+
+
+def slow_on_the_way(policy: str):
+    """D (drained) is four arcs from the pickup P, F (full) one long 500 cm arc away.
+
+    On the characterisation D is a little nearer, so it gets T; its first report shows
+    how slow it is, and from then on F (idle) is clearly better.
+
+        JD - K0 - K1 - K2 - P - Q
+                            |
+                            JF  (500 cm)
+    """
+    nodes = [_node("JD", -400, 0), _node("K0", -300, 0), _node("K1", -200, 0), _node("K2", -100, 0),
+             _node("P", 0, 0, "port"), _node("Q", 100, 0, "port"), _node("JF", 0, 500)]
+    arcs = _arcs("JD-K0", "K0-K1", "K1-K2", "K2-P", "P-Q", "JF-P")
+    fleet = [{"id": "D", "at": "JD", "soc": DRAINED_SOC}, {"id": "F", "at": "JF", "soc": 1.0}]
+    tasks = [{"id": "T", "pickup": "P", "dropoff": "Q", "release": 1}]
+    return _scenario("slow-on-the-way", nodes, arcs, fleet, tasks, seed=4, policy=policy)
+
+
+def test_slowness_reported_on_the_way_moves_the_task():
+    _, res = _run(slow_on_the_way("estimated"))
+    rows = _rows(res, "T")
+    assert list(rows.kind) == ["assign", "reassign"]
+    assert list(rows.agv_id) == ["D", "F"] and rows.previous_agv_id[1] == "D"
+    # the re-assignment row compares F with D's cost at that moment (runner-up = the old holder)
+    assert rows.runner_up_agv_id[1] == "D"
+    assert rows.cost_s[1] < (1 - 0.10) * rows.runner_up_cost_s[1]
+    d_drives = _tagged(res, "D", "T")
+    # triggered by D's own report: the switch happens at the end of one of D's arcs, the first one
+    assert rows.time_s[1] == pytest.approx(d_drives.end_s.min())
+    assert len(d_drives) == 1 and (d_drives.drive_start_s < rows.time_s[1]).all()
+    t = _task(res, "T")
+    assert t.agv_id == "F" and t.status == "completed"
+    assert res.summary["agvs"]["D"]["state"] == IDLE and res.summary["reassignments"] == 1
+    # under euclidean nothing is learned, so nothing moves, and T ends later
+    _, eu = _run(slow_on_the_way("euclidean"))
+    assert list(_rows(eu, "T").kind) == ["assign"] and _task(eu, "T").agv_id == "D"
+    assert t.dropoff_s < _task(eu, "T").dropoff_s
+
+
+# ======================================== 3-5. take-over, margin, pinned tasks
+def takeover(policy: str = "euclidean", margin: float = 0.10, pin: bool = False):
+    """T (P -> Q) goes to A, the only idle AGV, four arcs from P; B is busy with its
+    pinned B1 (R -> P), which ends at T's pickup. T2 (S -> U, behind A) comes later.
+
+        S
+        |
+        JA - J1 - J2 - J3 - P - Q
+        |                   |
+        U                   R
+    """
+    nodes = [_node("S", 0, 100, "port"), _node("U", 0, -100, "port"), _node("JA", 0, 0), _node("J1", 100, 0),
+             _node("J2", 200, 0), _node("J3", 300, 0), _node("P", 400, 0, "port"), _node("Q", 500, 0, "port"),
+             _node("R", 400, 100, "port")]
+    arcs = _arcs("S-JA", "U-JA", "JA-J1", "J1-J2", "J2-J3", "J3-P", "P-Q", "R-P")
+    t = {"id": "T", "pickup": "P", "dropoff": "Q", "release": 1}
+    if pin:
+        t["agv"] = "A"
+    tasks = [{"id": "B1", "pickup": "R", "dropoff": "P", "release": 0, "agv": "B"}, t,
+             {"id": "T2", "pickup": "S", "dropoff": "U", "release": 60}]
+    fleet = [{"id": "A", "at": "JA", "soc": 1.0}, {"id": "B", "at": "R", "soc": 1.0}]
+    return _scenario("takeover", nodes, arcs, fleet, tasks, seed=2, policy=policy, reassign_margin=margin)
+
+
+@lru_cache(maxsize=None)
+def takeover_run(policy: str = "euclidean", margin: float = 0.10, pin: bool = False):
+    return _run(takeover(policy, margin, pin))
+
+
+@pytest.mark.parametrize("policy", ["euclidean", "estimated"])
+def test_idle_agv_at_pickup_takes_over_from_agv_on_its_way(policy):
+    model, res = takeover_run(policy)
+    rows = _rows(res, "T")
+    assert list(rows.kind) == ["assign", "reassign"]
+    assert list(rows.agv_id) == ["A", "B"] and rows.previous_agv_id[1] == "A"
+    b1 = _task(res, "B1")
+    # the take-over happens the moment B becomes idle at P
+    assert rows.time_s[1] == pytest.approx(b1.dropoff_s)
+    assert rows.runner_up_agv_id[1] == "A" and rows.cost_s[1] < (1 - 0.10) * rows.runner_up_cost_s[1]
+    t = _task(res, "T")
+    assert t.status == "completed" and t.agv_id == "B"
+    assert t.pickup_s > rows.time_s[1]
+    # A finishes the arc it is on, stops at that node and never reaches the pickup for T
+    a_drives = _tagged(res, "A", "T")
+    assert (a_drives.drive_start_s < rows.time_s[1]).all()
+    assert (a_drives.end_s > rows.time_s[1]).sum() == 1
+    stop = a_drives.sort_values("end_s").iloc[-1].to
+    assert stop == "J2" and "P" not in set(a_drives.to)
+    # A is free again: the next task, released behind it, is its
+    t2 = _task(res, "T2")
+    assert t2.agv_id == "A" and t2.status == "completed"
+    assert list(_rows(res, "T2").kind) == ["assign"]
+    assert res.summary["reassignments"] == 1
+    assert model.ports["P"].loads == 1 and model.ports["Q"].unloads == 1  # T loaded once, delivered once
+
+
+def test_margin_095_blocks_the_takeover():
+    model, res = takeover_run("euclidean", 0.95)
+    rows = _rows(res, "T")
+    assert list(rows.kind) == ["assign"] and rows.agv_id[0] == "A"
+    t = _task(res, "T")
+    assert t.agv_id == "A" and t.status == "completed"
+    assert res.summary["reassignments"] == 0 and (res.assignments.kind == "assign").all()
+    assert model.ports["P"].loads == 1
+
+
+@pytest.mark.parametrize("policy", ["euclidean", "estimated"])
+def test_margin_threshold_is_the_relative_gain(policy):
+    """B is better than A by a fraction g; a margin just under g switches, just over g does not."""
+    _, res = takeover_run(policy)
+    row = _rows(res, "T").iloc[1]
+    gain = 1.0 - row.cost_s / row.runner_up_cost_s
+    assert 0.2 < gain < 0.9
+    _, below = takeover_run(policy, round(gain - 0.02, 6))
+    _, above = takeover_run(policy, round(gain + 0.02, 6))
+    assert list(_rows(below, "T").kind) == ["assign", "reassign"]
+    assert _task(below, "T").agv_id == "B"
+    assert list(_rows(above, "T").kind) == ["assign"]
+    assert _task(above, "T").agv_id == "A" and _task(above, "T").status == "completed"
+
+
+@pytest.mark.parametrize("policy", ["euclidean", "estimated"])
+def test_pinned_task_is_never_moved(policy):
+    # the same situation in which the unpinned T moves to B (see the take-over test)
+    _, free = takeover_run(policy)
+    assert "reassign" in set(_rows(free, "T").kind)
+    model, res = takeover_run(policy, pin=True)
+    rows = _rows(res, "T")
+    assert list(rows.kind) == ["assign"] and rows.agv_id[0] == "A"
+    t = _task(res, "T")
+    assert t.agv_id == "A" and t.status == "completed"
+    assert (res.assignments.kind == "assign").all() and res.summary["reassignments"] == 0
+    assert _tagged(res, "B", "T").empty
+    # and B was idle, much better placed, all the while A drove there
+    assert t.pickup_s - _task(res, "B1").dropoff_s > 5.0
+
+
+def test_drained_pinned_agv_keeps_its_task():
+    """Pinned to the drained AGV D, T stays with D even after its slowness is seen."""
+    sc = slow_on_the_way("estimated")
+    data = sc.to_dict()
+    data["tasks"][0]["agv"] = "D"
+    model, res = _run(parse_scenario(data, "pinned-drained.test"))
+    assert list(_rows(res, "T").kind) == ["assign"]
+    assert _task(res, "T").agv_id == "D" and _task(res, "T").status == "completed"
+    assert model.coordinator.costs.factor("D") > 1.5  # it was seen to be slow
+
+
+# ======================================== 6. no task lost or served twice
+RANDOM_GRIDS = [(0, "grid:4x5", 5), (1, "grid:5x5", 6), (2, "grid:4x6", 6), (3, "grid:5x6", 8),
+                (7, "grid:5x6", 8)]
+
+
+def random_grid(seed: int, layout: str, count: int, batch: bool = False):
+    return parse_scenario({
+        "name": "random-grid", "seed": seed, "until": 900, "floor": {"layout": layout},
+        "fleet": {"count": count, "soc": [0.05, 1.0]},
+        "tasks": {"generator": {"rate_per_hour": 400, "until": 700}},
+        "coordinator": {"policy": "estimated", "batch": batch}}, "random-grid.test")
+
+
+def check_no_task_lost_or_served_twice(model: FleetModel, res) -> int:
+    """Every invariant of the assignment records; returns the number of re-assignments seen."""
+    tasks, assign, trav, events = res.tasks, res.assignments, res.traversals, res.events
+    load_s = model.config.load_s
+    assert len(tasks) == len(model.tasks) and tasks.task_id.is_unique
+    assert set(tasks.status) <= {"completed", "failed", "open"}
+    failed = tasks[tasks.status == "failed"]
+    assert (failed.reason.str.len() > 0).all(), "a failed task must say why"
+    if (tasks.status == "open").any():
+        assert model.until_s is not None and model.env.now == pytest.approx(model.until_s)
+    returned = events[events.kind == "task_returned"].detail.value_counts().to_dict()
+    max_switches = model.coordinator.reassign_state.max_switches
+    n_reassign = 0
+    for t in tasks.itertuples(index=False):
+        rows = _rows(res, t.task_id)
+        if t.status == "completed":
+            n_assign = int((rows.kind == "assign").sum())
+            assert n_assign == 1 + returned.get(t.task_id, 0), f"{t.task_id}: {n_assign} assign rows"
+            assert rows.kind[0] == "assign"
+            assert rows.agv_id.iloc[-1] == t.agv_id, f"{t.task_id}: done by {t.agv_id}, last row {rows.agv_id.iloc[-1]}"
+            # after the pickup only the final AGV drives for the task -- but for one arc, a
+            # displaced AGV that was waiting for its next node when the task was taken away
+            after = trav[(trav.task_id == t.task_id) & (trav.end_s - trav.observed_s >= t.pickup_s - EPS)]
+            others = after[after.agv_id != t.agv_id].agv_id
+            assert set(others) <= set(rows.previous_agv_id) - {""}, f"{t.task_id}: driven by {set(others)}"
+            assert others.value_counts().le(1).all()
+        assert rows.time_s.is_monotonic_increasing
+        held = []
+        for k, r in enumerate(rows.itertuples(index=False)):
+            if r.kind == "reassign":
+                n_reassign += 1
+                assert k > 0 and r.previous_agv_id == rows.agv_id[k - 1], f"{t.task_id}: broken holder chain"
+                assert r.agv_id not in held, f"{t.task_id}: handed back to {r.agv_id} (held by {held})"
+                assert r.runner_up_agv_id == r.previous_agv_id
+                assert r.cost_s < (1 - model.config.reassign_margin) * r.runner_up_cost_s
+                if not math.isnan(t.pickup_s):
+                    assert r.time_s <= t.pickup_s - load_s + EPS, f"{t.task_id} re-assigned after loading"
+                # the displaced AGV drives at most one more arc for the task (to its next node)
+                gone = _tagged(res, r.previous_agv_id, t.task_id)
+                assert (gone.drive_start_s > r.time_s + EPS).sum() <= 1
+            else:
+                assert r.previous_agv_id == ""
+            held.append(r.agv_id)
+        assert (rows.kind == "reassign").sum() <= max_switches * (1 + returned.get(t.task_id, 0))
+    assert n_reassign == res.summary["reassignments"] == (assign.kind == "reassign").sum()
+    # a port counts a load (unload) when it starts; pickup_s (dropoff_s) is set when it ends
+    states = [a.state for a in model.agvs.values()]
+    picked = int(tasks.pickup_s.notna().sum()) + states.count(LOADING)
+    loads = sum(p.loads for p in model.ports.values())
+    n_returned = sum(returned.values())
+    assert picked <= loads <= picked + n_returned
+    if not n_returned:
+        assert loads == picked
+    unloads = sum(p.unloads for p in model.ports.values())
+    assert unloads == int((tasks.status == "completed").sum()) + states.count(UNLOADING)
+    return n_reassign
+
+
+@lru_cache(maxsize=None)
+def random_run(seed: int, layout: str, count: int, batch: bool = False):
+    return _run(random_grid(seed, layout, count, batch))
+
+
+@pytest.mark.parametrize("seed,layout,count", RANDOM_GRIDS)
+def test_no_task_lost_or_served_twice(seed, layout, count):
+    model, res = random_run(seed, layout, count)
+    assert res.summary["tasks"]["completed"] > 0
+    check_no_task_lost_or_served_twice(model, res)
+
+
+def test_random_grids_do_exercise_reassignment():
+    # the invariants above are only worth something if re-assignments happen
+    total = sum(res.summary["reassignments"] for _, res in (random_run(*g) for g in RANDOM_GRIDS))
+    assert total >= 10
+    # ... and drained AGVs are among the candidates
+    assert sum(v.soc < 0.2 for m, _ in (random_run(*g) for g in RANDOM_GRIDS) for v in m.vehicle_specs) >= 3
+
+
+def test_invariant_checker_catches_a_double_service():
+    """The checker itself can fail: a forged second holder after pickup is caught."""
+    model, res = random_run(*RANDOM_GRIDS[0])
+    done = res.tasks[res.tasks.status == "completed"].iloc[0]
+    forged = res.assignments.copy()
+    forged.loc[len(forged)] = [done.dropoff_s, done.task_id, "AGV-X", done.agv_id, "reassign", "estimated",
+                               1.0, done.agv_id, 100.0]
+    bad = type(res)(summary=res.summary, tasks=res.tasks, assignments=forged, traversals=res.traversals,
+                    events=res.events)
+    with pytest.raises(AssertionError):
+        check_no_task_lost_or_served_twice(model, bad)
+
+
+# ================================================================ 7. batch mode
+def one_agv(batch: bool):
+    """X is busy with its pinned W (H -> NEAR) while T1 (pickup FAR, 3 arcs off) and T2
+    (pickup NEAR, where X ends W) are released. When X is free, one-by-one assignment
+    takes the oldest task (T1); batch assignment the cheaper one (T2).
+
+        FAR - J1 - J2 - NEAR - H - BH
+    """
+    nodes = [_node("FAR", 0, 0, "port"), _node("J1", 100, 0), _node("J2", 200, 0), _node("NEAR", 300, 0, "port"),
+             _node("H", 400, 0, "port"), _node("BH", 400, 100)]
+    arcs = _arcs("FAR-J1", "J1-J2", "J2-NEAR", "NEAR-H", "H-BH")
+    tasks = [{"id": "W", "pickup": "H", "dropoff": "NEAR", "release": 0, "agv": "X"},
+             {"id": "T1", "pickup": "FAR", "dropoff": "H", "release": 1},
+             {"id": "T2", "pickup": "NEAR", "dropoff": "H", "release": 2}]
+    return _scenario("one-agv", nodes, arcs, [{"id": "X", "at": "H"}], tasks, seed=3, policy="euclidean",
+                     batch=batch)
+
+
+def test_batch_mode_assigns_the_cheapest_pending_task_first():
+    _, greedy = _run(one_agv(False))
+    _, batch = _run(one_agv(True))
+    for res in (greedy, batch):
+        assert (res.tasks.status == "completed").all()
+        assert (res.assignments.kind == "assign").all()
+    first = lambda res: res.assignments[res.assignments.task_id != "W"].iloc[0]  # noqa: E731
+    assert first(greedy).task_id == "T1"
+    assert first(batch).task_id == "T2"
+    assert first(batch).time_s == pytest.approx(_task(batch, "W").dropoff_s)
+    lead = lambda res: float((res.tasks.dropoff_s - res.tasks.release_s).sum())  # noqa: E731
+    assert lead(batch) < lead(greedy)
+
+
+def test_batch_mode_on_a_random_grid_completes_tasks_and_keeps_invariants():
+    model, res = random_run(*RANDOM_GRIDS[0], batch=True)
+    assert model.config.batch
+    assert res.summary["tasks"]["completed"] >= 0.5 * res.summary["tasks"]["total"]
+    check_no_task_lost_or_served_twice(model, res)
+
+
+def simultaneous(batch: bool):
+    """T1 and T2 released at the same instant, both AGVs idle. One by one, T1 takes its
+    nearest AGV (AX, 40 cm) and leaves T2 to AY (200 cm); the optimal pairing is
+    AY -> T1 (60 cm), AX -> T2 (100 cm).
+
+        AY(Y) - P1 - AX(X) - P2
+                |            |
+                D1           D2
+    """
+    nodes = [_node("Y", 0, 0), _node("P1", 60, 0, "port"), _node("X", 100, 0), _node("P2", 200, 0, "port"),
+             _node("D1", 60, 100, "port"), _node("D2", 200, 100, "port")]
+    arcs = _arcs("Y-P1", "P1-X", "X-P2", "P1-D1", "P2-D2")
+    tasks = [{"id": "T1", "pickup": "P1", "dropoff": "D1", "release": 5},
+             {"id": "T2", "pickup": "P2", "dropoff": "D2", "release": 5}]
+    fleet = [{"id": "AY", "at": "Y"}, {"id": "AX", "at": "X"}]
+    return _scenario("simultaneous", nodes, arcs, fleet, tasks, seed=3, policy="euclidean", batch=batch)
+
+
+def test_batch_mode_pairs_tasks_released_together_optimally():
+    _, res = _run(simultaneous(True))
+    assert (res.tasks.status == "completed").all()
+    got = dict(zip(res.assignments.task_id, res.assignments.agv_id))
+    assert got == {"T1": "AY", "T2": "AX"}
+
+
+# ============================================== a displaced AGV that was waiting
+def blocked_takeover():
+    """Like the take-over, but A waits at J1 for CH, where C charges for hours (no detour).
+
+    When B takes T over, A should be free at J1 -- and then get T2 (S -> U), two arcs behind it.
+    """
+    nodes = [_node("S", 0, 100, "port"), _node("U", 0, -100, "port"), _node("JA", 0, 0), _node("J1", 100, 0),
+             _node("CH", 200, 0, "charger"), _node("J3", 300, 0), _node("P", 400, 0, "port"),
+             _node("Q", 500, 0, "port"), _node("R", 400, 100, "port")]
+    arcs = _arcs("S-JA", "U-JA", "JA-J1", "J1-CH", "CH-J3", "J3-P", "P-Q", "R-P")
+    tasks = [{"id": "B1", "pickup": "R", "dropoff": "P", "release": 0, "agv": "B"},
+             {"id": "T", "pickup": "P", "dropoff": "Q", "release": 1},
+             {"id": "T2", "pickup": "S", "dropoff": "U", "release": 60}]
+    fleet = [{"id": "A", "at": "J1", "soc": 1.0}, {"id": "B", "at": "R", "soc": 1.0}, {"id": "C", "at": "CH", "soc": 0.1}]
+    return _scenario("blocked-takeover", nodes, arcs, fleet, tasks, seed=5, until=300, policy="euclidean")
+
+
+def test_blocked_takeover_premise():
+    """The take-over itself happens while A waits (this part works)."""
+    model, res = _run(blocked_takeover())
+    rows = _rows(res, "T")
+    assert list(rows.kind) == ["assign", "reassign"] and list(rows.agv_id) == ["A", "B"]
+    assert _task(res, "T").agv_id == "B" and _task(res, "T").status == "completed"
+    assert _tagged(res, "A", "T").empty  # A never left J1: it was waiting for CH
+    assert res.summary["agvs"]["C"]["state"] == "charging"
+
+
+def test_displaced_agv_waiting_for_a_held_node_becomes_free():
+    model, res = _run(blocked_takeover())
+    a = model.agvs["A"]
+    assert not (a.state == TO_PICKUP and a.task is None), "A is still on its way to a pickup it no longer has"
+    t2 = _task(res, "T2")
+    assert t2.agv_id == "A" and t2.status == "completed"
