@@ -143,7 +143,8 @@ class AGV(mesa.Agent):
         self.next_leg: tuple[str, ...] = ()  # the planned pickup -> dropoff leg, while going to pick up
         self.nudged_by: str | None = None
         self.lift_to: str | None = None
-        self.wait_s = 0.0
+        self.wait_s = 0.0  # seconds waited for nodes, in all
+        self.unreported_wait_s = 0.0  # ... not yet in a traversal record
         self.traversals = 0
         self._wake: simpy.Event | None = None  # set only while the AGV waits, idle
         self._waiting = False  # True only while it waits for a node
@@ -294,7 +295,6 @@ class AGV(mesa.Agent):
         coordinator = self.model.coordinator
         traffic = self.model.traffic
         avoid: set[str] = set()
-        carried_wait_s = 0.0  # waits of attempts that ended in a detour or a back-off
         try:
             while self.node != goal:
                 self._path = coordinator.plan(self, self.node, goal, avoid)
@@ -308,7 +308,7 @@ class AGV(mesa.Agent):
                     request = traffic.acquire(self, nxt)
                     if request is not None:
                         outcome, waited = yield from self._wait_for(request, nxt, task)
-                        carried_wait_s += waited
+                        self.unreported_wait_s += waited
                         if self.state == HALTED:
                             return False
                         if outcome == "dropped" or outcome == "lifted":
@@ -318,8 +318,7 @@ class AGV(mesa.Agent):
                         if outcome != "granted":
                             avoid = {nxt}  # re-plan, around the node if there is a way
                             break
-                    ok = yield from self._traverse(self.node, nxt, task, carried_wait_s)
-                    carried_wait_s = 0.0
+                    ok = yield from self._traverse(self.node, nxt, task)
                     if not ok:
                         return False
                     self._path_i += 1
@@ -417,10 +416,14 @@ class AGV(mesa.Agent):
         ok = yield from self._traverse(self.node, target, self.task)
         return ok
 
-    def _traverse(self, u: str, v: str, task: Task | None, wait_s: float = 0.0) -> Generator:
-        """L0.0: drive the arc u -> v (this AGV already holds both nodes); L0.1: report."""
+    def _traverse(self, u: str, v: str, task: Task | None) -> Generator:
+        """L0.0: drive the arc u -> v (this AGV already holds both nodes); L0.1: report.
+
+        The traversal's ``wait_s`` is all the waiting for nodes since the last one (also
+        attempts that ended in a detour, a back-off or a dropped task)."""
         model = self.model
         env = model.env
+        wait_s, self.unreported_wait_s = self.unreported_wait_s, 0.0
         length_cm, surface = model.arc_data[u, v]
         start = env.now
         drive = model.physics.drive(self.vehicle, length_cm, surface, model.rng,

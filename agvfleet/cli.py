@@ -78,6 +78,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ScenarioError, TableError, UsageError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    except OSError as err:  # an output folder that cannot be written, a vanished file
+        print(f"error: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
@@ -117,6 +120,8 @@ def _run(args: argparse.Namespace) -> int:
     scenario = scenario.with_overrides(seed=args.seed, until_s=args.until, policy=args.policy,
                                        estimator=args.estimator)
     out = Path(args.out) if args.out else Path("results") / "runs" / scenario.name
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out: {out} exists and is not a folder")
     result = run_scenario(scenario, out, progress=args.progress)
     s = result.summary
     lead = s["mean_lead_time_s"]
@@ -133,6 +138,8 @@ def _experiment(args: argparse.Namespace) -> int:
         if name not in EXPERIMENTS:
             raise UsageError(f"experiment: unknown name {name!r} (expected {', '.join(EXPERIMENTS)} or all)")
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out: {out} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     for name in names:
         module = importlib.import_module(EXPERIMENTS[name])

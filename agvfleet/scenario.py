@@ -380,6 +380,18 @@ def _check_estimator(name: str, source: str, field_name: str) -> None:
         raise ScenarioError(source, field_name, f"unknown estimator {name!r} (expected one of {', '.join(known)})")
 
 
+def _check_estimator_params(name: str, params: dict, source: str) -> None:
+    """The estimator must accept its parameters (names and ranges)."""
+    try:
+        from agvfleet.estimators import create
+    except ImportError:  # pragma: no cover - the package is part of agvfleet
+        return
+    try:
+        create(name, **params)
+    except (ValueError, TypeError) as err:
+        raise ScenarioError(source, "coordinator.estimator_params", str(err)) from None
+
+
 # ========================================================= YAML loading
 class _Loader(yaml.SafeLoader):
     """SafeLoader that rejects duplicate keys and reads ``1e3`` as a number (YAML 1.2)."""
@@ -542,6 +554,8 @@ class Scenario:
         if estimator is not None:
             _check_estimator(estimator, self.source, "--estimator")
             coord["estimator"] = estimator
+            if estimator != self.coordinator.estimator:
+                coord["estimator_params"] = {}  # the file's parameters were for another estimator
         if coord:
             changes["coordinator"] = dataclasses.replace(self.coordinator, **coord)
         return dataclasses.replace(self, **changes)
@@ -637,6 +651,7 @@ def parse_scenario(data: object, source: str) -> Scenario:
 
     c = top.coordinator
     _check_estimator(c.estimator, source, "coordinator.estimator")
+    _check_estimator_params(c.estimator, _plain(c.estimator_params), source)
     coordinator = CoordinatorConfig(
         policy=c.policy, estimator=c.estimator, estimator_params=_plain(c.estimator_params),
         reassign_margin=float(c.reassign_margin), charge_below=float(c.charge_below), batch=c.batch,

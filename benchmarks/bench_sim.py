@@ -18,8 +18,10 @@ import simpy
 from agvfleet.model import FleetModel
 from agvfleet.scenario import parse_scenario
 
-#: fleet size -> (grid side, simulated seconds)
-SIZES = {10: (10, 1800.0), 100: (20, 600.0), 1000: (50, 120.0)}
+#: fleet size -> (grid side, simulated seconds): one AGV per ten nodes on every floor
+SIZES = {10: (10, 1800.0), 100: (32, 600.0), 1000: (100, 90.0)}
+#: the planner's searches (per task, not per traversal), timed apart
+PLANNER_METHODS = ("choose", "completion_s", "path", "base_from", "base_leg", "assign_batch")
 
 
 def bare_simpy_event_s(events: int = 200_000) -> float:
@@ -37,23 +39,58 @@ def bare_simpy_event_s(events: int = 200_000) -> float:
 
 
 def fleet_scenario(agvs: int, side: int, until_s: float, policy: str = "estimated"):
-    # enough work to keep most of the fleet driving: about one task per AGV per 60 s
+    # about one task per AGV per two minutes: most of the fleet busy, queues short
     return parse_scenario({
         "name": f"bench-{agvs}", "seed": 1, "until": until_s,
         "floor": {"layout": f"grid:{side}x{side}"},
         "fleet": {"count": agvs, "soc": [0.6, 1.0]},
-        "tasks": {"generator": {"rate_per_hour": agvs * 60.0, "until": until_s}},
+        "tasks": {"generator": {"rate_per_hour": agvs * 30.0, "until": until_s}},
         "coordinator": {"policy": policy, "estimator": "kf", "charge_below": 0.0},
     }, source=f"<bench {agvs}>")
 
 
-def time_run(agvs: int) -> tuple[float, int]:
+class PlannerClock:
+    """Wall time spent inside the planner's searches during a run."""
+
+    def __init__(self):
+        self.seconds = 0.0
+        self.calls = 0
+        self._saved = {}
+
+    def __enter__(self):
+        from agvfleet import planning
+
+        for name in PLANNER_METHODS:
+            original = getattr(planning.Planner, name)
+            self._saved[name] = original
+
+            def timed(*args, _original=original, **kwargs):
+                start = time.perf_counter()
+                try:
+                    return _original(*args, **kwargs)
+                finally:
+                    self.seconds += time.perf_counter() - start
+                    self.calls += 1
+
+            setattr(planning.Planner, name, timed)
+        return self
+
+    def __exit__(self, *exc):
+        from agvfleet import planning
+
+        for name, original in self._saved.items():
+            setattr(planning.Planner, name, original)
+
+
+def time_run(agvs: int) -> dict:
     side, until_s = SIZES[agvs]
     model = FleetModel(fleet_scenario(agvs, side, until_s))
-    start = time.perf_counter()
-    result = model.run(progress=False)
-    wall = time.perf_counter() - start
-    return wall, result.summary["traversals"]
+    with PlannerClock() as clock:
+        start = time.perf_counter()
+        result = model.run(progress=False)
+        wall = time.perf_counter() - start
+    return {"wall": wall, "planner": clock.seconds, "traversals": result.summary["traversals"],
+            "tasks": result.summary["tasks"]["completed"]}
 
 
 def main(argv=None) -> list[dict]:
@@ -65,21 +102,28 @@ def main(argv=None) -> list[dict]:
     fleets = [10, 100] if args.quick else list(SIZES)
     rows = []
     for agvs in fleets:
-        ratios, per_trav, bares = [], [], []
+        samples = []
         for _ in range(repeats):
             bare = bare_simpy_event_s()
-            wall, traversals = time_run(agvs)
-            cost = wall / max(traversals, 1)
-            bares.append(bare)
-            per_trav.append(cost)
-            ratios.append(cost / bare)
-        rows.append({"agvs": agvs, "traversals": traversals, "bare_us": statistics.median(bares) * 1e6,
-                     "per_traversal_us": statistics.median(per_trav) * 1e6, "ratio": statistics.median(ratios)})
-    base = rows[0]["per_traversal_us"]
-    print(f"{'AGVs':>6} {'traversals':>11} {'bare simpy us':>14} {'us/traversal':>13} {'x bare':>8} {'x 10-AGV':>9}")
+            run = time_run(agvs)
+            n = max(run["traversals"], 1)
+            samples.append({"bare": bare, "total": run["wall"] / n, "event": (run["wall"] - run["planner"]) / n,
+                            "planner_per_task_ms": 1e3 * run["planner"] / max(run["tasks"], 1),
+                            "traversals": run["traversals"]})
+        med = {k: statistics.median(s[k] for s in samples) for k in samples[0]}
+        med.update(agvs=agvs, ratio_total=statistics.median(s["total"] / s["bare"] for s in samples),
+                   ratio_event=statistics.median(s["event"] / s["bare"] for s in samples))
+        rows.append(med)
+    base_total, base_event = rows[0]["total"], rows[0]["event"]
+    print("per traversal: a full run's wall time / traversals; 'event path' leaves out the planner's")
+    print("searches (per task: assignment and path planning). Medians of", repeats, "repeats.")
+    print(f"{'AGVs':>6} {'nodes':>6} {'trav.':>7} {'bare us':>8} {'total us':>9} {'x bare':>7} "
+          f"{'event us':>9} {'x bare':>7} {'x 10-AGV':>9} {'plan ms/task':>13}")
     for r in rows:
-        print(f"{r['agvs']:>6} {r['traversals']:>11} {r['bare_us']:>14.2f} {r['per_traversal_us']:>13.2f} "
-              f"{r['ratio']:>8.1f} {r['per_traversal_us'] / base:>9.2f}")
+        side = SIZES[r["agvs"]][0]
+        print(f"{r['agvs']:>6} {side * side:>6} {int(r['traversals']):>7} {r['bare'] * 1e6:>8.2f} "
+              f"{r['total'] * 1e6:>9.1f} {r['ratio_total']:>7.1f} {r['event'] * 1e6:>9.1f} "
+              f"{r['ratio_event']:>7.1f} {r['event'] / base_event:>9.2f} {r['planner_per_task_ms']:>13.2f}")
     return rows
 
 

@@ -50,7 +50,29 @@ def test_flags_override_the_file(tmp_path, capsys):
     assert (summary["seed"], summary["sim_time_s"], summary["policy"], summary["estimator"]) == \
            (11, 120.0, "euclidean", "lsmw")
     assessed = pd.read_csv(out / "assignments.csv")
-    assert set(assessed.policy) <= {"euclidean"}
+    assert len(assessed) > 0 and set(assessed.policy) == {"euclidean"}
+
+
+def test_estimator_flag_drops_the_files_parameters(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("name: p\nfloor: {layout: paper-map}\nfleet: [{id: AGV1, at: J1}]\n"
+                    "tasks: [{id: T1, pickup: P5, dropoff: P16}]\n"
+                    "coordinator: {estimator: kf, estimator_params: {q: 0.001}}\n")
+    assert main(["run", str(path), "--out", str(tmp_path / "o"), "--estimator", "lsmw"]) == 0
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["estimator"] == "lsmw" and summary["estimator_params"] == {}
+    assert summary["tasks"]["completed"] == 1
+
+
+def test_out_that_is_a_file_exits_2_before_running(tmp_path, capsys):
+    main(["scenario", "paper-map"])
+    path = tmp_path / "s.yaml"
+    path.write_text(capsys.readouterr().out)
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    assert main(["run", str(path), "--out", str(blocker)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--out" in err
 
 
 def test_scenario_prints_valid_yaml(capsys):

@@ -72,8 +72,15 @@ def assert_invariants(model: FleetModel, result) -> None:
     assert ((soc >= 0) & (soc <= 1)).all()
     if model.until_s is None:
         assert (tasks.status != "open").all()
-    # a task is served once: one load per completed task
-    assert sum(p.loads for p in model.ports.values()) >= len(done)
+    # a task is served once: one load per completed task (plus one per return after a halt)
+    loads = defaultdict(int)
+    for port in model.ports.values():
+        for task_id in port.loaded_ids:
+            loads[task_id] += 1
+    returns = result.events[result.events.kind == "task_returned"].detail.value_counts().to_dict()
+    for task_id in done.task_id:
+        assert 1 <= loads[task_id] <= 1 + returns.get(task_id, 0), task_id
+    assert result.summary["wait_time_s"] == pytest.approx(result.traversals.wait_s.sum(), abs=1e-6)
 
 
 def random_scenario(rng: np.random.Generator, index: int) -> dict:
@@ -111,7 +118,7 @@ def test_same_seed_gives_byte_identical_files(tmp_path):
     FleetModel(scenario).run(progress=False).write(tmp_path / "a")
     FleetModel(scenario).run(progress=False).write(tmp_path / "b")
     FleetModel(scenario, seed=scenario.seed + 1).run(progress=False).write(tmp_path / "c")
-    for name in ("summary.json", "tasks.csv", "assignments.csv", "traversals.csv"):
+    for name in ("summary.json", "tasks.csv", "assignments.csv", "traversals.csv", "events.csv"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
     assert (tmp_path / "a" / "traversals.csv").read_bytes() != (tmp_path / "c" / "traversals.csv").read_bytes()
 
@@ -200,6 +207,17 @@ def test_every_builtin_runs(name):
     result = model.run(progress=False)
     assert_invariants(model, result)
     assert result.summary["traversals"] > 0
+    tasks = result.summary["tasks"]
+    if tasks["open"]:  # still working at the end: the fleet must not be frozen
+        assert result.traversals.end_s.max() > result.summary["sim_time_s"] - 120
+    assert tasks["completed"] >= 0.9 * tasks["total"]
+
+
+def test_a_run_without_tasks_or_until_ends_at_once():
+    scenario = parse_scenario({"name": "empty", "floor": {"layout": "grid:3x3"},
+                               "fleet": [{"id": "AGV1", "at": "J1_1"}], "tasks": []}, source="<empty>")
+    result = FleetModel(scenario).run(progress=False)
+    assert result.summary["sim_time_s"] == 0 and result.summary["tasks"]["total"] == 0
 
 
 def test_mesa_step_and_datacollector():
