@@ -45,6 +45,8 @@ PARKED_PATIENCE_S = 3.0
 TOW_S = 120.0
 #: Seconds an operator needs to lift a boxed-in AGV to the nearest free node.
 LIFT_S = 60.0
+#: A task is re-checked on its AGV's reports at most this often (s); idle AGVs trigger more.
+RECHECK_EVERY_S = 10.0
 #: Charge until this SoC, then go back to work.
 CHARGE_TO = 0.95
 
@@ -483,6 +485,7 @@ class Coordinator(mesa.Agent):
         self.charge_waiters: dict[str, AGV] = {}
         self.reassignments = 0
         self._factor_at_check: dict[str, float] = {}
+        self._checked_s: dict[str, float] = {}  # task -> last report-triggered re-check
         self.has_chargers = bool(model.floor.chargers)
 
     # ---------------------------------------------------------------- L0.1 in
@@ -492,10 +495,15 @@ class Coordinator(mesa.Agent):
         predicted = self.costs.observe(agv.agv_id, u, v, observed_s, soc_start)
         task = agv.task
         if task is not None and self.idle and task.task_id in self.unloaded:
+            # re-check only on news: the AGV's condition moved by half the margin since
+            # the last check, and not more often than every RECHECK_EVERY_S per task
             factor = self.costs.factor(agv.agv_id)
             last = self._factor_at_check.get(agv.agv_id, 1.0)
-            if abs(factor - last) > 0.5 * self.config.reassign_margin * last:
+            now = self.model.env.now
+            if abs(factor - last) > 0.5 * self.config.reassign_margin * last and \
+                    now - self._checked_s.get(task.task_id, -math.inf) >= RECHECK_EVERY_S:
                 self._factor_at_check[agv.agv_id] = factor
+                self._checked_s[task.task_id] = now
                 self._recheck(task, agv, list(self.idle.values()))
         return predicted
 
@@ -623,10 +631,13 @@ class Coordinator(mesa.Agent):
         # only tasks it could win by more than the margin get an exact re-check.
         now = self.model.env.now
         handling = self.config.load_s + self.config.unload_s
-        reach = self.planner.base_from(agv.node)
         factor = self.costs.factor(agv.agv_id)
-        index = self.planner.node_index
         keep = 1.0 - self.config.reassign_margin
+        horizon = max((t.cost_s - (now - t.decided_s) for t in self.unloaded.values()), default=0.0)
+        if not horizon > handling:
+            return
+        reach = self.planner.base_from(agv.node, limit_s=1.5 * horizon / max(factor, 1e-6))
+        index = self.planner.node_index
         for task in list(self.unloaded.values()):
             holder = self.model.agvs[task.agv_id]
             if holder is agv or holder.task is not task or holder.node is None:

@@ -67,6 +67,8 @@ from .estimators.condition import ConditionFactor
 from .floor import ShopFloor, heuristic_time_s
 
 POLICIES = ("euclidean", "static", "estimated")
+#: searches toward a target stop at this multiple of its estimated cost first
+SEARCH_SLACK = 3.0
 
 #: An estimate is never believed below this fraction of the arc's reference cost
 #: (shortest-path searches need positive weights; no AGV is 10x faster than the reference).
@@ -419,6 +421,14 @@ class Planner:
         np.cumsum(np.bincount(head, minlength=n), out=rptr[1:])
         self._rev = csr_matrix((costs.base_s[perm], tail[perm].copy(), rptr), shape=(n, n))
         self._work = self._fwd.copy()
+        self._legs: dict[tuple[int, int], float] = {}
+        # geometry, for search radii: base seconds per cm of straight line (median arc)
+        xy = np.array([floor.position(n) for n in costs.nodes], dtype=float).reshape(-1, 2)
+        self._x, self._y = xy[:, 0].tolist(), xy[:, 1].tolist()
+        lengths = np.array([floor.graph.edges[a]["length"] for a in costs.arcs], dtype=float)
+        self._s_per_cm = float(np.median(costs.base_s / lengths)) if len(lengths) else 1.0
+        # a base search first reaches this far (s) from a pickup; it widens as needed
+        self._reach_s = 8.0 * float(np.median(costs.base_s)) if len(costs.base_s) else 1.0
 
     # ----------------------------------------------------------------- helpers
     def _node(self, field_name: str, node: str) -> int:
@@ -434,10 +444,35 @@ class Planner:
         self.costs.agv_weights(agv_id, out=self._work.data)
         return self._work
 
-    def _exact(self, agv_id: str, node_i: int, pickup_i: int, dropoff_i: int) -> float:
-        """Believed node -> pickup + pickup -> dropoff time of one AGV (inf if unreachable)."""
-        dist = dijkstra(self._matrix(agv_id), directed=True, indices=[node_i, pickup_i])
-        return float(dist[0, pickup_i] + dist[1, dropoff_i])
+    def _exact(self, agv_id: str, node_i: int, pickup_i: int, dropoff_i: int,
+               hint_s: tuple[float, float] | None = None) -> float:
+        """Believed node -> pickup + pickup -> dropoff time of one AGV (inf if unreachable).
+
+        ``hint_s``: estimates of the two parts; the searches then stop at a few times
+        the estimate (scipy's ``limit``) and fall back to a full search only when the
+        target lies beyond -- the answer is the same, the work is local.
+        """
+        mat = self._matrix(agv_id)
+        total = 0.0
+        for k, (src, dst) in enumerate(((node_i, pickup_i), (pickup_i, dropoff_i))):
+            if src == dst:
+                continue
+            dist = math.inf
+            if hint_s is not None and math.isfinite(hint_s[k]):
+                dist = float(dijkstra(mat, directed=True, indices=src, limit=SEARCH_SLACK * hint_s[k] + 1.0)[dst])
+            if not math.isfinite(dist):
+                dist = float(dijkstra(mat, directed=True, indices=src)[dst])
+            total += dist
+        return total
+
+    def _leg_base(self, p: int, d: int) -> float:
+        """Base-cost pickup -> dropoff time, cached per pair (ports are few, tasks many)."""
+        key = (p, d)
+        leg = self._legs.get(key)
+        if leg is None:
+            leg = float(dijkstra(self._fwd, directed=True, indices=p)[d]) if p != d else 0.0
+            self._legs[key] = leg
+        return leg
 
     # -------------------------------------------------------------- public API
     def path(self, agv_id: str, src: str, dst: str, avoid: set[str] | None = None) -> tuple[float, list[str]]:
@@ -461,7 +496,10 @@ class Planner:
                 dist, pred = dijkstra(masked, directed=True, indices=i, return_predecessors=True)
                 if math.isfinite(dist[j]):
                     return float(dist[j]), self._walk(pred, i, j)
-        dist, pred = dijkstra(mat, directed=True, indices=i, return_predecessors=True)
+        limit = SEARCH_SLACK * self.costs._factor.get(agv_id, 1.0) * self._crow_s(i, j)
+        dist, pred = dijkstra(mat, directed=True, indices=i, return_predecessors=True, limit=limit)
+        if not math.isfinite(dist[j]):
+            dist, pred = dijkstra(mat, directed=True, indices=i, return_predecessors=True)
         if not math.isfinite(dist[j]):
             raise ValueError(f"dst={dst!r} cannot be reached from src={src!r} on floor {self.floor.name!r}")
         return float(dist[j]), self._walk(pred, i, j)
@@ -475,13 +513,14 @@ class Planner:
         out.reverse()
         return out
 
-    def base_from(self, node: str) -> np.ndarray:
-        """Base-cost travel time (s) from ``node`` to every node (indexed like ``node_index``)."""
-        return dijkstra(self._fwd, directed=True, indices=self._node("node", node))
+    def base_from(self, node: str, limit_s: float = math.inf) -> np.ndarray:
+        """Base-cost travel time (s) from ``node`` to every node (indexed like ``node_index``);
+        inf beyond ``limit_s``."""
+        return dijkstra(self._fwd, directed=True, indices=self._node("node", node), limit=limit_s)
 
     def base_leg(self, src: str, dst: str) -> float:
-        """Base-cost travel time (s) of the cheapest path ``src -> dst`` (inf if unreachable)."""
-        return float(self.base_from(src)[self._node("dst", dst)])
+        """Base-cost travel time (s) of the cheapest path ``src -> dst`` (inf if unreachable; cached)."""
+        return self._leg_base(self._node("src", src), self._node("dst", dst))
 
     def completion_s(self, agv_id: str, node: str, pickup: str, dropoff: str, ready_in_s: float,
                      load_s: float, unload_s: float) -> float:
@@ -494,7 +533,13 @@ class Planner:
         p, d = self._node("pickup", pickup), self._node("dropoff", dropoff)
         extra = _check_time("ready_in_s", ready_in_s) + _check_time("load_s", load_s) \
             + _check_time("unload_s", unload_s)
-        return extra + self._exact(agv_id, a, p, d)
+        factor = self.costs._factor.get(agv_id, 1.0)
+        hint = (factor * self._crow_s(a, p), factor * self._leg_base(p, d))
+        return extra + self._exact(agv_id, a, p, d, hint)
+
+    def _crow_s(self, i: int, j: int) -> float:
+        """A rough base-cost estimate of i -> j from the straight-line distance (s)."""
+        return self._s_per_cm * math.hypot(self._x[i] - self._x[j], self._y[i] - self._y[j]) * 1.5 + 1.0
 
     def _candidate_arrays(self, candidates: Sequence[Candidate]) -> tuple[list[str], np.ndarray, np.ndarray]:
         ids = [c.agv_id for c in candidates]
@@ -520,14 +565,32 @@ class Planner:
         return np.fromiter((f.get(a, 1.0) for a in ids), dtype=float, count=len(ids))
 
     def _estimates(self, p: int, d: int, nodes: np.ndarray, ready: np.ndarray, factors: np.ndarray,
-                   handling_s: float) -> np.ndarray:
-        """Vectorised completion estimates of all candidates for one task (two base searches)."""
-        to_pickup = dijkstra(self._rev, directed=True, indices=p)
-        pickup_to_dropoff = dijkstra(self._fwd, directed=True, indices=p)[d]
+                   handling_s: float, want: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """Vectorised completion estimates of all candidates for one task, and their
+        base times to the pickup.
+
+        The reversed search from the pickup stops at a radius (scipy ``limit``) that
+        widens until the ``want`` best candidates inside provably beat everyone outside
+        (an outside candidate needs at least ``min factor x radius`` to arrive).
+        """
+        pickup_to_dropoff = self._leg_base(p, d)
         if not math.isfinite(pickup_to_dropoff):
             raise ValueError(f"dropoff={self.costs.nodes[d]!r} cannot be reached from "
                              f"pickup={self.costs.nodes[p]!r}")
-        return ready + handling_s + factors * (to_pickup[nodes] + pickup_to_dropoff)
+        f_min = float(factors.min()) if len(factors) else 1.0
+        reach = self._reach_s
+        while True:
+            to_pickup = dijkstra(self._rev, directed=True, indices=p, limit=reach)
+            est = ready + handling_s + factors * (to_pickup[nodes] + pickup_to_dropoff)
+            inside = np.isfinite(est)
+            if inside.all() or not np.isfinite(to_pickup).any() or reach == math.inf:
+                return est, to_pickup[nodes]
+            if inside.sum() >= want:
+                kth = np.partition(est[inside], want - 1)[want - 1]
+                outside_bound = float(ready[~inside].min()) + handling_s + f_min * (reach + pickup_to_dropoff)
+                if kth <= outside_bound:
+                    return est, to_pickup[nodes]
+            reach = reach * 4.0 if reach < 1e7 else math.inf
 
     def choose(self, pickup: str, dropoff: str, candidates: Sequence[Candidate], load_s: float,
                unload_s: float) -> Decision:
@@ -542,8 +605,9 @@ class Planner:
         if not candidates:
             return _NO_DECISION
         ids, nodes, ready = self._candidate_arrays(candidates)
-        est = self._estimates(p, d, nodes, ready, self._factors(ids), handling)
+        factors = self._factors(ids)
         k = min(len(ids), max(self.refine, 2))
+        est, approach = self._estimates(p, d, nodes, ready, factors, handling, want=k)
         if len(ids) > k:
             kth = np.partition(est, k - 1)[k - 1]
             pool = np.flatnonzero(est <= kth)  # every candidate tied with the k-th best, too
@@ -551,8 +615,10 @@ class Planner:
             pool = np.arange(len(ids))
         order = sorted(pool.tolist(), key=lambda c: (est[c], ids[c]))[:k]
         exact = []
+        leg = self._leg_base(p, d)
         for c in order:
-            cost = (float(ready[c]) + handling + self._exact(ids[c], int(nodes[c]), p, d))
+            hint = (float(factors[c] * approach[c]), float(factors[c] * leg))
+            cost = (float(ready[c]) + handling + self._exact(ids[c], int(nodes[c]), p, d, hint))
             exact.append((cost, ids[c]))
         exact.sort()
         best_cost, best_id = exact[0]
@@ -609,7 +675,7 @@ class Planner:
         else:
             factors = self._factors(ids)
             for t, (_, p, d) in enumerate(idx_tasks):
-                cost[t] = self._estimates(p, d, nodes, ready, factors, handling)
+                cost[t] = self._estimates(p, d, nodes, ready, factors, handling, want=n_c)[0]
         finite = np.isfinite(cost)
         big = (float(cost[finite].max()) + 1.0) * (n_t + n_c + 1) if finite.any() else 1.0
         rows, cols = linear_sum_assignment(np.where(finite, cost, big))

@@ -90,7 +90,7 @@ def time_run(agvs: int) -> dict:
         result = model.run(progress=False)
         wall = time.perf_counter() - start
     return {"wall": wall, "planner": clock.seconds, "traversals": result.summary["traversals"],
-            "tasks": result.summary["tasks"]["completed"]}
+            "decisions": len(result.assignments)}
 
 
 def main(argv=None) -> list[dict]:
@@ -108,7 +108,7 @@ def main(argv=None) -> list[dict]:
             run = time_run(agvs)
             n = max(run["traversals"], 1)
             samples.append({"bare": bare, "total": run["wall"] / n, "event": (run["wall"] - run["planner"]) / n,
-                            "planner_per_task_ms": 1e3 * run["planner"] / max(run["tasks"], 1),
+                            "planner_per_decision_ms": 1e3 * run["planner"] / max(run["decisions"], 1),
                             "traversals": run["traversals"]})
         med = {k: statistics.median(s[k] for s in samples) for k in samples[0]}
         med.update(agvs=agvs, ratio_total=statistics.median(s["total"] / s["bare"] for s in samples),
@@ -116,14 +116,15 @@ def main(argv=None) -> list[dict]:
         rows.append(med)
     base_total, base_event = rows[0]["total"], rows[0]["event"]
     print("per traversal: a full run's wall time / traversals; 'event path' leaves out the planner's")
-    print("searches (per task: assignment and path planning). Medians of", repeats, "repeats.")
+    print("searches (per task: assignment, re-checks, path planning), shown per assignment decision")
+    print("in the last column. Medians of", repeats, "repeats.")
     print(f"{'AGVs':>6} {'nodes':>6} {'trav.':>7} {'bare us':>8} {'total us':>9} {'x bare':>7} "
-          f"{'event us':>9} {'x bare':>7} {'x 10-AGV':>9} {'plan ms/task':>13}")
+          f"{'event us':>9} {'x bare':>7} {'x 10-AGV':>9} {'plan ms/decision':>17}")
     for r in rows:
         side = SIZES[r["agvs"]][0]
         print(f"{r['agvs']:>6} {side * side:>6} {int(r['traversals']):>7} {r['bare'] * 1e6:>8.2f} "
               f"{r['total'] * 1e6:>9.1f} {r['ratio_total']:>7.1f} {r['event'] * 1e6:>9.1f} "
-              f"{r['ratio_event']:>7.1f} {r['event'] / base_event:>9.2f} {r['planner_per_task_ms']:>13.2f}")
+              f"{r['ratio_event']:>7.1f} {r['event'] / base_event:>9.2f} {r['planner_per_decision_ms']:>17.2f}")
     return rows
 
 
