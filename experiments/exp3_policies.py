@@ -29,7 +29,6 @@ import pandas as pd
 from scipy import stats
 
 from agvfleet.model import FleetModel
-from agvfleet.physics import Battery
 from agvfleet.scenario import parse_scenario
 from agvfleet.tables import write_table
 
@@ -43,10 +42,13 @@ METRICS = ["mean_lead_time_s", "throughput_per_h", "wait_time_s", "conflicts", "
 #: floor -> fleet size, task rate per hour, simulated seconds
 FLOORS = {
     "paper-map": {"layout": "paper-map", "agvs": 4, "rate_per_hour": 150.0, "until_s": 1800.0},
-    "grid:8x8": {"layout": "grid:8x8", "agvs": 12, "rate_per_hour": 420.0, "until_s": 1800.0},
+    "grid:8x8": {"layout": "grid:8x8", "agvs": 12, "rate_per_hour": 300.0, "until_s": 1800.0},
 }
-#: the fleet's battery gauge levels are drawn uniformly from this range (battery-mixed)
-LEVEL_RANGE = (0.35, 1.0)
+#: the fleet's charge (SoC) is drawn uniformly from this range (battery-mixed): on the NiMH
+#: plateau most AGVs run at similar speed; the full ones are faster, the ones in the knee slower
+SOC_RANGE = (0.08, 1.0)
+#: AGVs go to a charger below this SoC (the floors have chargers)
+CHARGE_BELOW = 0.05
 
 FILES = {
     "exp3_policies.csv": "per floor, policy and estimator: mean and 95% CI of each metric over the replications",
@@ -62,7 +64,7 @@ def replication_scenario(floor_name: str, replication_seed: np.random.SeedSequen
     """The scenario of one replication: fleet and task stream depend only on the seed."""
     spec = FLOORS[floor_name]
     rng = np.random.default_rng(_child(replication_seed, 0))
-    levels = rng.uniform(*LEVEL_RANGE, size=spec["agvs"])
+    socs = rng.uniform(*SOC_RANGE, size=spec["agvs"])
     wear = rng.uniform(0.0, 0.3, size=spec["agvs"])
     seed = int(rng.integers(0, 2**31 - 1))
     return {
@@ -70,10 +72,10 @@ def replication_scenario(floor_name: str, replication_seed: np.random.SeedSequen
         "seed": seed,
         "until": spec["until_s"],
         "floor": {"layout": spec["layout"]},
-        "fleet": {"count": spec["agvs"], "soc": [0.0, 1.0]},  # replaced below by the drawn gauge levels
+        "fleet": {"count": spec["agvs"], "soc": [0.0, 1.0]},  # replaced below by the drawn SoCs
         "tasks": {"generator": {"rate_per_hour": spec["rate_per_hour"], "until": spec["until_s"]}},
-        "coordinator": {"policy": policy, "estimator": estimator, "charge_below": 0.0},
-        "_levels": [float(x) for x in levels],
+        "coordinator": {"policy": policy, "estimator": estimator, "charge_below": CHARGE_BELOW},
+        "_socs": [float(x) for x in socs],
         "_wear": [float(x) for x in wear],
     }
 
@@ -87,13 +89,13 @@ def run_one(job: tuple[str, str, str, int, Any]) -> dict:
     """One replication of one cell (a top-level function, so executors can pickle it)."""
     floor_name, policy, estimator, replication, seed_seq = job
     data = replication_scenario(floor_name, seed_seq, policy, estimator)
-    levels, wear = data.pop("_levels"), data.pop("_wear")
+    socs, wear = data.pop("_socs"), data.pop("_wear")
     scenario = parse_scenario(data, source=f"<exp3 {floor_name} r{replication}>")
     # the same start nodes for every policy: drawn by the scenario's own generator
     start_rng = np.random.default_rng(_child(seed_seq, 1))
     starts = [v.at for v in scenario.vehicles(start_rng)]
-    data["fleet"] = [{"id": f"AGV{i + 1}", "at": at, "soc": round(Battery.soc_at_level(level), 6),
-                      "tyre_wear": round(w, 4)} for i, (at, level, w) in enumerate(zip(starts, levels, wear))]
+    data["fleet"] = [{"id": f"AGV{i + 1}", "at": at, "soc": round(soc, 6), "tyre_wear": round(w, 4)}
+                     for i, (at, soc, w) in enumerate(zip(starts, socs, wear))]
     scenario = parse_scenario(data, source=f"<exp3 {floor_name} r{replication}>")
     summary = FleetModel(scenario).run(progress=False).summary
     return {
@@ -178,8 +180,9 @@ def _label(policy: str, estimator: str) -> str:
 
 def _write_md(out_dir: Path, table: pd.DataFrame, paired: pd.DataFrame, replications: int) -> None:
     lines = [f"# {TITLE}", "",
-             f"{replications} replications per cell; fleets' battery gauge levels uniform in "
-             f"{LEVEL_RANGE[0]:.2f}..{LEVEL_RANGE[1]:.2f}, tyre wear 0..0.3; the same seeds for every policy.", ""]
+             f"{replications} replications per cell; fleets' SoC uniform in "
+             f"{SOC_RANGE[0]:.2f}..{SOC_RANGE[1]:.2f} (charging below {CHARGE_BELOW:.2f}), tyre wear 0..0.3; "
+             "the same seeds (fleet, start nodes, task stream) for every policy.", ""]
     for floor_name, group in table.groupby("floor", sort=False):
         spec = FLOORS[floor_name]
         lines += [f"## {floor_name} ({spec['agvs']} AGVs, {spec['rate_per_hour']:.0f} tasks/h, "

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ._base import _INF, Estimator, bad_observation, check_param, check_soc
+from ._base import Estimator, check_observation, check_param, check_soc
 
 
 class KFAdaptive(Estimator):
@@ -95,13 +95,7 @@ class KFAdaptive(Estimator):
         self._cycle(y, 1.0)
 
     def _cycle(self, y: float, dt: float) -> None:
-        try:
-            ok = 0.0 < y < _INF
-        except TypeError:
-            ok = False
-        if not ok:
-            raise bad_observation(y)
-        y = float(y)
+        y = check_observation(y)
         lv = self.level
         if lv != lv:  # first observation: level = y, slope 0, P0 relative to y
             lv = y
@@ -207,12 +201,7 @@ class KFSoc(KFAdaptive):
         if soc is None:
             raise ValueError(f"{self.name}: update(y={y!r}) needs soc= (the state of charge reported "
                              "with the traversal)")
-        try:
-            ok = 0.0 < y < _INF
-        except TypeError:
-            ok = False
-        if not ok:
-            raise bad_observation(y)
+        y = check_observation(y)
         soc = check_soc(soc)
         prev = self.soc
         dt = 0.0 if prev != prev else (prev - soc) / self.soc_unit

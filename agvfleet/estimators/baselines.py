@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ..floor import heuristic_time_s
-from ._base import _INF, Estimator, bad_observation, check_param
+from ._base import Estimator, check_observation, check_param
 
 
 class Euclidean(Estimator):
@@ -35,12 +35,7 @@ class Euclidean(Estimator):
         return True
 
     def update(self, y: float, soc: float | None = None) -> None:
-        try:
-            ok = 0.0 < y < _INF
-        except TypeError:
-            ok = False
-        if not ok:
-            raise bad_observation(y)
+        y = check_observation(y)
         self.n_obs += 1
 
     def predict(self, soc: float | None = None) -> float:
@@ -71,12 +66,7 @@ class Static(Estimator):
         return {"n": self.n}
 
     def update(self, y: float, soc: float | None = None) -> None:
-        try:
-            ok = 0.0 < y < _INF
-        except TypeError:
-            ok = False
-        if not ok:
-            raise bad_observation(y)
+        y = check_observation(y)
         if self.n_obs < self.n:
             self._sum += float(y)
             self.estimate = self._sum / (self.n_obs + 1)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ._base import _INF, Estimator, bad_observation, check_observation, check_param
+from ._base import Estimator, check_observation, check_param
 
 
 class KF(Estimator):
@@ -62,13 +62,7 @@ class KF(Estimator):
         return self.n_obs > 0 or self.x0 is not None
 
     def update(self, y: float, soc: float | None = None) -> None:
-        try:
-            ok = 0.0 < y < _INF
-        except TypeError:
-            ok = False
-        if not ok:
-            raise bad_observation(y)
-        y = float(y)
+        y = check_observation(y)
         x = self.x
         if x != x:  # NaN: x0=None and this is the first observation
             x = y
@@ -148,13 +142,7 @@ class KFTrend(Estimator):
         return [[self.p00, self.p01], [self.p01, self.p11]]
 
     def update(self, y: float, soc: float | None = None) -> None:
-        try:
-            ok = 0.0 < y < _INF
-        except TypeError:
-            ok = False
-        if not ok:
-            raise bad_observation(y)
-        y = float(y)
+        y = check_observation(y)
         lv = self.level
         if lv != lv:
             lv = y

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections import deque
 
-from ._base import _INF, Estimator, bad_observation, check_param
+from ._base import _INF, Estimator, check_observation, check_param
 
 
 class LSMW(Estimator):
@@ -44,12 +44,7 @@ class LSMW(Estimator):
         return {"l": self.l, "trend": self.trend}
 
     def update(self, y: float, soc: float | None = None) -> None:
-        try:
-            ok = 0.0 < y < _INF
-        except TypeError:
-            ok = False
-        if not ok:
-            raise bad_observation(y)
+        y = check_observation(y)
         w = self.window
         w.append(float(y))
         n = len(w)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections import deque
 
-from ._base import _INF, Estimator, bad_observation, check_param
+from ._base import _INF, Estimator, check_observation, check_param
 
 _PI = math.pi
 
@@ -78,13 +78,7 @@ class RLS(Estimator):
         return self.lam
 
     def update(self, y: float, soc: float | None = None) -> None:
-        try:
-            ok = 0.0 < y < _INF
-        except TypeError:
-            ok = False
-        if not ok:
-            raise bad_observation(y)
-        y = float(y)
+        y = check_observation(y)
         p00, p01, p11 = self.p00, self.p01, self.p11
         if self.n_obs:
             # Move the origin one step forward (tau -> tau + 1): theta' = T theta, P' = T P T^T.
