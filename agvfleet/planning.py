@@ -614,6 +614,13 @@ class Planner:
         else:
             pool = np.arange(len(ids))
         order = sorted(pool.tolist(), key=lambda c: (est[c], ids[c]))[:k]
+        if not self.costs.agv_dependent:  # every AGV sees the base costs: the estimates are exact
+            best = order[0]
+            if not math.isfinite(est[best]):
+                return _NO_DECISION
+            if len(order) > 1 and math.isfinite(est[order[1]]):
+                return Decision(ids[best], float(est[best]), ids[order[1]], float(est[order[1]]))
+            return Decision(ids[best], float(est[best]), None, None)
         exact = []
         leg = self._leg_base(p, d)
         for c in order:

@@ -18,6 +18,7 @@ against ``euclidean``), ``exp3_runs.csv`` (every run) and ``exp3_policies.png``.
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
 import sys
 from concurrent.futures import Executor, ProcessPoolExecutor
@@ -143,7 +144,9 @@ def run(out_dir: Path, full: bool = False, seed: int = 2016, executor: Executor 
     jobs = [(f, p, e, r, seeds[r]) for f in floors for (p, e) in cells for r in range(replications)]
     own = executor is None
     if own:
-        executor = ProcessPoolExecutor(max_workers=max(1, min(os.cpu_count() or 1, 4)))
+        # forkserver: safe with threaded parents (fork is not), cheaper than spawn
+        executor = ProcessPoolExecutor(max_workers=max(1, min(os.cpu_count() or 1, 4)),
+                                       mp_context=multiprocessing.get_context("forkserver"))
     try:
         rows = list(_progress(executor.map(run_one, jobs, chunksize=4), len(jobs)))
     finally:
