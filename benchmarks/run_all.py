@@ -1,4 +1,4 @@
-"""`make bench`: every benchmark in one go (estimators, simulation, decisions)."""
+"""`make bench`: every benchmark in one go (estimators, decisions, simulation)."""
 
 import runpy
 import sys
@@ -7,9 +7,11 @@ from pathlib import Path
 HERE = Path(__file__).parent
 for name in ("bench_estimators.py", "bench_planning.py", "bench_sim.py"):
     path = HERE / name
-    if not path.exists():
-        print(f"(skipping {name}: not present)")
-        continue
-    print(f"\n=== {name}")
+    print(f"\n=== {name}", flush=True)
     sys.argv = [str(path)]
-    runpy.run_path(str(path), run_name="__main__")
+    try:
+        runpy.run_path(str(path), run_name="__main__")
+    except SystemExit as stop:  # a script's own sys.exit() must not end the others
+        if stop.code not in (None, 0):
+            raise
+    sys.stdout.flush()
