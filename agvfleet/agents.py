@@ -351,8 +351,8 @@ class AGV(mesa.Agent):
                     traffic.cancel(self, node)
                     outcome = yield from self._leave(how, target, node)
                     return outcome, waited
-                if chosen is not None:
-                    chosen.interrupt_wait((how, target))
+                if chosen is not None and not chosen.interrupt_wait((how, target)) and how == "lift":
+                    traffic.release(chosen, target)  # it moved on meanwhile: free the reserved node
             holder = traffic.holder.get(node)
             parked = holder is not None and holder.parked
             self._waiting = True

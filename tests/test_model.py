@@ -227,3 +227,24 @@ def test_mesa_step_and_datacollector():
     assert model.env.now == pytest.approx(30.0)
     frame = model.datacollector.get_model_vars_dataframe()
     assert len(frame) == 4 and list(frame["time_s"])[-1] == pytest.approx(30.0)
+
+
+def test_a_boxed_in_parked_agv_is_lifted_by_an_operator():
+    # P is a dead end: AGV1 parked there cannot step aside while AGV2 waits on J for P.
+    scenario = parse_scenario({
+        "name": "boxed-in", "seed": 2, "until": 300,
+        "floor": {"nodes": [{"id": "A", "x": 0, "y": 0, "kind": "port"}, {"id": "J", "x": 40, "y": 0, "kind": "junction"},
+                            {"id": "P", "x": 80, "y": 0, "kind": "port"}],
+                  "arcs": [{"from": "A", "to": "J"}, {"from": "J", "to": "P"}]},
+        "fleet": [{"id": "AGV1", "at": "P", "soc": 1.0}, {"id": "AGV2", "at": "A", "soc": 1.0}],
+        "tasks": [{"id": "T1", "pickup": "A", "dropoff": "P", "release": 0, "agv": "AGV2"}],
+        "coordinator": {"policy": "euclidean"},
+    }, source="<boxed-in>")
+    model = FleetModel(scenario)
+    result = model.run(progress=False)
+    lifts = result.events[result.events.kind == "lift"]
+    assert list(lifts.agv_id) == ["AGV1"] and lifts.iloc[0].detail.endswith("to A")
+    assert result.summary["lifts"] == 1
+    assert result.tasks.set_index("task_id").loc["T1", "status"] == "completed"
+    assert model.agvs["AGV1"].node == "A" and model.agvs["AGV2"].node == "P"
+    assert_invariants(model, result)
