@@ -47,6 +47,8 @@ TOW_S = 120.0
 LIFT_S = 60.0
 #: A task is re-checked on its AGV's reports at most this often (s); idle AGVs trigger more.
 RECHECK_EVERY_S = 10.0
+#: An AGV becoming idle re-checks at most this many tasks it might take over (best bound first).
+TAKEOVER_CHECKS = 3
 #: Charge until this SoC, then go back to work.
 CHARGE_TO = 0.95
 
@@ -638,18 +640,27 @@ class Coordinator(mesa.Agent):
             return
         reach = self.planner.base_from(agv.node, limit_s=1.5 * horizon / max(factor, 1e-6))
         index = self.planner.node_index
-        for task in list(self.unloaded.values()):
+        promising = []
+        for task in self.unloaded.values():
             holder = self.model.agvs[task.agv_id]
             if holder is agv or holder.task is not task or holder.node is None:
                 continue
+            to_pickup = reach[index[task.pickup]]
+            if not math.isfinite(to_pickup):
+                continue
             if task.leg_base_s is None:
                 task.leg_base_s = self.planner.base_leg(task.pickup, task.dropoff)
-            bound = factor * (reach[index[task.pickup]] + task.leg_base_s) + handling
+            bound = factor * (to_pickup + task.leg_base_s) + handling
             remaining = task.cost_s - (now - task.decided_s)
             if bound < keep * remaining * 1.5:  # 1.5: slack, the holder may be slower than believed
-                self._recheck(task, holder, [agv])
-                if agv.task is not None:
-                    break
+                promising.append((bound / remaining, task.task_id, task, holder))
+        # the exact re-check costs planner searches: only the most promising few, so that
+        # an AGV becoming idle costs the same in a fleet of 10 or of 1,000
+        promising.sort(key=lambda item: item[:2])
+        for _, _, task, holder in promising[:TAKEOVER_CHECKS]:
+            self._recheck(task, holder, [agv])
+            if agv.task is not None:
+                break
 
     def agv_halted(self, agv: AGV, task: Task | None) -> None:
         self.idle.pop(agv.agv_id, None)

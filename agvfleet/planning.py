@@ -69,6 +69,8 @@ from .floor import ShopFloor, heuristic_time_s
 POLICIES = ("euclidean", "static", "estimated")
 #: searches toward a target stop at this multiple of its estimated cost first
 SEARCH_SLACK = 3.0
+#: base-cost trees toward this many targets (ports, chargers) are kept for A* heuristics
+TARGET_CACHE = 256
 
 #: An estimate is never believed below this fraction of the arc's reference cost
 #: (shortest-path searches need positive weights; no AGV is 10x faster than the reference).
@@ -307,6 +309,16 @@ class CostModel:
             out[own.idx[:own.n]] = own.ratio[:own.n] * f_now
         return out
 
+    def lower_ratio(self, agv_id: str) -> float:
+        """A number rho with believed cost >= rho x base cost on every arc, for this AGV."""
+        if not self.agv_dependent:
+            return 1.0
+        f_now = self._factor.get(agv_id, 1.0)
+        own = self._own_arrays.get(agv_id)
+        if own is None or not own.n:
+            return f_now
+        return f_now * min(1.0, float(np.min(own.ratio[:own.n] / self.base_s[own.idx[:own.n]])))
+
     def __repr__(self) -> str:
         return (f"CostModel({self.policy!r}, floor={self.floor.name!r}, estimator={self.estimator!r}, "
                 f"agvs={len(self._own)}, reports={self.n_reports})")
@@ -422,6 +434,11 @@ class Planner:
         self._rev = csr_matrix((costs.base_s[perm], tail[perm].copy(), rptr), shape=(n, n))
         self._work = self._fwd.copy()
         self._legs: dict[tuple[int, int], float] = {}
+        self._arc_at = {(t, h): k for k, (t, h) in enumerate(zip(tail.tolist(), head.tolist()))}
+        self._tail, self._head = tail, head
+        self._to_targets: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._reduced = self._fwd.copy()
+        self._scratch = np.empty(len(costs.arcs))
         # geometry, for search radii: base seconds per cm of straight line (median arc)
         xy = np.array([floor.position(n) for n in costs.nodes], dtype=float).reshape(-1, 2)
         self._x, self._y = xy[:, 0].tolist(), xy[:, 1].tolist()
@@ -448,22 +465,72 @@ class Planner:
                hint_s: tuple[float, float] | None = None) -> float:
         """Believed node -> pickup + pickup -> dropoff time of one AGV (inf if unreachable).
 
-        ``hint_s``: estimates of the two parts; the searches then stop at a few times
-        the estimate (scipy's ``limit``) and fall back to a full search only when the
-        target lies beyond -- the answer is the same, the work is local.
+        ``hint_s``: estimates of the two parts. A part whose estimate is short is searched
+        with a plain Dijkstra stopped at a few times the estimate (scipy's ``limit``;
+        a full search only when the target lies beyond); a longer one by ``_search``.
+        Either way the answer is exact; the work stays near the route.
         """
-        mat = self._matrix(agv_id)
         total = 0.0
         for k, (src, dst) in enumerate(((node_i, pickup_i), (pickup_i, dropoff_i))):
             if src == dst:
                 continue
-            dist = math.inf
-            if hint_s is not None and math.isfinite(hint_s[k]):
-                dist = float(dijkstra(mat, directed=True, indices=src, limit=SEARCH_SLACK * hint_s[k] + 1.0)[dst])
-            if not math.isfinite(dist):
-                dist = float(dijkstra(mat, directed=True, indices=src)[dst])
+            hint = hint_s[k] if hint_s is not None else math.inf
+            if SEARCH_SLACK * hint + 1.0 <= self._reach_s:
+                mat = self._matrix(agv_id)
+                dist = float(dijkstra(mat, directed=True, indices=src, limit=SEARCH_SLACK * hint + 1.0)[dst])
+                if not math.isfinite(dist):
+                    dist = float(dijkstra(mat, directed=True, indices=src)[dst])
+            else:
+                dist = self._search(agv_id, src, dst)[0]
             total += dist
         return total
+
+    def _to_target(self, j: int) -> tuple[np.ndarray, np.ndarray]:
+        """Base-cost time (s) from every node to ``j`` and each node's next hop on that path (cached)."""
+        hit = self._to_targets.get(j)
+        if hit is None:
+            dist, nxt = dijkstra(self._rev, directed=True, indices=j, return_predecessors=True)
+            if len(self._to_targets) >= TARGET_CACHE:
+                self._to_targets.pop(next(iter(self._to_targets)))
+            hit = self._to_targets[j] = (dist, nxt)
+        return hit
+
+    def _search(self, agv_id: str, i: int, j: int, want_path: bool = False) -> tuple[float, list[int] | None]:
+        """This AGV's cheapest believed i -> j: (cost_s, node positions if ``want_path``); inf if none.
+
+        A* run by scipy: Dijkstra on reduced costs w(u, v) - h(u) + h(v), with
+        h = rho x (base time to j) and rho the AGV's lowest believed/base ratio, so h is
+        consistent and every reduced cost >= 0. The search stops at the AGV's cost of the
+        base path i -> j (an upper bound), so it explores the ellipse around the route
+        instead of the disk around ``i``. The cost is re-added along the path found.
+        """
+        if i == j:
+            return 0.0, [i] if want_path else None
+        to_j, nxt = self._to_target(j)
+        if not math.isfinite(to_j[i]):
+            return math.inf, None
+        w = self._matrix(agv_id).data
+        arc_at = self._arc_at
+        upper, x = 0.0, i
+        while x != j:
+            y = int(nxt[x])
+            upper += w[arc_at[(x, y)]]
+            x = y
+        h = self.costs.lower_ratio(agv_id) * to_j
+        reduced = self._scratch
+        np.subtract(w, np.take(h, self._tail), out=reduced)
+        reduced += np.take(h, self._head)
+        np.maximum(reduced, 0.0, out=reduced)  # rounding only: consistency makes them >= 0
+        self._reduced.data = reduced
+        limit = upper - h[i] + 1e-9 * (upper + 1.0)
+        _, pred = dijkstra(self._reduced, directed=True, indices=i, limit=limit, return_predecessors=True)
+        if pred[j] < 0:  # cannot happen (the base path is inside the limit); stay exact anyway
+            _, pred = dijkstra(self._matrix(agv_id), directed=True, indices=i, return_predecessors=True)
+        path = self._walk(pred, i, j)
+        cost = 0.0
+        for a, b in zip(path, path[1:]):
+            cost += w[arc_at[(a, b)]]
+        return cost, path if want_path else None
 
     def _leg_base(self, p: int, d: int) -> float:
         """Base-cost pickup -> dropoff time, cached per pair (ports are few, tasks many)."""
@@ -495,21 +562,27 @@ class Planner:
                 masked.data[cut] = np.inf  # scipy treats inf weight as no arc
                 dist, pred = dijkstra(masked, directed=True, indices=i, return_predecessors=True)
                 if math.isfinite(dist[j]):
-                    return float(dist[j]), self._walk(pred, i, j)
+                    return float(dist[j]), [self.costs.nodes[k] for k in self._walk(pred, i, j)]
         limit = SEARCH_SLACK * self.costs._factor.get(agv_id, 1.0) * self._crow_s(i, j)
+        if limit > self._reach_s:
+            cost, nodes = self._search(agv_id, i, j, want_path=True)
+            if nodes is None:
+                raise ValueError(f"dst={dst!r} cannot be reached from src={src!r} on floor {self.floor.name!r}")
+            return cost, [self.costs.nodes[k] for k in nodes]
         dist, pred = dijkstra(mat, directed=True, indices=i, return_predecessors=True, limit=limit)
         if not math.isfinite(dist[j]):
             dist, pred = dijkstra(mat, directed=True, indices=i, return_predecessors=True)
         if not math.isfinite(dist[j]):
             raise ValueError(f"dst={dst!r} cannot be reached from src={src!r} on floor {self.floor.name!r}")
-        return float(dist[j]), self._walk(pred, i, j)
+        return float(dist[j]), [self.costs.nodes[k] for k in self._walk(pred, i, j)]
 
-    def _walk(self, pred: np.ndarray, i: int, j: int) -> list[str]:
-        nodes = self.costs.nodes
-        out = [nodes[j]]
+    @staticmethod
+    def _walk(pred: np.ndarray, i: int, j: int) -> list[int]:
+        """Node positions of the search tree's path i -> j."""
+        out = [j]
         while j != i:
             j = int(pred[j])
-            out.append(nodes[j])
+            out.append(j)
         out.reverse()
         return out
 

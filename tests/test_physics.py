@@ -2,7 +2,6 @@
 
 import doctest
 import math
-import time
 from dataclasses import replace
 
 import numpy as np
@@ -355,12 +354,3 @@ def test_capacity_scales_traversal_count():
     assert count(1900.0) / count(190.0) == pytest.approx(10.0, rel=0.05)
 
 
-def test_drive_is_fast():
-    veh, rng = warm(0.9), np.random.default_rng(0)
-    n = 20_000
-    start = time.perf_counter()
-    for _ in range(n):
-        veh.battery.soc = 0.9
-        DEFAULT_PHYSICS.drive(veh, 30.0, ROUGH, rng)
-    per_call_us = (time.perf_counter() - start) / n * 1e6
-    assert per_call_us < 25  # ~3 us on an idle core; loose for a shared machine

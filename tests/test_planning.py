@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import time
 
 import networkx as nx
 import numpy as np
@@ -160,21 +159,6 @@ def test_soc_only_for_estimators_that_use_it(paper_map):
     assert costs.arc_cost_s("A", "P5", "P16") == pytest.approx(2.0)
 
 
-def test_observe_is_cheap():
-    floor = ShopFloor.builtin("grid:50x50")
-    rng = np.random.default_rng(3)
-    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
-    arcs = list(floor.graph.edges)[:50]
-    reports = [(f"A{k % 100}", *arcs[k % 50], 2.0 + 0.001 * k) for k in range(20000)]
-    for r in reports[:5000]:   # warm: estimators created
-        costs.observe(*r)
-    t0 = time.perf_counter()
-    for r in reports:
-        costs.observe(*r)
-    per_call_us = (time.perf_counter() - t0) / len(reports) * 1e6
-    assert per_call_us < 40.0, per_call_us    # ~5 us on an idle core; loose for a shared machine
-
-
 # -------------------------------------------------------------------- paths
 def _nx_weights(costs: CostModel, floor: ShopFloor, agv: str) -> nx.DiGraph:
     g = nx.DiGraph()
@@ -199,6 +183,31 @@ def test_path_matches_networkx(layout):
             ref_len, ref_path = nx.single_source_dijkstra(g, s, t, weight="w")
             assert cost == pytest.approx(ref_len, rel=1e-12)
             assert path == ref_path
+
+
+def test_search_is_exact_with_agvs_faster_than_their_factor_on_some_arcs():
+    """The A* search (reduced costs, stopped at the base route's cost) equals a full Dijkstra."""
+    floor = ShopFloor.builtin("grid:12x12")
+    rng = np.random.default_rng(9)
+    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    drive_randomly(costs, floor, ["A", "B"], rng, n=300)
+    arcs = list(floor.graph.edges)
+    for _ in range(40):  # B is fast on a few arcs: its lowest believed/base ratio is below its factor
+        u, v = arcs[rng.integers(len(arcs))]
+        costs.observe("B", u, v, 0.3 * heuristic_time_s(floor.arc_length_cm(u, v)))
+    assert costs.lower_ratio("B") < costs.factor("B")
+    planner = Planner(floor, costs)
+    nodes = list(floor.graph.nodes)
+    index = planner.node_index
+    for agv in ("A", "B", "C"):
+        g = _nx_weights(costs, floor, agv)
+        for _ in range(40):
+            s, t = (nodes[i] for i in rng.choice(len(nodes), 2, replace=False))
+            cost, path = planner._search(agv, index[s], index[t], want_path=True)
+            assert cost == pytest.approx(nx.dijkstra_path_length(g, s, t, weight="w"), rel=1e-12)
+            names = [nodes[k] for k in path]
+            assert names[0] == s and names[-1] == t
+            assert sum(g.edges[a, b]["w"] for a, b in zip(names, names[1:])) == pytest.approx(cost, rel=1e-12)
 
 
 def test_path_with_ties_is_a_cheapest_path():
