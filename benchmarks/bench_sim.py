@@ -38,6 +38,24 @@ def bare_simpy_event_s(events: int = 200_000) -> float:
     return (time.perf_counter() - start) / events
 
 
+def physics_drive_s(calls: int = 20_000) -> float:
+    """Wall seconds per ``Physics.drive`` of one 30 cm arc by a warm AGV at 90 % SoC."""
+    import math
+
+    import numpy as np
+
+    from agvfleet.floor import PAPER_MAP_SURFACES
+    from agvfleet.physics import DEFAULT_PHYSICS, Battery, Vehicle
+
+    vehicle = Vehicle(battery=Battery(0.9), driven_s=math.inf)
+    rng = np.random.default_rng(0)
+    start = time.perf_counter()
+    for _ in range(calls):
+        vehicle.battery.soc = 0.9
+        DEFAULT_PHYSICS.drive(vehicle, 30.0, PAPER_MAP_SURFACES["rough"], rng)
+    return (time.perf_counter() - start) / calls
+
+
 def fleet_scenario(agvs: int, side: int, until_s: float, policy: str = "estimated"):
     # about one task per AGV per two minutes: most of the fleet busy, queues short
     return parse_scenario({
@@ -114,6 +132,9 @@ def main(argv=None) -> list[dict]:
         med.update(agvs=agvs, ratio_total=statistics.median(s["total"] / s["bare"] for s in samples),
                    ratio_event=statistics.median(s["event"] / s["bare"] for s in samples))
         rows.append(med)
+    bare, drive = bare_simpy_event_s(), physics_drive_s()
+    print(f"physics drive() of one arc: {drive * 1e6:.2f} us = {drive / bare:.1f} x one bare simpy event "
+          f"({bare * 1e6:.2f} us)")
     base_total, base_event = rows[0]["total"], rows[0]["event"]
     print("per traversal: a full run's wall time / traversals; 'event path' leaves out the planner's")
     print("searches (per task: assignment, re-checks, path planning), shown per assignment decision")
