@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Generator
 
 import mesa
+import numpy as np
 import simpy
 
 from agvfleet.physics import Battery, Vehicle
@@ -506,7 +507,7 @@ class Coordinator(mesa.Agent):
                     now - self._checked_s.get(task.task_id, -math.inf) >= RECHECK_EVERY_S:
                 self._factor_at_check[agv.agv_id] = factor
                 self._checked_s[task.task_id] = now
-                self._recheck(task, agv, list(self.idle.values()))
+                self._recheck(task, agv)
         return predicted
 
     # -------------------------------------------------------------- tasks
@@ -588,14 +589,25 @@ class Coordinator(mesa.Agent):
         self.model.record_assignment(now, task, agv.agv_id, previous.agv_id if previous else None, kind, decision)
         agv.wake("assign")
 
-    def _recheck(self, task: Task, current: AGV, candidates: list[AGV]) -> None:
-        """Re-assign ``task`` if a candidate's estimated completion beats the current AGV's."""
-        cands = [Candidate(a.agv_id, a.node) for a in candidates if self.available(a)]
-        if not cands or current.node is None:
+    def _recheck(self, task: Task, current: AGV, candidates: list[AGV] | None = None) -> None:
+        """Re-assign ``task`` if a candidate's estimated completion beats the current AGV's.
+
+        ``candidates=None``: the idle AGVs that could win, found by a local search from
+        the pickup (see ``_idle_near``), not by a look over the whole fleet.
+        """
+        if current.node is None:
             return
         cfg = self.config
+        if candidates is not None:
+            cands = [Candidate(a.agv_id, a.node) for a in candidates if self.available(a)]
+            if not cands:
+                return
         current_cost = self.planner.completion_s(current.agv_id, current.node, task.pickup, task.dropoff, 0.0,
                                                  cfg.load_s, cfg.unload_s)
+        if candidates is None:
+            cands = [Candidate(a.agv_id, a.node) for a in self._idle_near(task, current_cost) if self.available(a)]
+            if not cands:
+                return
         best = self.planner.choose(task.pickup, task.dropoff, cands, cfg.load_s, cfg.unload_s)
         now = self.model.env.now
         switch_to = reassign_choice(task.task_id, (current.agv_id, current_cost), best, cfg.reassign_margin,
@@ -609,6 +621,32 @@ class Coordinator(mesa.Agent):
         current.interrupt_wait(("drop", None))
         self.reassignments += 1
         self._assign(task, new, decision, "reassign", current)
+
+    def _idle_near(self, task: Task, current_cost_s: float) -> list[AGV]:
+        """Idle AGVs near enough to the pickup to beat ``current_cost_s`` by the margin.
+
+        One AGV wins only with completion < (1 - margin) x current; its completion is at
+        least handling + rho x (base time to the pickup + base leg), with rho the
+        fleet's lowest believed / base ratio. So a reversed base search from the pickup,
+        stopped at that radius, finds every AGV that could win; the AGVs on the nodes it
+        reaches are looked up in the traffic table.
+        """
+        cfg = self.config
+        if task.leg_base_s is None:
+            task.leg_base_s = self.planner.base_leg(task.pickup, task.dropoff)
+        rho = max(self.costs.fleet_lower_ratio, 1e-9)
+        radius = ((1.0 - cfg.reassign_margin) * current_cost_s - cfg.load_s - cfg.unload_s) / rho - task.leg_base_s
+        if not radius >= 0.0:
+            return []
+        reach = self.planner.base_to(task.pickup, limit_s=radius)
+        nodes = self.planner.costs.nodes
+        holder = self.model.traffic.holder
+        near = []
+        for k in np.flatnonzero(np.isfinite(reach)).tolist():
+            agv = holder.get(nodes[k])
+            if agv is not None and agv.node == nodes[k] and self.idle.get(agv.agv_id) is agv:
+                near.append(agv)
+        return near
 
     def loading_started(self, agv: AGV, task: Task) -> None:
         self.unloaded.pop(task.task_id, None)  # from now on the task stays with this AGV

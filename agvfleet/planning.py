@@ -189,6 +189,11 @@ class CostModel:
         # a whole weight vector is built with one numpy scatter however many arcs the AGV knows
         self._own_arrays: dict[str, _OwnArcs] = {}
         self.n_reports = 0
+        # agv -> lowest own-arc (prediction / factor then) / base seen, and the fleet's lowest
+        # factor x that ever: a bound below every AGV's believed / base cost ratio, kept in
+        # O(1) per report, so a search radius can be set without looking at the fleet
+        self._min_ratio: dict[str, float] = {}
+        self.fleet_lower_ratio = 1.0
 
     # ------------------------------------------------------------------ reports
     def _arc(self, u: str, v: str) -> int:
@@ -257,6 +262,9 @@ class CostModel:
             entry[1] = pred
             entry[2] = f_now
         self._own_arrays[agv_id].ratio[entry[3]] = pred / f_now
+        low = min(self._min_ratio.get(agv_id, 1.0), pred / f_now / self._base_list[i])
+        self._min_ratio[agv_id] = low
+        self.fleet_lower_ratio = min(self.fleet_lower_ratio, f_now * low)
         return before
 
     def reset_condition(self, agv_id: str, factor: float = 1.0) -> None:
@@ -269,6 +277,8 @@ class CostModel:
             params = dict(self.factor_params, factor0=factor)
             self._cond[agv_id] = ConditionFactor(**params)
             self._factor[agv_id] = self._cond[agv_id].factor
+            self.fleet_lower_ratio = min(self.fleet_lower_ratio,
+                                         self._factor[agv_id] * self._min_ratio.get(agv_id, 1.0))
 
     # ------------------------------------------------------------------ beliefs
     def factor(self, agv_id: str) -> float:
@@ -590,6 +600,11 @@ class Planner:
         """Base-cost travel time (s) from ``node`` to every node (indexed like ``node_index``);
         inf beyond ``limit_s``."""
         return dijkstra(self._fwd, directed=True, indices=self._node("node", node), limit=limit_s)
+
+    def base_to(self, node: str, limit_s: float = math.inf) -> np.ndarray:
+        """Base-cost travel time (s) from every node to ``node`` (indexed like ``node_index``);
+        inf beyond ``limit_s``."""
+        return dijkstra(self._rev, directed=True, indices=self._node("node", node), limit=limit_s)
 
     def base_leg(self, src: str, dst: str) -> float:
         """Base-cost travel time (s) of the cheapest path ``src -> dst`` (inf if unreachable; cached)."""

@@ -537,3 +537,49 @@ def test_displaced_agv_waiting_for_a_held_node_becomes_free():
     assert not (a.state == TO_PICKUP and a.task is None), "A is still on its way to a pickup it no longer has"
     t2 = _task(res, "T2")
     assert t2.agv_id == "A" and t2.status == "completed"
+
+
+# ------------------------------------------- local candidate search on reports
+def _busy_grid(seed: int = 3):
+    return parse_scenario({
+        "name": "busy-grid", "seed": seed, "until": 900,
+        "floor": {"layout": "grid:8x8"}, "fleet": {"count": 12, "soc": [0.04, 1.0]},
+        "tasks": {"generator": {"rate_per_hour": 300, "until": 900}},
+        "coordinator": {"policy": "estimated", "estimator": "kf", "charge_below": 0.05}}, "busy-grid.test")
+
+
+def test_report_recheck_looks_only_near_the_pickup_and_misses_no_winner(monkeypatch):
+    """A report-triggered re-check asks only the idle AGVs a local search from the pickup
+    finds; the whole idle fleet would decide exactly the same (byte-identical records)."""
+    from agvfleet import agents
+
+    seen = []
+    local = agents.Coordinator._idle_near
+
+    def spy(self, task, cost):
+        near = local(self, task, cost)
+        seen.append((len(near), len(self.idle)))
+        return near
+
+    monkeypatch.setattr(agents.Coordinator, "_idle_near", spy)
+    _, res = _run(_busy_grid())
+    assert seen and any(n < idle for n, idle in seen)   # the search did leave AGVs out
+    monkeypatch.setattr(agents.Coordinator, "_idle_near", lambda self, task, cost: list(self.idle.values()))
+    _, every = _run(_busy_grid())
+    for frame in ("tasks", "assignments", "traversals"):
+        pd.testing.assert_frame_equal(getattr(res, frame), getattr(every, frame))
+    assert (res.assignments.kind == "reassign").any()
+
+
+def test_idle_near_radius_follows_the_bound():
+    model = FleetModel(_busy_grid())
+    model.run(progress=False)
+    coord = model.coordinator
+    task = model.tasks[0]
+    # a current cost below the handling time: nobody can beat it by the margin
+    assert coord._idle_near(task, coord.config.load_s) == []
+    # an unbounded current cost: every idle AGV standing on the floor is a candidate
+    everyone = {a.agv_id for a in coord.idle.values() if a.node is not None}
+    assert everyone
+    assert {a.agv_id for a in coord._idle_near(task, math.inf)} == everyone
+    assert coord.costs.fleet_lower_ratio <= min(coord.costs.lower_ratio(a) for a in model.agvs)

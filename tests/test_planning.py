@@ -210,6 +210,25 @@ def test_search_is_exact_with_agvs_faster_than_their_factor_on_some_arcs():
             assert sum(g.edges[a, b]["w"] for a, b in zip(names, names[1:])) == pytest.approx(cost, rel=1e-12)
 
 
+def test_fleet_lower_ratio_bounds_every_agv_through_reports_and_resets():
+    floor = ShopFloor.builtin("grid:6x6")
+    rng = np.random.default_rng(12)
+    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    arcs = list(floor.graph.edges)
+    agvs = ["A", "B", "C", "D"]
+    for step in range(2000):
+        agv = agvs[rng.integers(len(agvs))]
+        if step % 97 == 0:
+            costs.reset_condition(agv, float(rng.uniform(0.7, 1.3)))
+        u, v = arcs[rng.integers(len(arcs))]
+        costs.observe(agv, u, v, heuristic_time_s(floor.arc_length_cm(u, v)) * rng.uniform(0.5, 2.0))
+        if step % 50 == 0:
+            for a in agvs:
+                w = costs.agv_weights(a)
+                assert costs.fleet_lower_ratio <= costs.lower_ratio(a) * (1 + 1e-12)
+                assert np.all(w >= costs.lower_ratio(a) * costs.base_s * (1 - 1e-12))
+
+
 def test_path_with_ties_is_a_cheapest_path():
     floor = ShopFloor.builtin("grid:5x5")
     costs = CostModel(floor, "euclidean")
