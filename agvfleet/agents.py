@@ -17,6 +17,7 @@ simpy; the agents belong to Mesa (the model's ``agents`` and DataCollector).
 
 from __future__ import annotations
 
+import heapq
 import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Generator
@@ -483,6 +484,11 @@ class Coordinator(mesa.Agent):
         self.pending: list[Task] = []
         self.idle: dict[str, AGV] = {}
         self.unloaded: dict[str, Task] = {}  # assigned, not yet loaded (re-assignable)
+        # the same by pickup node, and a lazy max-heap of their believed completion instants:
+        # an idle AGV looks only at pickups it can reach in time, never at the whole fleet
+        self._unloaded_at: dict[str, dict[str, Task]] = {}
+        self._unloaded_ends: list[tuple[float, int, Task]] = []
+        self._pushes = 0
         self.reassign_state = ReassignState()
         self.charger_holder: dict[str, str] = {}
         self.charge_waiters: dict[str, AGV] = {}
@@ -540,9 +546,9 @@ class Coordinator(mesa.Agent):
                     still.append(task)
             else:
                 unpinned.append(task)
-        candidates = [Candidate(a.agv_id, a.node) for a in self.idle.values() if self.available(a)]
-        if unpinned and candidates:
-            if self.config.batch:
+        if unpinned and self.config.batch:
+            candidates = [Candidate(a.agv_id, a.node) for a in self.idle.values() if self.available(a)]
+            if candidates:
                 pairs = self.planner.assign_batch([(t.task_id, t.pickup, t.dropoff) for t in unpinned], candidates,
                                                   self.config.load_s, self.config.unload_s)
                 by_id = {t.task_id: t for t in unpinned}
@@ -553,15 +559,19 @@ class Coordinator(mesa.Agent):
                     else:
                         self._assign(task, self.model.agvs[decision.agv_id], decision, "assign", None)
             else:
-                for i, task in enumerate(unpinned):
-                    if not candidates:
-                        still.extend(unpinned[i:])
-                        break
-                    decision = self.planner.choose(task.pickup, task.dropoff, candidates,
-                                                   self.config.load_s, self.config.unload_s)
-                    agv = self.model.agvs[decision.agv_id]
-                    self._assign(task, agv, decision, "assign", None)
-                    candidates = [c for c in candidates if c.agv_id != agv.agv_id]
+                still.extend(unpinned)
+        elif unpinned:
+            for i, task in enumerate(unpinned):
+                candidates = self._candidates_near(task)
+                if not candidates:  # no idle AGV is available: the rest waits too
+                    still.extend(unpinned[i:])
+                    break
+                decision = self.planner.choose(task.pickup, task.dropoff, candidates,
+                                               self.config.load_s, self.config.unload_s)
+                if decision.agv_id is None:  # no idle AGV can reach this pickup (yet)
+                    still.append(task)
+                    continue
+                self._assign(task, self.model.agvs[decision.agv_id], decision, "assign", None)
         else:
             still.extend(unpinned)
         keep = set(still)
@@ -581,6 +591,9 @@ class Coordinator(mesa.Agent):
         self.idle.pop(agv.agv_id, None)
         if task.pinned_agv is None:
             self.unloaded[task.task_id] = task
+            self._unloaded_at.setdefault(task.pickup, {})[task.task_id] = task
+            self._pushes += 1
+            heapq.heappush(self._unloaded_ends, (-(task.cost_s + now), self._pushes, task))
             if kind == "assign":
                 holders = self.reassign_state.holders.get(task.task_id)
                 if holders is not None and holders[-1] != agv.agv_id:
@@ -622,6 +635,49 @@ class Coordinator(mesa.Agent):
         self.reassignments += 1
         self._assign(task, new, decision, "reassign", current)
 
+    def _candidates_near(self, task: Task) -> list[Candidate]:
+        """The idle AGVs among which ``Planner.choose`` finds the same decision as among all.
+
+        ``choose`` re-costs exactly the ``k`` best by estimate (factor x base time), so
+        the search only has to find ``k`` idle AGVs whose k-th best estimate beats what
+        any AGV outside its radius could reach (fleet lower ratio x (radius + leg)): a
+        reversed base search from the pickup that widens by 4x until that holds.
+        A small idle set is taken whole (same answer, no search).
+        """
+        want = max(self.planner.refine, 2)
+        if not self.idle:
+            return []
+        if len(self.idle) <= 4 * want:
+            return [Candidate(a.agv_id, a.node) for a in self.idle.values() if self.available(a)]
+        if task.leg_base_s is None:
+            task.leg_base_s = self.planner.base_leg(task.pickup, task.dropoff)
+        leg = task.leg_base_s
+        rho = self.costs.fleet_lower_ratio
+        radius = self.planner.reach_s
+        while True:
+            reach = self.planner.base_to(task.pickup, limit_s=radius)
+            found = [agv for agv in self._idle_on(reach) if self.available(agv)]
+            if not math.isfinite(radius):
+                break
+            if len(found) >= want:
+                estimates = sorted(self.costs.factor(a.agv_id) * (reach[self.planner.node_index[a.node]] + leg)
+                                   for a in found)
+                if estimates[want - 1] < rho * (radius + leg):
+                    break
+            radius = radius * 4.0 if radius < 1e7 else math.inf
+        return [Candidate(a.agv_id, a.node) for a in found]
+
+    def _idle_on(self, reach: np.ndarray) -> list[AGV]:
+        """Idle AGVs standing on the nodes a search reached (finite entries of ``reach``)."""
+        nodes = self.planner.costs.nodes
+        holder = self.model.traffic.holder
+        out = []
+        for k in np.flatnonzero(np.isfinite(reach)).tolist():
+            agv = holder.get(nodes[k])
+            if agv is not None and agv.node == nodes[k] and self.idle.get(agv.agv_id) is agv:
+                out.append(agv)
+        return out
+
     def _idle_near(self, task: Task, current_cost_s: float) -> list[AGV]:
         """Idle AGVs near enough to the pickup to beat ``current_cost_s`` by the margin.
 
@@ -638,23 +694,24 @@ class Coordinator(mesa.Agent):
         radius = ((1.0 - cfg.reassign_margin) * current_cost_s - cfg.load_s - cfg.unload_s) / rho - task.leg_base_s
         if not radius >= 0.0:
             return []
-        reach = self.planner.base_to(task.pickup, limit_s=radius)
-        nodes = self.planner.costs.nodes
-        holder = self.model.traffic.holder
-        near = []
-        for k in np.flatnonzero(np.isfinite(reach)).tolist():
-            agv = holder.get(nodes[k])
-            if agv is not None and agv.node == nodes[k] and self.idle.get(agv.agv_id) is agv:
-                near.append(agv)
-        return near
+        return self._idle_on(self.planner.base_to(task.pickup, limit_s=radius))
+
+    def drop_unloaded(self, task: Task) -> None:
+        """The task is no longer re-assignable (loading, loaded, returned or ended)."""
+        if self.unloaded.pop(task.task_id, None) is not None:
+            at = self._unloaded_at.get(task.pickup)
+            if at is not None:
+                at.pop(task.task_id, None)
+                if not at:
+                    del self._unloaded_at[task.pickup]
 
     def loading_started(self, agv: AGV, task: Task) -> None:
-        self.unloaded.pop(task.task_id, None)  # from now on the task stays with this AGV
+        self.drop_unloaded(task)  # from now on the task stays with this AGV
 
     def task_loaded(self, agv: AGV, task: Task) -> None:
         task.pickup_s = self.model.env.now
         task.status = "loaded"
-        self.unloaded.pop(task.task_id, None)
+        self.drop_unloaded(task)
 
     def task_completed(self, agv: AGV, task: Task) -> None:
         task.dropoff_s = self.model.env.now
@@ -673,25 +730,33 @@ class Coordinator(mesa.Agent):
         handling = self.config.load_s + self.config.unload_s
         factor = self.costs.factor(agv.agv_id)
         keep = 1.0 - self.config.reassign_margin
-        horizon = max((t.cost_s - (now - t.decided_s) for t in self.unloaded.values()), default=0.0)
+        ends = self._unloaded_ends
+        while ends and not (self.unloaded.get(ends[0][2].task_id) is ends[0][2]
+                            and ends[0][2].cost_s + ends[0][2].decided_s == -ends[0][0]):
+            heapq.heappop(ends)  # stale: loaded, ended, or re-decided since pushed
+        if not ends:
+            return
+        latest = ends[0][2]
+        horizon = latest.cost_s - (now - latest.decided_s)  # the longest believed remaining time
         if not horizon > handling:
             return
         reach = self.planner.base_from(agv.node, limit_s=1.5 * horizon / max(factor, 1e-6))
         index = self.planner.node_index
         promising = []
-        for task in self.unloaded.values():
-            holder = self.model.agvs[task.agv_id]
-            if holder is agv or holder.task is not task or holder.node is None:
-                continue
-            to_pickup = reach[index[task.pickup]]
+        for pickup, tasks in self._unloaded_at.items():
+            to_pickup = reach[index[pickup]]
             if not math.isfinite(to_pickup):
                 continue
-            if task.leg_base_s is None:
-                task.leg_base_s = self.planner.base_leg(task.pickup, task.dropoff)
-            bound = factor * (to_pickup + task.leg_base_s) + handling
-            remaining = task.cost_s - (now - task.decided_s)
-            if bound < keep * remaining * 1.5:  # 1.5: slack, the holder may be slower than believed
-                promising.append((bound / remaining, task.task_id, task, holder))
+            for task in tasks.values():
+                holder = self.model.agvs[task.agv_id]
+                if holder is agv or holder.task is not task or holder.node is None:
+                    continue
+                if task.leg_base_s is None:
+                    task.leg_base_s = self.planner.base_leg(task.pickup, task.dropoff)
+                bound = factor * (to_pickup + task.leg_base_s) + handling
+                remaining = task.cost_s - (now - task.decided_s)
+                if bound < keep * remaining * 1.5:  # 1.5: slack, the holder may be slower than believed
+                    promising.append((bound / remaining, task.task_id, task, holder))
         # the exact re-check costs planner searches: only the most promising few, so that
         # an AGV becoming idle costs the same in a fleet of 10 or of 1,000
         promising.sort(key=lambda item: item[:2])
@@ -704,7 +769,7 @@ class Coordinator(mesa.Agent):
         self.idle.pop(agv.agv_id, None)
         self.charge_waiters.pop(agv.agv_id, None)
         if task is not None and not task.ended:
-            self.unloaded.pop(task.task_id, None)
+            self.drop_unloaded(task)
             # the operator returns a load that was on board to its pickup port
             task.status = "pending"
             task.agv_id = None

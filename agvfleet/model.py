@@ -188,7 +188,7 @@ class FleetModel(mesa.Model):
 
     def task_ended(self, task: Task) -> None:
         self._ended += 1
-        self.coordinator.unloaded.pop(task.task_id, None)
+        self.coordinator.drop_unloaded(task)
         if self._ended == len(self.tasks) and not self._done.triggered:
             self._done.succeed()
 

@@ -454,8 +454,8 @@ class Planner:
         self._x, self._y = xy[:, 0].tolist(), xy[:, 1].tolist()
         lengths = np.array([floor.graph.edges[a]["length"] for a in costs.arcs], dtype=float)
         self._s_per_cm = float(np.median(costs.base_s / lengths)) if len(lengths) else 1.0
-        # a base search first reaches this far (s) from a pickup; it widens as needed
-        self._reach_s = 8.0 * float(np.median(costs.base_s)) if len(costs.base_s) else 1.0
+        #: a base search first reaches this far (s) from a pickup; it widens as needed
+        self.reach_s = 8.0 * float(np.median(costs.base_s)) if len(costs.base_s) else 1.0
 
     # ----------------------------------------------------------------- helpers
     def _node(self, field_name: str, node: str) -> int:
@@ -485,7 +485,7 @@ class Planner:
             if src == dst:
                 continue
             hint = hint_s[k] if hint_s is not None else math.inf
-            if SEARCH_SLACK * hint + 1.0 <= self._reach_s:
+            if SEARCH_SLACK * hint + 1.0 <= self.reach_s:
                 mat = self._matrix(agv_id)
                 dist = float(dijkstra(mat, directed=True, indices=src, limit=SEARCH_SLACK * hint + 1.0)[dst])
                 if not math.isfinite(dist):
@@ -574,7 +574,7 @@ class Planner:
                 if math.isfinite(dist[j]):
                     return float(dist[j]), [self.costs.nodes[k] for k in self._walk(pred, i, j)]
         limit = SEARCH_SLACK * self.costs._factor.get(agv_id, 1.0) * self._crow_s(i, j)
-        if limit > self._reach_s:
+        if limit > self.reach_s:
             cost, nodes = self._search(agv_id, i, j, want_path=True)
             if nodes is None:
                 raise ValueError(f"dst={dst!r} cannot be reached from src={src!r} on floor {self.floor.name!r}")
@@ -666,7 +666,7 @@ class Planner:
             raise ValueError(f"dropoff={self.costs.nodes[d]!r} cannot be reached from "
                              f"pickup={self.costs.nodes[p]!r}")
         f_min = float(factors.min()) if len(factors) else 1.0
-        reach = self._reach_s
+        reach = self.reach_s
         while True:
             to_pickup = dijkstra(self._rev, directed=True, indices=p, limit=reach)
             est = ready + handling_s + factors * (to_pickup[nodes] + pickup_to_dropoff)

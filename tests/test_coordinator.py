@@ -539,33 +539,43 @@ def test_displaced_agv_waiting_for_a_held_node_becomes_free():
     assert t2.agv_id == "A" and t2.status == "completed"
 
 
-# ------------------------------------------- local candidate search on reports
-def _busy_grid(seed: int = 3):
+# ------------------------------------------- local candidate searches
+def _busy_grid(seed: int = 3, agvs: int = 12, side: int = 8, until: float = 900):
     return parse_scenario({
-        "name": "busy-grid", "seed": seed, "until": 900,
-        "floor": {"layout": "grid:8x8"}, "fleet": {"count": 12, "soc": [0.04, 1.0]},
-        "tasks": {"generator": {"rate_per_hour": 300, "until": 900}},
+        "name": "busy-grid", "seed": seed, "until": until,
+        "floor": {"layout": f"grid:{side}x{side}"}, "fleet": {"count": agvs, "soc": [0.04, 1.0]},
+        "tasks": {"generator": {"rate_per_hour": 25 * agvs, "until": until}},
         "coordinator": {"policy": "estimated", "estimator": "kf", "charge_below": 0.05}}, "busy-grid.test")
 
 
-def test_report_recheck_looks_only_near_the_pickup_and_misses_no_winner(monkeypatch):
-    """A report-triggered re-check asks only the idle AGVs a local search from the pickup
-    finds; the whole idle fleet would decide exactly the same (byte-identical records)."""
+@pytest.mark.parametrize("agvs,side", [(12, 8), (40, 12)])
+def test_local_candidate_searches_decide_as_the_whole_idle_fleet_would(monkeypatch, agvs, side):
+    """Dispatch and report-triggered re-checks ask only the idle AGVs a bounded search
+    from the pickup finds; asking every idle AGV gives byte-identical records."""
     from agvfleet import agents
+    from agvfleet.planning import Candidate
 
-    seen = []
-    local = agents.Coordinator._idle_near
+    left_out = []
+    near, cands = agents.Coordinator._idle_near, agents.Coordinator._candidates_near
 
-    def spy(self, task, cost):
-        near = local(self, task, cost)
-        seen.append((len(near), len(self.idle)))
-        return near
+    def spy_near(self, task, cost):
+        found = near(self, task, cost)
+        left_out.append(len(self.idle) - len(found))
+        return found
 
-    monkeypatch.setattr(agents.Coordinator, "_idle_near", spy)
-    _, res = _run(_busy_grid())
-    assert seen and any(n < idle for n, idle in seen)   # the search did leave AGVs out
+    def spy_cands(self, task):
+        found = cands(self, task)
+        left_out.append(len(self.idle) - len(found))
+        return found
+
+    monkeypatch.setattr(agents.Coordinator, "_idle_near", spy_near)
+    monkeypatch.setattr(agents.Coordinator, "_candidates_near", spy_cands)
+    _, res = _run(_busy_grid(agvs=agvs, side=side, until=600))
+    assert max(left_out) > 0   # the searches did leave AGVs out
     monkeypatch.setattr(agents.Coordinator, "_idle_near", lambda self, task, cost: list(self.idle.values()))
-    _, every = _run(_busy_grid())
+    monkeypatch.setattr(agents.Coordinator, "_candidates_near", lambda self, task: [
+        Candidate(a.agv_id, a.node) for a in self.idle.values() if self.available(a)])
+    _, every = _run(_busy_grid(agvs=agvs, side=side, until=600))
     for frame in ("tasks", "assignments", "traversals"):
         pd.testing.assert_frame_equal(getattr(res, frame), getattr(every, frame))
     assert (res.assignments.kind == "reassign").any()
