@@ -605,22 +605,20 @@ class Coordinator(mesa.Agent):
     def _recheck(self, task: Task, current: AGV, candidates: list[AGV] | None = None) -> None:
         """Re-assign ``task`` if a candidate's estimated completion beats the current AGV's.
 
-        ``candidates=None``: the idle AGVs that could win, found by a local search from
-        the pickup (see ``_idle_near``), not by a look over the whole fleet.
+        ``candidates=None``: the idle AGVs among which ``choose`` decides as among all
+        (``_candidates_near``), found by a search near the pickup, not over the fleet.
         """
         if current.node is None:
             return
         cfg = self.config
-        if candidates is not None:
+        if candidates is None:
+            cands = self._candidates_near(task)
+        else:
             cands = [Candidate(a.agv_id, a.node) for a in candidates if self.available(a)]
-            if not cands:
-                return
+        if not cands:
+            return
         current_cost = self.planner.completion_s(current.agv_id, current.node, task.pickup, task.dropoff, 0.0,
                                                  cfg.load_s, cfg.unload_s)
-        if candidates is None:
-            cands = [Candidate(a.agv_id, a.node) for a in self._idle_near(task, current_cost) if self.available(a)]
-            if not cands:
-                return
         best = self.planner.choose(task.pickup, task.dropoff, cands, cfg.load_s, cfg.unload_s)
         now = self.model.env.now
         switch_to = reassign_choice(task.task_id, (current.agv_id, current_cost), best, cfg.reassign_margin,
@@ -640,8 +638,8 @@ class Coordinator(mesa.Agent):
 
         ``choose`` re-costs exactly the ``k`` best by estimate (factor x base time), so
         the search only has to find ``k`` idle AGVs whose k-th best estimate beats what
-        any AGV outside its radius could reach (fleet lower ratio x (radius + leg)): a
-        reversed base search from the pickup that widens by 4x until that holds.
+        any AGV outside its radius could reach (the fleet's lowest factor x (radius +
+        leg)): a reversed base search from the pickup that widens by 4x until that holds.
         A small idle set is taken whole (same answer, no search).
         """
         want = max(self.planner.refine, 2)
@@ -652,7 +650,7 @@ class Coordinator(mesa.Agent):
         if task.leg_base_s is None:
             task.leg_base_s = self.planner.base_leg(task.pickup, task.dropoff)
         leg = task.leg_base_s
-        rho = self.costs.fleet_lower_ratio
+        f_min = self.costs.fleet_min_factor
         radius = self.planner.reach_s
         while True:
             reach = self.planner.base_to(task.pickup, limit_s=radius)
@@ -662,39 +660,26 @@ class Coordinator(mesa.Agent):
             if len(found) >= want:
                 estimates = sorted(self.costs.factor(a.agv_id) * (reach[self.planner.node_index[a.node]] + leg)
                                    for a in found)
-                if estimates[want - 1] < rho * (radius + leg):
+                if estimates[want - 1] < f_min * (radius + leg):
                     break
             radius = radius * 4.0 if radius < 1e7 else math.inf
         return [Candidate(a.agv_id, a.node) for a in found]
 
     def _idle_on(self, reach: np.ndarray) -> list[AGV]:
         """Idle AGVs standing on the nodes a search reached (finite entries of ``reach``)."""
+        reached = np.flatnonzero(np.isfinite(reach))
+        if len(reached) >= len(self.idle):  # a wide search: the idle set is the shorter list
+            index = self.planner.node_index
+            hit = [a for a in self.idle.values() if a.node is not None and reach[index[a.node]] < math.inf]
+            return sorted(hit, key=lambda a: index[a.node])  # the order a node walk gives
         nodes = self.planner.costs.nodes
         holder = self.model.traffic.holder
         out = []
-        for k in np.flatnonzero(np.isfinite(reach)).tolist():
+        for k in reached.tolist():
             agv = holder.get(nodes[k])
             if agv is not None and agv.node == nodes[k] and self.idle.get(agv.agv_id) is agv:
                 out.append(agv)
         return out
-
-    def _idle_near(self, task: Task, current_cost_s: float) -> list[AGV]:
-        """Idle AGVs near enough to the pickup to beat ``current_cost_s`` by the margin.
-
-        One AGV wins only with completion < (1 - margin) x current; its completion is at
-        least handling + rho x (base time to the pickup + base leg), with rho the
-        fleet's lowest believed / base ratio. So a reversed base search from the pickup,
-        stopped at that radius, finds every AGV that could win; the AGVs on the nodes it
-        reaches are looked up in the traffic table.
-        """
-        cfg = self.config
-        if task.leg_base_s is None:
-            task.leg_base_s = self.planner.base_leg(task.pickup, task.dropoff)
-        rho = max(self.costs.fleet_lower_ratio, 1e-9)
-        radius = ((1.0 - cfg.reassign_margin) * current_cost_s - cfg.load_s - cfg.unload_s) / rho - task.leg_base_s
-        if not radius >= 0.0:
-            return []
-        return self._idle_on(self.planner.base_to(task.pickup, limit_s=radius))
 
     def drop_unloaded(self, task: Task) -> None:
         """The task is no longer re-assignable (loading, loaded, returned or ended)."""

@@ -189,11 +189,10 @@ class CostModel:
         # a whole weight vector is built with one numpy scatter however many arcs the AGV knows
         self._own_arrays: dict[str, _OwnArcs] = {}
         self.n_reports = 0
-        # agv -> lowest own-arc (prediction / factor then) / base seen, and the fleet's lowest
-        # factor x that ever: a bound below every AGV's believed / base cost ratio, kept in
-        # O(1) per report, so a search radius can be set without looking at the fleet
-        self._min_ratio: dict[str, float] = {}
-        self.fleet_lower_ratio = 1.0
+        #: the lowest condition factor any AGV ever had (1.0 = no report yet): a bound below
+        #: every AGV's factor, kept in O(1) per report, so that a search radius for
+        #: candidates can be set without looking at the fleet
+        self.fleet_min_factor = 1.0
 
     # ------------------------------------------------------------------ reports
     def _arc(self, u: str, v: str) -> int:
@@ -262,9 +261,8 @@ class CostModel:
             entry[1] = pred
             entry[2] = f_now
         self._own_arrays[agv_id].ratio[entry[3]] = pred / f_now
-        low = min(self._min_ratio.get(agv_id, 1.0), pred / f_now / self._base_list[i])
-        self._min_ratio[agv_id] = low
-        self.fleet_lower_ratio = min(self.fleet_lower_ratio, f_now * low)
+        if f_now < self.fleet_min_factor:
+            self.fleet_min_factor = f_now
         return before
 
     def reset_condition(self, agv_id: str, factor: float = 1.0) -> None:
@@ -277,8 +275,7 @@ class CostModel:
             params = dict(self.factor_params, factor0=factor)
             self._cond[agv_id] = ConditionFactor(**params)
             self._factor[agv_id] = self._cond[agv_id].factor
-            self.fleet_lower_ratio = min(self.fleet_lower_ratio,
-                                         self._factor[agv_id] * self._min_ratio.get(agv_id, 1.0))
+            self.fleet_min_factor = min(self.fleet_min_factor, self._factor[agv_id])
 
     # ------------------------------------------------------------------ beliefs
     def factor(self, agv_id: str) -> float:

@@ -540,11 +540,11 @@ def test_displaced_agv_waiting_for_a_held_node_becomes_free():
 
 
 # ------------------------------------------- local candidate searches
-def _busy_grid(seed: int = 3, agvs: int = 12, side: int = 8, until: float = 900):
+def _busy_grid(seed: int = 3, agvs: int = 12, side: int = 8, until: float = 900, per_agv_hour: float = 25.0):
     return parse_scenario({
         "name": "busy-grid", "seed": seed, "until": until,
         "floor": {"layout": f"grid:{side}x{side}"}, "fleet": {"count": agvs, "soc": [0.04, 1.0]},
-        "tasks": {"generator": {"rate_per_hour": 25 * agvs, "until": until}},
+        "tasks": {"generator": {"rate_per_hour": per_agv_hour * agvs, "until": until}},
         "coordinator": {"policy": "estimated", "estimator": "kf", "charge_below": 0.05}}, "busy-grid.test")
 
 
@@ -556,23 +556,17 @@ def test_local_candidate_searches_decide_as_the_whole_idle_fleet_would(monkeypat
     from agvfleet.planning import Candidate
 
     left_out = []
-    near, cands = agents.Coordinator._idle_near, agents.Coordinator._candidates_near
+    local = agents.Coordinator._candidates_near
 
-    def spy_near(self, task, cost):
-        found = near(self, task, cost)
+    def spy(self, task):
+        found = local(self, task)
         left_out.append(len(self.idle) - len(found))
         return found
 
-    def spy_cands(self, task):
-        found = cands(self, task)
-        left_out.append(len(self.idle) - len(found))
-        return found
-
-    monkeypatch.setattr(agents.Coordinator, "_idle_near", spy_near)
-    monkeypatch.setattr(agents.Coordinator, "_candidates_near", spy_cands)
+    monkeypatch.setattr(agents.Coordinator, "_candidates_near", spy)
     _, res = _run(_busy_grid(agvs=agvs, side=side, until=600))
-    assert max(left_out) > 0   # the searches did leave AGVs out
-    monkeypatch.setattr(agents.Coordinator, "_idle_near", lambda self, task, cost: list(self.idle.values()))
+    if agvs > 12:
+        assert max(left_out) > 0   # the search did leave AGVs out
     monkeypatch.setattr(agents.Coordinator, "_candidates_near", lambda self, task: [
         Candidate(a.agv_id, a.node) for a in self.idle.values() if self.available(a)])
     _, every = _run(_busy_grid(agvs=agvs, side=side, until=600))
@@ -581,15 +575,19 @@ def test_local_candidate_searches_decide_as_the_whole_idle_fleet_would(monkeypat
     assert (res.assignments.kind == "reassign").any()
 
 
-def test_idle_near_radius_follows_the_bound():
-    model = FleetModel(_busy_grid())
+def test_candidates_near_finds_the_best_by_estimate():
+    model = FleetModel(_busy_grid(agvs=40, side=12, until=300, per_agv_hour=5.0))
     model.run(progress=False)
-    coord = model.coordinator
-    task = model.tasks[0]
-    # a current cost below the handling time: nobody can beat it by the margin
-    assert coord._idle_near(task, coord.config.load_s) == []
-    # an unbounded current cost: every idle AGV standing on the floor is a candidate
-    everyone = {a.agv_id for a in coord.idle.values() if a.node is not None}
-    assert everyone
-    assert {a.agv_id for a in coord._idle_near(task, math.inf)} == everyone
-    assert coord.costs.fleet_lower_ratio <= min(coord.costs.lower_ratio(a) for a in model.agvs)
+    coord, planner = model.coordinator, model.coordinator.planner
+    assert len(coord.idle) > 12
+    assert coord.costs.fleet_min_factor <= min(coord.costs.factor(a) for a in model.agvs)
+    want = max(planner.refine, 2)
+    every = {a.agv_id: a for a in coord.idle.values() if coord.available(a)}
+    for task in model.tasks[:20]:
+        near = {c.agv_id for c in coord._candidates_near(task)}
+        assert near <= set(every) and len(near) >= want
+        to_pickup = planner.base_to(task.pickup)
+        leg = planner.base_leg(task.pickup, task.dropoff)
+        est = sorted((coord.costs.factor(a) * (to_pickup[planner.node_index[agv.node]] + leg), a)
+                     for a, agv in every.items())
+        assert {a for _, a in est[:want]} <= near

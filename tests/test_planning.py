@@ -210,7 +210,7 @@ def test_search_is_exact_with_agvs_faster_than_their_factor_on_some_arcs():
             assert sum(g.edges[a, b]["w"] for a, b in zip(names, names[1:])) == pytest.approx(cost, rel=1e-12)
 
 
-def test_fleet_lower_ratio_bounds_every_agv_through_reports_and_resets():
+def test_lower_bounds_hold_through_reports_and_resets():
     floor = ShopFloor.builtin("grid:6x6")
     rng = np.random.default_rng(12)
     costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
@@ -225,7 +225,7 @@ def test_fleet_lower_ratio_bounds_every_agv_through_reports_and_resets():
         if step % 50 == 0:
             for a in agvs:
                 w = costs.agv_weights(a)
-                assert costs.fleet_lower_ratio <= costs.lower_ratio(a) * (1 + 1e-12)
+                assert costs.fleet_min_factor <= costs.factor(a)
                 assert np.all(w >= costs.lower_ratio(a) * costs.base_s * (1 - 1e-12))
 
 
