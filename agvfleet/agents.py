@@ -26,7 +26,7 @@ import mesa
 import numpy as np
 import simpy
 
-from agvfleet.physics import Battery, Vehicle
+from agvfleet.physics import CHARGE_TO, Battery, Vehicle
 from agvfleet.planning import Candidate, CostModel, Decision, Planner, ReassignState, reassign_choice
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -45,14 +45,15 @@ PATIENCE_S = 20.0
 PARKED_PATIENCE_S = 3.0
 #: Seconds until an operator tows a halted AGV off the floor (its nodes become free).
 TOW_S = 120.0
+#: A wait that nothing can shorten (no back-off, no lift possible) looks again at most this
+#: many times its patience later: the run goes on cheaply until the jam clears or it ends.
+MAX_BACKOFF = 64.0
 #: Seconds an operator needs to lift a boxed-in AGV to the nearest free node.
 LIFT_S = 60.0
 #: A task is re-checked on its AGV's reports at most this often (s); idle AGVs trigger more.
 RECHECK_EVERY_S = 10.0
 #: An AGV becoming idle re-checks at most this many tasks it might take over (best bound first).
 TAKEOVER_CHECKS = 3
-#: Charge until this SoC, then go back to work.
-CHARGE_TO = 0.95
 
 
 @dataclass(eq=False)  # identity semantics: a task is one object, compared by identity
@@ -344,6 +345,7 @@ class AGV(mesa.Agent):
         traffic = model.traffic
         env = model.env
         waited = 0.0
+        backoff = 1.0  # grows while nothing can be done, so a jam nobody can clear costs little
         while True:
             if task is not None and self.task is not task:
                 traffic.cancel(self, node)
@@ -357,12 +359,14 @@ class AGV(mesa.Agent):
                     return outcome, waited
                 if chosen is not None and not chosen.interrupt_wait((how, target)) and how == "lift":
                     traffic.release(chosen, target)  # it moved on meanwhile: free the reserved node
+                if chosen is None:
+                    backoff = min(2.0 * backoff, MAX_BACKOFF)
             holder = traffic.holder.get(node)
             parked = holder is not None and holder.parked
             self._waiting = True
             t0 = env.now
             try:
-                yield request | env.timeout(PARKED_PATIENCE_S if parked else PATIENCE_S)
+                yield request | env.timeout(backoff * (PARKED_PATIENCE_S if parked else PATIENCE_S))
             except simpy.Interrupt as stop:
                 self._waiting = False
                 waited += env.now - t0
@@ -381,7 +385,10 @@ class AGV(mesa.Agent):
                 if model.free_neighbour(holder.node, avoid_agv=self.agv_id) is not None:
                     holder.nudge(self)
                 elif not model.coordinator.has_detour(self, node):
-                    model.lift(holder, avoid_agv=self)  # boxed in: an operator moves it
+                    if not model.lift(holder, avoid_agv=self):  # boxed in: an operator moves it
+                        model.note_stuck(self, f"waits for {node} held by idle {holder.agv_id} "
+                                               "and no free node is left to move that AGV to")
+                        backoff = min(2.0 * backoff, MAX_BACKOFF)
             if model.coordinator.has_detour(self, node):
                 traffic.cancel(self, node)
                 return "replan", waited

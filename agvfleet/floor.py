@@ -130,14 +130,14 @@ class ShopFloor:
                 raise FloorError(f"floor.nodes[{n}].kind", f"unknown kind {d.get('kind')!r} (expected one of {', '.join(NODE_KINDS)})")
             for axis in ("x", "y"):
                 if not _finite(d.get(axis)):
-                    raise FloorError(f"floor.nodes[{n}].{axis}", f"must be a finite number, got {d.get(axis)!r}")
+                    raise FloorError(f"floor.nodes[{n}].{axis}", f"must be a finite number, got {show_value(d.get(axis))}")
         for u, v, d in g.edges(data=True):
             if u == v:
                 raise FloorError(f"floor.arcs[{u}->{v}]", "an arc must join two different nodes")
             if not _finite(d.get("length")) or d["length"] <= 0:
-                raise FloorError(f"floor.arcs[{u}->{v}].length", f"must be a positive number of cm, got {d.get('length')!r}")
+                raise FloorError(f"floor.arcs[{u}->{v}].length", f"must be a positive number of cm, got {show_value(d.get('length'))}")
             if not _finite(d.get("surface")) or d["surface"] <= 0:
-                raise FloorError(f"floor.arcs[{u}->{v}].surface", f"must be a positive friction factor, got {d.get('surface')!r}")
+                raise FloorError(f"floor.arcs[{u}->{v}].surface", f"must be a positive friction factor, got {show_value(d.get('surface'))}")
         ports = [n for n, d in g.nodes(data=True) if d["kind"] == "port"]
         if ports:
             reach = set(nx.descendants(g, ports[0])) | {ports[0]}
@@ -145,6 +145,16 @@ class ShopFloor:
             for p in ports[1:]:
                 if p not in reach or p not in back:
                     raise FloorError(f"floor.nodes[{p}]", f"port {p} and port {ports[0]} cannot reach each other")
+            # an AGV that can get back to work must never be able to drive (or step aside,
+            # back off, park) where it cannot get back from: the nodes that reach the
+            # ports are closed under one-way arcs
+            for u, v in sorted(g.edges):
+                if u in back and v not in back:
+                    raise FloorError(f"floor.nodes[{v}]", f"a one-way trap: an AGV can enter {v} from {u} "
+                                     "but no path leads from it back to the ports")
+            for c in sorted(n for n, d in g.nodes(data=True) if d["kind"] == "charger"):
+                if c not in reach:
+                    raise FloorError(f"floor.nodes[{c}]", f"charger {c} cannot be reached from the ports")
 
     # ------------------------------------------------------------ construction
     @classmethod
@@ -179,6 +189,8 @@ class ShopFloor:
                 raise FloorError(f"{field}.{sorted(extra)[0]}", "unknown field (expected id, x, y, kind)")
             if "id" not in node or node["id"] in (None, ""):
                 raise FloorError(f"{field}.id", "missing")
+            if not _is_id(node["id"]):
+                raise FloorError(f"{field}.id", f"must be a text or an integer, got {show_value(node['id'])}")
             nid = str(node["id"])
             if nid in g:
                 raise FloorError(f"{field}.id", f"duplicate node id {nid!r}")
@@ -186,7 +198,7 @@ class ShopFloor:
                 if axis not in node:
                     raise FloorError(f"{field}.{axis}", "missing")
                 if isinstance(node[axis], bool) or not _finite(node[axis]):
-                    raise FloorError(f"{field}.{axis}", f"must be a finite number, got {node[axis]!r}")
+                    raise FloorError(f"{field}.{axis}", f"must be a finite number, got {show_value(node[axis])}")
             kind = node.get("kind", "junction")
             if kind not in NODE_KINDS:
                 raise FloorError(f"{field}.kind", f"unknown kind {kind!r} (expected one of {', '.join(NODE_KINDS)})")
@@ -269,7 +281,21 @@ class ShopFloor:
 
 # ---------------------------------------------------------------- helpers
 def _finite(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    try:
+        return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    except OverflowError:  # an int beyond float range
+        return False
+
+
+def _is_id(value: Any) -> bool:
+    """Node ids are text; YAML reads ``7`` as an int, so ints pass too (not bools, floats, lists)."""
+    return isinstance(value, str) or (isinstance(value, int) and not isinstance(value, bool))
+
+
+def show_value(value: Any) -> str:
+    """A value for an error message: its repr, cut to 60 characters."""
+    text = repr(value)
+    return text if len(text) <= 60 else f"{text[:40]}... ({len(text)} characters)"
 
 
 def _add_arc_spec(g: nx.DiGraph, arc: Any, field: str) -> None:
@@ -281,11 +307,11 @@ def _add_arc_spec(g: nx.DiGraph, arc: Any, field: str) -> None:
     for end in ("from", "to"):
         if end not in arc:
             raise FloorError(f"{field}.{end}", "missing")
-        if str(arc[end]) not in g:
+        if not _is_id(arc[end]) or str(arc[end]) not in g:
             raise FloorError(f"{field}.{end}", f"unknown node {arc[end]!r}")
     u, v = str(arc["from"]), str(arc["to"])
     if u == v:
-        raise FloorError(field, f"an arc must join two different nodes, got {u!r} twice")
+        raise FloorError(field, f"an arc must join two different nodes, got {show_value(u)} twice")
     length = arc.get("length")
     if length is None:
         (xa, ya), (xb, yb) = (g.nodes[u]["x"], g.nodes[u]["y"]), (g.nodes[v]["x"], g.nodes[v]["y"])
@@ -293,13 +319,13 @@ def _add_arc_spec(g: nx.DiGraph, arc: Any, field: str) -> None:
         if length <= 0:
             raise FloorError(f"{field}.length", f"nodes {u} and {v} coincide, give a length")
     elif isinstance(length, bool) or not _finite(length) or length <= 0:
-        raise FloorError(f"{field}.length", f"must be a positive number of cm, got {length!r}")
+        raise FloorError(f"{field}.length", f"must be a positive number of cm, got {show_value(length)}")
     surface = arc.get("surface", 1.0)
     if isinstance(surface, bool) or not _finite(surface) or surface <= 0:
-        raise FloorError(f"{field}.surface", f"must be a positive friction factor, got {surface!r}")
+        raise FloorError(f"{field}.surface", f"must be a positive friction factor, got {show_value(surface)}")
     oneway = arc.get("oneway", False)
     if not isinstance(oneway, bool):
-        raise FloorError(f"{field}.oneway", f"must be true or false, got {oneway!r}")
+        raise FloorError(f"{field}.oneway", f"must be true or false, got {show_value(oneway)}")
     attrs = {"length": float(length), "surface": float(surface)}
     if arc.get("region") is not None:
         attrs["region"] = str(arc["region"])

@@ -112,6 +112,7 @@ class FleetModel(mesa.Model):
             self._done.succeed()
         self.last_release_s = max((t.release_s for t in self.tasks), default=0.0)
         self.halts = 0
+        self.stuck: dict[str, str] = {}  # AGV -> why nothing could clear its way (first time)
         self.env.process(self._releaser())
         self.datacollector = mesa.DataCollector(
             model_reporters={
@@ -147,7 +148,9 @@ class FleetModel(mesa.Model):
         if self.until_s is None and self.env.now >= self.last_release_s + HORIZON_AFTER_LAST_RELEASE_S:
             for task in self.tasks:
                 if not task.ended:
-                    self.fail_task(task, "not served by the horizon")
+                    why = self.stuck.get(task.agv_id) if task.agv_id else None
+                    self.fail_task(task, "not served by the horizon" + (
+                        f" (its AGV {task.agv_id} is stuck: {why})" if why else ""))
             self.running = False
         if self.finished:
             self.running = False
@@ -249,7 +252,10 @@ class FleetModel(mesa.Model):
 
         ``how`` is "backoff" -- the first AGV of the cycle (by id) with a free neighbour
         off its partner's route steps there -- or, when none has one, "lift": an
-        operator carries one AGV of the cycle to the nearest free node (reserved here).
+        operator carries one AGV of the cycle to the nearest free node off the cycle's
+        routes, or else past the AGV it waits for to the next free node of its own route
+        (reserved here). With no free node at all its AGVs are recorded as stuck
+        (``stuck`` events; their tasks fail at the horizon saying so).
         """
         traffic = self.traffic
         if traffic.record_deadlock(cycle):
@@ -269,20 +275,47 @@ class FleetModel(mesa.Model):
             banned.add(other.node)
         target = self.nearest_free_node(agv.node, banned)
         if target is None:
+            # every free node lies on a route of the cycle (a single-lane corridor): the
+            # operator carries one AGV past the one it waits for, to the first free node
+            # further along its own route
+            for member in sorted(members, key=lambda a: (a.carrying, a.agv_id)):
+                waited = traffic.waiting_for.get(member)
+                route = member.route
+                if waited not in route:
+                    continue
+                ahead = route[route.index(waited) + 1:]
+                target = next((n for n in ahead if n not in traffic.holder and not traffic.queues.get(n)), None)
+                if target is not None:
+                    agv = member
+                    break
+        if target is None:
+            names = " ".join(sorted(a.agv_id for a in cycle))
+            for member in members:
+                self.note_stuck(member, f"in a deadlock of {names} that no back-off or lift can break "
+                                        "(no free node)")
             return None, None, None
         traffic.acquire(agv, target)
         return agv, target, "lift"
 
+    def note_stuck(self, agv: AGV, why: str) -> None:
+        """Record, once per AGV, that it waits where nothing can clear the way."""
+        if agv.agv_id not in self.stuck:
+            self.stuck[agv.agv_id] = why
+            self.record_event("stuck", agv, agv.node, why)
+
     def lift(self, agv: AGV, avoid_agv: AGV | None = None) -> bool:
-        """An operator carries a boxed-in idle AGV to the nearest free node; False if none."""
+        """An operator carries a boxed-in idle AGV to the nearest free node off the requester's
+        way (its route, then also its next leg, if it can); False if there is none."""
         if agv.lift_to is not None:
             return True
         banned = {agv.node}
         if avoid_agv is not None:
             banned.update(avoid_agv.route)
-            banned.update(avoid_agv.next_leg)
             banned.add(avoid_agv.node)
-        target = self.nearest_free_node(agv.node, banned)
+        # off the requester's next leg too if possible; else onto it (it is moved again then)
+        target = self.nearest_free_node(agv.node, banned | set(avoid_agv.next_leg if avoid_agv else ()))
+        if target is None:
+            target = self.nearest_free_node(agv.node, banned)
         if target is None:
             return False
         self.traffic.acquire(agv, target)

@@ -144,9 +144,12 @@ import numpy as np
 
 from agvfleet.floor import PAPER_MAP_SURFACES
 
+#: A charger (L0) stops charging at this SoC; the AGV then goes back to work.
+CHARGE_TO = 0.95
+
 __all__ = [
     "Battery", "Vehicle", "PhysicsParams", "Physics", "ArcDrive", "DEFAULT_PHYSICS",
-    "fit_table1", "table1_comparison", "TABLE1_LEVELS", "PAPER_TABLE1",
+    "fit_table1", "table1_comparison", "TABLE1_LEVELS", "PAPER_TABLE1", "CHARGE_TO",
 ]
 
 

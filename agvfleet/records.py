@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -44,18 +45,41 @@ class RunResult:
     events: pd.DataFrame
 
     def write(self, out_dir: str | Path) -> list[Path]:
-        """Write summary.json, tasks.csv, assignments.csv, traversals.csv, events.csv."""
+        """Write summary.json, tasks.csv, assignments.csv, traversals.csv, events.csv.
+
+        All or nothing: every file is written under a temporary name first and renamed
+        into place only when all were written, so a failed write leaves no mix of old
+        and new files.
+        """
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        paths = []
+        texts = {"summary.json": json.dumps(_clean(self.summary), indent=2, sort_keys=True) + "\n"}
         for name in ("tasks", "assignments", "traversals", "events"):
-            path = out / f"{name}.csv"
-            getattr(self, name).to_csv(path, index=False, float_format=FLOAT_FORMAT, lineterminator="\n")
-            paths.append(path)
-        path = out / "summary.json"
-        path.write_text(json.dumps(_clean(self.summary), indent=2, sort_keys=True) + "\n")
-        paths.insert(0, path)
+            texts[f"{name}.csv"] = _seconds_as_float(getattr(self, name)).to_csv(
+                index=False, float_format=FLOAT_FORMAT, lineterminator="\n")
+        paths = [out / name for name in texts]
+        for path in paths:
+            if path.is_dir():
+                raise IsADirectoryError(f"{path} is a directory, not a file that can be written")
+        temps = []
+        try:
+            for path, text in zip(paths, texts.values()):
+                temp = path.with_name(f".{path.name}.tmp")
+                temps.append(temp)
+                with open(temp, "w", newline="") as handle:
+                    handle.write(text)
+            for temp, path in zip(temps, paths):
+                os.replace(temp, path)
+        finally:
+            for temp in temps:
+                temp.unlink(missing_ok=True)
         return paths
+
+
+def _seconds_as_float(df: pd.DataFrame) -> pd.DataFrame:
+    """Times, costs and charge levels as floats, so that one format applies (0 -> 0.000000)."""
+    cols = [c for c in df.columns if c.endswith("_s") or c.startswith(("soc_", "level_"))]
+    return df.astype({c: float for c in cols}) if cols else df
 
 
 def frame(rows: list[tuple], columns: list[str]) -> pd.DataFrame:

@@ -58,7 +58,8 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, TypeAdapter, ValidationError
 
-from agvfleet.floor import FloorError, ShopFloor
+from agvfleet.floor import FloorError, ShopFloor, show_value
+from agvfleet.physics import CHARGE_TO
 
 __all__ = [
     "POLICIES", "ScenarioError", "VehicleSpec", "TaskSpec", "CoordinatorConfig", "Scenario",
@@ -141,7 +142,7 @@ class CoordinatorConfig:
     reassign_margin : float
         Re-assign a task when another AGV is cheaper by this fraction (>= 0).
     charge_below : float
-        Send an AGV to a charger below this SoC, in [0, 1].
+        Send an AGV to a charger below this SoC, in [0, CHARGE_TO) (chargers stop at 0.95).
     batch : bool
         Assign open tasks in batches (optimal assignment) instead of one by one.
     load_s, unload_s : float
@@ -192,12 +193,15 @@ def _range(lo_bound: float, hi_bound: float, hi_open: bool = False):
     hi_text = f"< {hi_bound}" if hi_open else f"<= {hi_bound}"
 
     def check(value: Any) -> tuple[float, float]:
-        if _is_number(value):
-            lo = hi = float(value)
-        elif isinstance(value, (list, tuple)) and len(value) == 2 and all(_is_number(v) for v in value):
-            lo, hi = float(value[0]), float(value[1])
-        else:
-            raise ValueError(f"must be a number or a range [lo, hi], got {value!r}")
+        try:
+            if _is_number(value):
+                lo = hi = float(value)
+            elif isinstance(value, (list, tuple)) and len(value) == 2 and all(_is_number(v) for v in value):
+                lo, hi = float(value[0]), float(value[1])
+            else:
+                raise ValueError(f"must be a number or a range [lo, hi], got {show_value(value)}")
+        except OverflowError:
+            raise ValueError(f"must be finite, got {show_value(value)}") from None
         if not (math.isfinite(lo) and math.isfinite(hi)):
             raise ValueError(f"must be finite, got {value!r}")
         if lo > hi:
@@ -260,7 +264,7 @@ class _CoordinatorModel(_Model):
     estimator: str = "kf"
     estimator_params: dict[str, Any] = {}
     reassign_margin: float = Field(0.10, ge=0.0)
-    charge_below: float = Field(0.20, ge=0.0, le=1.0)
+    charge_below: float = Field(0.20, ge=0.0, lt=CHARGE_TO)  # at or above it, charging never ends
     batch: bool = False
     load_s: float = Field(2.0, ge=0.0)
     unload_s: float = Field(2.0, ge=0.0)
@@ -326,11 +330,6 @@ def _unwrap(tp: Any, list_item: bool) -> Any:
             return tp
 
 
-def _short(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
 def _from_pydantic(err: ValidationError, source: str, root: Any, prefix: str = "") -> ScenarioError:
     """First pydantic error -> ScenarioError with an indexed path and a one-line message."""
     errors = err.errors(include_url=False)
@@ -351,9 +350,9 @@ def _from_pydantic(err: ValidationError, source: str, root: Any, prefix: str = "
     elif kind == "value_error":
         message = msg.removeprefix("Value error, ")
     elif kind == "string_pattern_mismatch":
-        message = f"must be letters, digits, '.', '_' or '-' (starting with a letter or digit), got {_short(first['input'])}"
+        message = f"must be letters, digits, '.', '_' or '-' (starting with a letter or digit), got {show_value(first['input'])}"
     else:
-        message = f"{msg}, got {_short(first['input'])}"
+        message = f"{msg}, got {show_value(first['input'])}"
     return ScenarioError(source, _path(loc, prefix), message)
 
 
@@ -435,6 +434,8 @@ def _parse_yaml(text: str, source: str) -> Any:
         data = yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
     except yaml.YAMLError as err:
         raise ScenarioError(source, "yaml", _yaml_error_message(err)) from None
+    except RecursionError:
+        raise ScenarioError(source, "yaml", "nested too deeply to be a scenario") from None
     if data is None:
         raise ScenarioError(source, "file", "the file holds no data, only comments (expected a scenario mapping)")
     return data
@@ -707,7 +708,7 @@ def _parse_fleet(raw: Any, floor: ShopFloor, source: str) -> tuple[VehicleSpec, 
                                     f"{gen.count} AGVs do not fit on a floor of {n_nodes} nodes{where} (a node holds one AGV)")
         return _FleetGenerator(count=gen.count, soc=gen.soc, tyre_wear=gen.tyre_wear,
                                at=None if gen.at is None else tuple(gen.at))
-    raise ScenarioError(source, "fleet", f"must be a list of AGVs or a generator mapping {{count, soc, ...}}, got {_short(raw)}")
+    raise ScenarioError(source, "fleet", f"must be a list of AGVs or a generator mapping {{count, soc, ...}}, got {show_value(raw)}")
 
 
 def _can_start(floor: ShopFloor) -> set[str]:
@@ -739,7 +740,7 @@ def _parse_tasks(raw: Any, source: str) -> tuple[list[TaskSpec], _TaskGenerator 
         mapping = _validate(_TasksMappingModel, raw, source, "tasks")
         entries, gen, prefix = mapping.list, mapping.generator, "tasks.list"
     else:
-        raise ScenarioError(source, "tasks", f"must be a list of tasks or a mapping {{generator, list}}, got {_short(raw)}")
+        raise ScenarioError(source, "tasks", f"must be a list of tasks or a mapping {{generator, list}}, got {show_value(raw)}")
     generator = None
     if gen is not None:
         if gen.until <= gen.start:
@@ -747,7 +748,7 @@ def _parse_tasks(raw: Any, source: str) -> tuple[list[TaskSpec], _TaskGenerator 
         expected = gen.rate_per_hour * (gen.until - gen.start) / 3600.0
         if expected > MAX_GENERATED_TASKS:
             raise ScenarioError(source, "tasks.generator.rate_per_hour",
-                                f"would generate about {expected:.0f} tasks (limit {MAX_GENERATED_TASKS})")
+                                f"would generate about {expected:.3g} tasks (limit {MAX_GENERATED_TASKS})")
         generator = _TaskGenerator(rate_per_hour=float(gen.rate_per_hour), until_s=float(gen.until),
                                    start_s=float(gen.start))
     tasks = [TaskSpec(id=t.id, pickup=t.pickup, dropoff=t.dropoff, release_s=float(t.release), agv=t.agv)

@@ -248,3 +248,85 @@ def test_a_boxed_in_parked_agv_is_lifted_by_an_operator():
     assert result.tasks.set_index("task_id").loc["T1", "status"] == "completed"
     assert model.agvs["AGV1"].node == "A" and model.agvs["AGV2"].node == "P"
     assert_invariants(model, result)
+
+
+def _line_floor(ids: list[str], ports: set[str], extra_arcs: tuple = ()) -> dict:
+    nodes = [{"id": n, "x": 50 * k, "y": 0, "kind": "port" if n in ports else "junction"} for k, n in enumerate(ids)]
+    arcs = [{"from": a, "to": b} for a, b in zip(ids, ids[1:])] + list(extra_arcs)
+    return {"nodes": nodes, "arcs": arcs}
+
+
+def test_a_single_lane_head_on_is_cleared_by_lifting_one_agv_past_the_other():
+    # every node is on one of the two routes: no back-off, no node off the routes
+    scenario = parse_scenario({
+        "name": "single-lane", "seed": 0, "floor": _line_floor(["P1", "J1", "J2", "J3", "P2"], {"P1", "P2"}),
+        "fleet": [{"id": "X1", "at": "P1"}, {"id": "X2", "at": "P2"}],
+        "tasks": [{"id": "T1", "pickup": "P1", "dropoff": "P2", "agv": "X1"},
+                  {"id": "T2", "pickup": "P2", "dropoff": "P1", "agv": "X2"}],
+    }, source="<single-lane>")
+    model = FleetModel(scenario)
+    result = model.run(progress=False)
+    assert result.summary["deadlocks"] == 1 and result.summary["lifts"] == 1
+    assert result.summary["tasks"]["completed"] == 2
+    assert result.summary["sim_time_s"] < 300   # not left for the 24 h horizon
+    assert_invariants(model, result)
+
+
+@pytest.mark.parametrize("fleet,why", [
+    # two AGVs swapping the two nodes of a floor: a deadlock nothing can break
+    ([{"id": "X1", "at": "A"}, {"id": "X2", "at": "B"}], "deadlock of X1 X2"),
+    # a full line: the idle AGV in the middle has nowhere to go
+    ([{"id": "X1", "at": "A"}, {"id": "X2", "at": "M"}, {"id": "X3", "at": "B"}], "held by idle X2"),
+])
+def test_a_jam_nothing_can_clear_fails_its_tasks_saying_why(fleet, why):
+    ids = ["A", "B"] if len(fleet) == 2 else ["A", "M", "B"]
+    scenario = parse_scenario({
+        "name": "jam", "seed": 0, "floor": _line_floor(ids, {"A", "B"}), "fleet": fleet,
+        "tasks": [{"id": "T1", "pickup": "A", "dropoff": "B"}, {"id": "T2", "pickup": "B", "dropoff": "A"}],
+    }, source="<jam>")
+    model = FleetModel(scenario)
+    result = model.run(progress=False)
+    tasks = result.tasks
+    assert (tasks.status == "failed").all()
+    assert all(r.startswith("not served by the horizon") and "stuck" in r and why in r for r in tasks.reason)
+    stuck = result.events[result.events.kind == "stuck"]
+    assert len(stuck) == len(set(stuck.agv_id)) >= 1   # recorded once per AGV
+    # the waits back off: a day of simulated jam is a few hundred events, not tens of thousands
+    assert len(result.events) < 50
+
+
+def test_a_parked_agv_can_be_lifted_onto_the_next_leg_when_nothing_else_is_free():
+    # X2 idles on P2 where X3 must load; every other free node is on X3's way back
+    scenario = parse_scenario({
+        "name": "bay", "seed": 0,
+        "floor": {"nodes": [{"id": "P1", "x": 0, "y": 0, "kind": "port"}, {"id": "J1", "x": 50, "y": 0},
+                            {"id": "J2", "x": 100, "y": 0}, {"id": "B2", "x": 100, "y": 50},
+                            {"id": "J3", "x": 150, "y": 0}, {"id": "P2", "x": 200, "y": 0, "kind": "port"}],
+                  "arcs": [{"from": "P1", "to": "J1"}, {"from": "J1", "to": "J2"}, {"from": "J2", "to": "J3"},
+                           {"from": "J3", "to": "P2"}, {"from": "J2", "to": "B2"}]},
+        "fleet": [{"id": "X1", "at": "P1"}, {"id": "X2", "at": "P2"}, {"id": "X3", "at": "J2"}],
+        "tasks": [{"id": "T1", "pickup": "P1", "dropoff": "P2", "agv": "X1"},
+                  {"id": "T2", "pickup": "P2", "dropoff": "P1", "agv": "X2"},
+                  {"id": "T3", "pickup": "P2", "dropoff": "P1", "release": 1},
+                  {"id": "T4", "pickup": "P1", "dropoff": "P2", "release": 1}],
+    }, source="<bay>")
+    model = FleetModel(scenario)
+    result = model.run(progress=False)
+    assert (result.tasks.status == "completed").all(), result.tasks.reason.tolist()
+    assert not (result.events.kind == "stuck").any()
+    assert_invariants(model, result)
+
+
+def test_output_files_are_written_all_or_nothing(tmp_path):
+    result = FleetModel(load_builtin("paper-fig")).run(progress=False)
+    (tmp_path / "summary.json").mkdir()
+    with pytest.raises(IsADirectoryError):
+        result.write(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.json"]
+    out = tmp_path / "ok"
+    result.write(out)
+    import re
+
+    rows = [line.split(",") for line in (out / "tasks.csv").read_text().splitlines()]
+    times = [row[i] for row in rows[1:] for i, col in enumerate(rows[0]) if col.endswith("_s")]
+    assert times and all(t == "" or re.fullmatch(r"\d+\.\d{6}", t) for t in times), times  # 0 -> 0.000000

@@ -257,6 +257,14 @@ def test_bad_scenario_is_rejected_with_its_field(path):
     assert "pydantic" not in text.lower() and "http" not in text and "Traceback" not in text
 
 
+def test_yaml_nested_beyond_reason_is_a_clear_error(tmp_path):
+    deep = tmp_path / "deep.yaml"
+    deep.write_text("name: t\nfloor: " + "[" * 5000 + "]" * 5000 + "\n")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(deep)
+    assert info.value.field == "yaml" and "nested too deeply" in info.value.message
+
+
 def test_file_problems(tmp_path):
     for path, needle in [(tmp_path / "missing.yaml", "no such file"), (tmp_path, "directory")]:
         with pytest.raises(ScenarioError) as info:
@@ -297,10 +305,12 @@ def test_unreachable_dropoff_check():
 
 
 def test_agv_that_cannot_reach_a_port_is_rejected():
+    # S and T form an island no port connects to (an AGV could only start there)
     data = {"name": "t", "floor": {"nodes": [{"id": "A", "x": 0, "y": 0, "kind": "port"},
                                             {"id": "B", "x": 30, "y": 0, "kind": "port"},
-                                            {"id": "S", "x": 0, "y": 40, "kind": "junction"}],
-                                  "arcs": [{"from": "A", "to": "B"}, {"from": "A", "to": "S", "oneway": True}]},
+                                            {"id": "S", "x": 0, "y": 40, "kind": "junction"},
+                                            {"id": "T", "x": 30, "y": 40, "kind": "junction"}],
+                                  "arcs": [{"from": "A", "to": "B"}, {"from": "S", "to": "T"}]},
             "fleet": [{"id": "X", "at": "S"}]}
     with pytest.raises(ScenarioError) as info:
         parse_scenario(data, "mem")

@@ -46,7 +46,10 @@ def check_param(name: str, value: object, *, lo: float | None = None, hi: float 
     """Validate one numeric constructor parameter; ValueError names the parameter and the value."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ValueError(f"parameter {name}={value!r} must be a number")
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:
+        raise ValueError(f"parameter {name} must be finite (got an integer of {len(str(value))} digits)") from None
     if not math.isfinite(v):
         raise ValueError(f"parameter {name}={value!r} must be finite")
     if integer and v != int(v):
