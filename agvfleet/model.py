@@ -112,12 +112,13 @@ class FleetModel(mesa.Model):
             self._done.succeed()
         self.last_release_s = max((t.release_s for t in self.tasks), default=0.0)
         self.halts = 0
+        self.completed_tasks = 0  # kept by task_ended: data collection never scans the tasks
         self.stuck: dict[str, str] = {}  # AGV -> why nothing could clear its way (first time)
         self.env.process(self._releaser())
         self.datacollector = mesa.DataCollector(
             model_reporters={
                 "time_s": lambda m: m.env.now,
-                "completed": lambda m: sum(t.status == "completed" for t in m.tasks),
+                "completed": lambda m: m.completed_tasks,
                 "pending": lambda m: len(m.coordinator.pending),
                 "idle_agvs": lambda m: len(m.coordinator.idle),
                 "mean_soc": lambda m: float(np.mean([a.soc for a in m.agvs.values()])) if m.agvs else math.nan,
@@ -191,6 +192,8 @@ class FleetModel(mesa.Model):
 
     def task_ended(self, task: Task) -> None:
         self._ended += 1
+        if task.status == "completed":
+            self.completed_tasks += 1
         self.coordinator.drop_unloaded(task)
         if self._ended == len(self.tasks) and not self._done.triggered:
             self._done.succeed()

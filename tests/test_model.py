@@ -227,6 +227,12 @@ def test_mesa_step_and_datacollector():
     assert model.env.now == pytest.approx(30.0)
     frame = model.datacollector.get_model_vars_dataframe()
     assert len(frame) == 4 and list(frame["time_s"])[-1] == pytest.approx(30.0)
+    result = FleetModel(load_builtin("paper-map"), until_s=600, step_s=10.0).run(progress=False)
+    model = FleetModel(load_builtin("paper-map"), until_s=600, step_s=10.0)
+    model.run(progress=False)
+    frame = model.datacollector.get_model_vars_dataframe()
+    assert frame["completed"].is_monotonic_increasing
+    assert frame["completed"].iloc[-1] == result.summary["tasks"]["completed"] > 0
 
 
 def test_a_boxed_in_parked_agv_is_lifted_by_an_operator():
