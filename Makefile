@@ -27,6 +27,8 @@ help:
 	@echo "make bench   - benchmarks (estimators, simulation, decisions)"
 
 $(STAMP): pyproject.toml
+	@if [ -n "$(PYTHON)" ] && ! $(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 12) else 1)' 2>/dev/null; then \
+	  echo "error: PYTHON=$(PYTHON) is not a Python >= 3.12 (Mesa 3.5 needs one)." >&2; exit 1; fi
 	@py=$$($(FIND_PY)); \
 	if [ -z "$$py" ]; then \
 	  echo "error: agvfleet needs Python >= 3.12 (Mesa 3.5); none found. Install one or run 'make PYTHON=/path/to/python3.12'." >&2; exit 1; fi; \

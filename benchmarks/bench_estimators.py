@@ -80,6 +80,29 @@ def bench_bank(n_filters: int, batch: int, rounds: int, repeats: int) -> float:
     return _median_per_call(run, rounds * batch, repeats)
 
 
+def rls_long_run(n_updates: int, lam: float, seed: int = 7) -> dict:
+    """Feed one RLS ``n_updates`` noisy observations of a slowly rising cost; check P at the end
+    and every million updates (symmetric by construction, PSD, trace within the prior's)."""
+    rng = np.random.default_rng(seed)
+    est = create("rls", lam=lam, delta=100.0)
+    up = est.update
+    worst_trace, min_eig, chunk = 0.0, np.inf, 1_000_000
+    done = 0
+    while done < n_updates:
+        m = min(chunk, n_updates - done)
+        ys = (2.0 + 1e-8 * (done + np.arange(m)) + 0.02 * rng.standard_normal(m)).clip(0.1).tolist()
+        for y in ys:
+            up(y)
+        done += m
+        p = np.array(est.P, dtype=float)
+        worst_trace = max(worst_trace, float(np.trace(p)))
+        min_eig = min(min_eig, float(np.linalg.eigvalsh(p).min()))
+        if not (np.all(np.isfinite(p)) and p[0, 1] == p[1, 0]):
+            raise AssertionError(f"rls lam={lam}: P went bad after {done} updates: {p}")
+    return {"lam": lam, "updates": done, "max_trace": worst_trace, "min_eig": min_eig,
+            "estimate": est.estimate, "true_level": 2.0 + 1e-8 * (done - 1)}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer updates (a smoke run)")
@@ -113,6 +136,13 @@ def main(argv: list[str] | None = None) -> int:
     r = f"{'':13}{fp1 / tb:9.1f}x" if fp1 else ""
     print(f"{'KalmanBank (1e5, batch 1e4)':<28}{tb * 1e6:11.4f}{r}")
     print("speed-up = filterpy time / ours (kf vs dim_x=1; 2-state methods vs dim_x=2)")
+    n_long = 10**5 if args.quick else 10**7
+    print(f"RLS numerical soundness over {n_long:.0e} updates (P symmetric by construction; "
+          "checked every 1e6 updates):")
+    for lam in (1.0, 0.95):
+        r = rls_long_run(n_long, lam)
+        print(f"  lam={lam}: max trace(P) {r['max_trace']:.3g} (bound 2 delta = 200), min eigenvalue "
+              f"{r['min_eig']:.3g}, final estimate {r['estimate']:.4f} s (true level {r['true_level']:.4f} s)")
     return 0
 
 

@@ -257,11 +257,36 @@ def _value(df: pd.DataFrame, method: str, metric: str, phase: str = "all") -> fl
     return float(r["mean"].iloc[0])
 
 
+def _std(df: pd.DataFrame, method: str, metric: str, phase: str = "all") -> float:
+    r = df[(df["method"] == method) & (df["metric"] == metric) & (df["phase"] == phase)]
+    return float(r["std"].iloc[0])
+
+
+def _ranking(df: pd.DataFrame, methods: list[str], metric: str) -> tuple[str, bool]:
+    """``methods`` smallest ``metric`` first, joined by '<', or by '~' where two neighbours
+    differ by no more than the larger std over the evaluation drains; and whether every
+    step of the ranking is a clear one."""
+    ranked = sorted(methods, key=lambda m: _value(df, m, metric))
+    text, clear = ranked[0], True
+    for a, b in zip(ranked, ranked[1:]):
+        close = _value(df, b, metric) - _value(df, a, metric) <= max(_std(df, a, metric), _std(df, b, metric))
+        clear = clear and not close
+        text += f" {'~' if close else '<'} {b}"
+    return text, clear
+
+
 def _markdown(df: pd.DataFrame, protocol: dict) -> str:
     tuned = ["oracle"] + list(METHODS)
     default = [f"{m} (default)" for m in METHODS if m != "euclidean"]
     order = lambda metric, ms: sorted(ms, key=lambda m: _value(df, m, metric))  # noqa: E731
     paper_post = order("posterior_mae", list(PAPER_METHODS))
+    post_text, post_clear = _ranking(df, list(PAPER_METHODS), "posterior_mae")
+    if paper_post != ["kf", "rls-vff", "lsmw"]:
+        paper_verdict = "does not hold"
+    elif post_clear:
+        paper_verdict = "holds"
+    else:
+        paper_verdict = "holds only in the order of the means (some neighbours are indistinguishable)"
     paper_ahead = order("ahead_mae", list(PAPER_METHODS))
     best_ahead = order("ahead_mae", list(METHODS))
     kf_a, kf_p = _value(df, "kf", "ahead_mae"), _value(df, "kf", "posterior_mae")
@@ -290,9 +315,9 @@ def _markdown(df: pd.DataFrame, protocol: dict) -> str:
         f"* The paper reports LSMW > RLS > KF in (a-posteriori) error, of orders 1e-1, 1e-2, 1e-3. "
         f"Here, untuned, the a-posteriori MAE is LSMW {lsmw_d:.3g}, RLS-VFF {vff_d:.3g}, KF {kf_d:.3g} s "
         f"(order {' < '.join(order('posterior_mae', [m + ' (default)' for m in PAPER_METHODS]))}); "
-        f"tuned (for one-step-ahead error), {' < '.join(paper_post)} (smallest first). "
-        f"The paper's ordering {'holds' if paper_post == ['kf', 'rls-vff', 'lsmw'] else 'does not hold'} "
-        f"in the tuned a-posteriori metric, and the three differ by a factor of "
+        f"tuned (for one-step-ahead error), {post_text} (smallest first; '~': within one std "
+        f"over the evaluation drains). The paper's ordering "
+        f"{paper_verdict} in the tuned a-posteriori metric, and the three differ by a factor of "
         f"{max(_value(df, m, 'posterior_mae') for m in PAPER_METHODS) / min(_value(df, m, 'posterior_mae') for m in PAPER_METHODS):.2f}, "
         f"not by orders of magnitude: with {100 * _value(df, 'oracle', 'ahead_rel'):.1f} % mean "
         f"relative measurement noise no method's error can be far below the noise.",

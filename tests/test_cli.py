@@ -13,11 +13,11 @@ import pytest
 import yaml
 
 from agvfleet.cli import main
+from agvfleet.tables import PAPER_TABLE1_CSV
 from agvfleet.records import ASSIGNMENT_COLUMNS, TASK_COLUMNS, TRAVERSAL_COLUMNS
 from agvfleet.scenario import builtin_names
 
 BAD = sorted((Path(__file__).parent / "bad_scenarios").glob("*.yaml"))
-PAPER_TABLE1 = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "paper_table1.csv"
 
 
 def expected_field(path: Path) -> str:
@@ -114,7 +114,7 @@ def test_bad_flags_exit_2_with_one_line(tmp_path, capsys, argv, needle):
 
 def test_table2_command_on_the_papers_table(tmp_path, capsys):
     src = tmp_path / "table1.csv"
-    src.write_text(PAPER_TABLE1.read_text())
+    src.write_text(PAPER_TABLE1_CSV)  # embedded: a clone need not sit beside the shared folder
     assert main(["table2", str(src)]) == 0
     out = pd.read_csv(tmp_path / "table2.csv")
     assert out.loc[0, "static_vs_heuristic_pct"] == pytest.approx(13.3, abs=0.05)

@@ -50,7 +50,7 @@ def test_create_bad_parameter_names_it(name, kw, field):
 
 
 @pytest.mark.parametrize("name", names())
-@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, 0.0, -1.0, "x", None])
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, 0.0, -1.0, "x", None, True, 10 ** 400])
 def test_bad_observation_raises_naming_value(name, bad):
     est = create(name)
     feed(est, [1.7, 1.8])  # also when the estimator is already running
@@ -138,7 +138,7 @@ def test_rls_long_run_symmetric_bounded_and_accurate():
     # to 1 (memory 1e5 steps) over 2e4 steps of a slow line, so P shrinks towards the tiny
     # values a long lam = 1 run reaches; the filter re-centres tau, so the offset of tau
     # never enters. Checked: symmetry, PSD, the trace bound, and accuracy of the slope.
-    # (A one-off 10^7-update run is reported in the estimators report / benchmark.)
+    # (`python benchmarks/bench_estimators.py` runs 10^7 updates at lam = 1 and 0.95.)
     est = create("rls", lam=1.0 - 1e-5, delta=100.0)
     rng = np.random.default_rng(3)
     ys = 2.0 + 1e-5 * np.arange(20000) + 0.01 * rng.standard_normal(20000)
@@ -357,3 +357,11 @@ def test_error_summary_measures():
     assert d["ahead_mae"] == pytest.approx(1.0) and d["n_ahead"] == 2
     assert d["ahead_rmse"] == pytest.approx(math.sqrt(2.0))
     assert d["ahead_rel"] == pytest.approx(0.25)
+
+
+def test_a_bool_is_neither_a_time_nor_a_state_of_charge():
+    est = create("kf-soc")
+    with pytest.raises(ValueError, match="True"):
+        est.update(True, soc=0.5)
+    with pytest.raises(ValueError, match="soc=True"):
+        est.update(1.7, soc=True)

@@ -22,18 +22,18 @@ def bad_observation(y: object) -> ValueError:
 def check_observation(y: object) -> float:
     """Return ``y`` as a float, or raise ValueError naming it (NaN, inf, <= 0, non-number)."""
     try:
-        ok = 0.0 < y < _INF  # type: ignore[operator]  # NaN compares False, so it fails too
-    except TypeError:
-        ok = False
-    if not ok:
-        raise bad_observation(y)
-    return float(y)  # type: ignore[arg-type]
+        ok = 0.0 < y < _INF and y is not True  # type: ignore[operator]  # NaN compares False, so it fails too
+        if ok:
+            return float(y)  # type: ignore[arg-type]
+    except (TypeError, OverflowError):  # OverflowError: an int beyond float range
+        pass
+    raise bad_observation(y)
 
 
 def check_soc(soc: object) -> float:
     """Return ``soc`` as a float in [0, 1], or raise ValueError naming it."""
     try:
-        ok = 0.0 <= soc <= 1.0  # type: ignore[operator]
+        ok = 0.0 <= soc <= 1.0 and not isinstance(soc, bool)  # type: ignore[operator]
     except TypeError:
         ok = False
     if not ok:
