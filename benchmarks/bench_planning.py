@@ -8,7 +8,10 @@ tasks and prints median / p95 in ms. Also: ``CostModel.observe`` per report, the
 regret of refining the best 3 against refining all 1,000 on a few tasks, and one
 ``assign_batch`` of 20 tasks.
 
-Run: ``python benchmarks/bench_planning.py`` (about 20 s).
+Then the same decisions as a live run makes them (1,000 AGVs simulated on grid:50x50 for
+120 s): assignments (candidate search near the pickup + ``choose``) and re-checks.
+
+Run: ``python benchmarks/bench_planning.py`` (about a minute).
 """
 
 from __future__ import annotations
@@ -88,6 +91,63 @@ def main() -> dict:
             ms = (time.perf_counter() - t0) * 1e3
             print(f"{policy:9s} assign_batch(): 20 tasks x 1000 candidates: {ms:.1f} ms")
             out[policy]["batch20_ms"] = ms
+    out["live"] = live_decisions()
+    return out
+
+
+def live_decisions(agvs: int = 1000, side: int = 50, until_s: float = 120.0) -> dict:
+    """The coordinator's decisions as a live run makes them: 1,000 AGVs on grid:50x50.
+
+    Times every assignment (the candidate search near the pickup + ``choose``) and every
+    re-check (the current AGV's cost + candidates + ``choose`` + the re-assignment rule).
+    """
+    from agvfleet import agents
+    from agvfleet.model import FleetModel
+    from agvfleet.scenario import parse_scenario
+
+    scenario = parse_scenario({
+        "name": "live", "seed": 1, "until": until_s, "floor": {"layout": f"grid:{side}x{side}"},
+        "fleet": {"count": agvs, "soc": [0.6, 1.0]},
+        "tasks": {"generator": {"rate_per_hour": agvs * 30.0, "until": until_s}},
+        "coordinator": {"policy": "estimated", "estimator": "kf", "charge_below": 0.0}}, source="<live>")
+    assign_ms, recheck_ms = [], []
+    near, choose, recheck = agents.Coordinator._candidates_near, Planner.choose, agents.Coordinator._recheck
+    state = {"t0": None, "in_recheck": False}
+
+    def timed_near(self, task):
+        if not state["in_recheck"]:
+            state["t0"] = time.perf_counter()
+        return near(self, task)
+
+    def timed_choose(self, *args, **kwargs):
+        result = choose(self, *args, **kwargs)
+        if state["t0"] is not None and not state["in_recheck"]:
+            assign_ms.append((time.perf_counter() - state["t0"]) * 1e3)
+            state["t0"] = None
+        return result
+
+    def timed_recheck(self, *args, **kwargs):
+        state["in_recheck"] = True
+        t0 = time.perf_counter()
+        try:
+            return recheck(self, *args, **kwargs)
+        finally:
+            recheck_ms.append((time.perf_counter() - t0) * 1e3)
+            state["in_recheck"] = False
+
+    agents.Coordinator._candidates_near, Planner.choose = timed_near, timed_choose
+    agents.Coordinator._recheck = timed_recheck
+    try:
+        FleetModel(scenario).run(progress=False)
+    finally:
+        agents.Coordinator._candidates_near, Planner.choose, agents.Coordinator._recheck = near, choose, recheck
+    out = {}
+    for name, values in (("assignment", assign_ms), ("re-check", recheck_ms)):
+        if values:
+            out[name] = {"n": len(values), "median_ms": float(np.median(values)),
+                         "p95_ms": float(np.percentile(values, 95))}
+            print(f"live run, {agvs} AGVs on grid:{side}x{side}, {until_s:.0f} s: {name} decisions "
+                  f"n={len(values)}, median {out[name]['median_ms']:.2f} ms, p95 {out[name]['p95_ms']:.2f} ms")
     return out
 
 
