@@ -554,7 +554,7 @@ class Coordinator(mesa.Agent):
             else:
                 unpinned.append(task)
         if unpinned and self.config.batch:
-            candidates = [Candidate(a.agv_id, a.node) for a in self.idle.values() if self.available(a)]
+            candidates = self._all_available()
             if candidates:
                 pairs = self.planner.assign_batch([(t.task_id, t.pickup, t.dropoff) for t in unpinned], candidates,
                                                   self.config.load_s, self.config.unload_s)
@@ -647,46 +647,39 @@ class Coordinator(mesa.Agent):
         the search only has to find ``k`` idle AGVs whose k-th best estimate beats what
         any AGV outside its radius could reach (the fleet's lowest factor x (radius +
         leg)): a reversed base search from the pickup that widens by 4x until that holds.
-        A small idle set is taken whole (same answer, no search).
+        Once the search reaches more nodes than there are idle AGVs, the idle set is the
+        cheaper list to go through: it is taken whole (same answer), as is a small one.
         """
         want = max(self.planner.refine, 2)
-        if not self.idle:
-            return []
         if len(self.idle) <= 4 * want:
-            return [Candidate(a.agv_id, a.node) for a in self.idle.values() if self.available(a)]
+            return self._all_available()
         if task.leg_base_s is None:
             task.leg_base_s = self.planner.base_leg(task.pickup, task.dropoff)
         leg = task.leg_base_s
         f_min = self.costs.fleet_min_factor
         radius = self.planner.reach_s
-        while True:
+        nodes, holder, index = self.planner.costs.nodes, self.model.traffic.holder, self.planner.node_index
+        while math.isfinite(radius):
             reach = self.planner.base_to(task.pickup, limit_s=radius)
-            found = [agv for agv in self._idle_on(reach) if self.available(agv)]
-            if not math.isfinite(radius):
+            reached = np.flatnonzero(np.isfinite(reach))
+            if len(reached) >= len(self.idle):
                 break
+            found = []
+            for k in reached.tolist():
+                agv = holder.get(nodes[k])
+                if agv is not None and agv.node == nodes[k] and self.idle.get(agv.agv_id) is agv \
+                        and self.available(agv):
+                    found.append(agv)
             if len(found) >= want:
-                estimates = sorted(self.costs.factor(a.agv_id) * (reach[self.planner.node_index[a.node]] + leg)
-                                   for a in found)
-                if estimates[want - 1] < f_min * (radius + leg):
-                    break
+                kth = heapq.nsmallest(want, (self.costs.factor(a.agv_id) * (reach[index[a.node]] + leg)
+                                             for a in found))[-1]
+                if kth < f_min * (radius + leg):
+                    return [Candidate(a.agv_id, a.node) for a in found]
             radius = radius * 4.0 if radius < 1e7 else math.inf
-        return [Candidate(a.agv_id, a.node) for a in found]
+        return self._all_available()
 
-    def _idle_on(self, reach: np.ndarray) -> list[AGV]:
-        """Idle AGVs standing on the nodes a search reached (finite entries of ``reach``)."""
-        reached = np.flatnonzero(np.isfinite(reach))
-        if len(reached) >= len(self.idle):  # a wide search: the idle set is the shorter list
-            index = self.planner.node_index
-            hit = [a for a in self.idle.values() if a.node is not None and reach[index[a.node]] < math.inf]
-            return sorted(hit, key=lambda a: index[a.node])  # the order a node walk gives
-        nodes = self.planner.costs.nodes
-        holder = self.model.traffic.holder
-        out = []
-        for k in reached.tolist():
-            agv = holder.get(nodes[k])
-            if agv is not None and agv.node == nodes[k] and self.idle.get(agv.agv_id) is agv:
-                out.append(agv)
-        return out
+    def _all_available(self) -> list[Candidate]:
+        return [Candidate(a.agv_id, a.node) for a in self.idle.values() if self.available(a)]
 
     def drop_unloaded(self, task: Task) -> None:
         """The task is no longer re-assignable (loading, loaded, returned or ended)."""
