@@ -548,10 +548,11 @@ def _busy_grid(seed: int = 3, agvs: int = 12, side: int = 8, until: float = 900,
         "coordinator": {"policy": "estimated", "estimator": "kf", "charge_below": 0.05}}, "busy-grid.test")
 
 
-@pytest.mark.parametrize("agvs,side", [(12, 8), (40, 12)])
-def test_local_candidate_searches_decide_as_the_whole_idle_fleet_would(monkeypatch, agvs, side):
+@pytest.mark.parametrize("agvs,side,per_agv_hour,until", [(12, 8, 25.0, 600), (150, 20, 6.0, 300)])
+def test_local_candidate_searches_decide_as_the_whole_idle_fleet_would(monkeypatch, agvs, side, per_agv_hour,
+                                                                      until):
     """Dispatch and report-triggered re-checks ask only the idle AGVs a bounded search
-    from the pickup finds; asking every idle AGV gives byte-identical records."""
+    from the pickup finds; asking every available idle AGV gives byte-identical records."""
     from agvfleet import agents
     from agvfleet.planning import Candidate
 
@@ -560,34 +561,38 @@ def test_local_candidate_searches_decide_as_the_whole_idle_fleet_would(monkeypat
 
     def spy(self, task):
         found = local(self, task)
-        left_out.append(len(self.idle) - len(found))
+        left_out.append(sum(self.available(a) for a in self.idle.values()) - len(found))
         return found
 
     monkeypatch.setattr(agents.Coordinator, "_candidates_near", spy)
-    _, res = _run(_busy_grid(agvs=agvs, side=side, until=600))
+    scenario = _busy_grid(agvs=agvs, side=side, until=until, per_agv_hour=per_agv_hour)
+    _, res = _run(scenario)
     if agvs > 12:
-        assert max(left_out) > 0   # the search did leave AGVs out
+        assert max(left_out) > 0   # the search did leave available AGVs out
     monkeypatch.setattr(agents.Coordinator, "_candidates_near", lambda self, task: [
         Candidate(a.agv_id, a.node) for a in self.idle.values() if self.available(a)])
-    _, every = _run(_busy_grid(agvs=agvs, side=side, until=600))
+    _, every = _run(scenario)
     for frame in ("tasks", "assignments", "traversals"):
         pd.testing.assert_frame_equal(getattr(res, frame), getattr(every, frame))
     assert (res.assignments.kind == "reassign").any()
 
 
 def test_candidates_near_finds_the_best_by_estimate():
-    model = FleetModel(_busy_grid(agvs=40, side=12, until=300, per_agv_hour=5.0))
+    model = FleetModel(_busy_grid(agvs=150, side=20, until=300, per_agv_hour=6.0))
     model.run(progress=False)
     coord, planner = model.coordinator, model.coordinator.planner
     assert len(coord.idle) > 12
     assert coord.costs.fleet_min_factor <= min(coord.costs.factor(a) for a in model.agvs)
     want = max(planner.refine, 2)
     every = {a.agv_id: a for a in coord.idle.values() if coord.available(a)}
+    smaller = 0
     for task in model.tasks[:20]:
         near = {c.agv_id for c in coord._candidates_near(task)}
         assert near <= set(every) and len(near) >= want
+        smaller += len(near) < len(every)
         to_pickup = planner.base_to(task.pickup)
         leg = planner.base_leg(task.pickup, task.dropoff)
         est = sorted((coord.costs.factor(a) * (to_pickup[planner.node_index[agv.node]] + leg), a)
                      for a, agv in every.items())
         assert {a for _, a in est[:want]} <= near
+    assert smaller > 0   # the local search, not the whole-set fallback, was tested
