@@ -379,6 +379,9 @@ class FleetModel(mesa.Model):
         task_rows = [(t.task_id, t.agv_id or "", t.release_s, _nan(t.assigned_s), _nan(t.pickup_s),
                       _nan(t.dropoff_s), t.status, t.reason) for t in self.tasks]
         completed = [t for t in self.tasks if t.status == "completed"]
+        served: dict[str, list[str]] = {}  # AGV -> the tasks it delivered, in delivery order
+        for t in sorted(completed, key=lambda t: (t.dropoff_s, t.task_id)):
+            served.setdefault(t.agv_id, []).append(t.task_id)
         lead = [t.dropoff_s - t.release_s for t in completed]
         sim_time_s = now
         cfg = self.config
@@ -406,7 +409,8 @@ class FleetModel(mesa.Model):
             "traversals": sum(1 for r in self.records.traversals if r[-1]),
             "halts": self.halts,
             "agvs": {
-                a.agv_id: {"state": a.state, "soc": a.soc, "traversals": a.traversals, "wait_s": a.wait_s}
+                a.agv_id: {"state": a.state, "soc": a.soc, "traversals": a.traversals, "wait_s": a.wait_s,
+                           "tasks_completed": served.get(a.agv_id, [])}
                 for a in sorted(self.agvs.values(), key=lambda a: a.agv_id)
             },
         }

@@ -108,6 +108,10 @@ def test_agv6_swap_estimated_t1_to_agv7_agv3_waits_less_t1_earlier():
     assert es.summary["agvs"]["AGV3"]["wait_s"] < eu.summary["agvs"]["AGV3"]["wait_s"]
     lead = {name: _task(r, "T1").dropoff_s - _task(r, "T1").release_s for name, r in (("eu", eu), ("es", es))}
     assert lead["es"] < lead["eu"]
+    # the summaries alone tell the story: who delivered T1, and how long AGV3 waited
+    assert "T1" in eu.summary["agvs"]["AGV6"]["tasks_completed"]
+    assert "T1" in es.summary["agvs"]["AGV7"]["tasks_completed"]
+    assert "T1" not in es.summary["agvs"]["AGV6"]["tasks_completed"]
 
 
 def test_agv6_swap_pinned_warm_ups_stay_with_their_agv():
