@@ -26,7 +26,7 @@ import mesa
 import numpy as np
 import simpy
 
-from agvfleet.physics import CHARGE_TO, Battery, Vehicle
+from agvfleet.physics import CHARGE_TO, DEFAULT_PAYLOAD, Battery, Vehicle
 from agvfleet.planning import Candidate, CostModel, Decision, Planner, ReassignState, reassign_choice
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -37,8 +37,6 @@ IDLE, TO_PICKUP, LOADING, TO_DROPOFF, UNLOADING = "idle", "to_pickup", "loading"
 TO_CHARGER, CHARGING, HALTED = "to_charger", "charging", "halted"
 STATES = (IDLE, TO_PICKUP, LOADING, TO_DROPOFF, UNLOADING, TO_CHARGER, CHARGING, HALTED)
 
-#: Payload fraction (of the rated payload) an AGV carries between pickup and dropoff.
-CARRIED_LOAD = 0.5
 #: Seconds an AGV waits for a node held by a moving AGV before it looks for a detour.
 PATIENCE_S = 20.0
 #: ... and for a node where an idle AGV is parked (it was asked to move aside).
@@ -74,6 +72,7 @@ class Task:
     cost_s: float = math.inf  # estimated completion (duration from the decision), s
     decided_s: float = 0.0
     leg_base_s: float | None = None  # base-cost pickup -> dropoff time (for quick re-checks)
+    load: float = DEFAULT_PAYLOAD  # payload fraction carried from pickup to dropoff
 
     @property
     def loaded(self) -> bool:
@@ -144,6 +143,7 @@ class AGV(mesa.Agent):
         self.state = IDLE
         self.task: Task | None = None
         self.carrying = False
+        self.payload = 0.0
         self.charger: str | None = None
         self._path: list[str] = []  # the current plan and how far along it the AGV is
         self._path_i = 0
@@ -259,6 +259,7 @@ class AGV(mesa.Agent):
             yield env.timeout(self.model.ports[task.pickup].load(task))
             coordinator.task_loaded(self, task)
             self.carrying = True
+            self.payload = task.load
         self.state = TO_DROPOFF
         arrived = yield from self._drive_to(task.dropoff, task)
         if not arrived:
@@ -440,7 +441,7 @@ class AGV(mesa.Agent):
         length_cm, surface = model.arc_data[u, v]
         start = env.now
         drive = model.physics.drive(self.vehicle, length_cm, surface, model.rng,
-                                    load=CARRIED_LOAD if self.carrying else 0.0)
+                                    load=self.payload if self.carrying else 0.0)
         yield env.timeout(drive.duration_s)
         self.wait_s += wait_s
         if not drive.completed:

@@ -103,7 +103,7 @@ class FleetModel(mesa.Model):
         self.vehicle_specs = scenario.vehicles(self.rng)
         for spec in self.vehicle_specs:
             self.agvs[spec.id] = AGV(self, spec)
-        self.tasks: list[Task] = [Task(t.id, t.pickup, t.dropoff, t.release_s, t.agv)
+        self.tasks: list[Task] = [Task(t.id, t.pickup, t.dropoff, t.release_s, t.agv, load=t.load)
                                   for t in scenario.tasks(self.rng)]
         self._ended = 0
         self._released = 0

@@ -146,10 +146,12 @@ from agvfleet.floor import PAPER_MAP_SURFACES
 
 #: A charger (L0) stops charging at this SoC; the AGV then goes back to work.
 CHARGE_TO = 0.95
+#: Payload fraction (0 = empty, 1 = rated payload) of a task that does not give its own.
+DEFAULT_PAYLOAD = 0.5
 
 __all__ = [
     "Battery", "Vehicle", "PhysicsParams", "Physics", "ArcDrive", "DEFAULT_PHYSICS",
-    "fit_table1", "table1_comparison", "TABLE1_LEVELS", "PAPER_TABLE1", "CHARGE_TO",
+    "fit_table1", "table1_comparison", "TABLE1_LEVELS", "PAPER_TABLE1", "CHARGE_TO", "DEFAULT_PAYLOAD",
 ]
 
 

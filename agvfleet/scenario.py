@@ -59,7 +59,7 @@ import yaml
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, TypeAdapter, ValidationError
 
 from agvfleet.floor import FloorError, ShopFloor, show_value
-from agvfleet.physics import CHARGE_TO
+from agvfleet.physics import CHARGE_TO, DEFAULT_PAYLOAD
 
 __all__ = [
     "POLICIES", "ScenarioError", "VehicleSpec", "TaskSpec", "CoordinatorConfig", "Scenario",
@@ -118,13 +118,15 @@ class VehicleSpec:
 @dataclass(frozen=True)
 class TaskSpec:
     """One transport task: carry from port ``pickup`` to port ``dropoff``, released at
-    ``release_s`` seconds; ``agv`` pins it to that vehicle (None: the coordinator chooses)."""
+    ``release_s`` seconds; ``agv`` pins it to that vehicle (None: the coordinator chooses);
+    ``load`` is the payload fraction carried (0 = empty, 1 = rated payload)."""
 
     id: str
     pickup: str
     dropoff: str
     release_s: float
     agv: str | None = None
+    load: float = DEFAULT_PAYLOAD
 
 
 @dataclass(frozen=True)
@@ -238,6 +240,7 @@ class _TaskModel(_Model):
     dropoff: Id
     release: float = Field(0.0, ge=0.0)
     agv: Id | None = None
+    load: float = Field(DEFAULT_PAYLOAD, ge=0.0, le=1.0)  # payload fraction
 
 
 class _TaskGeneratorModel(_Model):
@@ -751,7 +754,8 @@ def _parse_tasks(raw: Any, source: str) -> tuple[list[TaskSpec], _TaskGenerator 
                                 f"would generate about {expected:.3g} tasks (limit {MAX_GENERATED_TASKS})")
         generator = _TaskGenerator(rate_per_hour=float(gen.rate_per_hour), until_s=float(gen.until),
                                    start_s=float(gen.start))
-    tasks = [TaskSpec(id=t.id, pickup=t.pickup, dropoff=t.dropoff, release_s=float(t.release), agv=t.agv)
+    tasks = [TaskSpec(id=t.id, pickup=t.pickup, dropoff=t.dropoff, release_s=float(t.release), agv=t.agv,
+                      load=float(t.load))
              for t in entries]
     return tasks, generator, prefix
 

@@ -1,25 +1,24 @@
 """Experiment II: the cost of arcs 516, 245 and 912 per battery level (Tables I and II).
 
-Protocol (the paper's Experiment II, re-run on the simulated floor)
--------------------------------------------------------------------
+Protocol (the paper's Experiment II, re-run in the simulator)
+-------------------------------------------------------------
 * Floor: ``ShopFloor.builtin("paper-map")``; arcs ``516`` (P5-P16), ``245`` (P24-P5)
   and ``912`` (P9-P12).
-* For each arc, ``n_agvs`` AGVs (16 by default, 64 with ``full``), each with a full
-  battery (``Battery(soc=1.0)``), a warmed-up drivetrain (:data:`WARMUP_DRIVEN_S`)
-  and its own noise stream (child ``k`` of
-  ``SeedSequence(seed)``), drive the arc back and forth with
-  ``Physics().drive``. Both directions have the same length and surface, so they are
-  observations of one cost parameter and feed one estimator.
-* After every traversal the AGV reports (L0.1) the observed duration and the level its
-  battery gauge read at the start (``drive.level_start``) to its own on-line estimator
-  for the arc: the paper's Kalman filter, ``estimators.create("kf", q=..., r=...)``
-  (:data:`KF_PARAMS`). Nothing else reaches the estimator: never the true cost.
-* ``static_s`` (the "realistic static cost", 100 % battery) is the KF estimate after the
-  first :data:`STATIC_TRAVERSALS` traversals from full battery, a one-time
-  characterisation. ``soc_L_s`` is the KF estimate right after the first report whose
-  gauge level is at or below ``L`` % (the moment the reported level crosses ``L``).
-  The AGV stops once it has crossed 50 % (or when its battery halts it mid-arc; a
-  halted traversal is not a cost observation and is not reported).
+* For each arc, ``n_agvs`` AGVs (16 by default, 64 with ``full``), one at a time, each in
+  its own :class:`~agvfleet.model.FleetModel` run (seed: child ``k`` of
+  ``SeedSequence(seed)``): one AGV with a full battery and a warm drivetrain (as every
+  FleetModel AGV) on the whole floor, pinned to empty shuttle tasks over the arc, one
+  traversal each, alternating directions (:func:`shuttle_scenario`). Alone on its arc, as
+  the paper's robots were: no traffic or payload mixes into the cost.
+* The coordinator (policy ``estimated``, the paper's Kalman filter ``kf`` with
+  :data:`KF_PARAMS`) learns the arc's cost from the AGV's L0.1 reports only, one filter
+  per (AGV, directed arc), as in every run. Nothing else reaches it: never the true cost.
+* ``static_s`` (the "realistic static cost", 100 % battery) is the coordinator's estimate
+  after the first :data:`STATIC_TRAVERSALS` reports from full battery, a one-time
+  characterisation. ``soc_L_s`` is its estimate right after the first report whose gauge
+  level (``level_start`` in traversals.csv) is at or below ``L`` %. Both are read from the
+  run's records: the ``predicted_s`` of the next traversal of the same directed arc.
+  The run stops once the gauge has crossed 50 % (:func:`shuttle_until_half`).
 * Each Table I cell is the mean over the AGVs; ``table1_crossings.csv`` holds every
   AGV's value and ``table1_spread.csv`` the spread (std, min, max).
 * ``euclidean_s`` is the floor's heuristic ``heuristic_time_s(length)``.
@@ -33,7 +32,6 @@ table1_costs.png.
 from __future__ import annotations
 
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -52,10 +50,13 @@ STATIC_TRAVERSALS = 5
 #: The random-walk Kalman filter of the paper, tuned for traversal times of about 2 s:
 #: r = (0.1 s)^2 measurement noise, q = (0.01 s)^2 drift per traversal, p0 = 1 s^2.
 KF_PARAMS = {"q": 1e-4, "r": 1e-2, "p0": 1.0}
-#: The AGVs start with a freshly charged pack but a warmed-up drivetrain (they have been
-#: driving before the pack swap): a cold gearbox would add friction for the first few
-#: hundred traversals, which a one-time characterisation is careful to avoid.
-WARMUP_DRIVEN_S = math.inf
+#: Shuttle runs: one empty traversal each, released every PERIOD_S seconds (longer than a
+#: run takes even near 50 %, so no backlog builds), handling HANDLING_S at each end.
+PERIOD_S = 6.0
+HANDLING_S = 1.0
+SHUTTLE_TASKS = 8000
+#: Positions in a traversal record (``FleetModel.records.traversals``, TRAVERSAL_COLUMNS).
+TR_FROM, TR_TO, TR_PREDICTED, TR_LEVEL_START, TR_COMPLETED = 3, 4, 6, 10, 12
 N_AGVS_DEFAULT = 16
 N_AGVS_FULL = 64
 #: Safety stop: no AGV drives more traversals than this (a battery model that never
@@ -74,33 +75,61 @@ def _level_columns() -> list[tuple[str, float | None]]:
     return [("static_s", None)] + [(f"soc_{lvl}_s", lvl / 100.0) for lvl in BATTERY_LEVELS_PCT]
 
 
-def drive_until_half(physics, vehicle, length_cm: float, surface: float, rng: np.random.Generator,
-                     estimator) -> list[dict]:
-    """Drive one AGV back and forth on one arc until its gauge crossed 50 %.
+def shuttle_scenario(arc: str, seed: int, n_tasks: int = SHUTTLE_TASKS):
+    """One AGV, full battery, on the paper-map floor, pinned to empty shuttle runs over
+    ``arc`` (one traversal each, alternating directions, one every :data:`PERIOD_S`)."""
+    from agvfleet.scenario import parse_scenario
 
-    Returns one record per Table I column: the estimator's estimate at that moment,
-    the traversal index (1-based) and the gauge level reported with it.
+    floor = ShopFloor.builtin("paper-map")
+    u, v = floor.named_arc(arc)
+    tasks = [{"id": f"S{k:05d}", "pickup": u if k % 2 == 0 else v, "dropoff": v if k % 2 == 0 else u,
+              "release": k * PERIOD_S, "agv": "AGV1", "load": 0.0} for k in range(n_tasks)]
+    return parse_scenario({
+        "name": f"exp2-{arc}", "seed": int(seed), "floor": {"layout": "paper-map"},
+        "fleet": [{"id": "AGV1", "at": u, "soc": 1.0}], "tasks": tasks,
+        "coordinator": {"policy": "estimated", "estimator": "kf", "estimator_params": dict(KF_PARAMS),
+                        "charge_below": 0.0, "load_s": HANDLING_S, "unload_s": HANDLING_S},
+    }, source=f"<exp2 {arc}>")
+
+
+def shuttle_until_half(arc: str, seed: int) -> list[dict]:
+    """Run one AGV's shuttle in the simulator until its reported gauge crossed 50 %.
+
+    Returns one record per Table I column: the coordinator's estimate for the arc just
+    driven, right after the report that crossed the level (static: after the
+    :data:`STATIC_TRAVERSALS`-th report). That estimate is read from the run's own
+    records: the ``predicted_s`` of the next traversal of the same directed arc is what
+    the coordinator believed then (its per-(AGV, arc) filter had no news in between).
     """
+    from agvfleet.model import FleetModel
+
+    model = FleetModel(shuttle_scenario(arc, seed), step_s=120.0)
+    rows = model.records.traversals
     pending = _level_columns()
-    records: list[dict] = []
-    traversal = 0
-    while pending:
-        if traversal >= MAX_TRAVERSALS:
-            raise RuntimeError(f"AGV did not reach {pending[0][0]} within {MAX_TRAVERSALS} traversals")
-        drive = physics.drive(vehicle, length_cm, surface, rng)
-        if not drive.completed:
-            break  # halted mid-arc: not a cost observation
-        traversal += 1
-        estimator.update(drive.duration_s)  # the L0.1 report: observed duration only
-        level = drive.level_start
-        while pending:
-            column, threshold = pending[0]
-            reached = traversal >= STATIC_TRAVERSALS if threshold is None else level <= threshold + 1e-12
-            if not reached:
-                break
-            records.append({"column": column, "estimate_s": float(estimator.estimate),
-                            "traversal": traversal, "gauge_level": float(level)})
-            pending.pop(0)
+    crossed: list[tuple[str, int]] = []  # (column, index of the crossing traversal)
+    seen = 0
+    while pending or (crossed and len(rows) <= crossed[-1][1] + 2):
+        if model.finished or len(rows) >= MAX_TRAVERSALS:
+            raise RuntimeError(f"arc {arc}: the shuttle ended before the gauge crossed {pending[0][0]}")
+        model.step()
+        for i in range(seen, len(rows)):
+            if not rows[i][TR_COMPLETED]:
+                raise RuntimeError(f"arc {arc}: the AGV halted before the gauge crossed 50 %")
+            while pending:
+                column, threshold = pending[0]
+                level = rows[i][TR_LEVEL_START]
+                reached = i + 1 >= STATIC_TRAVERSALS if threshold is None else level <= threshold + 1e-12
+                if not reached:
+                    break
+                crossed.append((column, i))
+                pending.pop(0)
+        seen = len(rows)
+    records = []
+    for column, i in crossed:
+        u, v = rows[i][TR_FROM], rows[i][TR_TO]
+        nxt = next(j for j in range(i + 1, len(rows)) if (rows[j][TR_FROM], rows[j][TR_TO]) == (u, v))
+        records.append({"column": column, "estimate_s": float(rows[nxt][TR_PREDICTED]),
+                        "traversal": i + 1, "gauge_level": float(rows[i][TR_LEVEL_START])})
     return records
 
 
@@ -108,26 +137,19 @@ def measure(n_agvs: int, seed: int, progress: bool | None = None) -> pd.DataFram
     """Run the protocol; one row per (arc, AGV, Table I column)."""
     from tqdm import tqdm
 
-    from agvfleet.estimators import create
-    from agvfleet.physics import Battery, Physics, Vehicle
-
     if not isinstance(n_agvs, int) or isinstance(n_agvs, bool) or n_agvs < 1:
         raise ValueError(f"n_agvs must be an int >= 1, got {n_agvs!r}")
     floor = ShopFloor.builtin("paper-map")
-    physics = Physics()
-    streams = np.random.SeedSequence(seed).spawn(len(ARCS) * n_agvs)
+    for arc in ARCS:
+        u, v = floor.named_arc(arc)
+        if (floor.arc_length_cm(v, u), floor.arc_surface(v, u)) != (floor.arc_length_cm(u, v), floor.arc_surface(u, v)):
+            raise RuntimeError(f"arc {arc}: the two directions differ; they are not one cost parameter")
+    seeds = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(len(ARCS) * n_agvs)]
     rows = []
     disable = (not sys.stderr.isatty()) if progress is None else not progress
     jobs = [(arc, k) for arc in ARCS for k in range(n_agvs)]
     for job, (arc, k) in enumerate(tqdm(jobs, desc="exp2 arcs x AGVs", disable=disable)):
-        u, v = floor.named_arc(arc)
-        length, surface = floor.arc_length_cm(u, v), floor.arc_surface(u, v)
-        if (floor.arc_length_cm(v, u), floor.arc_surface(v, u)) != (length, surface):
-            raise RuntimeError(f"arc {arc}: the two directions differ; they cannot share one estimator")
-        rng = np.random.default_rng(streams[job])
-        vehicle = Vehicle(battery=Battery(soc=1.0), driven_s=WARMUP_DRIVEN_S)
-        estimator = create("kf", **KF_PARAMS)
-        for rec in drive_until_half(physics, vehicle, length, surface, rng, estimator):
+        for rec in shuttle_until_half(arc, seeds[job]):
             rows.append({"arc": arc, "agv": k + 1} | rec)
     return pd.DataFrame(rows, columns=["arc", "agv", "column", "estimate_s", "traversal", "gauge_level"])
 
@@ -321,8 +343,9 @@ def run(out_dir: Path, full: bool = False, seed: int = 2016, *, n_agvs: int | No
     written += [check_path, slips_path]
 
     protocol = {"experiment": "costs", "seed": seed, "full": bool(full), "n_agvs_per_arc": n, "arcs": list(ARCS),
-                "estimator": "kf", "estimator_params": KF_PARAMS, "warm_start": WARMUP_DRIVEN_S == math.inf, "static_traversals": STATIC_TRAVERSALS,
-                "levels_pct": list(BATTERY_LEVELS_PCT), "floor": "paper-map"}
+                "estimator": "kf", "estimator_params": KF_PARAMS, "static_traversals": STATIC_TRAVERSALS,
+                "levels_pct": list(BATTERY_LEVELS_PCT), "floor": "paper-map", "runs": "FleetModel, one AGV alone",
+                "shuttle": {"period_s": PERIOD_S, "handling_s": HANDLING_S, "load": 0.0}}
     protocol_path = out_dir / "table1_protocol.json"
     protocol_path.write_text(json.dumps(protocol, indent=1) + "\n")
     written.append(protocol_path)
@@ -371,8 +394,9 @@ def summary(out_dir: Path) -> dict:
     for column in COST_COLUMNS:
         side[column] = [f"{o:.2f} ({p:g})" for o, p in zip(t1[column], paper[column])]
     headline = [
-        f"Protocol: {protocol['n_agvs_per_arc']} AGVs per arc from full battery, "
-        f"Kalman filter `kf` {protocol['estimator_params']}, static = estimate after "
+        f"Protocol: {protocol['n_agvs_per_arc']} AGVs per arc from full battery, each alone in a "
+        f"simulator run shuttling empty over its arc; the coordinator's estimates "
+        f"(Kalman filter `kf` {protocol['estimator_params']}); static = estimate after "
         f"{protocol['static_traversals']} traversals, level L = estimate when the reported gauge level "
         f"first reads <= L (seed {protocol['seed']}).", "",
         "Table I, ours (paper in brackets), s:", "", tables.table_markdown(side), "",

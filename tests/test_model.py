@@ -336,3 +336,17 @@ def test_output_files_are_written_all_or_nothing(tmp_path):
     rows = [line.split(",") for line in (out / "tasks.csv").read_text().splitlines()]
     times = [row[i] for row in rows[1:] for i, col in enumerate(rows[0]) if col.endswith("_s")]
     assert times and all(t == "" or re.fullmatch(r"\d+\.\d{6}", t) for t in times), times  # 0 -> 0.000000
+
+
+def test_a_task_s_payload_slows_its_loaded_leg_only():
+    def lead(load: float) -> tuple[float, float]:
+        result = FleetModel(parse_scenario({
+            "name": "payload", "seed": 4, "floor": {"layout": "paper-map"},
+            "fleet": [{"id": "AGV1", "at": "P5", "soc": 1.0}],
+            "tasks": [{"id": "T1", "pickup": "P5", "dropoff": "P16", "agv": "AGV1", "load": load}],
+        }, source="<payload>")).run(progress=False)
+        tr = result.traversals
+        return float(tr[tr.task_id == "T1"].observed_s.sum()), len(tr)
+    empty, full = lead(0.0), lead(1.0)
+    assert empty[1] == full[1] == 1          # the same single loaded traversal P5 -> P16
+    assert full[0] > empty[0] * 1.05         # rated payload: clearly slower (same noise stream)
