@@ -680,7 +680,10 @@ class Coordinator(mesa.Agent):
         return self._all_available()
 
     def _all_available(self) -> list[Candidate]:
-        return [Candidate(a.agv_id, a.node) for a in self.idle.values() if self.available(a)]
+        """Every available idle AGV as a candidate (``available`` inlined: this runs per decision)."""
+        charging, below = self.has_chargers, self.config.charge_below
+        return [Candidate(a.agv_id, a.node) for a in self.idle.values()
+                if a.state == IDLE and a.task is None and not (charging and a.reported_soc < below)]
 
     def drop_unloaded(self, task: Task) -> None:
         """The task is no longer re-assignable (loading, loaded, returned or ended)."""

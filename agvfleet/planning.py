@@ -54,7 +54,7 @@ from __future__ import annotations
 import inspect
 import math
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -351,9 +351,11 @@ class _OwnArcs:
 
 
 # ============================================================== planning
-@dataclass(frozen=True)
-class Candidate:
-    """An AGV that could take a task: it will be free at ``node`` in ``ready_in_s`` seconds."""
+class Candidate(NamedTuple):
+    """An AGV that could take a task: it will be free at ``node`` in ``ready_in_s`` seconds.
+
+    A NamedTuple: the coordinator builds one per idle AGV per decision, so it must be cheap.
+    """
 
     agv_id: str
     node: str
