@@ -452,6 +452,7 @@ class AGV(mesa.Agent):
         self.node = v
         self.traversals += 1
         self.reported_soc = drive.soc_end
+        model.stuck.pop(self.agv_id, None)  # it moved: whatever held it has cleared
         # L0.1 report: the arc, the observed time, the battery -- never the true cost
         predicted_s = model.coordinator.report(self, u, v, drive.duration_s, drive.soc_start)
         model.record_traversal(self, u, v, start, drive, predicted_s, wait_s, task, True)

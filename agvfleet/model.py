@@ -113,7 +113,7 @@ class FleetModel(mesa.Model):
         self.last_release_s = max((t.release_s for t in self.tasks), default=0.0)
         self.halts = 0
         self.completed_tasks = 0  # kept by task_ended: data collection never scans the tasks
-        self.stuck: dict[str, str] = {}  # AGV -> why nothing could clear its way (first time)
+        self.stuck: dict[str, str] = {}  # AGV -> why nothing clears its way (until it moves again)
         self.env.process(self._releaser())
         self.datacollector = mesa.DataCollector(
             model_reporters={
@@ -149,9 +149,12 @@ class FleetModel(mesa.Model):
         if self.until_s is None and self.env.now >= self.last_release_s + HORIZON_AFTER_LAST_RELEASE_S:
             for task in self.tasks:
                 if not task.ended:
-                    why = self.stuck.get(task.agv_id) if task.agv_id else None
-                    self.fail_task(task, "not served by the horizon" + (
-                        f" (its AGV {task.agv_id} is stuck: {why})" if why else ""))
+                    if task.agv_id:
+                        why = self.stuck.get(task.agv_id)
+                        detail = f" (its AGV {task.agv_id} is stuck: {why})" if why else ""
+                    else:
+                        detail = f" (stuck AGVs: {' '.join(sorted(self.stuck))})" if self.stuck else ""
+                    self.fail_task(task, "not served by the horizon" + detail)
             self.running = False
         if self.finished:
             self.running = False
@@ -301,7 +304,7 @@ class FleetModel(mesa.Model):
         return agv, target, "lift"
 
     def note_stuck(self, agv: AGV, why: str) -> None:
-        """Record, once per AGV, that it waits where nothing can clear the way."""
+        """Record that an AGV waits where nothing can clear the way (once, until it moves)."""
         if agv.agv_id not in self.stuck:
             self.stuck[agv.agv_id] = why
             self.record_event("stuck", agv, agv.node, why)

@@ -72,7 +72,7 @@ SEARCH_SLACK = 3.0
 #: base-cost trees toward this many targets (ports, chargers) are kept for A* heuristics
 TARGET_CACHE = 256
 
-#: An estimate is never believed below this fraction of the arc's reference cost
+#: An estimate, and an AGV's condition factor, is never believed below this fraction of the reference
 #: (shortest-path searches need positive weights; no AGV is 10x faster than the reference).
 MIN_COST_FRACTION = 0.1
 
@@ -224,7 +224,7 @@ class CostModel:
             self._own_arrays[agv_id] = _OwnArcs()
             if agv_id not in self._cond:
                 self._cond[agv_id] = ConditionFactor(**self.factor_params)
-                self._factor[agv_id] = self._cond[agv_id].factor
+                self._factor[agv_id] = max(self._cond[agv_id].factor, MIN_COST_FRACTION)
         f_now = self._factor[agv_id]
         entry = own.get(i)
         if entry is None:
@@ -254,7 +254,7 @@ class CostModel:
         if self._char_list[i]:
             cond = self._cond[agv_id]
             cond.update(observed_s, self._base_list[i])
-            f_now = self._factor[agv_id] = cond.factor
+            f_now = self._factor[agv_id] = max(cond.factor, MIN_COST_FRACTION)
         if entry is None:
             entry = own[i] = [est, pred, f_now, self._own_arrays[agv_id].add(i)]
         else:
@@ -274,7 +274,7 @@ class CostModel:
         if self.agv_dependent:
             params = dict(self.factor_params, factor0=factor)
             self._cond[agv_id] = ConditionFactor(**params)
-            self._factor[agv_id] = self._cond[agv_id].factor
+            self._factor[agv_id] = max(self._cond[agv_id].factor, MIN_COST_FRACTION)
             self.fleet_min_factor = min(self.fleet_min_factor, self._factor[agv_id])
 
     # ------------------------------------------------------------------ beliefs

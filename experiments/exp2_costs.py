@@ -16,9 +16,9 @@ Protocol (the paper's Experiment II, re-run in the simulator)
 * ``static_s`` (the "realistic static cost", 100 % battery) is the coordinator's estimate
   after the first :data:`STATIC_TRAVERSALS` reports from full battery, a one-time
   characterisation. ``soc_L_s`` is its estimate right after the first report whose gauge
-  level (``level_start`` in traversals.csv) is at or below ``L`` %. Both are read from the
-  run's records: the ``predicted_s`` of the next traversal of the same directed arc.
-  The run stops once the gauge has crossed 50 % (:func:`shuttle_until_half`).
+  level (``level_start`` in traversals.csv) is at or below ``L`` %: the coordinator's
+  ``CostModel.arc_cost_s`` for that arc, read between two Mesa steps of one shuttle
+  period each. The run stops once the gauge has crossed 50 % (:func:`shuttle_until_half`).
 * Each Table I cell is the mean over the AGVs; ``table1_crossings.csv`` holds every
   AGV's value and ``table1_spread.csv`` the spread (std, min, max).
 * ``euclidean_s`` is the floor's heuristic ``heuristic_time_s(length)``.
@@ -56,7 +56,7 @@ PERIOD_S = 6.0
 HANDLING_S = 1.0
 SHUTTLE_TASKS = 8000
 #: Positions in a traversal record (``FleetModel.records.traversals``, TRAVERSAL_COLUMNS).
-TR_FROM, TR_TO, TR_PREDICTED, TR_LEVEL_START, TR_COMPLETED = 3, 4, 6, 10, 12
+TR_FROM, TR_TO, TR_LEVEL_START, TR_COMPLETED = 3, 4, 10, 12
 N_AGVS_DEFAULT = 16
 N_AGVS_FULL = 64
 #: Safety stop: no AGV drives more traversals than this (a battery model that never
@@ -96,40 +96,37 @@ def shuttle_until_half(arc: str, seed: int) -> list[dict]:
     """Run one AGV's shuttle in the simulator until its reported gauge crossed 50 %.
 
     Returns one record per Table I column: the coordinator's estimate for the arc just
-    driven, right after the report that crossed the level (static: after the
-    :data:`STATIC_TRAVERSALS`-th report). That estimate is read from the run's own
-    records: the ``predicted_s`` of the next traversal of the same directed arc is what
-    the coordinator believed then (its per-(AGV, arc) filter had no news in between).
+    driven (``CostModel.arc_cost_s``), right after the report that crossed the level
+    (static: after the :data:`STATIC_TRAVERSALS`-th report). The model advances one
+    shuttle period per Mesa step, so each step holds exactly one report.
     """
     from agvfleet.model import FleetModel
 
-    model = FleetModel(shuttle_scenario(arc, seed), step_s=120.0)
+    model = FleetModel(shuttle_scenario(arc, seed), step_s=PERIOD_S)
+    costs = model.coordinator.costs
     rows = model.records.traversals
     pending = _level_columns()
-    crossed: list[tuple[str, int]] = []  # (column, index of the crossing traversal)
-    seen = 0
-    while pending or (crossed and len(rows) <= crossed[-1][1] + 2):
+    records = []
+    while pending:
         if model.finished or len(rows) >= MAX_TRAVERSALS:
             raise RuntimeError(f"arc {arc}: the shuttle ended before the gauge crossed {pending[0][0]}")
-        model.step()
-        for i in range(seen, len(rows)):
-            if not rows[i][TR_COMPLETED]:
-                raise RuntimeError(f"arc {arc}: the AGV halted before the gauge crossed 50 %")
-            while pending:
-                column, threshold = pending[0]
-                level = rows[i][TR_LEVEL_START]
-                reached = i + 1 >= STATIC_TRAVERSALS if threshold is None else level <= threshold + 1e-12
-                if not reached:
-                    break
-                crossed.append((column, i))
-                pending.pop(0)
         seen = len(rows)
-    records = []
-    for column, i in crossed:
-        u, v = rows[i][TR_FROM], rows[i][TR_TO]
-        nxt = next(j for j in range(i + 1, len(rows)) if (rows[j][TR_FROM], rows[j][TR_TO]) == (u, v))
-        records.append({"column": column, "estimate_s": float(rows[nxt][TR_PREDICTED]),
-                        "traversal": i + 1, "gauge_level": float(rows[i][TR_LEVEL_START])})
+        model.step()
+        if len(rows) == seen:
+            continue
+        if len(rows) > seen + 1:
+            raise RuntimeError(f"arc {arc}: {len(rows) - seen} reports in one {PERIOD_S} s step")
+        row = rows[-1]
+        if not row[TR_COMPLETED]:
+            raise RuntimeError(f"arc {arc}: the AGV halted before the gauge crossed 50 %")
+        level = row[TR_LEVEL_START]
+        while pending:
+            column, threshold = pending[0]
+            if not (len(rows) >= STATIC_TRAVERSALS if threshold is None else level <= threshold + 1e-12):
+                break
+            records.append({"column": column, "estimate_s": costs.arc_cost_s("AGV1", row[TR_FROM], row[TR_TO]),
+                            "traversal": len(rows), "gauge_level": float(level)})
+            pending.pop(0)
     return records
 
 

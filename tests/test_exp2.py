@@ -127,3 +127,23 @@ def test_readme_rejects_bad_sections(tmp_path):
         report.write_readme(tmp_path, "c", 1, "cmd", [good | {"figures": ["../a.csv"]}])
     with pytest.raises(ValueError, match="n_agvs"):
         exp2_costs.measure(0, 1)
+
+
+def test_cells_are_the_coordinators_estimate_right_after_the_crossing_report(monkeypatch):
+    from agvfleet import agents
+
+    after = []   # the coordinator's belief for the arc just reported, right after each report
+    report = agents.Coordinator.report
+
+    def logged(self, agv, u, v, observed_s, soc_start):
+        predicted = report(self, agv, u, v, observed_s, soc_start)
+        after.append(self.costs.arc_cost_s(agv.agv_id, u, v))
+        return predicted
+
+    monkeypatch.setattr(agents.Coordinator, "report", logged)
+    records = exp2_costs.shuttle_until_half("245", seed=5)
+    assert [r["column"] for r in records] == ["static_s"] + [f"soc_{p}_s" for p in (90, 80, 70, 60, 50)]
+    for r in records:
+        assert r["estimate_s"] == after[r["traversal"] - 1]
+    assert records[0]["traversal"] == exp2_costs.STATIC_TRAVERSALS
+    assert all(r["gauge_level"] <= int(r["column"][4:6]) / 100 + 1e-12 for r in records[1:])

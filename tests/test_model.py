@@ -350,3 +350,17 @@ def test_a_task_s_payload_slows_its_loaded_leg_only():
     empty, full = lead(0.0), lead(1.0)
     assert empty[1] == full[1] == 1          # the same single loaded traversal P5 -> P16
     assert full[0] > empty[0] * 1.05         # rated payload: clearly slower (same noise stream)
+
+
+def test_a_stuck_note_is_cleared_once_the_agv_moves_again():
+    model = FleetModel(parse_scenario({
+        "name": "unstuck", "seed": 1, "floor": {"layout": "paper-map"},
+        "fleet": [{"id": "AGV1", "at": "P5"}],
+        "tasks": [{"id": "T1", "pickup": "P5", "dropoff": "P16", "agv": "AGV1"}],
+    }, source="<unstuck>"))
+    model.note_stuck(model.agvs["AGV1"], "a jam that clears")
+    assert "AGV1" in model.stuck
+    result = model.run(progress=False)
+    assert "AGV1" not in model.stuck
+    assert result.tasks.status.tolist() == ["completed"]
+    assert (result.events.kind == "stuck").sum() == 1
