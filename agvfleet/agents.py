@@ -43,6 +43,9 @@ PATIENCE_S = 20.0
 PARKED_PATIENCE_S = 3.0
 #: Seconds until an operator tows a halted AGV off the floor (its nodes become free).
 TOW_S = 120.0
+#: Detours an AGV may take in a row without driving an arc; then it waits (or has the
+#: parked AGV in its way lifted) instead of trying yet another way round.
+MAX_REPLANS = 2
 #: A wait that nothing can shorten (no back-off, no lift possible) looks again at most this
 #: many times its patience later: the run goes on cheaply until the jam clears or it ends.
 MAX_BACKOFF = 64.0
@@ -144,6 +147,7 @@ class AGV(mesa.Agent):
         self.task: Task | None = None
         self.carrying = False
         self.payload = 0.0
+        self.replans = 0  # detours taken since the last arc driven
         self.charger: str | None = None
         self._path: list[str] = []  # the current plan and how far along it the AGV is
         self._path_i = 0
@@ -381,16 +385,20 @@ class AGV(mesa.Agent):
             waited += env.now - t0
             if request.triggered:
                 return "granted", waited
+            # a detour only while detours have not kept failing (two detours blocked in turn
+            # by parked AGVs would otherwise alternate for ever)
+            detour = self.replans < MAX_REPLANS and model.coordinator.has_detour(self, node)
             holder = traffic.holder.get(node)
             if holder is not None and holder.parked:
                 if model.free_neighbour(holder.node, avoid_agv=self.agv_id) is not None:
                     holder.nudge(self)
-                elif not model.coordinator.has_detour(self, node):
+                elif not detour:
                     if not model.lift(holder, avoid_agv=self):  # boxed in: an operator moves it
                         model.note_stuck(self, f"waits for {node} held by idle {holder.agv_id} "
                                                "and no free node is left to move that AGV to")
                         backoff = min(2.0 * backoff, MAX_BACKOFF)
-            if model.coordinator.has_detour(self, node):
+            if detour:
+                self.replans += 1
                 traffic.cancel(self, node)
                 return "replan", waited
 
@@ -453,6 +461,7 @@ class AGV(mesa.Agent):
         self.traversals += 1
         self.reported_soc = drive.soc_end
         model.stuck.pop(self.agv_id, None)  # it moved: whatever held it has cleared
+        self.replans = 0
         # L0.1 report: the arc, the observed time, the battery -- never the true cost
         predicted_s = model.coordinator.report(self, u, v, drive.duration_s, drive.soc_start)
         model.record_traversal(self, u, v, start, drive, predicted_s, wait_s, task, True)

@@ -364,3 +364,53 @@ def test_a_stuck_note_is_cleared_once_the_agv_moves_again():
     assert "AGV1" not in model.stuck
     assert result.tasks.status.tolist() == ["completed"]
     assert (result.events.kind == "stuck").sum() == 1
+
+
+
+# Found by fuzzing: a dense one-way floor where two detours, each blocked by a parked AGV
+# that cannot step aside, used to alternate for 24 simulated hours (tasks then failed).
+DETOUR_LIVELOCK = {'name': 'detour-livelock',
+ 'seed': 495,
+ 'floor': {'nodes': [{'id': 'N0_0', 'x': 0, 'y': 0, 'kind': 'junction'},
+                     {'id': 'N0_1', 'x': 50, 'y': 0, 'kind': 'charger'},
+                     {'id': 'N0_2', 'x': 100, 'y': 0, 'kind': 'charger'},
+                     {'id': 'N1_0', 'x': 0, 'y': 50, 'kind': 'junction'},
+                     {'id': 'N1_1', 'x': 50, 'y': 50, 'kind': 'junction'},
+                     {'id': 'N1_2', 'x': 100, 'y': 50, 'kind': 'junction'},
+                     {'id': 'N2_0', 'x': 0, 'y': 100, 'kind': 'junction'},
+                     {'id': 'N2_1', 'x': 50, 'y': 100, 'kind': 'junction'},
+                     {'id': 'N2_2', 'x': 100, 'y': 100, 'kind': 'junction'},
+                     {'id': 'N3_0', 'x': 0, 'y': 150, 'kind': 'port'},
+                     {'id': 'N3_1', 'x': 50, 'y': 150, 'kind': 'port'},
+                     {'id': 'N3_2', 'x': 100, 'y': 150, 'kind': 'junction'}],
+           'arcs': [{'from': 'N0_0', 'to': 'N0_1', 'surface': 0.956}, {'from': 'N0_0', 'to': 'N1_0'},
+                    {'from': 'N0_1', 'to': 'N0_2'}, {'from': 'N0_1', 'to': 'N1_1'},
+                    {'from': 'N1_0', 'to': 'N1_1'}, {'from': 'N1_0', 'to': 'N2_0'},
+                    {'from': 'N1_1', 'to': 'N2_1', 'oneway': True}, {'from': 'N1_2', 'to': 'N2_2'},
+                    {'from': 'N2_0', 'to': 'N2_1'}, {'from': 'N2_0', 'to': 'N3_0', 'surface': 0.825},
+                    {'from': 'N2_1', 'to': 'N2_2'}, {'from': 'N2_1', 'to': 'N3_1'},
+                    {'from': 'N3_0', 'to': 'N3_1'}, {'from': 'N3_1', 'to': 'N3_2'}]},
+ 'fleet': [{'id': 'A0', 'at': 'N1_2', 'soc': 0.113}, {'id': 'A1', 'at': 'N0_2', 'soc': 0.561},
+           {'id': 'A2', 'at': 'N2_0', 'soc': 0.646}, {'id': 'A3', 'at': 'N3_0', 'soc': 0.189},
+           {'id': 'A4', 'at': 'N0_1', 'soc': 0.132}, {'id': 'A5', 'at': 'N3_1', 'soc': 0.111},
+           {'id': 'A6', 'at': 'N1_1', 'soc': 0.481}, {'id': 'A7', 'at': 'N3_2', 'soc': 0.911}],
+ 'tasks': [{'id': 'T0', 'pickup': 'N3_1', 'dropoff': 'N3_0', 'release': 14.203},
+           {'id': 'T1', 'pickup': 'N3_0', 'dropoff': 'N3_1', 'release': 299.518},
+           {'id': 'T2', 'pickup': 'N3_1', 'dropoff': 'N3_0', 'release': 194.625},
+           {'id': 'T3', 'pickup': 'N3_1', 'dropoff': 'N3_0', 'release': 104.505},
+           {'id': 'T4', 'pickup': 'N3_1', 'dropoff': 'N3_0', 'release': 4.51, 'agv': 'A0', 'load': 0.985},
+           {'id': 'T5', 'pickup': 'N3_1', 'dropoff': 'N3_0', 'release': 16.828, 'load': 0.883},
+           {'id': 'T6', 'pickup': 'N3_0', 'dropoff': 'N3_1', 'release': 217.178},
+           {'id': 'T7', 'pickup': 'N3_1', 'dropoff': 'N3_0', 'release': 262.714, 'agv': 'A1'},
+           {'id': 'T8', 'pickup': 'N3_0', 'dropoff': 'N3_1', 'release': 74.417, 'load': 0.711},
+           {'id': 'T9', 'pickup': 'N3_1', 'dropoff': 'N3_0', 'release': 181.958, 'load': 0.627}],
+ 'coordinator': {'policy': 'euclidean', 'estimator': 'kf', 'charge_below': 0.1, 'batch': False}}
+
+
+def test_alternating_blocked_detours_end_in_a_lift_not_a_livelock():
+    model = FleetModel(parse_scenario(DETOUR_LIVELOCK, source="<detour-livelock>"))
+    result = model.run(progress=False)
+    assert result.summary["tasks"]["completed"] == result.summary["tasks"]["total"]
+    assert result.summary["sim_time_s"] < 3600
+    assert result.summary["lifts"] >= 1
+    assert_invariants(model, result)
