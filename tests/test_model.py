@@ -414,3 +414,71 @@ def test_alternating_blocked_detours_end_in_a_lift_not_a_livelock():
     assert result.summary["sim_time_s"] < 3600
     assert result.summary["lifts"] >= 1
     assert_invariants(model, result)
+
+
+def random_one_way_scenario(rng: np.random.Generator, index: int) -> dict | None:
+    """A small grid with missing and one-way arcs, chargers, a dense mixed-SoC fleet,
+    pinned tasks and payloads; None when it has fewer than two ports. Many are invalid
+    floors (traps, unreachable ports): those must be rejected, not run."""
+    rows, cols = int(rng.integers(2, 5)), int(rng.integers(2, 6))
+    kinds = {f"N{r}_{c}": str(rng.choice(["port", "junction", "charger"], p=[0.35, 0.55, 0.1]))
+             for r in range(rows) for c in range(cols)}
+    nodes = [{"id": n, "x": 50 * int(n[3:]), "y": 50 * int(n[1]), "kind": k} for n, k in kinds.items()]
+    arcs = []
+    for r in range(rows):
+        for c in range(cols):
+            for dr, dc in ((0, 1), (1, 0)):
+                if r + dr >= rows or c + dc >= cols or rng.random() < 0.1:
+                    continue
+                ends = [f"N{r}_{c}", f"N{r + dr}_{c + dc}"]
+                arc = {"from": ends[0], "to": ends[1]}
+                if rng.random() < 0.3:
+                    arc = {"from": ends[int(rng.random() < 0.5)], "oneway": True}
+                    arc["to"] = ends[1] if arc["from"] == ends[0] else ends[0]
+                arcs.append(arc)
+    ports = [n for n, k in kinds.items() if k == "port"]
+    if len(ports) < 2:
+        return None
+    starts = rng.choice(list(kinds), size=int(rng.integers(1, max(2, len(kinds) * 3 // 4))), replace=False)
+    fleet = [{"id": f"A{k}", "at": str(s), "soc": float(rng.uniform(0.02, 1.0))} for k, s in enumerate(starts)]
+    tasks = []
+    for t in range(int(rng.integers(1, 25))):
+        pickup, dropoff = rng.choice(ports, 2, replace=False)
+        task = {"id": f"T{t}", "pickup": str(pickup), "dropoff": str(dropoff), "release": float(rng.uniform(0, 400))}
+        if rng.random() < 0.2:
+            task["agv"] = fleet[int(rng.integers(len(fleet)))]["id"]
+        if rng.random() < 0.3:
+            task["load"] = float(rng.uniform(0, 1))
+        tasks.append(task)
+    data = {"name": f"one-way-{index}", "seed": int(rng.integers(0, 1000)), "floor": {"nodes": nodes, "arcs": arcs},
+            "fleet": fleet, "tasks": tasks,
+            "coordinator": {"policy": str(rng.choice(["euclidean", "static", "estimated"])),
+                            "estimator": str(rng.choice(["kf", "kf-adaptive", "rls-vff"])),
+                            "charge_below": float(rng.choice([0.0, 0.1, 0.3])), "batch": bool(rng.random() < 0.3)}}
+    if rng.random() < 0.6:
+        data["until"] = float(rng.choice([200.0, 900.0]))
+    return data
+
+
+def test_invariants_on_random_one_way_floors_with_dense_fleets():
+    from agvfleet.scenario import ScenarioError
+
+    rng = np.random.default_rng(3)
+    ran = rejected = 0
+    while ran < 60:
+        data = random_one_way_scenario(rng, ran + rejected)
+        if data is None:
+            continue
+        try:
+            scenario = parse_scenario(data, source=f"<{data['name']}>")
+        except ScenarioError:
+            rejected += 1
+            continue
+        model = FleetModel(scenario)
+        result = model.run(progress=False)
+        assert_invariants(model, result)
+        if "until" not in data:   # without `until` every task ends, served or failed with a reason
+            assert (result.tasks.status != "open").all()
+            assert (result.tasks[result.tasks.status == "failed"].reason != "").all()
+        ran += 1
+    assert rejected > 0   # the generator does reach the floor checks
