@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import sys
-from typing import Any, Iterable
+from typing import Any
 
 import mesa
 import numpy as np

@@ -142,8 +142,6 @@ from typing import Any
 
 import numpy as np
 
-from agvfleet.floor import PAPER_MAP_SURFACES
-
 #: A charger (L0) stops charging at this SoC; the AGV then goes back to work.
 CHARGE_TO = 0.95
 #: Payload fraction (0 = empty, 1 = rated payload) of a task that does not give its own.

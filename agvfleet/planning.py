@@ -480,17 +480,17 @@ class Planner:
         Either way the answer is exact; the work stays near the route.
         """
         total = 0.0
+        mat = self._matrix(agv_id)  # the AGV's weights, written once for both parts
         for k, (src, dst) in enumerate(((node_i, pickup_i), (pickup_i, dropoff_i))):
             if src == dst:
                 continue
             hint = hint_s[k] if hint_s is not None else math.inf
             if SEARCH_SLACK * hint + 1.0 <= self.reach_s:
-                mat = self._matrix(agv_id)
                 dist = float(dijkstra(mat, directed=True, indices=src, limit=SEARCH_SLACK * hint + 1.0)[dst])
                 if not math.isfinite(dist):
                     dist = float(dijkstra(mat, directed=True, indices=src)[dst])
             else:
-                dist = self._search(agv_id, src, dst)[0]
+                dist = self._search(agv_id, src, dst, mat=mat)[0]
             total += dist
         return total
 
@@ -504,7 +504,8 @@ class Planner:
             hit = self._to_targets[j] = (dist, nxt)
         return hit
 
-    def _search(self, agv_id: str, i: int, j: int, want_path: bool = False) -> tuple[float, list[int] | None]:
+    def _search(self, agv_id: str, i: int, j: int, want_path: bool = False,
+                mat: csr_matrix | None = None) -> tuple[float, list[int] | None]:
         """This AGV's cheapest believed i -> j: (cost_s, node positions if ``want_path``); inf if none.
 
         A* run by scipy: Dijkstra on reduced costs w(u, v) - h(u) + h(v), with
@@ -512,13 +513,16 @@ class Planner:
         consistent and every reduced cost >= 0. The search stops at the AGV's cost of the
         base path i -> j (an upper bound), so it explores the ellipse around the route
         instead of the disk around ``i``. The cost is re-added along the path found.
+        ``mat``: the AGV's weighted graph (``_matrix``) if the caller already built it.
         """
         if i == j:
             return 0.0, [i] if want_path else None
         to_j, nxt = self._to_target(j)
         if not math.isfinite(to_j[i]):
             return math.inf, None
-        w = self._matrix(agv_id).data
+        if mat is None:
+            mat = self._matrix(agv_id)
+        w = mat.data
         arc_at = self._arc_at
         upper, x = 0.0, i
         while x != j:
@@ -534,7 +538,7 @@ class Planner:
         limit = upper - h[i] + 1e-9 * (upper + 1.0)
         _, pred = dijkstra(self._reduced, directed=True, indices=i, limit=limit, return_predecessors=True)
         if pred[j] < 0:  # cannot happen (the base path is inside the limit); stay exact anyway
-            _, pred = dijkstra(self._matrix(agv_id), directed=True, indices=i, return_predecessors=True)
+            _, pred = dijkstra(mat, directed=True, indices=i, return_predecessors=True)
         path = self._walk(pred, i, j)
         cost = 0.0
         for a, b in zip(path, path[1:]):
@@ -574,7 +578,7 @@ class Planner:
                     return float(dist[j]), [self.costs.nodes[k] for k in self._walk(pred, i, j)]
         limit = SEARCH_SLACK * self.costs._factor.get(agv_id, 1.0) * self._crow_s(i, j)
         if limit > self.reach_s:
-            cost, nodes = self._search(agv_id, i, j, want_path=True)
+            cost, nodes = self._search(agv_id, i, j, want_path=True, mat=mat)
             if nodes is None:
                 raise ValueError(f"dst={dst!r} cannot be reached from src={src!r} on floor {self.floor.name!r}")
             return cost, [self.costs.nodes[k] for k in nodes]

@@ -135,7 +135,7 @@ def main(argv=None) -> list[dict]:
     bare, drive = bare_simpy_event_s(), physics_drive_s()
     print(f"physics drive() of one arc: {drive * 1e6:.2f} us = {drive / bare:.1f} x one bare simpy event "
           f"({bare * 1e6:.2f} us)")
-    base_total, base_event = rows[0]["total"], rows[0]["event"]
+    base_event = rows[0]["event"]
     print("per traversal: a full run's wall time / traversals; 'event path' leaves out the planner's")
     print("searches (per task: assignment, re-checks, path planning), shown per assignment decision")
     print("in the last column. Medians of", repeats, "repeats.")

@@ -40,7 +40,8 @@ import pandas as pd
 
 from agvfleet import tables
 from agvfleet.floor import ShopFloor, heuristic_time_s
-from agvfleet.tables import (BATTERY_LEVELS_PCT, COST_COLUMNS, SOC_COLUMNS, TABLE1_COLUMNS,
+from agvfleet.records import TRAVERSAL_COLUMNS
+from agvfleet.tables import (BATTERY_LEVELS_PCT, COST_COLUMNS, TABLE1_COLUMNS,
                              compare_printed_table2, paper_table1, paper_table2, read_table1,
                              table2, write_table)
 
@@ -55,8 +56,9 @@ KF_PARAMS = {"q": 1e-4, "r": 1e-2, "p0": 1.0}
 PERIOD_S = 6.0
 HANDLING_S = 1.0
 SHUTTLE_TASKS = 8000
-#: Positions in a traversal record (``FleetModel.records.traversals``, TRAVERSAL_COLUMNS).
-TR_FROM, TR_TO, TR_LEVEL_START, TR_COMPLETED = 3, 4, 10, 12
+#: Positions in a traversal record (``FleetModel.records.traversals``).
+TR_FROM, TR_TO, TR_LEVEL_START, TR_COMPLETED = (TRAVERSAL_COLUMNS.index(c)
+                                                for c in ("from", "to", "level_start", "completed"))
 N_AGVS_DEFAULT = 16
 N_AGVS_FULL = 64
 #: Safety stop: no AGV drives more traversals than this (a battery model that never

@@ -31,7 +31,6 @@ from scipy import stats
 
 from agvfleet.model import FleetModel
 from agvfleet.scenario import parse_scenario
-from agvfleet.tables import write_table
 
 TITLE = "Experiment III - dispatching on estimated vs Euclidean costs"
 
