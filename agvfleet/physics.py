@@ -125,6 +125,7 @@ fit of the paper's Euclidean column), reported beside the simulation by
 Example
 -------
 >>> import numpy as np
+>>> from agvfleet.floor import PAPER_MAP_SURFACES
 >>> veh = Vehicle(battery=Battery(1.0), driven_s=math.inf)
 >>> round(DEFAULT_PHYSICS.expected_traversal_s(veh, 30.0, PAPER_MAP_SURFACES["rough"]), 2)
 1.73
