@@ -71,6 +71,8 @@ POLICIES = ("euclidean", "static", "estimated")
 SEARCH_SLACK = 3.0
 #: base-cost trees toward this many targets (ports, chargers) are kept for A* heuristics
 TARGET_CACHE = 256
+#: per-(AGV, from, to) searches kept until that AGV's beliefs change
+LEG_CACHE = 8192
 
 #: An estimate, and an AGV's condition factor, is never believed below this fraction of the reference
 #: (shortest-path searches need positive weights; no AGV is 10x faster than the reference).
@@ -189,6 +191,9 @@ class CostModel:
         # a whole weight vector is built with one numpy scatter however many arcs the AGV knows
         self._own_arrays: dict[str, _OwnArcs] = {}
         self.n_reports = 0
+        # agv -> how many times its beliefs changed (reports, resets): planners cache an AGV's
+        # searches under this number and redo them only when it moves
+        self._version: dict[str, int] = {}
         #: the lowest condition factor any AGV ever had (1.0 = no report yet): a bound below
         #: every AGV's factor, kept in O(1) per report, so that a search radius for
         #: candidates can be set without looking at the fleet
@@ -218,6 +223,7 @@ class CostModel:
         self.n_reports += 1
         if not self.agv_dependent:
             return self._base_list[i]
+        self._version[agv_id] = self._version.get(agv_id, 0) + 1
         own = self._own.get(agv_id)
         if own is None:
             own = self._own[agv_id] = {}
@@ -272,12 +278,18 @@ class CostModel:
         ``factor / factor_at_last_update`` until the AGV drives those arcs again.
         """
         if self.agv_dependent:
+            self._version[agv_id] = self._version.get(agv_id, 0) + 1
             params = dict(self.factor_params, factor0=factor)
             self._cond[agv_id] = ConditionFactor(**params)
             self._factor[agv_id] = max(self._cond[agv_id].factor, MIN_COST_FRACTION)
             self.fleet_min_factor = min(self.fleet_min_factor, self._factor[agv_id])
 
     # ------------------------------------------------------------------ beliefs
+    def belief_version(self, agv_id: str) -> int:
+        """A number that changes whenever any believed arc cost of this AGV may have changed
+        (0 before its first report, and always 0 for the AGV-independent policies)."""
+        return self._version.get(agv_id, 0)
+
     def factor(self, agv_id: str) -> float:
         """The AGV's learned condition factor (1.0 for euclidean/static and before any report)."""
         return self._factor.get(agv_id, 1.0)
@@ -442,10 +454,13 @@ class Planner:
         np.cumsum(np.bincount(head, minlength=n), out=rptr[1:])
         self._rev = csr_matrix((costs.base_s[perm], tail[perm].copy(), rptr), shape=(n, n))
         self._work = self._fwd.copy()
+        self._work_for: tuple[str, int] | None = None  # whose weights are in _work.data
+        self._leg_cache: dict[tuple[str, int, int], tuple[int, float, list[int] | None]] = {}
+        self._in_arcs = perm  # arc positions by head: node b's in-arcs are perm[rptr[b]:rptr[b + 1]]
         self._legs: dict[tuple[int, int], float] = {}
         self._arc_at = {(t, h): k for k, (t, h) in enumerate(zip(tail.tolist(), head.tolist()))}
         self._tail, self._head = tail, head
-        self._to_targets: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._to_targets: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._reduced = self._fwd.copy()
         self._scratch = np.empty(len(costs.arcs))
         # geometry, for search radii: base seconds per cm of straight line (median arc)
@@ -464,60 +479,90 @@ class Planner:
             raise ValueError(f"{field_name}={node!r} is not a node of floor {self.floor.name!r}") from None
 
     def _matrix(self, agv_id: str) -> csr_matrix:
-        """The forward graph weighted with this AGV's believed arc costs."""
+        """The forward graph weighted with this AGV's believed arc costs (rewritten only when
+        another AGV's, or changed beliefs, were in it)."""
         if not self.costs.agv_dependent:
             return self._fwd
-        self.costs.agv_weights(agv_id, out=self._work.data)
+        owner = (agv_id, self.costs.belief_version(agv_id))
+        if self._work_for != owner:
+            self.costs.agv_weights(agv_id, out=self._work.data)
+            self._work_for = owner
         return self._work
 
     def _exact(self, agv_id: str, node_i: int, pickup_i: int, dropoff_i: int,
                hint_s: tuple[float, float] | None = None) -> float:
         """Believed node -> pickup + pickup -> dropoff time of one AGV (inf if unreachable).
 
-        ``hint_s``: estimates of the two parts. A part whose estimate is short is searched
-        with a plain Dijkstra stopped at a few times the estimate (scipy's ``limit``;
-        a full search only when the target lies beyond); a longer one by ``_search``.
-        Either way the answer is exact; the work stays near the route.
+        ``hint_s``: estimates of the two parts (see ``_leg``). Exact either way.
         """
         total = 0.0
-        mat = self._matrix(agv_id)  # the AGV's weights, written once for both parts
         for k, (src, dst) in enumerate(((node_i, pickup_i), (pickup_i, dropoff_i))):
-            if src == dst:
-                continue
-            hint = hint_s[k] if hint_s is not None else math.inf
-            if SEARCH_SLACK * hint + 1.0 <= self.reach_s:
-                dist = float(dijkstra(mat, directed=True, indices=src, limit=SEARCH_SLACK * hint + 1.0)[dst])
-                if not math.isfinite(dist):
-                    dist = float(dijkstra(mat, directed=True, indices=src)[dst])
-            else:
-                dist = self._search(agv_id, src, dst, mat=mat)[0]
-            total += dist
+            if src != dst:
+                total += self._leg(agv_id, src, dst, hint_s[k] if hint_s is not None else math.inf)[0]
         return total
 
-    def _to_target(self, j: int) -> tuple[np.ndarray, np.ndarray]:
-        """Base-cost time (s) from every node to ``j`` and each node's next hop on that path (cached)."""
+    def _leg(self, agv_id: str, i: int, j: int, hint_s: float) -> tuple[float, list[int] | None]:
+        """This AGV's cheapest believed i -> j: (cost_s, node positions), (inf, None) if none.
+
+        ``hint_s`` estimates the cost: a short leg is searched by a plain Dijkstra stopped at
+        a few times the estimate (scipy's ``limit``; a full search only when the target
+        lies beyond), a longer one by the A* of ``_search``. Exact either way. Cached per
+        (AGV, i, j) until the AGV's beliefs change, so the legs ``choose`` costs for an
+        idle AGV are not searched again when it plans its route.
+        """
+        if i == j:
+            return 0.0, [i]
+        key = (agv_id, i, j)
+        version = self.costs.belief_version(agv_id)
+        hit = self._leg_cache.get(key)
+        if hit is not None and hit[0] == version:
+            return hit[1], hit[2]
+        mat = self._matrix(agv_id)
+        limit = SEARCH_SLACK * hint_s + 1.0
+        if limit <= self.reach_s:
+            dist, pred = dijkstra(mat, directed=True, indices=i, limit=limit, return_predecessors=True)
+            if not math.isfinite(dist[j]):
+                dist, pred = dijkstra(mat, directed=True, indices=i, return_predecessors=True)
+            cost = float(dist[j])
+            path = self._walk(pred, i, j) if math.isfinite(cost) else None
+        else:
+            cost, path = self._search(agv_id, i, j, mat)
+        if hit is None and len(self._leg_cache) >= LEG_CACHE:
+            self._leg_cache.pop(next(iter(self._leg_cache)))
+        self._leg_cache[key] = (version, cost, path)
+        return cost, path
+
+    def _to_target(self, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Toward ``j`` (cached): every node's base-cost time to it (s), its next hop on that
+        path, and every arc's change of that time, time(head) - time(tail) (inf where the
+        head cannot reach ``j``: such an arc never helps)."""
         hit = self._to_targets.get(j)
         if hit is None:
             dist, nxt = dijkstra(self._rev, directed=True, indices=j, return_predecessors=True)
+            with np.errstate(invalid="ignore"):
+                gain = dist[self._head] - dist[self._tail]
+            gain[~np.isfinite(dist[self._head])] = math.inf
             if len(self._to_targets) >= TARGET_CACHE:
                 self._to_targets.pop(next(iter(self._to_targets)))
-            hit = self._to_targets[j] = (dist, nxt)
+            hit = self._to_targets[j] = (dist, nxt, gain)
         return hit
 
-    def _search(self, agv_id: str, i: int, j: int, want_path: bool = False,
-                mat: csr_matrix | None = None) -> tuple[float, list[int] | None]:
-        """This AGV's cheapest believed i -> j: (cost_s, node positions if ``want_path``); inf if none.
+    def _search(self, agv_id: str, i: int, j: int, mat: csr_matrix | None = None,
+                blocked: Sequence[int] = ()) -> tuple[float, list[int] | None]:
+        """This AGV's cheapest believed i -> j: (cost_s, node positions); (inf, None) if none.
 
         A* run by scipy: Dijkstra on reduced costs w(u, v) - h(u) + h(v), with
         h = rho x (base time to j) and rho the AGV's lowest believed/base ratio, so h is
         consistent and every reduced cost >= 0. The search stops at the AGV's cost of the
         base path i -> j (an upper bound), so it explores the ellipse around the route
         instead of the disk around ``i``. The cost is re-added along the path found.
+        ``blocked``: node positions the path must not enter (their arcs are cut); the
+        stop then grows by 4x until ``j`` is inside it, so the answer stays exact.
         ``mat``: the AGV's weighted graph (``_matrix``) if the caller already built it.
         """
         if i == j:
-            return 0.0, [i] if want_path else None
-        to_j, nxt = self._to_target(j)
+            return 0.0, [i]
+        to_j, nxt, gain = self._to_target(j)
         if not math.isfinite(to_j[i]):
             return math.inf, None
         if mat is None:
@@ -529,21 +574,37 @@ class Planner:
             y = int(nxt[x])
             upper += w[arc_at[(x, y)]]
             x = y
-        h = self.costs.lower_ratio(agv_id) * to_j
+        rho = max(self.costs.lower_ratio(agv_id), 1e-12)
         reduced = self._scratch
-        np.subtract(w, np.take(h, self._tail), out=reduced)
-        reduced += np.take(h, self._head)
+        np.multiply(gain, rho, out=reduced)
+        reduced += w
         np.maximum(reduced, 0.0, out=reduced)  # rounding only: consistency makes them >= 0
+        limit = upper - rho * to_j[i] + 1e-9 * (upper + 1.0)
+        if len(blocked):
+            out_arcs = [np.arange(self._fwd.indptr[b], self._fwd.indptr[b + 1]) for b in blocked]
+            in_arcs = [self._in_arcs[self._rev.indptr[b]:self._rev.indptr[b + 1]] for b in blocked]
+            cut = np.concatenate(out_arcs + in_arcs)
+            reduced[cut] = math.inf  # scipy treats an inf weight as no arc
+            # a detour around a few nodes costs a few of their arcs more than the straight route
+            limit += 4.0 * float(w[cut].max()) if cut.size else 0.0
         self._reduced.data = reduced
-        limit = upper - h[i] + 1e-9 * (upper + 1.0)
-        _, pred = dijkstra(self._reduced, directed=True, indices=i, limit=limit, return_predecessors=True)
-        if pred[j] < 0:  # cannot happen (the base path is inside the limit); stay exact anyway
-            _, pred = dijkstra(mat, directed=True, indices=i, return_predecessors=True)
+        for _ in range(4):
+            dist, pred = dijkstra(self._reduced, directed=True, indices=i, limit=limit, return_predecessors=True)
+            if math.isfinite(dist[j]) or not len(blocked):
+                break
+            limit *= 4.0
+        else:
+            dist, pred = dijkstra(self._reduced, directed=True, indices=i, return_predecessors=True)
+        if not math.isfinite(dist[j]):
+            if len(blocked):
+                return math.inf, None
+            # cannot happen (the base path is inside the limit); stay exact anyway
+            dist, pred = dijkstra(mat, directed=True, indices=i, return_predecessors=True)
         path = self._walk(pred, i, j)
         cost = 0.0
         for a, b in zip(path, path[1:]):
             cost += w[arc_at[(a, b)]]
-        return cost, path if want_path else None
+        return cost, path
 
     def _leg_base(self, p: int, d: int) -> float:
         """Base-cost pickup -> dropoff time, cached per pair (ports are few, tasks many)."""
@@ -565,29 +626,18 @@ class Planner:
         i, j = self._node("src", src), self._node("dst", dst)
         if i == j:
             return 0.0, [src]
-        mat = self._matrix(agv_id)
+        nodes = self.costs.nodes
         if avoid:
-            blocked = [self._node("avoid", a) for a in avoid]
-            blocked = np.array([b for b in blocked if b != i and b != j], dtype=np.int32)
-            if blocked.size:
-                masked = mat.copy()
-                cut = np.isin(self.costs.head_idx, blocked) | np.isin(self.costs.tail_idx, blocked)
-                masked.data[cut] = np.inf  # scipy treats inf weight as no arc
-                dist, pred = dijkstra(masked, directed=True, indices=i, return_predecessors=True)
-                if math.isfinite(dist[j]):
-                    return float(dist[j]), [self.costs.nodes[k] for k in self._walk(pred, i, j)]
-        limit = SEARCH_SLACK * self.costs._factor.get(agv_id, 1.0) * self._crow_s(i, j)
-        if limit > self.reach_s:
-            cost, nodes = self._search(agv_id, i, j, want_path=True, mat=mat)
-            if nodes is None:
-                raise ValueError(f"dst={dst!r} cannot be reached from src={src!r} on floor {self.floor.name!r}")
-            return cost, [self.costs.nodes[k] for k in nodes]
-        dist, pred = dijkstra(mat, directed=True, indices=i, return_predecessors=True, limit=limit)
-        if not math.isfinite(dist[j]):
-            dist, pred = dijkstra(mat, directed=True, indices=i, return_predecessors=True)
-        if not math.isfinite(dist[j]):
+            blocked = sorted({b for b in (self._node("avoid", a) for a in avoid) if b != i and b != j})
+            if blocked:
+                cost, found = self._search(agv_id, i, j, blocked=blocked)
+                if found is not None:
+                    return cost, [nodes[k] for k in found]
+        hint = self.costs._factor.get(agv_id, 1.0) * self._crow_s(i, j)
+        cost, found = self._leg(agv_id, i, j, hint)
+        if found is None:
             raise ValueError(f"dst={dst!r} cannot be reached from src={src!r} on floor {self.floor.name!r}")
-        return float(dist[j]), [self.costs.nodes[k] for k in self._walk(pred, i, j)]
+        return cost, [nodes[k] for k in found]
 
     @staticmethod
     def _walk(pred: np.ndarray, i: int, j: int) -> list[int]:

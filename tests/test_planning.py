@@ -203,11 +203,65 @@ def test_search_is_exact_with_agvs_faster_than_their_factor_on_some_arcs():
         g = _nx_weights(costs, floor, agv)
         for _ in range(40):
             s, t = (nodes[i] for i in rng.choice(len(nodes), 2, replace=False))
-            cost, path = planner._search(agv, index[s], index[t], want_path=True)
+            cost, path = planner._search(agv, index[s], index[t])
             assert cost == pytest.approx(nx.dijkstra_path_length(g, s, t, weight="w"), rel=1e-12)
             names = [nodes[k] for k in path]
             assert names[0] == s and names[-1] == t
             assert sum(g.edges[a, b]["w"] for a, b in zip(names, names[1:])) == pytest.approx(cost, rel=1e-12)
+
+
+@pytest.mark.parametrize("layout", ["grid:14x14", "paper-map"])
+def test_avoiding_paths_are_exact(layout):
+    """A path around blocked nodes is the cheapest one of the graph without them, short or long."""
+    floor = ShopFloor.builtin(layout)
+    rng = np.random.default_rng(21)
+    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    drive_randomly(costs, floor, ["A"], rng, n=200)
+    planner = Planner(floor, costs)
+    nodes = list(floor.graph.nodes)
+    g = _nx_weights(costs, floor, "A")
+    checked = 0
+    for _ in range(40):
+        s, t = (nodes[i] for i in rng.choice(len(nodes), 2, replace=False))
+        _, direct = planner.path("A", s, t)
+        inner = direct[1:-1]
+        if not inner:
+            continue
+        avoid = {inner[k] for k in rng.choice(len(inner), min(2, len(inner)), replace=False)}
+        cut = g.copy()
+        cut.remove_nodes_from(avoid)
+        cost, path = planner.path("A", s, t, avoid=avoid)
+        if nx.has_path(cut, s, t):
+            assert not avoid & set(path) and path[0] == s and path[-1] == t
+            assert cost == pytest.approx(nx.dijkstra_path_length(cut, s, t, weight="w"), rel=1e-12)
+            checked += 1
+        else:
+            assert path == direct
+    assert checked >= 20
+
+
+def test_cached_legs_follow_every_change_of_belief():
+    """Cached searches are never stale: after each report or reset the planner agrees with networkx."""
+    floor = ShopFloor.builtin("grid:8x8")
+    rng = np.random.default_rng(5)
+    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    planner = Planner(floor, costs)
+    nodes = list(floor.graph.nodes)
+    arcs = list(floor.graph.edges)
+    pairs = [tuple(nodes[i] for i in rng.choice(len(nodes), 2, replace=False)) for _ in range(6)]
+    for step in range(60):
+        agv = "AB"[step % 2]
+        if step % 17 == 16:
+            costs.reset_condition(agv, float(rng.uniform(0.8, 1.2)))
+        else:
+            u, v = arcs[rng.integers(len(arcs))]
+            costs.observe(agv, u, v, heuristic_time_s(floor.arc_length_cm(u, v)) * rng.uniform(0.3, 3.0))
+        for a in "AB":
+            g = _nx_weights(costs, floor, a)
+            for s, t in pairs:
+                assert planner.path(a, s, t)[0] == pytest.approx(nx.dijkstra_path_length(g, s, t, weight="w"),
+                                                                 rel=1e-12)
+    assert planner._leg_cache  # the searches above did go through the cache
 
 
 def test_lower_bounds_hold_through_reports_and_resets():
