@@ -514,12 +514,18 @@ class Coordinator(mesa.Agent):
         self._factor_at_check: dict[str, float] = {}
         self._checked_s: dict[str, float] = {}  # task -> last report-triggered re-check
         self.has_chargers = bool(model.floor.chargers)
+        # node position -> an idle AGV may stand there: set whenever one arrives or turns idle,
+        # cleared lazily when a look finds none, so that candidates are found by a search near
+        # the pickup without going through the idle set
+        self._idle_mark = np.zeros(len(self.planner.node_index), dtype=bool)
 
     # ---------------------------------------------------------------- L0.1 in
     def report(self, agv: AGV, u: str, v: str, observed_s: float, soc_start: float) -> float:
         """An AGV's L0.1 report after an arc (observed time, SoC at its start);
         returns the prediction the L1 had for that traversal."""
         predicted = self.costs.observe(agv.agv_id, u, v, observed_s, soc_start)
+        if agv.agv_id in self.idle:  # parking or stepping aside
+            self._idle_mark[self.planner.node_index[v]] = True
         task = agv.task
         if task is not None and self.idle and task.task_id in self.unloaded:
             # re-check only on news: the AGV's condition moved by half the margin since
@@ -658,8 +664,9 @@ class Coordinator(mesa.Agent):
         the search only has to find ``k`` idle AGVs whose k-th best estimate beats what
         any AGV outside its radius could reach (the fleet's lowest factor x (radius +
         leg)): a reversed base search from the pickup that widens by 4x until that holds.
-        Once the search reaches more nodes than there are idle AGVs, the idle set is the
-        cheaper list to go through: it is taken whole (same answer), as is a small one.
+        Only nodes where an idle AGV may stand (``_idle_mark``) are looked at; once there
+        are more of those in reach than idle AGVs, the idle set is the cheaper list to go
+        through: it is taken whole (same answer), as is a small one.
         """
         want = max(self.planner.refine, 2)
         if len(self.idle) <= 4 * want:
@@ -670,23 +677,29 @@ class Coordinator(mesa.Agent):
         f_min = self.costs.fleet_min_factor
         radius = self.planner.reach_s
         nodes, holder, index = self.planner.costs.nodes, self.model.traffic.holder, self.planner.node_index
+        mark, idle = self._idle_mark, self.idle
         while math.isfinite(radius):
             reach = self.planner.base_to(task.pickup, limit_s=radius)
             reached = np.flatnonzero(np.isfinite(reach))
-            if len(reached) >= len(self.idle):
+            marked = reached[mark[reached]]
+            if len(marked) >= len(idle):
                 break
             found = []
-            for k in reached.tolist():
+            for k in marked.tolist():
                 agv = holder.get(nodes[k])
-                if agv is not None and agv.node == nodes[k] and self.idle.get(agv.agv_id) is agv \
-                        and self.available(agv):
+                if agv is None or agv.node != nodes[k] or idle.get(agv.agv_id) is not agv:
+                    mark[k] = False  # nobody idle stands there now
+                elif self.available(agv):
                     found.append(agv)
             if len(found) >= want:
                 kth = heapq.nsmallest(want, (self.costs.factor(a.agv_id) * (reach[index[a.node]] + leg)
                                              for a in found))[-1]
                 if kth < f_min * (radius + leg):
                     return [Candidate(a.agv_id, a.node) for a in found]
-            radius = radius * 4.0 if radius < 1e7 else math.inf
+                # a wider search can only lower the k-th best: this radius is enough
+                radius = max(radius, (kth / f_min - leg) * (1.0 + 1e-9) + 1e-9)
+            else:
+                radius = radius * 4.0 if radius < 1e7 else math.inf
         return self._all_available()
 
     def _all_available(self) -> list[Candidate]:
@@ -720,6 +733,8 @@ class Coordinator(mesa.Agent):
     def agv_idle(self, agv: AGV) -> None:
         """An AGV has nothing to do: give it work, or let it take over a slow AGV's task."""
         self.idle[agv.agv_id] = agv
+        if agv.node is not None:
+            self._idle_mark[self.planner.node_index[agv.node]] = True
         self.dispatch()
         if agv.task is not None or not self.unloaded or not self.available(agv):
             return

@@ -71,6 +71,8 @@ POLICIES = ("euclidean", "static", "estimated")
 SEARCH_SLACK = 3.0
 #: base-cost trees toward this many targets (ports, chargers) are kept for A* heuristics
 TARGET_CACHE = 256
+#: ... and at most this many bytes of them (a tree costs about 20 bytes per node and arc)
+TARGET_CACHE_BYTES = 256 * 2**20
 #: per-(AGV, from, to) searches kept until that AGV's beliefs change
 LEG_CACHE = 8192
 
@@ -457,10 +459,12 @@ class Planner:
         self._work_for: tuple[str, int] | None = None  # whose weights are in _work.data
         self._leg_cache: dict[tuple[str, int, int], tuple[int, float, list[int] | None]] = {}
         self._in_arcs = perm  # arc positions by head: node b's in-arcs are perm[rptr[b]:rptr[b + 1]]
-        self._legs: dict[tuple[int, int], float] = {}
+        # the last reversed base search (base_to): (node, limit_s, times), reused by choose()
+        self._last_to: tuple[int, float, np.ndarray] | None = None
         self._arc_at = {(t, h): k for k, (t, h) in enumerate(zip(tail.tolist(), head.tolist()))}
         self._tail, self._head = tail, head
         self._to_targets: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._target_cap = max(16, min(TARGET_CACHE, TARGET_CACHE_BYTES // (12 * n + 8 * len(costs.arcs) + 1)))
         self._reduced = self._fwd.copy()
         self._scratch = np.empty(len(costs.arcs))
         # geometry, for search radii: base seconds per cm of straight line (median arc)
@@ -542,7 +546,7 @@ class Planner:
             with np.errstate(invalid="ignore"):
                 gain = dist[self._head] - dist[self._tail]
             gain[~np.isfinite(dist[self._head])] = math.inf
-            if len(self._to_targets) >= TARGET_CACHE:
+            if len(self._to_targets) >= self._target_cap:
                 self._to_targets.pop(next(iter(self._to_targets)))
             hit = self._to_targets[j] = (dist, nxt, gain)
         return hit
@@ -607,13 +611,8 @@ class Planner:
         return cost, path
 
     def _leg_base(self, p: int, d: int) -> float:
-        """Base-cost pickup -> dropoff time, cached per pair (ports are few, tasks many)."""
-        key = (p, d)
-        leg = self._legs.get(key)
-        if leg is None:
-            leg = float(dijkstra(self._fwd, directed=True, indices=p)[d]) if p != d else 0.0
-            self._legs[key] = leg
-        return leg
+        """Base-cost pickup -> dropoff time, read off the (cached) base tree toward the dropoff."""
+        return float(self._to_target(d)[0][p]) if p != d else 0.0
 
     # -------------------------------------------------------------- public API
     def path(self, agv_id: str, src: str, dst: str, avoid: set[str] | None = None) -> tuple[float, list[str]]:
@@ -657,7 +656,10 @@ class Planner:
     def base_to(self, node: str, limit_s: float = math.inf) -> np.ndarray:
         """Base-cost travel time (s) from every node to ``node`` (indexed like ``node_index``);
         inf beyond ``limit_s``."""
-        return dijkstra(self._rev, directed=True, indices=self._node("node", node), limit=limit_s)
+        i = self._node("node", node)
+        dist = dijkstra(self._rev, directed=True, indices=i, limit=limit_s)
+        self._last_to = (i, float(limit_s), dist)
+        return dist
 
     def base_leg(self, src: str, dst: str) -> float:
         """Base-cost travel time (s) of the cheapest path ``src -> dst`` (inf if unreachable; cached)."""
@@ -720,8 +722,14 @@ class Planner:
                              f"pickup={self.costs.nodes[p]!r}")
         f_min = float(factors.min()) if len(factors) else 1.0
         reach = self.reach_s
+        last = self._last_to  # the caller may just have searched from this pickup (base_to)
+        if last is not None and last[0] == p and last[1] >= reach:
+            reach, to_pickup = last[1], last[2]
+        else:
+            to_pickup = None
         while True:
-            to_pickup = dijkstra(self._rev, directed=True, indices=p, limit=reach)
+            if to_pickup is None:
+                to_pickup = dijkstra(self._rev, directed=True, indices=p, limit=reach)
             est = ready + handling_s + factors * (to_pickup[nodes] + pickup_to_dropoff)
             inside = np.isfinite(est)
             if inside.all() or not np.isfinite(to_pickup).any() or reach == math.inf:
@@ -732,6 +740,7 @@ class Planner:
                 if kth <= outside_bound:
                     return est, to_pickup[nodes]
             reach = reach * 4.0 if reach < 1e7 else math.inf
+            to_pickup = None
 
     def choose(self, pickup: str, dropoff: str, candidates: Sequence[Candidate], load_s: float,
                unload_s: float) -> Decision:
