@@ -518,6 +518,10 @@ class Coordinator(mesa.Agent):
         # cleared lazily when a look finds none, so that candidates are found by a search near
         # the pickup without going through the idle set
         self._idle_mark = np.zeros(len(self.planner.node_index), dtype=bool)
+        # a lazy min-heap of (condition factor, push, agv_id) of idle AGVs: the lowest factor
+        # among them bounds what an idle AGV outside a search radius could offer
+        self._idle_factors: list[tuple[float, int, str]] = []
+        self._idle_pushed: dict[str, float] = {}  # agv -> the factor of its entry in the heap
 
     # ---------------------------------------------------------------- L0.1 in
     def report(self, agv: AGV, u: str, v: str, observed_s: float, soc_start: float) -> float:
@@ -526,6 +530,7 @@ class Coordinator(mesa.Agent):
         predicted = self.costs.observe(agv.agv_id, u, v, observed_s, soc_start)
         if agv.agv_id in self.idle:  # parking or stepping aside
             self._idle_mark[self.planner.node_index[v]] = True
+            self._note_idle_factor(agv.agv_id)
         task = agv.task
         if task is not None and self.idle and task.task_id in self.unloaded:
             # re-check only on news: the AGV's condition moved by half the margin since
@@ -643,7 +648,9 @@ class Coordinator(mesa.Agent):
             return
         current_cost = self.planner.completion_s(current.agv_id, current.node, task.pickup, task.dropoff, 0.0,
                                                  cfg.load_s, cfg.unload_s)
-        best = self.planner.choose(task.pickup, task.dropoff, cands, cfg.load_s, cfg.unload_s)
+        # only a candidate beating the holder by the margin matters: choose() skips the rest
+        best = self.planner.choose(task.pickup, task.dropoff, cands, cfg.load_s, cfg.unload_s,
+                                   beat_s=(1.0 - cfg.reassign_margin) * current_cost)
         now = self.model.env.now
         switch_to = reassign_choice(task.task_id, (current.agv_id, current_cost), best, cfg.reassign_margin,
                                     self.reassign_state, task.loaded, task.pinned_agv is not None, now)
@@ -674,7 +681,7 @@ class Coordinator(mesa.Agent):
         if task.leg_base_s is None:
             task.leg_base_s = self.planner.base_leg(task.pickup, task.dropoff)
         leg = task.leg_base_s
-        f_min = self.costs.fleet_min_factor
+        f_min = self._idle_min_factor()
         radius = self.planner.reach_s
         nodes, holder, index = self.planner.costs.nodes, self.model.traffic.holder, self.planner.node_index
         mark, idle = self._idle_mark, self.idle
@@ -701,6 +708,28 @@ class Coordinator(mesa.Agent):
             else:
                 radius = radius * 4.0 if radius < 1e7 else math.inf
         return self._all_available()
+
+    def _note_idle_factor(self, agv_id: str) -> None:
+        """Enter an idle AGV's factor in the heap (on turning idle, and on each of its reports)."""
+        factor = self.costs.factor(agv_id)
+        if self._idle_pushed.get(agv_id) != factor:
+            self._idle_pushed[agv_id] = factor
+            self._pushes += 1
+            heapq.heappush(self._idle_factors, (factor, self._pushes, agv_id))
+
+    def _idle_min_factor(self) -> float:
+        """The lowest condition factor among the idle AGVs (stale heap entries dropped)."""
+        heap = self._idle_factors
+        while heap:
+            factor, _, agv_id = heap[0]
+            if agv_id in self.idle and self.costs.factor(agv_id) == factor:
+                return factor
+            heapq.heappop(heap)
+            if self._idle_pushed.get(agv_id) == factor:
+                del self._idle_pushed[agv_id]
+                if agv_id in self.idle:  # its factor moved without a report: enter the new one
+                    self._note_idle_factor(agv_id)
+        return self.costs.fleet_min_factor
 
     def _all_available(self) -> list[Candidate]:
         """Every available idle AGV as a candidate (``available`` inlined: this runs per decision)."""
@@ -735,6 +764,7 @@ class Coordinator(mesa.Agent):
         self.idle[agv.agv_id] = agv
         if agv.node is not None:
             self._idle_mark[self.planner.node_index[agv.node]] = True
+        self._note_idle_factor(agv.agv_id)
         self.dispatch()
         if agv.task is not None or not self.unloaded or not self.available(agv):
             return

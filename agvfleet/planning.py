@@ -196,6 +196,7 @@ class CostModel:
         # agv -> how many times its beliefs changed (reports, resets): planners cache an AGV's
         # searches under this number and redo them only when it moves
         self._version: dict[str, int] = {}
+        self._lower: dict[str, tuple[int, float]] = {}  # agv -> (version, lower_ratio)
         #: the lowest condition factor any AGV ever had (1.0 = no report yet): a bound below
         #: every AGV's factor, kept in O(1) per report, so that a search radius for
         #: candidates can be set without looking at the fleet
@@ -334,11 +335,18 @@ class CostModel:
         """A number rho with believed cost >= rho x base cost on every arc, for this AGV."""
         if not self.agv_dependent:
             return 1.0
+        version = self._version.get(agv_id, 0)
+        hit = self._lower.get(agv_id)
+        if hit is not None and hit[0] == version:
+            return hit[1]
         f_now = self._factor.get(agv_id, 1.0)
         own = self._own_arrays.get(agv_id)
         if own is None or not own.n:
-            return f_now
-        return f_now * min(1.0, float(np.min(own.ratio[:own.n] / self.base_s[own.idx[:own.n]])))
+            rho = f_now
+        else:
+            rho = f_now * min(1.0, float(np.min(own.ratio[:own.n] / self.base_s[own.idx[:own.n]])))
+        self._lower[agv_id] = (version, rho)
+        return rho
 
     def __repr__(self) -> str:
         return (f"CostModel({self.policy!r}, floor={self.floor.name!r}, estimator={self.estimator!r}, "
@@ -743,11 +751,15 @@ class Planner:
             to_pickup = None
 
     def choose(self, pickup: str, dropoff: str, candidates: Sequence[Candidate], load_s: float,
-               unload_s: float) -> Decision:
+               unload_s: float, beat_s: float = math.inf) -> Decision:
         """The candidate with the earliest believed completion of ``pickup -> dropoff``, and the runner-up.
 
         Ties (equal cost) go to the smaller ``agv_id``. With no candidate, or none able
         to reach the pickup, the decision is ``Decision(None, inf, None, None)``.
+        ``beat_s``: only a decision finishing before this matters to the caller (a
+        re-check: the holder's time less the margin). When a lower bound shows that
+        neither the best nor the runner-up can, the exact costing is skipped and the
+        decision is ``Decision(None, inf, None, None)``.
         Raises ValueError if the dropoff cannot be reached from the pickup.
         """
         p, d = self._node("pickup", pickup), self._node("dropoff", dropoff)
@@ -773,6 +785,11 @@ class Planner:
             return Decision(ids[best], float(est[best]), None, None)
         exact = []
         leg = self._leg_base(p, d)
+        if beat_s < math.inf:
+            lower = self.costs.lower_ratio
+            if all(float(ready[c]) + handling + lower(ids[c]) * (float(approach[c]) + leg) >= beat_s
+                   for c in order):
+                return _NO_DECISION
         for c in order:
             hint = (float(factors[c] * approach[c]), float(factors[c] * leg))
             cost = (float(ready[c]) + handling + self._exact(ids[c], int(nodes[c]), p, d, hint))
