@@ -784,12 +784,16 @@ class Coordinator(mesa.Agent):
         horizon = latest.cost_s - (now - latest.decided_s)  # the longest believed remaining time
         if not horizon > handling:
             return
-        reach = self.planner.base_from(agv.node, limit_s=1.5 * horizon / max(factor, 1e-6))
+        limit_s = 1.5 * horizon / max(factor, 1e-6)
+        # few pickups: their cached base trees answer at once; many: one search from the AGV
+        by_tree = len(self._unloaded_at) <= self.planner.target_capacity // 2
+        if not by_tree:
+            reach = self.planner.base_from(agv.node, limit_s=limit_s)
         index = self.planner.node_index
         promising = []
         for pickup, tasks in self._unloaded_at.items():
-            to_pickup = reach[index[pickup]]
-            if not math.isfinite(to_pickup):
+            to_pickup = self.planner.base_time(agv.node, pickup) if by_tree else reach[index[pickup]]
+            if not to_pickup <= limit_s:
                 continue
             for task in tasks.values():
                 holder = self.model.agvs[task.agv_id]

@@ -669,6 +669,17 @@ class Planner:
         self._last_to = (i, float(limit_s), dist)
         return dist
 
+    @property
+    def target_capacity(self) -> int:
+        """How many base trees toward targets the planner keeps (``base_time`` is O(1) for those)."""
+        return self._target_cap
+
+    def base_time(self, src: str, dst: str) -> float:
+        """Base-cost travel time (s) ``src -> dst`` (inf if unreachable), read off the cached
+        base tree toward ``dst``: one search per new target, then O(1) per query."""
+        i, j = self._node("src", src), self._node("dst", dst)
+        return float(self._to_target(j)[0][i]) if i != j else 0.0
+
     def base_leg(self, src: str, dst: str) -> float:
         """Base-cost travel time (s) of the cheapest path ``src -> dst`` (inf if unreachable; cached)."""
         return self._leg_base(self._node("src", src), self._node("dst", dst))
