@@ -448,7 +448,7 @@ class AGV(mesa.Agent):
         wait_s, self.unreported_wait_s = self.unreported_wait_s, 0.0
         length_cm, surface = model.arc_data[u, v]
         start = env.now
-        drive = model.physics.drive(self.vehicle, length_cm, surface, model.rng,
+        drive = model.physics.drive(self.vehicle, length_cm, surface, model.noise,
                                     load=self.payload if self.carrying else 0.0)
         yield env.timeout(drive.duration_s)
         self.wait_s += wait_s

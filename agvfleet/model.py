@@ -25,7 +25,7 @@ import simpy
 
 from agvfleet.agents import AGV, Coordinator, Port, Task
 from agvfleet.floor import ShopFloor
-from agvfleet.physics import Battery, Physics, Vehicle
+from agvfleet.physics import Battery, Physics, StandardNormals, Vehicle
 from agvfleet.records import (ASSIGNMENT_COLUMNS, EVENT_COLUMNS, TASK_COLUMNS, TRAVERSAL_COLUMNS, RunRecords,
                               RunResult, frame)
 from agvfleet.scenario import Scenario
@@ -84,6 +84,9 @@ class FleetModel(mesa.Model):
         self.step_s = float(step_s)
         self.env = simpy.Environment()
         self.physics = physics or Physics()
+        # the drive noise: the model's own draws, fetched in blocks (drawn lazily, so the
+        # set-up draws below keep their places in the stream)
+        self.noise = StandardNormals(self.rng)
         self.records = RunRecords()
         self.arc_data = {(u, v): (d["length"], d["surface"]) for u, v, d in self.floor.graph.edges(data=True)}
         self.traffic = _traffic(self)
@@ -121,7 +124,7 @@ class FleetModel(mesa.Model):
                 "completed": lambda m: m.completed_tasks,
                 "pending": lambda m: len(m.coordinator.pending),
                 "idle_agvs": lambda m: len(m.coordinator.idle),
-                "mean_soc": lambda m: float(np.mean([a.soc for a in m.agvs.values()])) if m.agvs else math.nan,
+                "mean_soc": lambda m: math.fsum(a.soc for a in m.agvs.values()) / len(m.agvs) if m.agvs else math.nan,
             },
             agenttype_reporters={AGV: {"soc": "soc", "state": "state"}} if collect_agents else None,
         )

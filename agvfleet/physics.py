@@ -149,7 +149,7 @@ CHARGE_TO = 0.95
 DEFAULT_PAYLOAD = 0.5
 
 __all__ = [
-    "Battery", "Vehicle", "PhysicsParams", "Physics", "ArcDrive", "DEFAULT_PHYSICS",
+    "Battery", "Vehicle", "PhysicsParams", "Physics", "ArcDrive", "StandardNormals", "DEFAULT_PHYSICS",
     "fit_table1", "table1_comparison", "TABLE1_LEVELS", "PAPER_TABLE1", "CHARGE_TO", "DEFAULT_PAYLOAD",
 ]
 
@@ -370,6 +370,36 @@ class ArcDrive:
     expected_s: float
 
 
+class StandardNormals:
+    """Standard normal draws of a numpy Generator, fetched ``block`` at a time.
+
+    ``standard_normal()`` returns the generator's draws in its own order: the same numbers
+    as one ``rng.standard_normal()`` per call, as long as nothing else draws from ``rng``
+    in between, at a tenth of the cost. ``Physics.drive`` takes one wherever it takes a
+    Generator (the simulation's AGVs pass the model's).
+
+    >>> import numpy as np
+    >>> draws = StandardNormals(np.random.default_rng(1), block=4)
+    >>> reference = np.random.default_rng(1)
+    >>> all(draws.standard_normal() == reference.standard_normal() for _ in range(10))
+    True
+    """
+
+    __slots__ = ("rng", "block", "_stack")
+
+    def __init__(self, rng: np.random.Generator, block: int = 512) -> None:
+        if isinstance(block, bool) or not isinstance(block, int) or block < 1:
+            raise ValueError(f"block={block!r} must be an integer >= 1")
+        self.rng = rng
+        self.block = block
+        self._stack: list[float] = []
+
+    def standard_normal(self) -> float:
+        if not self._stack:
+            self._stack = self.rng.standard_normal(self.block)[::-1].tolist()
+        return self._stack.pop()
+
+
 # ------------------------------------------------------------------ physics
 @dataclass(frozen=True, slots=True)
 class PhysicsParams:
@@ -473,12 +503,13 @@ class Physics:
         t, _v, current = self._motion(veh, veh.battery.voltage_v, length_cm, surface, load)
         return current * t / veh.battery.capacity_as
 
-    def drive(self, veh: Vehicle, length_cm: float, surface: float, rng: np.random.Generator,
+    def drive(self, veh: Vehicle, length_cm: float, surface: float, rng: np.random.Generator | StandardNormals,
               load: float = 0.0, obstacle_s: float = 0.0) -> ArcDrive:
         """Drive ``veh`` over one arc: drains its battery, advances its warm-up and tyre wear.
 
         The observed time carries multiplicative lognormal noise drawn from ``rng``
-        (one standard normal per call, also when the AGV halts).
+        (one standard normal per call, also when the AGV halts; a Generator or its
+        :class:`StandardNormals`).
         """
         _check_arc(length_cm, surface, load, obstacle_s)
         p = self.params

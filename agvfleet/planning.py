@@ -63,6 +63,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from .estimators import create as create_estimator
 from .estimators import names as estimator_names
+from .estimators._base import fresh_copies
 from .estimators.condition import ConditionFactor
 from .floor import ShopFloor, heuristic_time_s
 
@@ -177,9 +178,11 @@ class CostModel:
             if estimator not in estimator_names():
                 raise ValueError(f"estimator={estimator!r} is unknown "
                                  f"(expected one of {', '.join(estimator_names())})")
-            # fail fast on bad parameters; later estimators are built from the class directly
+            # fail fast on bad parameters; later estimators are copies of this pristine one
             # (create() inspects the signature each call, too slow for the first report of every arc)
-            self._estimator_cls = type(create_estimator(estimator, **self.estimator_params))
+            prototype = create_estimator(estimator, **self.estimator_params)
+            self._estimator_cls = type(prototype)
+            self._new_estimator = fresh_copies(prototype)
             # arc-aware estimators (the ``euclidean`` baseline) get each arc's own length
             self._needs_length = ("length_cm" in inspect.signature(self._estimator_cls).parameters
                                   and "length_cm" not in self.estimator_params)
@@ -238,10 +241,10 @@ class CostModel:
         entry = own.get(i)
         if entry is None:
             before = f_now * self._base_list[i]
-            params = self.estimator_params
             if self._needs_length:
-                params = dict(params, length_cm=self.floor.graph.edges[u, v]["length"])
-            est = self._estimator_cls(**params)
+                est = self._estimator_cls(**self.estimator_params, length_cm=self.floor.graph.edges[u, v]["length"])
+            else:
+                est = self._new_estimator()
         else:
             est = entry[0]
             before = entry[1] * f_now / entry[2]

@@ -365,3 +365,23 @@ def test_a_bool_is_neither_a_time_nor_a_state_of_charge():
         est.update(True, soc=0.5)
     with pytest.raises(ValueError, match="soc=True"):
         est.update(1.7, soc=True)
+
+
+@pytest.mark.parametrize("name", [n for n in names() if n != "euclidean"])
+def test_fresh_copies_behave_exactly_like_new_estimators(name):
+    """The coordinator's per-arc estimators are copies of a pristine prototype: same state,
+    same outputs as constructing each one, and independent of one another."""
+    from agvfleet.estimators._base import fresh_copies
+
+    make = fresh_copies(create(name))
+    rng = np.random.default_rng(3)
+    series = 2.0 + 0.1 * rng.standard_normal(60)
+    socs = np.linspace(0.9, 0.4, 60)
+    copy_a, copy_b, built = make(), make(), create(name)
+    for y, soc in zip(series, socs):
+        for est in (copy_a, built):
+            est.update(float(y), soc=float(soc))
+        assert copy_a.predict(soc=float(soc)) == built.predict(soc=float(soc))
+        assert copy_a.estimate == built.estimate
+    assert copy_b.n_obs == 0 and copy_a.n_obs == 60
+    assert copy_a.params() == built.params()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from typing import Callable
 
 _INF = math.inf
 
@@ -104,3 +105,38 @@ class Estimator:
     def __repr__(self) -> str:
         p = ", ".join(f"{k}={v!r}" for k, v in self.params().items())
         return f"<{type(self).__name__} {self.name}({p}) n_obs={self.n_obs} estimate={self.estimate:.6g}>"
+
+
+_SCALARS = (int, float, bool, str, type(None))
+
+
+def fresh_copies(prototype: Estimator) -> Callable[[], Estimator]:
+    """A maker of new estimators in the state ``prototype`` has now (call it before any update).
+
+    When every slot holds a plain scalar, a new one is that state copied slot by slot
+    (no parameter checks again: they passed once, in the prototype's constructor), about
+    4x cheaper than constructing; otherwise it is ``type(prototype)(**prototype.params())``.
+    The coordinator makes one per (AGV, arc) on first report, so this is on the event path.
+
+    >>> from agvfleet.estimators import KF
+    >>> make = fresh_copies(KF(q=1e-3))
+    >>> a, b = make(), make()
+    >>> a.update(2.0); (a.n_obs, b.n_obs, b.q)
+    (1, 0, 0.001)
+    """
+    cls = type(prototype)
+    slots = [name for klass in cls.__mro__ for name in getattr(klass, "__slots__", ())]
+    if hasattr(prototype, "__dict__") or not slots:
+        params = prototype.params()
+        return lambda: cls(**params)
+    state = [(name, getattr(prototype, name)) for name in slots if hasattr(prototype, name)]
+    if not all(type(value) in _SCALARS for _, value in state):
+        params = prototype.params()
+        return lambda: cls(**params)
+
+    def make() -> Estimator:
+        est = cls.__new__(cls)
+        for name, value in state:
+            setattr(est, name, value)
+        return est
+    return make
