@@ -557,10 +557,22 @@ class Planner:
             with np.errstate(invalid="ignore"):
                 gain = dist[self._head] - dist[self._tail]
             gain[~np.isfinite(dist[self._head])] = math.inf
-            if len(self._to_targets) >= self._target_cap:
+            hit = (dist, nxt, gain)
+            while self._to_targets and len(self._to_targets) >= self._target_cap:
                 self._to_targets.pop(next(iter(self._to_targets)))
-            hit = self._to_targets[j] = (dist, nxt, gain)
+            if self._target_cap > 0:
+                self._to_targets[j] = hit
         return hit
+
+    def _cached_tree(self, j: int) -> np.ndarray | None:
+        """Base-cost time (s) from every node to ``j`` from the target cache (built while the
+        cache has room; None once it is full of other targets: then search near instead)."""
+        hit = self._to_targets.get(j)
+        if hit is None:
+            if len(self._to_targets) >= self._target_cap:
+                return None
+            hit = self._to_target(j)
+        return hit[0]
 
     def _search(self, agv_id: str, i: int, j: int, mat: csr_matrix | None = None,
                 blocked: Sequence[int] = ()) -> tuple[float, list[int] | None]:
@@ -668,7 +680,11 @@ class Planner:
         """Base-cost travel time (s) from every node to ``node`` (indexed like ``node_index``);
         inf beyond ``limit_s``."""
         i = self._node("node", node)
-        dist = dijkstra(self._rev, directed=True, indices=i, limit=limit_s)
+        tree = self._cached_tree(i)
+        if tree is not None:  # the same times as a search stopped at limit_s
+            dist = np.where(tree <= limit_s, tree, math.inf)
+        else:
+            dist = dijkstra(self._rev, directed=True, indices=i, limit=limit_s)
         self._last_to = (i, float(limit_s), dist)
         return dist
 
@@ -734,14 +750,19 @@ class Planner:
         """Vectorised completion estimates of all candidates for one task, and their
         base times to the pickup.
 
-        The reversed search from the pickup stops at a radius (scipy ``limit``) that
-        widens until the ``want`` best candidates inside provably beat everyone outside
-        (an outside candidate needs at least ``min factor x radius`` to arrive).
+        The base times come from the pickup's cached base tree. When the cache is full of
+        other targets, a reversed search from the pickup stops at a radius (scipy
+        ``limit``) that widens until the ``want`` best candidates inside provably beat
+        everyone outside (an outside candidate needs at least ``min factor x radius``).
         """
         pickup_to_dropoff = self._leg_base(p, d)
         if not math.isfinite(pickup_to_dropoff):
             raise ValueError(f"dropoff={self.costs.nodes[d]!r} cannot be reached from "
                              f"pickup={self.costs.nodes[p]!r}")
+        tree = self._cached_tree(p)
+        if tree is not None:  # every candidate's base time to the pickup, at once
+            approach = tree[nodes]
+            return ready + handling_s + factors * (approach + pickup_to_dropoff), approach
         f_min = float(factors.min()) if len(factors) else 1.0
         reach = self.reach_s
         last = self._last_to  # the caller may just have searched from this pickup (base_to)

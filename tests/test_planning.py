@@ -374,6 +374,26 @@ def test_choose_default_refine_exact_when_costs_factorise():
         _check_choice(dec, _brute(planner, cands, pickup, dropoff, 5.0, 4.0))
 
 
+def test_choose_and_base_to_are_the_same_with_or_without_cached_trees():
+    """With room for base trees the planner reads them; with none it searches near the pickup.
+    Both give the same decisions (also with beat_s) and the same times within a limit."""
+    from scipy.sparse.csgraph import dijkstra
+
+    rng = np.random.default_rng(8)
+    for trial in range(30):
+        floor, costs, cands, pickup, dropoff = _random_case(rng, POLICIES[trial % 3])
+        cached, searching = Planner(floor, costs), Planner(floor, costs)
+        searching._target_cap = 0
+        for beat in (math.inf, float(rng.uniform(10.0, 60.0))):
+            assert cached.choose(pickup, dropoff, cands, 5.0, 4.0, beat_s=beat) == \
+                searching.choose(pickup, dropoff, cands, 5.0, 4.0, beat_s=beat)
+        limit = float(rng.uniform(0.0, 30.0))
+        reference = dijkstra(cached._rev, directed=True, indices=cached.node_index[pickup], limit=limit)
+        for planner in (cached, searching):
+            assert np.array_equal(planner.base_to(pickup, limit_s=limit), reference)
+        assert searching._to_targets == {} and pickup in {costs.nodes[j] for j in cached._to_targets}
+
+
 def test_choose_ties_by_agv_id_and_edge_cases():
     floor = ShopFloor.builtin("grid:3x3")
     planner = Planner(floor, CostModel(floor, "euclidean"))
