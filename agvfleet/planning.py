@@ -316,6 +316,11 @@ class CostModel:
                 return entry[1] * f_now / entry[2]
         return f_now * self._base_list[i]
 
+    def own_arc_positions(self, agv_id: str) -> np.ndarray:
+        """Positions (in ``arcs``) of the arcs this AGV has its own estimate of (a view: read only)."""
+        own = self._own_arrays.get(agv_id)
+        return own.idx[:own.n] if own is not None else _NO_ARCS
+
     def has_own_estimates(self, agv_id: str) -> bool:
         """True when some arc cost of this AGV comes from its own estimator (not factor x base)."""
         return bool(self._own.get(agv_id))
@@ -354,6 +359,9 @@ class CostModel:
     def __repr__(self) -> str:
         return (f"CostModel({self.policy!r}, floor={self.floor.name!r}, estimator={self.estimator!r}, "
                 f"agvs={len(self._own)}, reports={self.n_reports})")
+
+
+_NO_ARCS = np.empty(0, dtype=np.int64)
 
 
 class _OwnArcs:
@@ -519,9 +527,11 @@ class Planner:
     def _leg(self, agv_id: str, i: int, j: int, hint_s: float) -> tuple[float, list[int] | None]:
         """This AGV's cheapest believed i -> j: (cost_s, node positions), (inf, None) if none.
 
-        ``hint_s`` estimates the cost: a short leg is searched by a plain Dijkstra stopped at
-        a few times the estimate (scipy's ``limit``; a full search only when the target
-        lies beyond), a longer one by the A* of ``_search``. Exact either way. Cached per
+        Answered by ``_search`` (base route if provably optimal, else A*) when the target's
+        base tree is, or can be, kept. Otherwise ``hint_s``, an estimate of the cost, picks:
+        a short leg is searched by a plain Dijkstra stopped at a few times the estimate
+        (scipy's ``limit``; a full search only when the target lies beyond), a longer one
+        by ``_search`` all the same. Exact either way. Cached per
         (AGV, i, j) until the AGV's beliefs change, so the legs ``choose`` costs for an
         idle AGV are not searched again when it plans its route.
         """
@@ -534,14 +544,14 @@ class Planner:
             return hit[1], hit[2]
         mat = self._matrix(agv_id)
         limit = SEARCH_SLACK * hint_s + 1.0
-        if limit <= self.reach_s:
+        if j in self._to_targets or len(self._to_targets) < self._target_cap or limit > self.reach_s:
+            cost, path = self._search(agv_id, i, j, mat)
+        else:
             dist, pred = dijkstra(mat, directed=True, indices=i, limit=limit, return_predecessors=True)
             if not math.isfinite(dist[j]):
                 dist, pred = dijkstra(mat, directed=True, indices=i, return_predecessors=True)
             cost = float(dist[j])
             path = self._walk(pred, i, j) if math.isfinite(cost) else None
-        else:
-            cost, path = self._search(agv_id, i, j, mat)
         if hit is None and len(self._leg_cache) >= LEG_CACHE:
             self._leg_cache.pop(next(iter(self._leg_cache)))
         self._leg_cache[key] = (version, cost, path)
@@ -578,10 +588,13 @@ class Planner:
                 blocked: Sequence[int] = ()) -> tuple[float, list[int] | None]:
         """This AGV's cheapest believed i -> j: (cost_s, node positions); (inf, None) if none.
 
-        A* run by scipy: Dijkstra on reduced costs w(u, v) - h(u) + h(v), with
-        h = rho x (base time to j) and rho the AGV's lowest believed/base ratio, so h is
-        consistent and every reduced cost >= 0. The search stops at the AGV's cost of the
-        base path i -> j (an upper bound), so it explores the ellipse around the route
+        Potentials h = rho x (base time to j), with rho as large as keeps every reduced
+        cost w(u, v) - h(u) + h(v) >= 0 (``_potential_ratio``): then no path costs less
+        than h(i). The base route i -> j (the cached tree's), costed with the AGV's
+        beliefs, is an upper bound; when it meets h(i) (up to rounding, 1e-12) it is the
+        answer, found without a search -- the usual case while the AGV's own estimates
+        do not touch the route. Otherwise A* run by scipy: Dijkstra on the reduced
+        costs, stopped at the upper bound, so it explores the ellipse around the route
         instead of the disk around ``i``. The cost is re-added along the path found.
         ``blocked``: node positions the path must not enter (their arcs are cut); the
         stop then grows by 4x until ``j`` is inside it, so the answer stays exact.
@@ -596,12 +609,15 @@ class Planner:
             mat = self._matrix(agv_id)
         w = mat.data
         arc_at = self._arc_at
-        upper, x = 0.0, i
+        upper, x, route = 0.0, i, [i]
         while x != j:
             y = int(nxt[x])
             upper += w[arc_at[(x, y)]]
+            route.append(y)
             x = y
-        rho = max(self.costs.lower_ratio(agv_id), 1e-12)
+        rho = max(self._potential_ratio(agv_id, gain, w), 1e-12)
+        if upper <= rho * to_j[i] + 1e-12 * (upper + 1.0) and not (len(blocked) and set(blocked) & set(route)):
+            return upper, route  # no path is cheaper than h(i): the base route is optimal
         reduced = self._scratch
         np.multiply(gain, rho, out=reduced)
         reduced += w
@@ -632,6 +648,27 @@ class Planner:
         for a, b in zip(path, path[1:]):
             cost += w[arc_at[(a, b)]]
         return cost, path
+
+    def _potential_ratio(self, agv_id: str, gain: np.ndarray, w: np.ndarray) -> float:
+        """The largest rho <= the AGV's factor with w + rho x gain >= 0 on every arc (toward the
+        target whose ``gain`` this is).
+
+        Arcs costed factor x base satisfy it for any rho <= factor (triangle inequality);
+        only the AGV's own-estimate arcs that lead toward the target (gain < 0) can bind.
+        O(own arcs), not O(floor).
+        """
+        if not self.costs.agv_dependent:
+            return 1.0
+        factor = self.costs.factor(agv_id)
+        own = self.costs.own_arc_positions(agv_id)
+        if not len(own):
+            return factor
+        toward = gain[own]
+        mask = toward < 0.0
+        if not mask.any():
+            return factor
+        arcs = own[mask]
+        return min(factor, float(np.min(w[arcs] / -toward[mask])))
 
     def _leg_base(self, p: int, d: int) -> float:
         """Base-cost pickup -> dropoff time, read off the (cached) base tree toward the dropoff."""

@@ -240,6 +240,34 @@ def test_avoiding_paths_are_exact(layout):
     assert checked >= 20
 
 
+def test_base_route_answers_without_a_search_until_own_estimates_touch_it(monkeypatch):
+    """While an AGV's own estimates leave its base route alone, the route is provably optimal
+    and no search runs; a slow own estimate on the route makes it search, and detour, exactly."""
+    from agvfleet import planning
+
+    floor = ShopFloor.builtin("grid:10x10")
+    rng = np.random.default_rng(2)
+    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    planner = Planner(floor, costs)
+    s, t = "J0_0", "J9_9"
+    costs.observe("A", "J9_0", "J9_1", 5.0)  # an own estimate far from the route
+    planner._to_target(planner.node_index[t])
+    calls = []
+    real = planning.dijkstra
+    monkeypatch.setattr(planning, "dijkstra", lambda *a, **k: calls.append(1) or real(*a, **k))
+    cost, route = planner.path("A", s, t)
+    assert calls == []
+    g = _nx_weights(costs, floor, "A")
+    assert cost == pytest.approx(nx.dijkstra_path_length(g, s, t, weight="w"), rel=1e-12)
+    u, v = route[3], route[4]
+    costs.observe("A", u, v, 50.0 * costs.arc_cost_s("A", u, v))  # very slow on the route now
+    cost2, route2 = planner.path("A", s, t)
+    assert calls  # it had to search
+    g = _nx_weights(costs, floor, "A")
+    assert cost2 == pytest.approx(nx.dijkstra_path_length(g, s, t, weight="w"), rel=1e-12)
+    assert (u, v) not in set(zip(route2, route2[1:]))
+
+
 def test_cached_legs_follow_every_change_of_belief():
     """Cached searches are never stale: after each report or reset the planner agrees with networkx."""
     floor = ShopFloor.builtin("grid:8x8")
