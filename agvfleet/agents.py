@@ -785,14 +785,16 @@ class Coordinator(mesa.Agent):
         if not horizon > handling:
             return
         limit_s = 1.5 * horizon / max(factor, 1e-6)
-        # few pickups: their cached base trees answer at once; many: one search from the AGV
-        by_tree = len(self._unloaded_at) <= self.planner.target_capacity // 2
-        if not by_tree:
-            reach = self.planner.base_from(agv.node, limit_s=limit_s)
-        index = self.planner.node_index
+        planner = self.planner
+        reach = None  # one search from the AGV, only if some pickup's base tree is not kept
         promising = []
         for pickup, tasks in self._unloaded_at.items():
-            to_pickup = self.planner.base_time(agv.node, pickup) if by_tree else reach[index[pickup]]
+            if planner.keeps_tree(pickup):
+                to_pickup = planner.base_time(agv.node, pickup)
+            else:
+                if reach is None:
+                    reach = planner.base_from(agv.node, limit_s=limit_s)
+                to_pickup = reach[planner.node_index[pickup]]
             if not to_pickup <= limit_s:
                 continue
             for task in tasks.values():

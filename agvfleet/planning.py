@@ -482,8 +482,11 @@ class Planner:
         self._last_to: tuple[int, float, np.ndarray] | None = None
         self._arc_at = {(t, h): k for k, (t, h) in enumerate(zip(tail.tolist(), head.tolist()))}
         self._tail, self._head = tail, head
+        self._head_list = head.tolist()
+        self._arc_keys = tail.astype(np.int64) * n + head  # ascending: arcs are sorted by (tail, head)
+        self._routes: dict[tuple[int, int], tuple[list[int], np.ndarray]] = {}
         self._to_targets: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        self._target_cap = max(16, min(TARGET_CACHE, TARGET_CACHE_BYTES // (12 * n + 8 * len(costs.arcs) + 1)))
+        self._target_cap = max(16, min(TARGET_CACHE, TARGET_CACHE_BYTES // (20 * n + 8 * len(costs.arcs) + 1)))
         self._reduced = self._fwd.copy()
         self._scratch = np.empty(len(costs.arcs))
         # geometry, for search radii: base seconds per cm of straight line (median arc)
@@ -557,21 +560,42 @@ class Planner:
         self._leg_cache[key] = (version, cost, path)
         return cost, path
 
-    def _to_target(self, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _to_target(self, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Toward ``j`` (cached): every node's base-cost time to it (s), its next hop on that
-        path, and every arc's change of that time, time(head) - time(tail) (inf where the
-        head cannot reach ``j``: such an arc never helps)."""
+        path, every arc's change of that time, time(head) - time(tail) (inf where the
+        head cannot reach ``j``: such an arc never helps), and every node's arc to its
+        next hop (-1 for none)."""
         hit = self._to_targets.get(j)
         if hit is None:
             dist, nxt = dijkstra(self._rev, directed=True, indices=j, return_predecessors=True)
             with np.errstate(invalid="ignore"):
                 gain = dist[self._head] - dist[self._tail]
             gain[~np.isfinite(dist[self._head])] = math.inf
-            hit = (dist, nxt, gain)
+            nxt_arc = np.full(len(nxt), -1, dtype=np.int64)
+            has = np.flatnonzero(nxt >= 0)
+            nxt_arc[has] = np.searchsorted(self._arc_keys, has * len(nxt) + nxt[has])
+            hit = (dist, nxt, gain, nxt_arc)
             while self._to_targets and len(self._to_targets) >= self._target_cap:
                 self._to_targets.pop(next(iter(self._to_targets)))
             if self._target_cap > 0:
                 self._to_targets[j] = hit
+        return hit
+
+    def _route(self, i: int, j: int) -> tuple[list[int], np.ndarray]:
+        """The base tree's route i -> j (j reachable): its node positions and arc positions (cached)."""
+        key = (i, j)
+        hit = self._routes.get(key)
+        if hit is None:
+            nxt_arc, head = self._to_target(j)[3], self._head_list
+            arcs, x = [], i
+            while x != j:
+                a = int(nxt_arc[x])
+                arcs.append(a)
+                x = head[a]
+            hit = ([i] + [head[a] for a in arcs], np.array(arcs, dtype=np.int64))
+            if len(self._routes) >= LEG_CACHE:
+                self._routes.pop(next(iter(self._routes)))
+            self._routes[key] = hit
         return hit
 
     def _cached_tree(self, j: int) -> np.ndarray | None:
@@ -602,19 +626,17 @@ class Planner:
         """
         if i == j:
             return 0.0, [i]
-        to_j, nxt, gain = self._to_target(j)
+        to_j, _, gain, _ = self._to_target(j)
         if not math.isfinite(to_j[i]):
             return math.inf, None
         if mat is None:
             mat = self._matrix(agv_id)
         w = mat.data
         arc_at = self._arc_at
-        upper, x, route = 0.0, i, [i]
-        while x != j:
-            y = int(nxt[x])
-            upper += w[arc_at[(x, y)]]
-            route.append(y)
-            x = y
+        route, route_arcs = self._route(i, j)
+        upper = 0.0
+        for c in w[route_arcs].tolist():
+            upper += c
         rho = max(self._potential_ratio(agv_id, gain, w), 1e-12)
         if upper <= rho * to_j[i] + 1e-12 * (upper + 1.0) and not (len(blocked) and set(blocked) & set(route)):
             return upper, route  # no path is cheaper than h(i): the base route is optimal
@@ -725,10 +747,11 @@ class Planner:
         self._last_to = (i, float(limit_s), dist)
         return dist
 
-    @property
-    def target_capacity(self) -> int:
-        """How many base trees toward targets the planner keeps (``base_time`` is O(1) for those)."""
-        return self._target_cap
+    def keeps_tree(self, node: str) -> bool:
+        """Is the base tree toward ``node`` kept (or is there room for it)? Then ``base_time``
+        to it is O(1) after at most one search."""
+        j = self._node("node", node)
+        return j in self._to_targets or len(self._to_targets) < self._target_cap
 
     def base_time(self, src: str, dst: str) -> float:
         """Base-cost travel time (s) ``src -> dst`` (inf if unreachable), read off the cached
