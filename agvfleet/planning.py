@@ -316,10 +316,13 @@ class CostModel:
                 return entry[1] * f_now / entry[2]
         return f_now * self._base_list[i]
 
-    def own_arc_positions(self, agv_id: str) -> np.ndarray:
-        """Positions (in ``arcs``) of the arcs this AGV has its own estimate of (a view: read only)."""
+    def own_arcs(self, agv_id: str) -> tuple[np.ndarray, np.ndarray]:
+        """The arcs this AGV has its own estimate of: their positions (in ``arcs``; a read-only
+        view) and believed costs now (s), as ``agv_weights`` has them."""
         own = self._own_arrays.get(agv_id)
-        return own.idx[:own.n] if own is not None else _NO_ARCS
+        if own is None or not own.n:
+            return _NO_ARCS, _NO_COSTS
+        return own.idx[:own.n], own.ratio[:own.n] * self._factor.get(agv_id, 1.0)
 
     def has_own_estimates(self, agv_id: str) -> bool:
         """True when some arc cost of this AGV comes from its own estimator (not factor x base)."""
@@ -362,6 +365,7 @@ class CostModel:
 
 
 _NO_ARCS = np.empty(0, dtype=np.int64)
+_NO_COSTS = np.empty(0)
 
 
 class _OwnArcs:
@@ -485,6 +489,7 @@ class Planner:
         self._head_list = head.tolist()
         self._arc_keys = tail.astype(np.int64) * n + head  # ascending: arcs are sorted by (tail, head)
         self._routes: dict[tuple[int, int], tuple[list[int], np.ndarray]] = {}
+        self._rho_cache: dict[tuple[str, int], tuple[int, float]] = {}
         self._to_targets: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._target_cap = max(16, min(TARGET_CACHE, TARGET_CACHE_BYTES // (20 * n + 8 * len(costs.arcs) + 1)))
         self._reduced = self._fwd.copy()
@@ -637,7 +642,7 @@ class Planner:
         upper = 0.0
         for c in w[route_arcs].tolist():
             upper += c
-        rho = max(self._potential_ratio(agv_id, gain, w), 1e-12)
+        rho = max(self._potential_ratio(agv_id, j), 1e-12)
         if upper <= rho * to_j[i] + 1e-12 * (upper + 1.0) and not (len(blocked) and set(blocked) & set(route)):
             return upper, route  # no path is cheaper than h(i): the base route is optimal
         reduced = self._scratch
@@ -671,9 +676,10 @@ class Planner:
             cost += w[arc_at[(a, b)]]
         return cost, path
 
-    def _potential_ratio(self, agv_id: str, gain: np.ndarray, w: np.ndarray) -> float:
-        """The largest rho <= the AGV's factor with w + rho x gain >= 0 on every arc (toward the
-        target whose ``gain`` this is).
+    def _potential_ratio(self, agv_id: str, j: int) -> float:
+        """The largest rho <= the AGV's factor with w + rho x gain >= 0 on every arc, for
+        target ``j`` (its tree's ``gain``) and the AGV's believed costs w (cached until
+        they change).
 
         Arcs costed factor x base satisfy it for any rho <= factor (triangle inequality);
         only the AGV's own-estimate arcs that lead toward the target (gain < 0) can bind.
@@ -681,16 +687,29 @@ class Planner:
         """
         if not self.costs.agv_dependent:
             return 1.0
-        factor = self.costs.factor(agv_id)
-        own = self.costs.own_arc_positions(agv_id)
-        if not len(own):
-            return factor
-        toward = gain[own]
-        mask = toward < 0.0
-        if not mask.any():
-            return factor
-        arcs = own[mask]
-        return min(factor, float(np.min(w[arcs] / -toward[mask])))
+        key = (agv_id, j)
+        version = self.costs.belief_version(agv_id)
+        hit = self._rho_cache.get(key)
+        if hit is not None and hit[0] == version:
+            return hit[1]
+        rho = self.costs.factor(agv_id)
+        own, believed = self.costs.own_arcs(agv_id)
+        if len(own):
+            toward = self._to_target(j)[2][own]
+            mask = toward < 0.0
+            if mask.any():
+                rho = min(rho, float(np.min(believed[mask] / -toward[mask])))
+        if hit is None and len(self._rho_cache) >= LEG_CACHE:
+            self._rho_cache.pop(next(iter(self._rho_cache)))
+        self._rho_cache[key] = (version, rho)
+        return rho
+
+    def _leg_lower(self, agv_id: str, i: int, j: int) -> float:
+        """A lower bound on this AGV's believed i -> j (s): the potential of ``_search`` at i."""
+        if i == j:
+            return 0.0
+        to_j = self._to_target(j)[0]
+        return self._potential_ratio(agv_id, j) * float(to_j[i]) if math.isfinite(to_j[i]) else math.inf
 
     def _leg_base(self, p: int, d: int) -> float:
         """Base-cost pickup -> dropoff time, read off the (cached) base tree toward the dropoff."""
@@ -878,18 +897,32 @@ class Planner:
             if len(order) > 1 and math.isfinite(est[order[1]]):
                 return Decision(ids[best], float(est[best]), ids[order[1]], float(est[order[1]]))
             return Decision(ids[best], float(est[best]), None, None)
-        exact = []
         leg = self._leg_base(p, d)
-        if beat_s < math.inf:
-            lower = self.costs.lower_ratio
-            if all(float(ready[c]) + handling + lower(ids[c]) * (float(approach[c]) + leg) >= beat_s
-                   for c in order):
-                return _NO_DECISION
+        # lower bounds first: a candidate that cannot be among the best two is never costed
+        bounds = {}
         for c in order:
-            hint = (float(factors[c] * approach[c]), float(factors[c] * leg))
-            cost = (float(ready[c]) + handling + self._exact(ids[c], int(nodes[c]), p, d, hint))
-            exact.append((cost, ids[c]))
-        exact.sort()
+            agv, node = ids[c], int(nodes[c])
+            to_pickup = self._leg_lower(agv, node, p)
+            bounds[c] = (float(ready[c]) + handling + to_pickup, self._leg_lower(agv, p, d))
+        if beat_s < math.inf and all(a + b >= beat_s for a, b in bounds.values()):
+            return _NO_DECISION
+        exact: list[tuple[float, str]] = []
+
+        def beyond(bound: float) -> bool:  # above the runner-up so far, by more than rounding
+            return len(exact) >= 2 and bound > exact[1][0] * (1.0 + 1e-9) + 1e-9
+
+        for c in sorted(order, key=lambda c: (sum(bounds[c]), ids[c])):
+            start, rest = bounds[c]
+            if beyond(start + rest):
+                break  # neither can any later one (sorted by bound)
+            agv, node = ids[c], int(nodes[c])
+            legs = 0.0 + self._leg(agv, node, p, float(factors[c] * approach[c]))[0] if node != p else 0.0
+            if beyond(float(ready[c]) + handling + legs + rest):
+                continue  # its way to the pickup alone rules it out
+            if p != d:
+                legs += self._leg(agv, p, d, float(factors[c] * leg))[0]
+            exact.append((float(ready[c]) + handling + legs, agv))
+            exact.sort()
         best_cost, best_id = exact[0]
         if not math.isfinite(best_cost):
             return _NO_DECISION
