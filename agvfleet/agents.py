@@ -646,12 +646,18 @@ class Coordinator(mesa.Agent):
             cands = [Candidate(a.agv_id, a.node) for a in candidates if self.available(a)]
         if not cands:
             return
+        # only a candidate beating the holder by the margin matters: bounded by the holder's
+        # time along its base routes, choose() rules most re-checks out before any search
+        upper = self.planner.completion_upper_s(current.agv_id, current.node, task.pickup, task.dropoff, 0.0,
+                                                cfg.load_s, cfg.unload_s)
+        best = self.planner.choose(task.pickup, task.dropoff, cands, cfg.load_s, cfg.unload_s,
+                                   beat_s=(1.0 - cfg.reassign_margin) * upper)
+        now = self.model.env.now
+        if best.agv_id is None:  # no switch: note the task as reassign_choice would
+            self.reassign_state.record_assign(task.task_id, current.agv_id, now)
+            return
         current_cost = self.planner.completion_s(current.agv_id, current.node, task.pickup, task.dropoff, 0.0,
                                                  cfg.load_s, cfg.unload_s)
-        # only a candidate beating the holder by the margin matters: choose() skips the rest
-        best = self.planner.choose(task.pickup, task.dropoff, cands, cfg.load_s, cfg.unload_s,
-                                   beat_s=(1.0 - cfg.reassign_margin) * current_cost)
-        now = self.model.env.now
         switch_to = reassign_choice(task.task_id, (current.agv_id, current_cost), best, cfg.reassign_margin,
                                     self.reassign_state, task.loaded, task.pinned_agv is not None, now)
         if switch_to is None:

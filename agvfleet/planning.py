@@ -797,6 +797,34 @@ class Planner:
         hint = (factor * self._crow_s(a, p), factor * self._leg_base(p, d))
         return extra + self._exact(agv_id, a, p, d, hint)
 
+    def completion_upper_s(self, agv_id: str, node: str, pickup: str, dropoff: str, ready_in_s: float,
+                           load_s: float, unload_s: float) -> float:
+        """An upper bound on ``completion_s``, found without a search: the same sum with each leg
+        costed along its base route (or exact where this AGV's leg is known already).
+
+        Often equal to it (the base route is usually the AGV's cheapest); a re-check uses
+        it to rule a switch out before paying for the exact time.
+        """
+        a = self._node("node", node)
+        p, d = self._node("pickup", pickup), self._node("dropoff", dropoff)
+        extra = _check_time("ready_in_s", ready_in_s) + _check_time("load_s", load_s) \
+            + _check_time("unload_s", unload_s)
+        return extra + (0.0 + self._leg_upper(agv_id, a, p) + self._leg_upper(agv_id, p, d))
+
+    def _leg_upper(self, agv_id: str, i: int, j: int) -> float:
+        """This AGV's believed cost of the base route i -> j (the exact leg if cached), s."""
+        if i == j:
+            return 0.0
+        hit = self._leg_cache.get((agv_id, i, j))
+        if hit is not None and hit[0] == self.costs.belief_version(agv_id):
+            return hit[1]
+        if not math.isfinite(self._to_target(j)[0][i]):
+            return math.inf
+        total = 0.0
+        for c in self._matrix(agv_id).data[self._route(i, j)[1]].tolist():
+            total += c
+        return total
+
     def _crow_s(self, i: int, j: int) -> float:
         """A rough base-cost estimate of i -> j from the straight-line distance (s)."""
         return self._s_per_cm * math.hypot(self._x[i] - self._x[j], self._y[i] - self._y[j]) * 1.5 + 1.0
@@ -870,10 +898,11 @@ class Planner:
 
         Ties (equal cost) go to the smaller ``agv_id``. With no candidate, or none able
         to reach the pickup, the decision is ``Decision(None, inf, None, None)``.
-        ``beat_s``: only a decision finishing before this matters to the caller (a
-        re-check: the holder's time less the margin). When a lower bound shows that
-        neither the best nor the runner-up can, the exact costing is skipped and the
-        decision is ``Decision(None, inf, None, None)``.
+        ``beat_s``: only candidates finishing before this matter to the caller (a
+        re-check: the holder's time less the margin). Those whose lower bound shows they
+        cannot are dropped before costing; the decision is over the rest, and
+        ``Decision(None, inf, None, None)`` when none is left. Among the candidates that
+        do finish before ``beat_s`` the order is the same as without it.
         Raises ValueError if the dropoff cannot be reached from the pickup.
         """
         p, d = self._node("pickup", pickup), self._node("dropoff", dropoff)
@@ -904,8 +933,10 @@ class Planner:
             agv, node = ids[c], int(nodes[c])
             to_pickup = self._leg_lower(agv, node, p)
             bounds[c] = (float(ready[c]) + handling + to_pickup, self._leg_lower(agv, p, d))
-        if beat_s < math.inf and all(a + b >= beat_s for a, b in bounds.values()):
-            return _NO_DECISION
+        if beat_s < math.inf:
+            order = [c for c in order if bounds[c][0] + bounds[c][1] < beat_s]
+            if not order:
+                return _NO_DECISION
         exact: list[tuple[float, str]] = []
 
         def beyond(bound: float) -> bool:  # above the runner-up so far, by more than rounding
