@@ -673,19 +673,59 @@ class Coordinator(mesa.Agent):
     def _candidates_near(self, task: Task) -> list[Candidate]:
         """The idle AGVs among which ``Planner.choose`` finds the same decision as among all.
 
-        ``choose`` re-costs exactly the ``k`` best by estimate (factor x base time), so
-        the search only has to find ``k`` idle AGVs whose k-th best estimate beats what
-        any AGV outside its radius could reach (the fleet's lowest factor x (radius +
-        leg)): a reversed base search from the pickup that widens by 4x until that holds.
-        Only nodes where an idle AGV may stand (``_idle_mark``) are looked at; once there
-        are more of those in reach than idle AGVs, the idle set is the cheaper list to go
-        through: it is taken whole (same answer), as is a small one.
+        ``choose`` re-costs exactly the ``k`` best by estimate (factor x base time to the
+        pickup + the leg), so only those, and any tied with the k-th, are needed. The
+        nodes are gone through nearest first (the pickup's cached base tree, sorted);
+        only nodes where an idle AGV may stand (``_idle_mark``) are looked at, and the
+        walk stops once no AGV further out could beat the k-th best (it would need at
+        least the idle AGVs' lowest factor x (its time + leg)). A small idle set is
+        taken whole (same answer).
         """
         want = max(self.planner.refine, 2)
         if len(self.idle) <= 4 * want:
             return self._all_available()
         if task.leg_base_s is None:
             task.leg_base_s = self.planner.base_leg(task.pickup, task.dropoff)
+        ranked = self.planner.nodes_by_base_time_to(task.pickup)
+        if ranked is None:  # the tree cache is full of other targets
+            return self._candidates_within_radius(task, want)
+        order, times = ranked
+        leg = task.leg_base_s
+        f_min = self._idle_min_factor()
+        nodes, holder, mark, idle = self.planner.costs.nodes, self.model.traffic.holder, self._idle_mark, self.idle
+        factor = self.costs.factor
+        best: list[float] = []  # the want lowest estimates so far, negated (a max-heap)
+        found: list[tuple[float, AGV]] = []
+        pos, chunk = 0, 64
+        while pos < len(order):
+            if len(best) == want and f_min * (times[pos] + leg) > -best[0] * (1.0 + 1e-9) + 1e-9:
+                break  # nobody from here on can tie the k-th best, let alone beat it
+            block = order[pos:pos + chunk]
+            hits = np.flatnonzero(mark[block])
+            for h in hits.tolist():
+                k = int(block[h])
+                agv = holder.get(nodes[k])
+                if agv is None or agv.node != nodes[k] or idle.get(agv.agv_id) is not agv:
+                    mark[k] = False  # nobody idle stands there now
+                    continue
+                if not self.available(agv):
+                    continue
+                estimate = factor(agv.agv_id) * (float(times[pos + h]) + leg)
+                found.append((estimate, agv))
+                if len(best) < want:
+                    heapq.heappush(best, -estimate)
+                elif estimate < -best[0]:
+                    heapq.heapreplace(best, -estimate)
+            pos += chunk
+            chunk *= 2
+        if len(best) < want:
+            return [Candidate(a.agv_id, a.node) for _, a in found]
+        kth = -best[0] * (1.0 + 1e-9) + 1e-9  # with those within rounding of it: choose() breaks ties
+        return [Candidate(a.agv_id, a.node) for e, a in found if e <= kth]
+
+    def _candidates_within_radius(self, task: Task, want: int) -> list[Candidate]:
+        """``_candidates_near`` without a cached tree: a reversed base search from the pickup
+        that widens until the k-th best found beats what any AGV outside could reach."""
         leg = task.leg_base_s
         f_min = self._idle_min_factor()
         radius = self.planner.reach_s

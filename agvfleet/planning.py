@@ -490,6 +490,7 @@ class Planner:
         self._arc_keys = tail.astype(np.int64) * n + head  # ascending: arcs are sorted by (tail, head)
         self._routes: dict[tuple[int, int], tuple[list[int], np.ndarray]] = {}
         self._rho_cache: dict[tuple[str, int], tuple[int, float]] = {}
+        self._ranked: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # target -> nodes nearest first
         self._to_targets: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._target_cap = max(16, min(TARGET_CACHE, TARGET_CACHE_BYTES // (20 * n + 8 * len(costs.arcs) + 1)))
         self._reduced = self._fwd.copy()
@@ -765,6 +766,23 @@ class Planner:
             dist = dijkstra(self._rev, directed=True, indices=i, limit=limit_s)
         self._last_to = (i, float(limit_s), dist)
         return dist
+
+    def nodes_by_base_time_to(self, node: str) -> tuple[np.ndarray, np.ndarray] | None:
+        """Every node position sorted by base-cost time to ``node``, nearest first, and those
+        times (s; inf for nodes that cannot reach it): from the cached base tree, sorted
+        once (read only). None when the tree cache is full of other targets."""
+        j = self._node("node", node)
+        hit = self._ranked.get(j)
+        if hit is None:
+            tree = self._cached_tree(j)
+            if tree is None:
+                return None
+            order = np.argsort(tree, kind="stable")
+            hit = (order, tree[order])
+            while self._ranked and len(self._ranked) >= self._target_cap:
+                self._ranked.pop(next(iter(self._ranked)))
+            self._ranked[j] = hit
+        return hit
 
     def keeps_tree(self, node: str) -> bool:
         """Is the base tree toward ``node`` kept (or is there room for it)? Then ``base_time``

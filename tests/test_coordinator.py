@@ -552,13 +552,18 @@ def _busy_grid(seed: int = 3, agvs: int = 12, side: int = 8, until: float = 900,
         "coordinator": {"policy": "estimated", "estimator": "kf", "charge_below": 0.05}}, "busy-grid.test")
 
 
-@pytest.mark.parametrize("agvs,side,per_agv_hour,until", [(12, 8, 25.0, 600), (150, 20, 6.0, 300)])
+@pytest.mark.parametrize("agvs,side,per_agv_hour,until,trees", [(12, 8, 25.0, 600, True), (150, 20, 6.0, 300, True),
+                                                                 (150, 20, 6.0, 300, False)])
 def test_local_candidate_searches_decide_as_the_whole_idle_fleet_would(monkeypatch, agvs, side, per_agv_hour,
-                                                                      until):
+                                                                      until, trees):
     """Dispatch and report-triggered re-checks ask only the idle AGVs a bounded search
-    from the pickup finds; asking every available idle AGV gives byte-identical records."""
+    from the pickup finds (nearest first on the pickup's tree, or, without one, a widening
+    radius); asking every available idle AGV gives byte-identical records."""
     from agvfleet import agents
-    from agvfleet.planning import Candidate
+    from agvfleet.planning import Candidate, Planner
+
+    if not trees:
+        monkeypatch.setattr(Planner, "nodes_by_base_time_to", lambda self, node: None)
 
     left_out = []
     local = agents.Coordinator._candidates_near
