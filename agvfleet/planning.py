@@ -490,6 +490,7 @@ class Planner:
         self._arc_keys = tail.astype(np.int64) * n + head  # ascending: arcs are sorted by (tail, head)
         self._routes: dict[tuple[int, int], tuple[list[int], np.ndarray]] = {}
         self._rho_cache: dict[tuple[str, int], tuple[int, float]] = {}
+        self._last_avoid: tuple[tuple, tuple[float, list[int] | None]] | None = None
         self._ranked: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # target -> nodes nearest first
         self._to_targets: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._target_cap = max(16, min(TARGET_CACHE, TARGET_CACHE_BYTES // (20 * n + 8 * len(costs.arcs) + 1)))
@@ -731,7 +732,13 @@ class Planner:
         if avoid:
             blocked = sorted({b for b in (self._node("avoid", a) for a in avoid) if b != i and b != j})
             if blocked:
-                cost, found = self._search(agv_id, i, j, blocked=blocked)
+                # the last such search is kept: a detour is asked for (has_detour), then taken
+                key = (agv_id, self.costs.belief_version(agv_id), i, j, tuple(blocked))
+                if self._last_avoid is not None and self._last_avoid[0] == key:
+                    cost, found = self._last_avoid[1]
+                else:
+                    cost, found = self._search(agv_id, i, j, blocked=blocked)
+                    self._last_avoid = (key, (cost, found))
                 if found is not None:
                     return cost, [nodes[k] for k in found]
         hint = self.costs._factor.get(agv_id, 1.0) * self._crow_s(i, j)
