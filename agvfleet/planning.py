@@ -700,7 +700,7 @@ class Planner:
             toward = self._to_target(j)[2][own]
             mask = toward < 0.0
             if mask.any():
-                rho = min(rho, float(np.min(believed[mask] / -toward[mask])))
+                rho = min(rho, float((believed[mask] / -toward[mask]).min()))
         if hit is None and len(self._rho_cache) >= LEG_CACHE:
             self._rho_cache.pop(next(iter(self._rho_cache)))
         self._rho_cache[key] = (version, rho)
@@ -866,12 +866,12 @@ class Planner:
             bad = next(c for c in candidates if c.node not in index)
             raise ValueError(f"candidates[{bad.agv_id}].node={bad.node!r} is not a node of floor "
                              f"{self.floor.name!r}") from None
-        ready = np.fromiter((c.ready_in_s for c in candidates), dtype=float, count=len(ids))
-        if not np.all(np.isfinite(ready) & (ready >= 0)):
-            bad = candidates[int(np.argmin(np.isfinite(ready) & (ready >= 0)))]
-            raise ValueError(f"candidates[{bad.agv_id}].ready_in_s={bad.ready_in_s!r} must be a finite "
-                             "number of seconds >= 0")
-        return ids, nodes, ready
+        ready_s = [c.ready_in_s for c in candidates]
+        for c, r in zip(candidates, ready_s):  # a loop: cheaper than numpy for a few candidates
+            if isinstance(r, bool) or not isinstance(r, (int, float, np.floating, np.integer)) \
+                    or not 0.0 <= r < math.inf:
+                raise ValueError(f"candidates[{c.agv_id}].ready_in_s={r!r} must be a finite number of seconds >= 0")
+        return ids, nodes, np.array(ready_s, dtype=float)
 
     def _factors(self, ids: list[str]) -> np.ndarray:
         f = self.costs._factor

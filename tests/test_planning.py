@@ -434,8 +434,9 @@ def test_choose_ties_by_agv_id_and_edge_cases():
         planner.choose("J0_1", "J2_1", [Candidate("A", "J0_2"), Candidate("A", "J0_0")], 1.0, 1.0)
     with pytest.raises(ValueError, match="node='nowhere'"):
         planner.choose("J0_1", "J2_1", [Candidate("A", "nowhere")], 1.0, 1.0)
-    with pytest.raises(ValueError, match="ready_in_s"):
-        planner.choose("J0_1", "J2_1", [Candidate("A", "J0_0", -1.0)], 1.0, 1.0)
+    for bad in (-1.0, math.nan, math.inf, True, "3"):
+        with pytest.raises(ValueError, match=r"candidates\[A\]\.ready_in_s"):
+            planner.choose("J0_1", "J2_1", [Candidate("A", "J0_0", bad)], 1.0, 1.0)
     with pytest.raises(ValueError, match="load_s"):
         planner.choose("J0_1", "J2_1", [Candidate("A", "J0_0")], -1.0, 1.0)
     with pytest.raises(ValueError, match="pickup"):
