@@ -831,16 +831,9 @@ class Coordinator(mesa.Agent):
         if not horizon > handling:
             return
         limit_s = 1.5 * horizon / max(factor, 1e-6)
-        planner = self.planner
-        reach = None  # one search from the AGV, only if some pickup's base tree is not kept
         promising = []
-        for pickup, tasks in self._unloaded_at.items():
-            if planner.keeps_tree(pickup):
-                to_pickup = planner.base_time(agv.node, pickup)
-            else:
-                if reach is None:
-                    reach = planner.base_from(agv.node, limit_s=limit_s)
-                to_pickup = reach[planner.node_index[pickup]]
+        times = self.planner.base_times_from(agv.node, list(self._unloaded_at))
+        for (pickup, tasks), to_pickup in zip(self._unloaded_at.items(), times):
             if not to_pickup <= limit_s:
                 continue
             for task in tasks.values():

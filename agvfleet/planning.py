@@ -791,17 +791,28 @@ class Planner:
             self._ranked[j] = hit
         return hit
 
-    def keeps_tree(self, node: str) -> bool:
-        """Is the base tree toward ``node`` kept (or is there room for it)? Then ``base_time``
-        to it is O(1) after at most one search."""
-        j = self._node("node", node)
-        return j in self._to_targets or len(self._to_targets) < self._target_cap
+    def base_times_from(self, src: str, dsts: Sequence[str]) -> list[float]:
+        """Base-cost travel time (s) from ``src`` to each of ``dsts`` (inf if unreachable).
 
-    def base_time(self, src: str, dst: str) -> float:
-        """Base-cost travel time (s) ``src -> dst`` (inf if unreachable), read off the cached
-        base tree toward ``dst``: one search per new target, then O(1) per query."""
-        i, j = self._node("src", src), self._node("dst", dst)
-        return float(self._to_target(j)[0][i]) if i != j else 0.0
+        Read off the kept base trees toward them (one search per new target, then O(1)
+        each); one search from ``src`` covers those whose tree cannot be kept.
+        """
+        i = self._node("src", src)
+        index, trees, out, reach = self.node_index, self._to_targets, [], None
+        for dst in dsts:
+            j = index.get(dst)
+            if j is None:
+                self._node("dst", dst)  # raises, naming it
+            hit = trees.get(j)
+            if hit is None and len(trees) < self._target_cap:
+                hit = self._to_target(j)
+            if hit is not None:
+                out.append(float(hit[0][i]))
+            else:
+                if reach is None:
+                    reach = dijkstra(self._fwd, directed=True, indices=i)
+                out.append(float(reach[j]))
+        return out
 
     def base_leg(self, src: str, dst: str) -> float:
         """Base-cost travel time (s) of the cheapest path ``src -> dst`` (inf if unreachable; cached)."""

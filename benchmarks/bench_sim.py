@@ -21,7 +21,7 @@ from agvfleet.scenario import parse_scenario
 #: fleet size -> (grid side, simulated seconds): one AGV per ten nodes on every floor
 SIZES = {10: (10, 1800.0), 100: (32, 600.0), 1000: (100, 300.0)}
 #: the planner's searches (per task, not per traversal), timed apart
-PLANNER_METHODS = ("choose", "completion_s", "path", "base_from", "base_to", "base_leg", "base_time", "assign_batch")
+PLANNER_METHODS = ("choose", "completion_s", "path", "base_from", "base_to", "base_leg", "base_times_from", "assign_batch")
 
 
 def bare_simpy_event_s(events: int = 200_000) -> float:

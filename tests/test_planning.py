@@ -422,6 +422,23 @@ def test_choose_and_base_to_are_the_same_with_or_without_cached_trees():
         assert searching._to_targets == {} and pickup in {costs.nodes[j] for j in cached._to_targets}
 
 
+def test_base_times_from_match_a_search_with_or_without_kept_trees():
+    from scipy.sparse.csgraph import dijkstra
+
+    floor = ShopFloor.builtin("grid:6x6")
+    costs = CostModel(floor, "static", characterisation=characterise(floor, np.random.default_rng(1)))
+    kept, full = Planner(floor, costs), Planner(floor, costs)
+    full._target_cap = 0
+    nodes = list(floor.graph.nodes)
+    for src in nodes[::7]:
+        reference = dijkstra(kept._fwd, directed=True, indices=kept.node_index[src])
+        want = [float(reference[kept.node_index[d]]) for d in nodes]
+        assert kept.base_times_from(src, nodes) == pytest.approx(want, rel=1e-12)  # summed the other way
+        assert full.base_times_from(src, nodes) == pytest.approx(want, rel=1e-12)
+    with pytest.raises(ValueError, match="dst='nowhere'"):
+        kept.base_times_from(nodes[0], ["nowhere"])
+
+
 def test_choose_ties_by_agv_id_and_edge_cases():
     floor = ShopFloor.builtin("grid:3x3")
     planner = Planner(floor, CostModel(floor, "euclidean"))
