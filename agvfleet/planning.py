@@ -342,6 +342,26 @@ class CostModel:
             out[own.idx[:own.n]] = own.ratio[:own.n] * f_now
         return out
 
+    def path_cost_s(self, agv_id: str, arcs: np.ndarray) -> float:
+        """The believed cost (s) of driving ``arcs`` (positions in ``arcs``, in order) for this
+        AGV: the sum of what ``agv_weights`` holds for them, without building it (O(path))."""
+        if not self.agv_dependent:
+            believed = self.base_s[arcs]
+        else:
+            f_now = self._factor.get(agv_id, 1.0)
+            believed = self.base_s[arcs] * f_now
+            own = self._own.get(agv_id)
+            if own:
+                ratio = self._own_arrays[agv_id].ratio
+                for k, arc in enumerate(arcs.tolist()):
+                    entry = own.get(arc)
+                    if entry is not None:
+                        believed[k] = ratio[entry[3]] * f_now
+        total = 0.0
+        for c in believed.tolist():  # in order, as a search adds them up
+            total += c
+        return total
+
     def lower_ratio(self, agv_id: str) -> float:
         """A number rho with believed cost >= rho x base cost on every arc, for this AGV."""
         if not self.agv_dependent:
@@ -552,11 +572,11 @@ class Planner:
         hit = self._leg_cache.get(key)
         if hit is not None and hit[0] == version:
             return hit[1], hit[2]
-        mat = self._matrix(agv_id)
         limit = SEARCH_SLACK * hint_s + 1.0
         if j in self._to_targets or len(self._to_targets) < self._target_cap or limit > self.reach_s:
-            cost, path = self._search(agv_id, i, j, mat)
+            cost, path = self._search(agv_id, i, j)
         else:
+            mat = self._matrix(agv_id)
             dist, pred = dijkstra(mat, directed=True, indices=i, limit=limit, return_predecessors=True)
             if not math.isfinite(dist[j]):
                 dist, pred = dijkstra(mat, directed=True, indices=i, return_predecessors=True)
@@ -636,17 +656,15 @@ class Planner:
         to_j, _, gain, _ = self._to_target(j)
         if not math.isfinite(to_j[i]):
             return math.inf, None
+        route, route_arcs = self._route(i, j)
+        upper = self.costs.path_cost_s(agv_id, route_arcs)
+        rho = max(self._potential_ratio(agv_id, j), 1e-12)
+        if upper <= rho * to_j[i] + 1e-12 * (upper + 1.0) and not (len(blocked) and set(blocked) & set(route)):
+            return upper, route  # no path is cheaper than h(i): the base route is optimal
         if mat is None:
             mat = self._matrix(agv_id)
         w = mat.data
         arc_at = self._arc_at
-        route, route_arcs = self._route(i, j)
-        upper = 0.0
-        for c in w[route_arcs].tolist():
-            upper += c
-        rho = max(self._potential_ratio(agv_id, j), 1e-12)
-        if upper <= rho * to_j[i] + 1e-12 * (upper + 1.0) and not (len(blocked) and set(blocked) & set(route)):
-            return upper, route  # no path is cheaper than h(i): the base route is optimal
         reduced = self._scratch
         np.multiply(gain, rho, out=reduced)
         reduced += w
@@ -856,10 +874,7 @@ class Planner:
             return hit[1]
         if not math.isfinite(self._to_target(j)[0][i]):
             return math.inf
-        total = 0.0
-        for c in self._matrix(agv_id).data[self._route(i, j)[1]].tolist():
-            total += c
-        return total
+        return self.costs.path_cost_s(agv_id, self._route(i, j)[1])
 
     def _crow_s(self, i: int, j: int) -> float:
         """A rough base-cost estimate of i -> j from the straight-line distance (s)."""
