@@ -2,7 +2,12 @@
 
 A full run (physics + estimator + traffic + records + coordinator) on grid floors with
 10, 100 and 1,000 AGVs; the reference is a bare simpy loop of ``yield env.timeout(...)``
-events, timed in the same process right before each run. Medians of repeats.
+events, timed in the same process right before each run. Each run's wall time is split
+into the coordinator's decisions (assignment, re-checks, take-over checks, path planning,
+detours, chargers: per task, timed at the outermost such call) and the rest, the
+per-traversal event path (simpy, the AGV processes, physics, the L0.1 report and the
+estimator update, traffic, records, data collection). Ratios are taken per repeat, then
+the median of repeats is shown.
 
     python benchmarks/bench_sim.py [--repeats 3] [--quick]
 """
@@ -15,13 +20,14 @@ import time
 
 import simpy
 
+from agvfleet.agents import Coordinator
 from agvfleet.model import FleetModel
 from agvfleet.scenario import parse_scenario
 
 #: fleet size -> (grid side, simulated seconds): one AGV per ten nodes on every floor
 SIZES = {10: (10, 1800.0), 100: (32, 600.0), 1000: (100, 300.0)}
-#: the planner's searches (per task, not per traversal), timed apart
-PLANNER_METHODS = ("choose", "completion_s", "path", "base_from", "base_to", "base_leg", "base_times_from", "assign_batch")
+#: the coordinator's decision entry points (per task, not per traversal), timed apart
+DECISIONS = ("dispatch", "agv_idle", "_recheck", "plan", "has_detour", "reserve_charger", "agv_halted")
 
 
 def bare_simpy_event_s(events: int = 200_000) -> float:
@@ -67,48 +73,48 @@ def fleet_scenario(agvs: int, side: int, until_s: float, policy: str = "estimate
     }, source=f"<bench {agvs}>")
 
 
-class PlannerClock:
-    """Wall time spent inside the planner's searches during a run."""
+class DecisionClock:
+    """Wall time spent in the coordinator's decisions during a run (outermost calls only,
+    so a decision made inside another is not counted twice)."""
 
     def __init__(self):
         self.seconds = 0.0
-        self.calls = 0
+        self._depth = 0
         self._saved = {}
 
     def __enter__(self):
-        from agvfleet import planning
-
-        for name in PLANNER_METHODS:
-            original = getattr(planning.Planner, name)
+        for name in DECISIONS:
+            original = getattr(Coordinator, name)
             self._saved[name] = original
 
             def timed(*args, _original=original, **kwargs):
+                if self._depth:
+                    return _original(*args, **kwargs)
+                self._depth += 1
                 start = time.perf_counter()
                 try:
                     return _original(*args, **kwargs)
                 finally:
                     self.seconds += time.perf_counter() - start
-                    self.calls += 1
+                    self._depth -= 1
 
-            setattr(planning.Planner, name, timed)
+            setattr(Coordinator, name, timed)
         return self
 
     def __exit__(self, *exc):
-        from agvfleet import planning
-
         for name, original in self._saved.items():
-            setattr(planning.Planner, name, original)
+            setattr(Coordinator, name, original)
 
 
 def time_run(agvs: int) -> dict:
     side, until_s = SIZES[agvs]
     model = FleetModel(fleet_scenario(agvs, side, until_s))
-    with PlannerClock() as clock:
+    with DecisionClock() as clock:
         start = time.perf_counter()
         result = model.run(progress=False)
         wall = time.perf_counter() - start
-    return {"wall": wall, "planner": clock.seconds, "traversals": result.summary["traversals"],
-            "decisions": len(result.assignments)}
+    return {"wall": wall, "decisions": clock.seconds, "traversals": result.summary["traversals"],
+            "assignments": len(result.assignments)}
 
 
 def main(argv=None) -> list[dict]:
@@ -125,27 +131,28 @@ def main(argv=None) -> list[dict]:
             bare = bare_simpy_event_s()
             run = time_run(agvs)
             n = max(run["traversals"], 1)
-            samples.append({"bare": bare, "total": run["wall"] / n, "event": (run["wall"] - run["planner"]) / n,
-                            "planner_per_decision_ms": 1e3 * run["planner"] / max(run["decisions"], 1),
-                            "traversals": run["traversals"]})
+            total, event = run["wall"] / n, (run["wall"] - run["decisions"]) / n
+            samples.append({"bare": bare, "total": total, "event": event, "x_total": total / bare,
+                            "x_event": event / bare, "traversals": run["traversals"],
+                            "decision_ms": 1e3 * run["decisions"] / max(run["assignments"], 1)})
         med = {k: statistics.median(s[k] for s in samples) for k in samples[0]}
-        med.update(agvs=agvs, ratio_total=statistics.median(s["total"] / s["bare"] for s in samples),
-                   ratio_event=statistics.median(s["event"] / s["bare"] for s in samples))
+        med["agvs"] = agvs
         rows.append(med)
     bare, drive = bare_simpy_event_s(), physics_drive_s()
     print(f"physics drive() of one arc: {drive * 1e6:.2f} us = {drive / bare:.1f} x one bare simpy event "
           f"({bare * 1e6:.2f} us)")
-    base_event = rows[0]["event"]
-    print("per traversal: a full run's wall time / traversals; 'event path' leaves out the planner's")
-    print("searches (per task: assignment, re-checks, path planning), shown per assignment decision")
-    print("in the last column. Medians of", repeats, "repeats.")
-    print(f"{'AGVs':>6} {'nodes':>6} {'trav.':>7} {'bare us':>8} {'total us':>9} {'x bare':>7} "
-          f"{'event us':>9} {'x bare':>7} {'x 10-AGV':>9} {'plan ms/decision':>17}")
+    print("per traversal: a full run's wall time / traversals, and the event path (all but the")
+    print("coordinator's per-task decisions, whose time per assignment is the last column).")
+    print(f"Ratios to a bare simpy event taken per repeat; medians of {repeats} repeats.")
+    base = rows[0]
+    print(f"{'AGVs':>6} {'nodes':>6} {'trav.':>7} {'bare us':>8} {'total us':>9} {'x bare':>7} {'x 10-AGV':>9} "
+          f"{'event us':>9} {'x bare':>7} {'x 10-AGV':>9} {'decide ms/assign':>17}")
     for r in rows:
         side = SIZES[r["agvs"]][0]
         print(f"{r['agvs']:>6} {side * side:>6} {int(r['traversals']):>7} {r['bare'] * 1e6:>8.2f} "
-              f"{r['total'] * 1e6:>9.1f} {r['ratio_total']:>7.1f} {r['event'] * 1e6:>9.1f} "
-              f"{r['ratio_event']:>7.1f} {r['event'] / base_event:>9.2f} {r['planner_per_decision_ms']:>17.2f}")
+              f"{r['total'] * 1e6:>9.1f} {r['x_total']:>7.1f} {r['x_total'] / base['x_total']:>9.2f} "
+              f"{r['event'] * 1e6:>9.1f} {r['x_event']:>7.1f} {r['x_event'] / base['x_event']:>9.2f} "
+              f"{r['decision_ms']:>17.2f}")
     return rows
 
 

@@ -1,0 +1,41 @@
+"""Smoke tests of the benchmark scripts (`make bench`): they must keep running as the code moves."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_bench_sim_splits_a_run_into_decisions_and_event_path(monkeypatch):
+    bench = _load("bench_sim")
+    from agvfleet.agents import Coordinator
+
+    assert all(callable(getattr(Coordinator, name)) for name in bench.DECISIONS)
+    monkeypatch.setitem(bench.SIZES, 10, (6, 300.0))
+    run = bench.time_run(10)
+    assert run["traversals"] > 50 and run["assignments"] > 0
+    assert 0.0 < run["decisions"] < run["wall"]
+    # the clock restores the coordinator's methods
+    assert all(getattr(Coordinator, name).__qualname__.startswith("Coordinator.") for name in bench.DECISIONS)
+    assert bench.bare_simpy_event_s(1000) > 0.0 and bench.physics_drive_s(100) > 0.0
+
+
+@pytest.mark.parametrize("name", ["bench_estimators", "bench_planning", "run_all"])
+def test_other_benchmarks_import(name, monkeypatch):
+    if name == "run_all":  # running it is `make bench` itself: only check what it would run
+        text = (BENCH / "run_all.py").read_text()
+        assert all((BENCH / f).exists() for f in ("bench_estimators.py", "bench_planning.py", "bench_sim.py"))
+        assert "bench_sim.py" in text
+        return
+    assert hasattr(_load(name), "main")
