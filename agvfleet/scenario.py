@@ -629,7 +629,7 @@ def parse_scenario(data: object, source: str) -> Scenario:
     ...                     "fleet": [{"id": "A1", "at": "J1"}],
     ...                     "tasks": [{"id": "T1", "pickup": "P5", "dropoff": "P16", "agv": "A1"}]}, "tiny.yaml")
     >>> s.tasks(None)
-    [TaskSpec(id='T1', pickup='P5', dropoff='P16', release_s=0.0, agv='A1')]
+    [TaskSpec(id='T1', pickup='P5', dropoff='P16', release_s=0.0, agv='A1', load=0.5)]
     """
     if data is None:
         raise ScenarioError(source, "file", "the file is empty (expected a scenario mapping with name, floor, fleet, ...)")

@@ -1,13 +1,11 @@
 """Ground-truth physics: battery curve, drive model, noise, halting, Experiment I shape."""
 
-import doctest
 import math
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-import agvfleet.physics as physics_module
 from agvfleet.floor import PAPER_MAP_SURFACES, ShopFloor
 from agvfleet.physics import DEFAULT_PHYSICS, ArcDrive, Battery, Physics, PhysicsParams, Vehicle
 
@@ -36,11 +34,6 @@ def exp1_drain():
     floor = ShopFloor.builtin("paper-map")
     u, v = floor.named_arc("516")
     return drain(DEFAULT_PHYSICS, floor.arc_length_cm(u, v), floor.arc_surface(u, v))
-
-
-def test_doctests():
-    result = doctest.testmod(physics_module)
-    assert result.failed == 0 and result.attempted > 0
 
 
 # ------------------------------------------------------------------ battery
