@@ -28,6 +28,11 @@ from agvfleet.scenario import parse_scenario
 SIZES = {10: (10, 1800.0), 100: (32, 600.0), 1000: (100, 300.0)}
 #: the coordinator's decision entry points (per task, not per traversal), timed apart
 DECISIONS = ("dispatch", "agv_idle", "_recheck", "plan", "has_detour", "reserve_charger", "agv_halted")
+#: the work every traversal does whatever the traffic: drive the arc, estimate, hold/free
+#: nodes, record it (timed in a second run, so that its clock does not slow the first)
+PER_TRAVERSAL = (("agvfleet.physics", "Physics", "drive"), ("agvfleet.planning", "CostModel", "observe"),
+                 ("agvfleet.traffic", "Traffic", "acquire"), ("agvfleet.traffic", "Traffic", "release"),
+                 ("agvfleet.model", "FleetModel", "record_traversal"))
 
 
 def bare_simpy_event_s(events: int = 200_000) -> float:
@@ -74,18 +79,19 @@ def fleet_scenario(agvs: int, side: int, until_s: float, policy: str = "estimate
 
 
 class DecisionClock:
-    """Wall time spent in the coordinator's decisions during a run (outermost calls only,
-    so a decision made inside another is not counted twice)."""
+    """Wall time spent in the given methods during a run (outermost calls only, so a call
+    made inside another is not counted twice); by default the coordinator's decisions."""
 
-    def __init__(self):
+    def __init__(self, methods=None):
+        self.methods = methods if methods is not None else [(Coordinator, name) for name in DECISIONS]
         self.seconds = 0.0
         self._depth = 0
         self._saved = {}
 
     def __enter__(self):
-        for name in DECISIONS:
-            original = getattr(Coordinator, name)
-            self._saved[name] = original
+        for owner, name in self.methods:
+            original = getattr(owner, name)
+            self._saved[owner, name] = original
 
             def timed(*args, _original=original, **kwargs):
                 if self._depth:
@@ -98,12 +104,18 @@ class DecisionClock:
                     self.seconds += time.perf_counter() - start
                     self._depth -= 1
 
-            setattr(Coordinator, name, timed)
+            setattr(owner, name, timed)
         return self
 
     def __exit__(self, *exc):
-        for name, original in self._saved.items():
-            setattr(Coordinator, name, original)
+        for (owner, name), original in self._saved.items():
+            setattr(owner, name, original)
+
+
+def per_traversal_methods() -> list:
+    import importlib
+
+    return [(getattr(importlib.import_module(module), cls), name) for module, cls, name in PER_TRAVERSAL]
 
 
 def time_run(agvs: int) -> dict:
@@ -113,8 +125,12 @@ def time_run(agvs: int) -> dict:
         start = time.perf_counter()
         result = model.run(progress=False)
         wall = time.perf_counter() - start
+    # the same run again (same seed: the same events) with the per-traversal work timed
+    model = FleetModel(fleet_scenario(agvs, side, until_s))
+    with DecisionClock(per_traversal_methods()) as work:
+        model.run(progress=False)
     return {"wall": wall, "decisions": clock.seconds, "traversals": result.summary["traversals"],
-            "assignments": len(result.assignments)}
+            "assignments": len(result.assignments), "work": work.seconds}
 
 
 def main(argv=None) -> list[dict]:
@@ -132,8 +148,10 @@ def main(argv=None) -> list[dict]:
             run = time_run(agvs)
             n = max(run["traversals"], 1)
             total, event = run["wall"] / n, (run["wall"] - run["decisions"]) / n
+            work = run["work"] / n
             samples.append({"bare": bare, "total": total, "event": event, "x_total": total / bare,
-                            "x_event": event / bare, "traversals": run["traversals"],
+                            "x_event": event / bare, "work": work, "x_work": work / bare,
+                            "traversals": run["traversals"],
                             "decision_ms": 1e3 * run["decisions"] / max(run["assignments"], 1)})
         med = {k: statistics.median(s[k] for s in samples) for k in samples[0]}
         med["agvs"] = agvs
@@ -141,17 +159,21 @@ def main(argv=None) -> list[dict]:
     bare, drive = bare_simpy_event_s(), physics_drive_s()
     print(f"physics drive() of one arc: {drive * 1e6:.2f} us = {drive / bare:.1f} x one bare simpy event "
           f"({bare * 1e6:.2f} us)")
-    print("per traversal: a full run's wall time / traversals, and the event path (all but the")
-    print("coordinator's per-task decisions, whose time per assignment is the last column).")
+    print("per traversal: a full run's wall time / traversals; the event path (all but the")
+    print("coordinator's per-task decisions, whose time per assignment is the last column); and,")
+    print("within it, the work each traversal does (drive, estimate, reserve/free nodes, record;")
+    print("timed in a second run, its clock included); the rest is waits, deadlocks and simpy.")
     print(f"Ratios to a bare simpy event taken per repeat; medians of {repeats} repeats.")
     base = rows[0]
     print(f"{'AGVs':>6} {'nodes':>6} {'trav.':>7} {'bare us':>8} {'total us':>9} {'x bare':>7} {'x 10-AGV':>9} "
-          f"{'event us':>9} {'x bare':>7} {'x 10-AGV':>9} {'decide ms/assign':>17}")
+          f"{'event us':>9} {'x bare':>7} {'x 10-AGV':>9} {'work us':>8} {'x bare':>7} {'x 10-AGV':>9} "
+          f"{'decide ms/assign':>17}")
     for r in rows:
         side = SIZES[r["agvs"]][0]
         print(f"{r['agvs']:>6} {side * side:>6} {int(r['traversals']):>7} {r['bare'] * 1e6:>8.2f} "
               f"{r['total'] * 1e6:>9.1f} {r['x_total']:>7.1f} {r['x_total'] / base['x_total']:>9.2f} "
               f"{r['event'] * 1e6:>9.1f} {r['x_event']:>7.1f} {r['x_event'] / base['x_event']:>9.2f} "
+              f"{r['work'] * 1e6:>8.1f} {r['x_work']:>7.1f} {r['x_work'] / base['x_work']:>9.2f} "
               f"{r['decision_ms']:>17.2f}")
     return rows
 
