@@ -504,7 +504,6 @@ class Planner:
         self._in_arcs = perm  # arc positions by head: node b's in-arcs are perm[rptr[b]:rptr[b + 1]]
         # the last reversed base search (base_to): (node, limit_s, times), reused by choose()
         self._last_to: tuple[int, float, np.ndarray] | None = None
-        self._arc_at = {(t, h): k for k, (t, h) in enumerate(zip(tail.tolist(), head.tolist()))}
         self._tail, self._head = tail, head
         self._head_list = head.tolist()
         self._arc_keys = tail.astype(np.int64) * n + head  # ascending: arcs are sorted by (tail, head)
@@ -648,7 +647,7 @@ class Planner:
         costs, stopped at the upper bound, so it explores the ellipse around the route
         instead of the disk around ``i``. The cost is re-added along the path found.
         ``blocked``: node positions the path must not enter (their arcs are cut); the
-        stop then grows by 4x until ``j`` is inside it, so the answer stays exact.
+        stop then doubles until ``j`` is inside it, so the answer stays exact.
         ``mat``: the AGV's weighted graph (``_matrix``) if the caller already built it.
         """
         if i == j:
@@ -664,7 +663,6 @@ class Planner:
         if mat is None:
             mat = self._matrix(agv_id)
         w = mat.data
-        arc_at = self._arc_at
         reduced = self._scratch
         np.multiply(gain, rho, out=reduced)
         reduced += w
@@ -676,13 +674,13 @@ class Planner:
             cut = np.concatenate(out_arcs + in_arcs)
             reduced[cut] = math.inf  # scipy treats an inf weight as no arc
             # a detour around a few nodes costs a few of their arcs more than the straight route
-            limit += 4.0 * float(w[cut].max()) if cut.size else 0.0
+            limit += 2.5 * float(w[cut].max()) if cut.size else 0.0
         self._reduced.data = reduced
-        for _ in range(4):
+        for _ in range(6):
             dist, pred = dijkstra(self._reduced, directed=True, indices=i, limit=limit, return_predecessors=True)
             if math.isfinite(dist[j]) or not len(blocked):
                 break
-            limit *= 4.0
+            limit *= 2.0
         else:
             dist, pred = dijkstra(self._reduced, directed=True, indices=i, return_predecessors=True)
         if not math.isfinite(dist[j]):
@@ -691,9 +689,11 @@ class Planner:
             # cannot happen (the base path is inside the limit); stay exact anyway
             dist, pred = dijkstra(mat, directed=True, indices=i, return_predecessors=True)
         path = self._walk(pred, i, j)
+        hops = np.array(path, dtype=np.int64)
+        arcs = np.searchsorted(self._arc_keys, hops[:-1] * len(self.costs.nodes) + hops[1:])
         cost = 0.0
-        for a, b in zip(path, path[1:]):
-            cost += w[arc_at[(a, b)]]
+        for c in w[arcs].tolist():  # in order along the path
+            cost += c
         return cost, path
 
     def _potential_ratio(self, agv_id: str, j: int) -> float:
