@@ -518,6 +518,12 @@ class Planner:
         # geometry, for search radii: base seconds per cm of straight line (median arc)
         xy = np.array([floor.position(n) for n in costs.nodes], dtype=float).reshape(-1, 2)
         self._x, self._y = xy[:, 0].tolist(), xy[:, 1].tolist()
+        self._xy = xy
+        # base seconds per cm of straight line, at least, on every arc: along any path the base
+        # time is >= this x the straight-line distance between its ends (triangle inequality)
+        straight = np.hypot(*(xy[tail] - xy[head]).T) if len(tail) else np.empty(0)
+        moving = straight > 0.0
+        self._s_per_cm_min = float(np.min(costs.base_s[moving] / straight[moving])) if moving.any() else 0.0
         lengths = np.array([floor.graph.edges[a]["length"] for a in costs.arcs], dtype=float)
         self._s_per_cm = float(np.median(costs.base_s / lengths)) if len(lengths) else 1.0
         #: a base search first reaches this far (s) from a pickup; it widens as needed
@@ -658,6 +664,8 @@ class Planner:
         route, route_arcs = self._route(i, j)
         upper = self.costs.path_cost_s(agv_id, route_arcs)
         rho = max(self._potential_ratio(agv_id, j), 1e-12)
+        if not len(blocked) and upper > rho * to_j[i] + 1e-12 * (upper + 1.0):
+            rho = max(self._potential_ratio_within(agv_id, i, j, upper), rho)
         if upper <= rho * to_j[i] + 1e-12 * (upper + 1.0) and not (len(blocked) and set(blocked) & set(route)):
             return upper, route  # no path is cheaper than h(i): the base route is optimal
         if mat is None:
@@ -722,6 +730,35 @@ class Planner:
         if hit is None and len(self._rho_cache) >= LEG_CACHE:
             self._rho_cache.pop(next(iter(self._rho_cache)))
         self._rho_cache[key] = (version, rho)
+        return rho
+
+    def _potential_ratio_within(self, agv_id: str, i: int, j: int, upper_s: float) -> float:
+        """``_potential_ratio`` counting only the own-estimate arcs some i -> j path costing at
+        most ``upper_s`` could use.
+
+        A path through arc (a, b) costs at least rho_all x (base time i -> a) + w(a, b) +
+        rho_all x (base time b -> j), rho_all being the AGV's lowest believed/base ratio
+        (``lower_ratio``) and the base time i -> a at least ``_s_per_cm_min`` x the straight
+        line. An arc beyond ``upper_s`` that way is on no path the search may return: its
+        reduced cost is clamped at 0 (raising it changes no path within ``upper_s``), so
+        Dijkstra stays exact on the rest.
+        """
+        rho = self.costs.factor(agv_id)
+        own, believed = self.costs.own_arcs(agv_id)
+        if not len(own):
+            return rho
+        to_j, _, gain, _ = self._to_target(j)
+        toward = gain[own]
+        mask = toward < 0.0
+        if not mask.any():
+            return rho
+        arcs, cost, drop = own[mask], believed[mask], -toward[mask]
+        floor_ratio = self.costs.lower_ratio(agv_id)
+        straight = np.hypot(*(self._xy[self._tail[arcs]] - self._xy[i]).T)
+        through = floor_ratio * (self._s_per_cm_min * straight + to_j[self._head[arcs]]) + cost
+        usable = through <= upper_s * (1.0 + 1e-9) + 1e-9
+        if usable.any():
+            rho = min(rho, float((cost[usable] / drop[usable]).min()))
         return rho
 
     def _leg_lower(self, agv_id: str, i: int, j: int) -> float:

@@ -268,6 +268,40 @@ def test_base_route_answers_without_a_search_until_own_estimates_touch_it(monkey
     assert (u, v) not in set(zip(route2, route2[1:]))
 
 
+def test_a_fast_own_arc_far_off_the_route_does_not_force_a_search(monkeypatch):
+    """An own estimate faster than the factor predicts binds the potential only where some
+    path within the route's cost could use it: far away it is ignored (no search, still
+    exact); next to the route, as a shortcut, it is found."""
+    from agvfleet import planning
+
+    floor = ShopFloor.builtin("grid:12x12")
+    rng = np.random.default_rng(4)
+    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    planner = Planner(floor, costs)
+    for k in range(11):  # as fast as the characterisation on a far row: the factor settles near 1
+        u, v = f"J11_{k}", f"J11_{k + 1}"
+        for _ in range(3):
+            costs.observe("A", u, v, costs.arc_cost_s("A", u, v))
+    s, t = "J0_0", "J0_6"  # along one edge of the floor
+    planner._to_target(planner.node_index[t])
+    costs.observe("A", "J10_11", "J10_10", 0.3 * costs.arc_cost_s("A", "J10_11", "J10_10"))  # far, fast
+    i, j = planner.node_index[s], planner.node_index[t]
+    assert planner._potential_ratio("A", j) < costs.factor("A")  # it does bind the plain potential
+    calls = []
+    real = planning.dijkstra
+    monkeypatch.setattr(planning, "dijkstra", lambda *a, **k: calls.append(1) or real(*a, **k))
+    cost, route = planner.path("A", s, t)
+    assert calls == []
+    g = _nx_weights(costs, floor, "A")
+    assert cost == pytest.approx(nx.dijkstra_path_length(g, s, t, weight="w"), rel=1e-12)
+    # a fast arc one step off the route, leading toward the target: it might be a shortcut
+    costs.observe("A", "J1_2", "J1_3", 0.3 * costs.arc_cost_s("A", "J1_2", "J1_3"))
+    cost2, route2 = planner.path("A", s, t)
+    assert calls
+    g = _nx_weights(costs, floor, "A")
+    assert cost2 == pytest.approx(nx.dijkstra_path_length(g, s, t, weight="w"), rel=1e-12)
+
+
 def test_cached_legs_follow_every_change_of_belief():
     """Cached searches are never stale: after each report or reset the planner agrees with networkx."""
     floor = ShopFloor.builtin("grid:8x8")
