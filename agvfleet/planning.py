@@ -316,6 +316,11 @@ class CostModel:
                 return entry[1] * f_now / entry[2]
         return f_now * self._base_list[i]
 
+    def n_own_arcs(self, agv_id: str) -> int:
+        """How many arcs this AGV has its own estimate of."""
+        own = self._own_arrays.get(agv_id)
+        return own.n if own is not None else 0
+
     def own_arcs(self, agv_id: str) -> tuple[np.ndarray, np.ndarray]:
         """The arcs this AGV has its own estimate of: their positions (in ``arcs``; a read-only
         view) and believed costs now (s), as ``agv_weights`` has them."""
@@ -664,7 +669,9 @@ class Planner:
         route, route_arcs = self._route(i, j)
         upper = self.costs.path_cost_s(agv_id, route_arcs)
         rho = max(self._potential_ratio(agv_id, j), 1e-12)
-        if not len(blocked) and upper > rho * to_j[i] + 1e-12 * (upper + 1.0):
+        if not len(blocked) and upper > rho * to_j[i] + 1e-12 * (upper + 1.0) \
+                and 8 * self.costs.n_own_arcs(agv_id) <= len(self.costs.arcs):
+            # O(own arcs) to maybe save an A* that costs O(floor): worth it while they are few
             rho = max(self._potential_ratio_within(agv_id, i, j, upper), rho)
         if upper <= rho * to_j[i] + 1e-12 * (upper + 1.0) and not (len(blocked) and set(blocked) & set(route)):
             return upper, route  # no path is cheaper than h(i): the base route is optimal
@@ -720,16 +727,19 @@ class Planner:
         hit = self._rho_cache.get(key)
         if hit is not None and hit[0] == version:
             return hit[1]
-        rho = self.costs.factor(agv_id)
+        rho, binding = self.costs.factor(agv_id), None
         own, believed = self.costs.own_arcs(agv_id)
         if len(own):
             toward = self._to_target(j)[2][own]
             mask = toward < 0.0
             if mask.any():
-                rho = min(rho, float((believed[mask] / -toward[mask]).min()))
+                ratios = believed[mask] / -toward[mask]
+                k = int(ratios.argmin())
+                if ratios[k] < rho:
+                    rho, binding = float(ratios[k]), (int(own[mask][k]), float(believed[mask][k]))
         if hit is None and len(self._rho_cache) >= LEG_CACHE:
             self._rho_cache.pop(next(iter(self._rho_cache)))
-        self._rho_cache[key] = (version, rho)
+        self._rho_cache[key] = (version, rho, binding)
         return rho
 
     def _potential_ratio_within(self, agv_id: str, i: int, j: int, upper_s: float) -> float:
@@ -743,17 +753,24 @@ class Planner:
         reduced cost is clamped at 0 (raising it changes no path within ``upper_s``), so
         Dijkstra stays exact on the rest.
         """
+        plain = self._potential_ratio(agv_id, j)
+        binding = self._rho_cache[(agv_id, j)][2]
+        if binding is None:
+            return plain
+        to_j, _, gain, _ = self._to_target(j)
+        floor_ratio = self.costs.lower_ratio(agv_id)
+        arc, cost = binding  # the arc that sets the plain ratio: if a path may use it, so be it
+        a, b = int(self._tail[arc]), int(self._head[arc])
+        straight = math.hypot(self._x[a] - self._x[i], self._y[a] - self._y[i])
+        if floor_ratio * (self._s_per_cm_min * straight + to_j[b]) + cost <= upper_s * (1.0 + 1e-9) + 1e-9:
+            return plain
         rho = self.costs.factor(agv_id)
         own, believed = self.costs.own_arcs(agv_id)
-        if not len(own):
-            return rho
-        to_j, _, gain, _ = self._to_target(j)
         toward = gain[own]
         mask = toward < 0.0
         if not mask.any():
             return rho
         arcs, cost, drop = own[mask], believed[mask], -toward[mask]
-        floor_ratio = self.costs.lower_ratio(agv_id)
         straight = np.hypot(*(self._xy[self._tail[arcs]] - self._xy[i]).T)
         through = floor_ratio * (self._s_per_cm_min * straight + to_j[self._head[arcs]]) + cost
         usable = through <= upper_s * (1.0 + 1e-9) + 1e-9
