@@ -856,7 +856,7 @@ class Planner:
             tree = self._cached_tree(j)
             if tree is None:
                 return None
-            order = np.argsort(tree, kind="stable")
+            order = np.argsort(tree)  # the order among equal times does not matter to callers
             hit = (order, tree[order])
             while self._ranked and len(self._ranked) >= self._target_cap:
                 self._ranked.pop(next(iter(self._ranked)))
