@@ -754,7 +754,8 @@ class Planner:
         Dijkstra stays exact on the rest.
         """
         plain = self._potential_ratio(agv_id, j)
-        binding = self._rho_cache[(agv_id, j)][2]
+        hit = self._rho_cache.get((agv_id, j))  # None for the AGV-independent policies
+        binding = hit[2] if hit is not None else None
         if binding is None:
             return plain
         to_j, _, gain, _ = self._to_target(j)
