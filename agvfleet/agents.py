@@ -692,7 +692,7 @@ class Coordinator(mesa.Agent):
         order, times = ranked
         leg = task.leg_base_s
         f_min = self._idle_min_factor()
-        nodes, holder, mark, idle = self.planner.costs.nodes, self.model.traffic.holder, self._idle_mark, self.idle
+        mark = self._idle_mark
         factor = self.costs.factor
         best: list[float] = []  # the want lowest estimates so far, negated (a max-heap)
         found: list[tuple[float, AGV]] = []
@@ -703,12 +703,8 @@ class Coordinator(mesa.Agent):
             block = order[pos:pos + chunk]
             hits = np.flatnonzero(mark[block])
             for h in hits.tolist():
-                k = int(block[h])
-                agv = holder.get(nodes[k])
-                if agv is None or agv.node != nodes[k] or idle.get(agv.agv_id) is not agv:
-                    mark[k] = False  # nobody idle stands there now
-                    continue
-                if not self.available(agv):
+                agv = self._available_idle_at(int(block[h]))
+                if agv is None:
                     continue
                 estimate = factor(agv.agv_id) * (float(times[pos + h]) + leg)
                 found.append((estimate, agv))
@@ -723,26 +719,33 @@ class Coordinator(mesa.Agent):
         kth = -best[0] * (1.0 + 1e-9) + 1e-9  # with those within rounding of it: choose() breaks ties
         return [Candidate(a.agv_id, a.node) for e, a in found if e <= kth]
 
+    def _available_idle_at(self, k: int) -> AGV | None:
+        """The available idle AGV standing on node position ``k`` (marked), if any; the mark
+        is cleared when no idle AGV stands there any more."""
+        name = self.planner.costs.nodes[k]
+        agv = self.model.traffic.holder.get(name)
+        if agv is None or agv.node != name or self.idle.get(agv.agv_id) is not agv:
+            self._idle_mark[k] = False
+            return None
+        return agv if self.available(agv) else None
+
     def _candidates_within_radius(self, task: Task, want: int) -> list[Candidate]:
         """``_candidates_near`` without a cached tree: a reversed base search from the pickup
         that widens until the k-th best found beats what any AGV outside could reach."""
         leg = task.leg_base_s
         f_min = self._idle_min_factor()
         radius = self.planner.reach_s
-        nodes, holder, index = self.planner.costs.nodes, self.model.traffic.holder, self.planner.node_index
-        mark, idle = self._idle_mark, self.idle
+        index, mark = self.planner.node_index, self._idle_mark
         while math.isfinite(radius):
             reach = self.planner.base_to(task.pickup, limit_s=radius)
             reached = np.flatnonzero(np.isfinite(reach))
             marked = reached[mark[reached]]
-            if len(marked) >= len(idle):
+            if len(marked) >= len(self.idle):
                 break
             found = []
             for k in marked.tolist():
-                agv = holder.get(nodes[k])
-                if agv is None or agv.node != nodes[k] or idle.get(agv.agv_id) is not agv:
-                    mark[k] = False  # nobody idle stands there now
-                elif self.available(agv):
+                agv = self._available_idle_at(k)
+                if agv is not None:
                     found.append(agv)
             if len(found) >= want:
                 kth = heapq.nsmallest(want, (self.costs.factor(a.agv_id) * (reach[index[a.node]] + leg)

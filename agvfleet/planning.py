@@ -610,13 +610,17 @@ class Planner:
             gain[~np.isfinite(dist[self._head])] = math.inf
             nxt_arc = np.full(len(nxt), -1, dtype=np.int64)
             has = np.flatnonzero(nxt >= 0)
-            nxt_arc[has] = np.searchsorted(self._arc_keys, has * len(nxt) + nxt[has])
+            nxt_arc[has] = self._arc_positions(has, nxt[has])
             hit = (dist, nxt, gain, nxt_arc)
             while self._to_targets and len(self._to_targets) >= self._target_cap:
                 self._to_targets.pop(next(iter(self._to_targets)))
             if self._target_cap > 0:
                 self._to_targets[j] = hit
         return hit
+
+    def _arc_positions(self, tails: np.ndarray, heads: np.ndarray) -> np.ndarray:
+        """Positions (in ``arcs``) of the arcs tails[k] -> heads[k], which must exist."""
+        return np.searchsorted(self._arc_keys, tails * len(self.costs.nodes) + heads)
 
     def _route(self, i: int, j: int) -> tuple[list[int], np.ndarray]:
         """The base tree's route i -> j (j reachable): its node positions and arc positions (cached)."""
@@ -705,7 +709,7 @@ class Planner:
             dist, pred = dijkstra(mat, directed=True, indices=i, return_predecessors=True)
         path = self._walk(pred, i, j)
         hops = np.array(path, dtype=np.int64)
-        arcs = np.searchsorted(self._arc_keys, hops[:-1] * len(self.costs.nodes) + hops[1:])
+        arcs = self._arc_positions(hops[:-1], hops[1:])
         cost = 0.0
         for c in w[arcs].tolist():  # in order along the path
             cost += c
@@ -883,7 +887,7 @@ class Planner:
                 out.append(float(hit[0][i]))
             else:
                 if reach is None:
-                    reach = dijkstra(self._fwd, directed=True, indices=i)
+                    reach = self.base_from(src)
                 out.append(float(reach[j]))
         return out
 
@@ -898,10 +902,7 @@ class Planner:
         ``ready_in_s + time(node -> pickup) + load_s + time(pickup -> dropoff) + unload_s``
         on the AGV's own believed arc costs; inf when it cannot reach the pickup or dropoff.
         """
-        a = self._node("node", node)
-        p, d = self._node("pickup", pickup), self._node("dropoff", dropoff)
-        extra = _check_time("ready_in_s", ready_in_s) + _check_time("load_s", load_s) \
-            + _check_time("unload_s", unload_s)
+        a, p, d, extra = self._task_legs(node, pickup, dropoff, ready_in_s, load_s, unload_s)
         factor = self.costs._factor.get(agv_id, 1.0)
         hint = (factor * self._crow_s(a, p), factor * self._leg_base(p, d))
         return extra + self._exact(agv_id, a, p, d, hint)
@@ -914,11 +915,17 @@ class Planner:
         Often equal to it (the base route is usually the AGV's cheapest); a re-check uses
         it to rule a switch out before paying for the exact time.
         """
+        a, p, d, extra = self._task_legs(node, pickup, dropoff, ready_in_s, load_s, unload_s)
+        return extra + (0.0 + self._leg_upper(agv_id, a, p) + self._leg_upper(agv_id, p, d))
+
+    def _task_legs(self, node: str, pickup: str, dropoff: str, ready_in_s: float, load_s: float,
+                   unload_s: float) -> tuple[int, int, int, float]:
+        """The node positions of a completion query and its time off the floor (checked)."""
         a = self._node("node", node)
         p, d = self._node("pickup", pickup), self._node("dropoff", dropoff)
         extra = _check_time("ready_in_s", ready_in_s) + _check_time("load_s", load_s) \
             + _check_time("unload_s", unload_s)
-        return extra + (0.0 + self._leg_upper(agv_id, a, p) + self._leg_upper(agv_id, p, d))
+        return a, p, d, extra
 
     def _leg_upper(self, agv_id: str, i: int, j: int) -> float:
         """This AGV's believed cost of the base route i -> j (the exact leg if cached), s."""

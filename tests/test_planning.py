@@ -240,11 +240,23 @@ def test_avoiding_paths_are_exact(layout):
     assert checked >= 20
 
 
+def _count_dijkstra(monkeypatch) -> list:
+    """Every scipy Dijkstra call the planner makes from now on appends to the returned list."""
+    from agvfleet import planning
+
+    calls = []
+    real = planning.dijkstra
+    monkeypatch.setattr(planning, "dijkstra", lambda *a, **k: calls.append(1) or real(*a, **k))
+    return calls
+
+
+def _nx_cost(costs: CostModel, floor: ShopFloor, agv: str, s: str, t: str) -> float:
+    return nx.dijkstra_path_length(_nx_weights(costs, floor, agv), s, t, weight="w")
+
+
 def test_base_route_answers_without_a_search_until_own_estimates_touch_it(monkeypatch):
     """While an AGV's own estimates leave its base route alone, the route is provably optimal
     and no search runs; a slow own estimate on the route makes it search, and detour, exactly."""
-    from agvfleet import planning
-
     floor = ShopFloor.builtin("grid:10x10")
     rng = np.random.default_rng(2)
     costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
@@ -252,19 +264,15 @@ def test_base_route_answers_without_a_search_until_own_estimates_touch_it(monkey
     s, t = "J0_0", "J9_9"
     costs.observe("A", "J9_0", "J9_1", 5.0)  # an own estimate far from the route
     planner._to_target(planner.node_index[t])
-    calls = []
-    real = planning.dijkstra
-    monkeypatch.setattr(planning, "dijkstra", lambda *a, **k: calls.append(1) or real(*a, **k))
+    calls = _count_dijkstra(monkeypatch)
     cost, route = planner.path("A", s, t)
     assert calls == []
-    g = _nx_weights(costs, floor, "A")
-    assert cost == pytest.approx(nx.dijkstra_path_length(g, s, t, weight="w"), rel=1e-12)
+    assert cost == pytest.approx(_nx_cost(costs, floor, "A", s, t), rel=1e-12)
     u, v = route[3], route[4]
     costs.observe("A", u, v, 50.0 * costs.arc_cost_s("A", u, v))  # very slow on the route now
     cost2, route2 = planner.path("A", s, t)
     assert calls  # it had to search
-    g = _nx_weights(costs, floor, "A")
-    assert cost2 == pytest.approx(nx.dijkstra_path_length(g, s, t, weight="w"), rel=1e-12)
+    assert cost2 == pytest.approx(_nx_cost(costs, floor, "A", s, t), rel=1e-12)
     assert (u, v) not in set(zip(route2, route2[1:]))
 
 
@@ -272,8 +280,6 @@ def test_a_fast_own_arc_far_off_the_route_does_not_force_a_search(monkeypatch):
     """An own estimate faster than the factor predicts binds the potential only where some
     path within the route's cost could use it: far away it is ignored (no search, still
     exact); next to the route, as a shortcut, it is found."""
-    from agvfleet import planning
-
     floor = ShopFloor.builtin("grid:12x12")
     rng = np.random.default_rng(4)
     costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
@@ -285,21 +291,16 @@ def test_a_fast_own_arc_far_off_the_route_does_not_force_a_search(monkeypatch):
     s, t = "J0_0", "J0_6"  # along one edge of the floor
     planner._to_target(planner.node_index[t])
     costs.observe("A", "J10_11", "J10_10", 0.3 * costs.arc_cost_s("A", "J10_11", "J10_10"))  # far, fast
-    i, j = planner.node_index[s], planner.node_index[t]
-    assert planner._potential_ratio("A", j) < costs.factor("A")  # it does bind the plain potential
-    calls = []
-    real = planning.dijkstra
-    monkeypatch.setattr(planning, "dijkstra", lambda *a, **k: calls.append(1) or real(*a, **k))
-    cost, route = planner.path("A", s, t)
+    assert planner._potential_ratio("A", planner.node_index[t]) < costs.factor("A")  # it binds the plain one
+    calls = _count_dijkstra(monkeypatch)
+    cost, _ = planner.path("A", s, t)
     assert calls == []
-    g = _nx_weights(costs, floor, "A")
-    assert cost == pytest.approx(nx.dijkstra_path_length(g, s, t, weight="w"), rel=1e-12)
+    assert cost == pytest.approx(_nx_cost(costs, floor, "A", s, t), rel=1e-12)
     # a fast arc one step off the route, leading toward the target: it might be a shortcut
     costs.observe("A", "J1_2", "J1_3", 0.3 * costs.arc_cost_s("A", "J1_2", "J1_3"))
-    cost2, route2 = planner.path("A", s, t)
+    cost2, _ = planner.path("A", s, t)
     assert calls
-    g = _nx_weights(costs, floor, "A")
-    assert cost2 == pytest.approx(nx.dijkstra_path_length(g, s, t, weight="w"), rel=1e-12)
+    assert cost2 == pytest.approx(_nx_cost(costs, floor, "A", s, t), rel=1e-12)
 
 
 def test_cached_legs_follow_every_change_of_belief():
