@@ -17,6 +17,7 @@ simpy; the agents belong to Mesa (the model's ``agents`` and DataCollector).
 
 from __future__ import annotations
 
+import bisect
 import heapq
 import math
 from dataclasses import dataclass
@@ -499,7 +500,8 @@ class Coordinator(mesa.Agent):
         self.costs = CostModel(model.floor, config.policy, config.estimator, dict(config.estimator_params),
                                characterisation)
         self.planner = Planner(model.floor, self.costs)
-        self.pending: list[Task] = []
+        self.pending: list[Task] = []  # released, not yet assigned, in release order
+        self._pinned_pending = 0  # how many of them are pinned to an AGV
         self.idle: dict[str, AGV] = {}
         self.unloaded: dict[str, Task] = {}  # assigned, not yet loaded (re-assignable)
         # the same by pickup node, and a lazy max-heap of their believed completion instants:
@@ -548,7 +550,7 @@ class Coordinator(mesa.Agent):
     # -------------------------------------------------------------- tasks
     def release(self, task: Task, dispatch: bool = True) -> None:
         self.model.ports[task.pickup].release(task)
-        self.pending.append(task)
+        self._add_pending(task)
         if dispatch:
             self.dispatch()
 
@@ -556,14 +558,19 @@ class Coordinator(mesa.Agent):
         return agv.state == IDLE and agv.task is None and not (self.has_chargers and self.needs_charge(agv))
 
     def dispatch(self) -> None:
-        """Assign pending tasks to idle AGVs (pinned ones to their AGV)."""
+        """Assign pending tasks to idle AGVs (pinned ones to their AGV), oldest first.
+
+        Costs what it assigns, not the backlog: pinned tasks are looked at only while
+        some are pending, and the unpinned ones stop at the first that finds no idle AGV.
+        """
         if not self.pending:
             return
         now = self.model.env.now
-        still = []
-        unpinned = []
-        for task in self.pending:
-            if task.pinned_agv is not None:
+        gone: set[Task] = set()  # assigned here (failed ones leave ``pending`` by ``withdraw``)
+        if self._pinned_pending:
+            for task in list(self.pending):  # a copy: a failed task leaves the list
+                if task.pinned_agv is None:
+                    continue
                 agv = self.model.agvs[task.pinned_agv]
                 if agv.state == HALTED:
                     self.model.fail_task(task, f"pinned AGV {agv.agv_id} halted")
@@ -571,42 +578,60 @@ class Coordinator(mesa.Agent):
                     cost = self.planner.completion_s(agv.agv_id, agv.node, task.pickup, task.dropoff, 0.0,
                                                      self.config.load_s, self.config.unload_s)
                     self._assign(task, agv, Decision(agv.agv_id, cost, None, None), "assign", None)
-                else:
-                    still.append(task)
+                    gone.add(task)
+        if self.idle and len(self.pending) > len(gone):  # an unpinned task needs an idle AGV
+            if self.config.batch:
+                gone |= self._dispatch_batch([t for t in self.pending if t.pinned_agv is None])
             else:
-                unpinned.append(task)
-        if unpinned and self.config.batch:
-            candidates = self._all_available()
-            if candidates:
-                pairs = self.planner.assign_batch([(t.task_id, t.pickup, t.dropoff) for t in unpinned], candidates,
-                                                  self.config.load_s, self.config.unload_s)
-                by_id = {t.task_id: t for t in unpinned}
-                for task_id, decision in pairs:
-                    task = by_id[task_id]
-                    if decision.agv_id is None:
-                        still.append(task)
-                    else:
-                        self._assign(task, self.model.agvs[decision.agv_id], decision, "assign", None)
-            else:
-                still.extend(unpinned)
-        elif unpinned:
-            for i, task in enumerate(unpinned):
-                candidates = self._candidates_near(task)
-                if not candidates:  # no idle AGV is available: the rest waits too
-                    still.extend(unpinned[i:])
-                    break
-                decision = self.planner.choose(task.pickup, task.dropoff, candidates,
-                                               self.config.load_s, self.config.unload_s)
-                if decision.agv_id is None:  # no idle AGV can reach this pickup (yet)
-                    still.append(task)
-                    continue
-                self._assign(task, self.model.agvs[decision.agv_id], decision, "assign", None)
-        else:
-            still.extend(unpinned)
-        keep = set(still)
-        self.pending = [t for t in self.pending if t in keep]
+                for task in self.pending:
+                    if task.pinned_agv is not None:
+                        continue
+                    candidates = self._candidates_near(task)
+                    if not candidates:  # no idle AGV is available: the rest waits too
+                        break
+                    decision = self.planner.choose(task.pickup, task.dropoff, candidates,
+                                                   self.config.load_s, self.config.unload_s)
+                    if decision.agv_id is None:  # no idle AGV can reach this pickup (yet)
+                        continue
+                    self._assign(task, self.model.agvs[decision.agv_id], decision, "assign", None)
+                    gone.add(task)
+        if gone:
+            self.pending = [t for t in self.pending if t not in gone]
+            self._pinned_pending -= sum(1 for t in gone if t.pinned_agv is not None)
         if self.pending:
             self.model.check_starvation(now)
+
+    def _dispatch_batch(self, unpinned: list[Task]) -> set[Task]:
+        """Assign ``unpinned`` jointly over the available idle AGVs; returns those assigned."""
+        candidates = self._all_available()
+        if not unpinned or not candidates:
+            return set()
+        pairs = self.planner.assign_batch([(t.task_id, t.pickup, t.dropoff) for t in unpinned], candidates,
+                                          self.config.load_s, self.config.unload_s)
+        by_id = {t.task_id: t for t in unpinned}
+        assigned = set()
+        for task_id, decision in pairs:
+            if decision.agv_id is not None:
+                task = by_id[task_id]
+                self._assign(task, self.model.agvs[decision.agv_id], decision, "assign", None)
+                assigned.add(task)
+        return assigned
+
+    def _add_pending(self, task: Task) -> None:
+        """Queue a released or returned task, kept in release order."""
+        if self.pending and (self.pending[-1].release_s, self.pending[-1].task_id) > (task.release_s, task.task_id):
+            bisect.insort(self.pending, task, key=lambda t: (t.release_s, t.task_id))
+        else:
+            self.pending.append(task)
+        if task.pinned_agv is not None:
+            self._pinned_pending += 1
+
+    def withdraw(self, task: Task) -> None:
+        """Take a task out of the queue (it failed while pending); no-op if not queued."""
+        if task in self.pending:
+            self.pending.remove(task)
+            if task.pinned_agv is not None:
+                self._pinned_pending -= 1
 
     def _assign(self, task: Task, agv: AGV, decision: Decision, kind: str, previous: AGV | None) -> None:
         now = self.model.env.now
@@ -868,8 +893,7 @@ class Coordinator(mesa.Agent):
             task.pickup_s = None
             self.model.record_event("task_returned", agv, task.pickup, task.task_id)
             self.model.ports[task.pickup].release(task)
-            self.pending.append(task)
-            self.pending.sort(key=lambda t: (t.release_s, t.task_id))
+            self._add_pending(task)
         if agv.charger is not None:
             self.release_charger(agv, agv.charger)
         self.dispatch()

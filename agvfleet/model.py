@@ -209,8 +209,7 @@ class FleetModel(mesa.Model):
             return
         task.status = "failed"
         task.reason = reason
-        if task in self.coordinator.pending:
-            self.coordinator.pending.remove(task)
+        self.coordinator.withdraw(task)
         self.ports[task.pickup].withdraw(task)
         self.record_event("task_failed", None, task.pickup, f"{task.task_id}: {reason}")
         self.task_ended(task)

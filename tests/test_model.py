@@ -183,6 +183,35 @@ def test_battery_death_hands_the_task_to_another_agv():
     assert_invariants(model, result)
 
 
+def test_every_task_pinned_to_a_halted_agv_fails_at_once():
+    # T1 comes back from the halted AGV1; T2 waits for AGV1 behind it in the queue. Both fail
+    # when AGV1 halts (a task failing while the queue was walked once hid the next one, which
+    # then waited for the horizon); T3 is still served by AGV2.
+    scenario = parse_scenario({
+        "name": "pinned-halt", "seed": 5,
+        "floor": {"nodes": [{"id": f"N{i}", "x": 40 * i, "y": 0, "kind": "port" if i in (0, 9) else "junction"}
+                            for i in range(10)] + [{"id": "D", "x": 0, "y": 40, "kind": "junction"}],
+                  "arcs": [{"from": f"N{i}", "to": f"N{i+1}"} for i in range(9)] + [{"from": "N0", "to": "D"}]},
+        "fleet": [{"id": "AGV1", "at": "N0", "soc": 0.0015}, {"id": "AGV2", "at": "D", "soc": 1.0}],
+        "tasks": [{"id": "T1", "pickup": "N0", "dropoff": "N9", "release": 0, "agv": "AGV1"},
+                  {"id": "T2", "pickup": "N0", "dropoff": "N9", "release": 1, "agv": "AGV1"},
+                  {"id": "T3", "pickup": "N0", "dropoff": "N9", "release": 2}],
+        "coordinator": {"policy": "euclidean"},
+    }, source="<pinned-halt>")
+    model = FleetModel(scenario)
+    result = model.run(progress=False)
+    tasks = result.tasks.set_index("task_id")
+    halt_s = float(result.events[result.events.kind == "halt"].time_s.iloc[0])
+    for task_id in ("T1", "T2"):
+        assert tasks.loc[task_id, "status"] == "failed"
+        assert tasks.loc[task_id, "reason"] == "pinned AGV AGV1 halted"
+    failed = result.events[result.events.kind == "task_failed"]
+    assert (failed.time_s == halt_s).all() and len(failed) == 2
+    assert tasks.loc["T3", "status"] == "completed" and tasks.loc["T3", "agv_id"] == "AGV2"
+    assert not model.coordinator.pending
+    assert_invariants(model, result)
+
+
 def test_a_low_agv_drives_to_the_charger_and_charges():
     result = FleetModel(load_builtin("charging")).run(progress=False)
     kinds = set(result.events.kind)
