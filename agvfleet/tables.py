@@ -3,7 +3,10 @@
 Table I (``arc, euclidean_cm, euclidean_s, static_s, soc_90_s .. soc_50_s``) holds,
 per arc, its Euclidean length (cm), the Euclidean heuristic time (s), the realistic
 static cost measured at full battery (s) and the estimated cost when the battery
-gauge reads 90, 80, 70, 60 and 50 % (s).
+gauge reads 90, 80, 70, 60 and 50 % (s). Any other battery levels work the same way:
+a table may carry one or more ``soc_<level>_s`` columns (level in %, 0 < level <= 100,
+e.g. ``soc_95_s`` or ``soc_42.5_s``), and its Table II then has ``soc_<level>_pct``
+for each, in the same order.
 
 Table II holds the percentage difference of each real cost from *that arc's*
 heuristic cost::
@@ -42,8 +45,11 @@ COST_COLUMNS = ("static_s",) + SOC_COLUMNS
 TABLE1_COLUMNS = ("arc", "euclidean_cm", "euclidean_s") + COST_COLUMNS
 TABLE1_NUMERIC = TABLE1_COLUMNS[1:]
 TABLE2_COLUMNS = ("arc", "static_vs_heuristic_pct") + tuple(f"soc_{level}_pct" for level in BATTERY_LEVELS_PCT)
-#: Which Table I column each Table II column is computed from.
+#: Which Table I column each Table II column is computed from (the paper's levels).
 TABLE2_FROM = dict(zip(TABLE2_COLUMNS[1:], COST_COLUMNS))
+#: The fixed head of every Table I / Table II; battery-level columns follow.
+TABLE1_HEAD = TABLE1_COLUMNS[:4]
+TABLE2_HEAD = TABLE2_COLUMNS[:2]
 
 # The paper's Tables I and II as printed (Das & Ribas-Xirgo, ETFA 2016), kept in the
 # package so a fresh clone can recompute Table II without the shared data folder.
@@ -98,6 +104,53 @@ def _read_csv_text(path: str | Path | io.StringIO, source: str) -> pd.DataFrame:
     return frame
 
 
+def _level_columns(frame: pd.DataFrame, source: str, head: tuple[str, ...], suffix: str) -> tuple[str, ...]:
+    """``head`` plus the frame's ``soc_<level><suffix>`` columns, in the frame's order.
+
+    Raises :class:`TableError` for a missing head column, a ``soc_..`` column whose level
+    is not a number in (0, 100], two columns for one level, or no level column at all.
+    """
+    missing = [c for c in head if c not in frame.columns]
+    if missing:
+        raise TableError(source, "header", f"missing column {missing[0]!r} (expected {', '.join(head)}, "
+                                           f"then soc_<level>{suffix} columns, e.g. soc_90{suffix})")
+    levels: dict[float, str] = {}
+    for column in frame.columns:
+        if not (column.startswith("soc_") and column.endswith(suffix)) or column in head:
+            continue
+        text = column[len("soc_"):-len(suffix)]
+        try:
+            level = float(text)
+        except ValueError:
+            level = math.nan
+        if not (0.0 < level <= 100.0) or text.strip() != text:
+            raise TableError(source, f"header, column {column}",
+                             f"battery level {text!r} must be a number of percent in (0, 100]")
+        if level in levels:
+            raise TableError(source, f"header, column {column}", f"the same battery level as {levels[level]!r}")
+        levels[level] = column
+    if not levels:
+        raise TableError(source, "header", f"no battery-level column (soc_<level>{suffix}, e.g. soc_90{suffix})")
+    return head + tuple(levels.values())
+
+
+def table1_columns(frame: pd.DataFrame, source: str = "table1") -> tuple[str, ...]:
+    """The Table I columns of ``frame``: ``arc, euclidean_cm, euclidean_s, static_s`` and its
+    ``soc_<level>_s`` columns in their order (see :func:`_level_columns` for the errors).
+
+    >>> table1_columns(pd.DataFrame(columns=["arc", "euclidean_cm", "euclidean_s", "static_s",
+    ...                                      "soc_95_s", "soc_40_s", "note"]))[4:]
+    ('soc_95_s', 'soc_40_s')
+    """
+    return _level_columns(frame, source, TABLE1_HEAD, "_s")
+
+
+def table2_columns(frame: pd.DataFrame, source: str = "table2") -> tuple[str, ...]:
+    """The Table II columns of ``frame``: ``arc, static_vs_heuristic_pct`` and its
+    ``soc_<level>_pct`` columns in their order."""
+    return _level_columns(frame, source, TABLE2_HEAD, "_pct")
+
+
 def _cell(row: int, arc: str, column: str) -> str:
     return f"row {row} (arc {arc}), column {column}" if arc else f"row {row}, column {column}"
 
@@ -145,11 +198,12 @@ def _check(frame: pd.DataFrame, source: str, columns: tuple[str, ...], positive:
 def validate_table1(frame: pd.DataFrame, source: str = "table1") -> pd.DataFrame:
     """Check a Table I frame; return ``arc`` (str) and the numeric columns as floats.
 
-    Raises :class:`TableError` naming the cell for a missing column, an empty table,
-    an empty or duplicate arc, a non-numeric, NaN or infinite cell, and a zero or
-    negative length, heuristic cost or cost. Extra columns are dropped.
+    The columns are those of :func:`table1_columns` (the paper's five battery levels, or
+    any others). Raises :class:`TableError` naming the cell for a missing column, an
+    empty table, an empty or duplicate arc, a non-numeric, NaN or infinite cell, and a
+    zero or negative length, heuristic cost or cost. Extra columns are dropped.
     """
-    return _check(frame, source, TABLE1_COLUMNS, positive=True)
+    return _check(frame, source, table1_columns(frame, source), positive=True)
 
 
 def read_table1(path: str | Path) -> pd.DataFrame:
@@ -166,7 +220,8 @@ def read_table1(path: str | Path) -> pd.DataFrame:
 
 def read_table2(path: str | Path) -> pd.DataFrame:
     """Read and validate a Table II csv (percentages may be zero or negative)."""
-    return _check(_read_csv_text(path, str(path)), str(path), TABLE2_COLUMNS, positive=False)
+    frame = _read_csv_text(path, str(path))
+    return _check(frame, str(path), table2_columns(frame, str(path)), positive=False)
 
 
 def paper_table1() -> pd.DataFrame:
@@ -185,7 +240,8 @@ def table2(table1: pd.DataFrame) -> pd.DataFrame:
     """Table II: percent difference of each real cost from that arc's heuristic cost.
 
     ``pct = (cost - euclidean_s) / euclidean_s * 100`` with ``euclidean_s`` of the same
-    row. Values are not rounded (display rounding is :func:`write_table`'s job).
+    row, for ``static_s`` and each ``soc_<level>_s`` column (-> ``soc_<level>_pct``, same
+    order). Values are not rounded (display rounding is :func:`write_table`'s job).
 
     >>> t1 = pd.DataFrame({"arc": ["a", "b"], "euclidean_cm": [10, 20], "euclidean_s": [1.0, 2.0],
     ...                    "static_s": [1.1, 2.1], "soc_90_s": [1.2, 2.2], "soc_80_s": [1.3, 2.3],
@@ -195,7 +251,8 @@ def table2(table1: pd.DataFrame) -> pd.DataFrame:
     """
     t1 = validate_table1(table1)
     out = pd.DataFrame({"arc": t1["arc"]})
-    for column, source_column in TABLE2_FROM.items():
+    for source_column in t1.columns[3:]:
+        column = "static_vs_heuristic_pct" if source_column == "static_s" else source_column[:-len("_s")] + "_pct"
         out[column] = (t1[source_column] - t1["euclidean_s"]) / t1["euclidean_s"] * 100.0
     return out
 
@@ -231,7 +288,7 @@ def compare_printed_table2(computed: pd.DataFrame, printed: pd.DataFrame, tol_pc
     computed : DataFrame
         Table II computed by :func:`table2` from the printed Table I.
     printed : DataFrame
-        The printed Table II (same arcs; columns as :data:`TABLE2_COLUMNS`).
+        The printed Table II (its arcs among the computed ones; the same columns).
     tol_pct : float
         Tolerance in percentage points. The paper prints most values truncated to whole
         percent (26.7 -> "26"), an error below 1 point, so 1.0 flags only real slips.
@@ -251,19 +308,27 @@ def compare_printed_table2(computed: pd.DataFrame, printed: pd.DataFrame, tol_pc
     """
     if tol_pct < 0 or not math.isfinite(tol_pct):
         raise ValueError(f"tol_pct must be a finite number >= 0, got {tol_pct!r}")
-    comp = _check(computed, "computed Table II", TABLE2_COLUMNS, positive=False)
-    prin = _check(printed, "printed Table II", TABLE2_COLUMNS, positive=False)
+    columns = table2_columns(computed, "computed Table II")
+    printed_columns = table2_columns(printed, "printed Table II")
+    for column in columns + printed_columns:
+        if column not in columns or column not in printed_columns:
+            where, other = ("computed", "printed") if column in columns else ("printed", "computed")
+            raise TableError(f"{other} Table II", "header",
+                             f"no column {column!r}, which the {where} Table II has")
+    comp = _check(computed, "computed Table II", columns, positive=False)
+    prin = _check(printed, "printed Table II", columns, positive=False)
     comp_by_arc = comp.set_index("arc")
     rows = []
-    for i, record in enumerate(prin.itertuples(index=False), start=1):
-        if record.arc not in comp_by_arc.index:
-            raise TableError("printed Table II", _cell(i, record.arc, "arc"),
+    for i, record in enumerate(prin.to_dict("records"), start=1):  # level names need not be identifiers
+        arc = record["arc"]
+        if arc not in comp_by_arc.index:
+            raise TableError("printed Table II", _cell(i, arc, "arc"),
                              f"arc not in the computed table (arcs: {', '.join(comp_by_arc.index)})")
-        for column in TABLE2_COLUMNS[1:]:
-            p = float(getattr(record, column))
-            c = float(comp_by_arc.at[record.arc, column])
+        for column in columns[1:]:
+            p = float(record[column])
+            c = float(comp_by_arc.at[arc, column])
             diff = p - c
-            rows.append({"arc": record.arc, "column": column, "printed_pct": p, "computed_pct": c,
+            rows.append({"arc": arc, "column": column, "printed_pct": p, "computed_pct": c,
                          "difference_pct": diff, "rounding": _rounding_kind(c, p),
                          "slip": abs(diff) > tol_pct})
     result = pd.DataFrame(rows, columns=["arc", "column", "printed_pct", "computed_pct",

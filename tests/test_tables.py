@@ -60,8 +60,15 @@ def test_read_table1_keeps_arc_as_string_and_ignores_extra_columns(tmp_path):
 
 
 @pytest.mark.parametrize("text, cell, words", [
-    ("arc,euclidean_cm,euclidean_s,static_s,soc_90_s,soc_80_s,soc_60_s,soc_50_s\n516,30,1.5,1.7,1.7,1.9,2.5,2.8\n",
-     "header", "soc_70_s"),
+    ("arc,euclidean_cm,euclidean_s,soc_90_s,soc_80_s\n516,30,1.5,1.7,1.9\n", "header", "static_s"),
+    ("arc,euclidean_cm,euclidean_s,static_s\n516,30,1.5,1.7\n", "header", "no battery-level column"),
+    ("arc,euclidean_cm,euclidean_s,static_s,soc_90_s,soc_abc_s\n516,30,1.5,1.7,1.7,1.9\n",
+     "header, column soc_abc_s", "(0, 100]"),
+    ("arc,euclidean_cm,euclidean_s,static_s,soc_0_s\n516,30,1.5,1.7,1.7\n", "header, column soc_0_s", "(0, 100]"),
+    ("arc,euclidean_cm,euclidean_s,static_s,soc_150_s\n516,30,1.5,1.7,1.7\n", "header, column soc_150_s",
+     "(0, 100]"),
+    ("arc,euclidean_cm,euclidean_s,static_s,soc_90_s,soc_90.0_s\n516,30,1.5,1.7,1.7,1.9\n",
+     "header, column soc_90.0_s", "same battery level as 'soc_90_s'"),
     (HEADER + "\n516,30,1.5,1.7,1.7,1.9,2.3,2.5,2.8\n245,17,1.2,1.3,1.5,1.5,abc,1.97,2.0\n",
      "row 2 (arc 245), column soc_70_s", "not a number"),
     (HEADER + "\n516,30,0,1.7,1.7,1.9,2.3,2.5,2.8\n", "row 1 (arc 516), column euclidean_s", "positive"),
@@ -84,6 +91,41 @@ def test_bad_input_names_the_cell(tmp_path, text, cell, words):
     assert words in err.message
     assert str(err) == f"{p}: {cell}: {err.message}"
     assert "\n" not in str(err)
+
+
+def test_any_battery_levels_give_their_own_table2_columns(tmp_path, capsys):
+    # levels the paper did not print, one of them fractional, in the file's own order
+    p = _write(tmp_path, "arc,euclidean_cm,euclidean_s,static_s,soc_95_s,soc_42.5_s,soc_100_s,note\n"
+                         "a,40,2.0,2.2,2.5,3.0,2.1,x\nb,100,4.0,4.2,5.0,6.0,4.0,y\n")
+    t1 = read_table1(p)
+    assert list(t1.columns) == ["arc", "euclidean_cm", "euclidean_s", "static_s", "soc_95_s", "soc_42.5_s",
+                                "soc_100_s"]
+    t2 = table2(t1)
+    assert list(t2.columns) == ["arc", "static_vs_heuristic_pct", "soc_95_pct", "soc_42.5_pct", "soc_100_pct"]
+    assert t2["soc_95_pct"].tolist() == [pytest.approx(25.0), pytest.approx(25.0)]
+    assert t2["soc_42.5_pct"].tolist() == [pytest.approx(50.0), pytest.approx(50.0)]
+    assert t2["soc_100_pct"].tolist() == [pytest.approx(5.0), pytest.approx(0.0)]
+    # the command end to end, and the written Table II reads back with the same columns
+    assert table2_main(str(p), str(tmp_path / "out")) == 0
+    back = tables.read_table2(tmp_path / "out" / "table2.csv")
+    pd.testing.assert_frame_equal(back, t2)
+    assert "soc_42.5_pct" in capsys.readouterr().out
+    # a printed Table II with those levels is compared cell by cell
+    printed = t2.copy()
+    printed.loc[1, "soc_42.5_pct"] = 57.0
+    slips = compare_printed_table2(t2, printed)
+    assert [(r.arc, r.column) for r in slips.itertuples()] == [("b", "soc_42.5_pct")]
+
+
+def test_printed_and_computed_table2_must_have_the_same_levels():
+    computed = table2(_hand_table1())
+    with pytest.raises(TableError, match="no column 'soc_50_pct'") as info:
+        compare_printed_table2(computed, computed.drop(columns=["soc_50_pct"]))
+    assert info.value.source == "printed Table II"
+    extra = computed.assign(**{"soc_40_pct": 1.0})
+    with pytest.raises(TableError, match="no column 'soc_40_pct'") as info:
+        compare_printed_table2(computed, extra)
+    assert info.value.source == "computed Table II"
 
 
 def test_missing_file_is_a_table_error(tmp_path):
