@@ -68,7 +68,10 @@ def physics_drive_s(calls: int = 20_000) -> float:
 
 
 def fleet_scenario(agvs: int, side: int, until_s: float, policy: str = "estimated"):
-    # about one task per AGV per two minutes: most of the fleet busy, queues short
+    # 30 tasks per AGV-hour. On grid:10x10 a task takes about a minute: the fleet is busy
+    # about half the time and the queue stays short. On grid:100x100 a task takes about ten
+    # times longer, so few end within the 300 s run: the fleet starts idle, is all busy
+    # within two minutes, and the queue grows (the table's last two columns show this).
     return parse_scenario({
         "name": f"bench-{agvs}", "seed": 1, "until": until_s,
         "floor": {"layout": f"grid:{side}x{side}"},
@@ -129,8 +132,10 @@ def time_run(agvs: int) -> dict:
     model = FleetModel(fleet_scenario(agvs, side, until_s))
     with DecisionClock(per_traversal_methods()) as work:
         model.run(progress=False)
+    tasks = result.summary["tasks"]
     return {"wall": wall, "decisions": clock.seconds, "traversals": result.summary["traversals"],
-            "assignments": len(result.assignments), "work": work.seconds}
+            "assignments": len(result.assignments), "work": work.seconds,
+            "done_pct": 100.0 * tasks["completed"] / max(tasks["total"], 1), "queued": len(model.coordinator.pending)}
 
 
 def main(argv=None) -> list[dict]:
@@ -151,7 +156,7 @@ def main(argv=None) -> list[dict]:
             work = run["work"] / n
             samples.append({"bare": bare, "total": total, "event": event, "x_total": total / bare,
                             "x_event": event / bare, "work": work, "x_work": work / bare,
-                            "traversals": run["traversals"],
+                            "traversals": run["traversals"], "done_pct": run["done_pct"], "queued": run["queued"],
                             "decision_ms": 1e3 * run["decisions"] / max(run["assignments"], 1)})
         med = {k: statistics.median(s[k] for s in samples) for k in samples[0]}
         med["agvs"] = agvs
@@ -164,17 +169,18 @@ def main(argv=None) -> list[dict]:
     print("within it, the work each traversal does (drive, estimate, reserve/free nodes, record;")
     print("timed in a second run, its clock included); the rest is waits, deadlocks and simpy.")
     print(f"Ratios to a bare simpy event taken per repeat; medians of {repeats} repeats.")
+    print("done %: tasks completed of those released; queued: tasks released and not yet assigned at the end.")
     base = rows[0]
     print(f"{'AGVs':>6} {'nodes':>6} {'trav.':>7} {'bare us':>8} {'total us':>9} {'x bare':>7} {'x 10-AGV':>9} "
           f"{'event us':>9} {'x bare':>7} {'x 10-AGV':>9} {'work us':>8} {'x bare':>7} {'x 10-AGV':>9} "
-          f"{'decide ms/assign':>17}")
+          f"{'decide ms/assign':>17} {'done %':>7} {'queued':>7}")
     for r in rows:
         side = SIZES[r["agvs"]][0]
         print(f"{r['agvs']:>6} {side * side:>6} {int(r['traversals']):>7} {r['bare'] * 1e6:>8.2f} "
               f"{r['total'] * 1e6:>9.1f} {r['x_total']:>7.1f} {r['x_total'] / base['x_total']:>9.2f} "
               f"{r['event'] * 1e6:>9.1f} {r['x_event']:>7.1f} {r['x_event'] / base['x_event']:>9.2f} "
               f"{r['work'] * 1e6:>8.1f} {r['x_work']:>7.1f} {r['x_work'] / base['x_work']:>9.2f} "
-              f"{r['decision_ms']:>17.2f}")
+              f"{r['decision_ms']:>17.2f} {r['done_pct']:>7.0f} {int(r['queued']):>7}")
     return rows
 
 

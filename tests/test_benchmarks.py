@@ -26,6 +26,7 @@ def test_bench_sim_splits_a_run_into_decisions_and_event_path(monkeypatch):
     run = bench.time_run(10)
     assert run["traversals"] > 50 and run["assignments"] > 0
     assert 0.0 < run["decisions"] < run["wall"] and 0.0 < run["work"] < run["wall"]
+    assert 0.0 <= run["done_pct"] <= 100.0 and run["queued"] >= 0  # the run's regime, shown in the table
     # the clock restores the coordinator's methods
     assert all(getattr(Coordinator, name).__qualname__.startswith("Coordinator.") for name in bench.DECISIONS)
     assert bench.bare_simpy_event_s(1000) > 0.0 and bench.physics_drive_s(100) > 0.0
