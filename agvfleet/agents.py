@@ -56,6 +56,12 @@ LIFT_S = 60.0
 RECHECK_EVERY_S = 10.0
 #: An AGV becoming idle re-checks at most this many tasks it might take over (best bound first).
 TAKEOVER_CHECKS = 3
+#: ... among the tasks whose holder it might beat by the margin with this much slack on the
+#: holder's believed remaining time (the holder may be slower than believed). 1.5 checks
+#: many pairs that do not switch, but the switches it finds pay: with 100 AGVs on
+#: grid:32x32 at 6 tasks/AGV-hour, 1.2 and 1.0 gave 2-8 % longer mean lead times (3 seeds;
+#: ``python benchmarks/takeover_slack.py``).
+TAKEOVER_SLACK = 1.5
 
 
 @dataclass(eq=False)  # identity semantics: a task is one object, compared by identity
@@ -872,7 +878,7 @@ class Coordinator(mesa.Agent):
                     task.leg_base_s = self.planner.base_leg(task.pickup, task.dropoff)
                 bound = factor * (to_pickup + task.leg_base_s) + handling
                 remaining = task.cost_s - (now - task.decided_s)
-                if bound < keep * remaining * 1.5:  # 1.5: slack, the holder may be slower than believed
+                if bound < keep * remaining * TAKEOVER_SLACK:  # slack: the holder may be slower than believed
                     promising.append((bound / remaining, task.task_id, task, holder))
         # the exact re-check costs planner searches: only the most promising few, so that
         # an AGV becoming idle costs the same in a fleet of 10 or of 1,000
