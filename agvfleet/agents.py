@@ -708,8 +708,8 @@ class Coordinator(mesa.Agent):
         pickup + the leg), so only those, and any tied with the k-th, are needed. The
         nodes are gone through nearest first (the pickup's cached base tree, sorted);
         only nodes where an idle AGV may stand (``_idle_mark``) are looked at, and the
-        walk stops once no AGV further out could beat the k-th best (it would need at
-        least the idle AGVs' lowest factor x (its time + leg)). A small idle set is
+        walk stops at the first node from which no AGV could beat the k-th best (it would
+        need at least the idle AGVs' lowest factor x (its time + leg)). A small idle set is
         taken whole (same answer).
         """
         want = max(self.planner.refine, 2)
@@ -727,17 +727,22 @@ class Coordinator(mesa.Agent):
         factor = self.costs.factor
         best: list[float] = []  # the want lowest estimates so far, negated (a max-heap)
         found: list[tuple[float, AGV]] = []
-        pos, chunk = 0, 64
-        while pos < len(order):
-            if len(best) == want and f_min * (times[pos] + leg) > -best[0] * (1.0 + 1e-9) + 1e-9:
-                break  # nobody from here on can tie the k-th best, let alone beat it
+
+        def beyond(time_s: float) -> bool:  # nobody from here on can tie the k-th best, let alone beat it
+            return len(best) == want and f_min * (time_s + leg) > -best[0] * (1.0 + 1e-9) + 1e-9
+
+        pos, chunk, done = 0, 64, False
+        while pos < len(order) and not done and not beyond(float(times[pos])):
             block = order[pos:pos + chunk]
             hits = np.flatnonzero(mark[block])
-            for h in hits.tolist():
+            for h, time_s in zip(hits.tolist(), times[pos + hits].tolist()):
+                if beyond(time_s):
+                    done = True
+                    break
                 agv = self._available_idle_at(int(block[h]))
                 if agv is None:
                     continue
-                estimate = factor(agv.agv_id) * (float(times[pos + h]) + leg)
+                estimate = factor(agv.agv_id) * (time_s + leg)
                 found.append((estimate, agv))
                 if len(best) < want:
                     heapq.heappush(best, -estimate)
