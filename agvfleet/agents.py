@@ -160,6 +160,7 @@ class AGV(mesa.Agent):
         self._path_i = 0
         self.next_leg: tuple[str, ...] = ()  # the planned pickup -> dropoff leg, while going to pick up
         self.nudged_by: str | None = None
+        self.nudged_ahead = False
         self.lift_to: str | None = None
         self.wait_s = 0.0  # seconds waited for nodes, in all
         self.unreported_wait_s = 0.0  # ... not yet in a traversal record
@@ -197,10 +198,12 @@ class AGV(mesa.Agent):
         if self._wake is not None and not self._wake.triggered:
             self._wake.succeed(reason)
 
-    def nudge(self, requester: "AGV") -> None:
-        """Another AGV needs the node this one is parked on."""
+    def nudge(self, requester: "AGV", ahead: bool = False) -> None:
+        """Another AGV needs the node this one is parked on (``ahead``: moving onto its way,
+        ahead of it, is allowed: nothing else is free)."""
         if self.parked:
             self.nudged_by = requester.agv_id
+            self.nudged_ahead = ahead
             self.wake("nudge")
 
     def interrupt_wait(self, cause: tuple) -> bool:
@@ -252,7 +255,7 @@ class AGV(mesa.Agent):
                 requester = model.agvs.get(self.nudged_by)
                 self.nudged_by = None
                 if requester is not None and model.traffic.waiting_for.get(requester) == self.node:
-                    yield from self._step_aside(avoid_agv=requester.agv_id)
+                    yield from self._step_aside(avoid_agv=requester.agv_id, ahead_ok=self.nudged_ahead)
 
     def _serve(self, task: Task) -> Generator:
         """Carry ``task`` out from wherever it stands (resumes after a lift)."""
@@ -400,7 +403,13 @@ class AGV(mesa.Agent):
                 if model.free_neighbour(holder.node, avoid_agv=self.agv_id) is not None:
                     holder.nudge(self)
                 elif not detour:
-                    if not model.lift(holder, avoid_agv=self):  # boxed in: an operator moves it
+                    # boxed in: an operator moves it off the way; failing that, it drives
+                    # ahead (a one-way loop), or is carried to where this AGV comes last
+                    if model.lift(holder, avoid_agv=self):
+                        pass
+                    elif model.free_neighbour(holder.node, avoid_agv=self.agv_id, ahead_ok=True) is not None:
+                        holder.nudge(self, ahead=True)
+                    elif not model.lift(holder, avoid_agv=self, onto_route=True):
                         model.note_stuck(self, f"waits for {node} held by idle {holder.agv_id} "
                                                "and no free node is left to move that AGV to")
                         backoff = min(2.0 * backoff, MAX_BACKOFF)
@@ -434,10 +443,11 @@ class AGV(mesa.Agent):
         yield model.env.timeout(LIFT_S)
         self.node = target
 
-    def _step_aside(self, avoid_node: str | None = None, avoid_agv: str | None = None) -> Generator:
-        """Drive to a free neighbour (not a port if possible); False if none or halted."""
+    def _step_aside(self, avoid_node: str | None = None, avoid_agv: str | None = None,
+                    ahead_ok: bool = False) -> Generator:
+        """Drive to a free neighbour (``Model.free_neighbour``); False if none or halted."""
         model = self.model
-        target = model.free_neighbour(self.node, avoid_node=avoid_node, avoid_agv=avoid_agv)
+        target = model.free_neighbour(self.node, avoid_node=avoid_node, avoid_agv=avoid_agv, ahead_ok=ahead_ok)
         if target is None:
             return False
         model.traffic.acquire(self, target)

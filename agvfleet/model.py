@@ -222,29 +222,40 @@ class FleetModel(mesa.Model):
             self.fail_task(task, "no operational AGV left")
 
     # ------------------------------------------------------------ traffic
-    def free_neighbour(self, node: str, avoid_node: str | None = None, avoid_agv: str | None = None) -> str | None:
+    def free_neighbour(self, node: str, avoid_node: str | None = None, avoid_agv: str | None = None,
+                       ahead_ok: bool = False) -> str | None:
         """A free successor of ``node`` to step aside to, where it blocks least.
 
         Never the requester's node or a node on its route ahead; prefers junctions over
         ports and chargers (work places), then nodes with fewer arcs (fewer paths run
-        through a bay), then the node id (deterministic).
+        through a bay), then the node id (deterministic). ``ahead_ok``: if every free
+        successor is on the requester's way (a one-way loop, a corridor), drive ahead
+        of it instead -- to its next leg, else to the route node it reaches last; it is
+        asked again when it catches up, until it is out of the way.
         """
         holder = self.traffic.holder
         graph = self.floor.graph
         requester = self.agvs.get(avoid_agv) if avoid_agv else None
-        banned = {avoid_node}
-        if requester is not None:
-            banned.add(requester.node)
-            banned.update(requester.route)
-            banned.update(requester.next_leg)
-        best = None
+        route = requester.route if requester is not None else []
+        leg = set(requester.next_leg) if requester is not None else set()
+        position = {n: k for k, n in enumerate(route)}
+        best = ahead = None
         for succ in graph.successors(node):
-            if succ in holder or succ in banned or self.traffic.queues.get(succ):
+            if succ in holder or succ == avoid_node or self.traffic.queues.get(succ):
                 continue
-            rank = (graph.nodes[succ]["kind"] != "junction", graph.out_degree(succ), succ)
-            if best is None or rank < best:
-                best = rank
-        return None if best is None else best[2]
+            if requester is not None and succ == requester.node:
+                continue
+            kind_rank = (graph.nodes[succ]["kind"] != "junction", graph.out_degree(succ), succ)
+            if succ in position or succ in leg:
+                rank = (succ in position, -position.get(succ, 0)) + kind_rank
+                if ahead_ok and (ahead is None or rank < ahead):
+                    ahead = rank
+                continue
+            if best is None or kind_rank < best:
+                best = kind_rank
+        if best is not None:
+            return best[2]
+        return None if ahead is None else ahead[-1]
 
     def free_bay(self, node: str) -> str | None:
         """A free parking bay next to a port: a junction whose only neighbour is ``node``."""
@@ -311,9 +322,11 @@ class FleetModel(mesa.Model):
             self.stuck[agv.agv_id] = why
             self.record_event("stuck", agv, agv.node, why)
 
-    def lift(self, agv: AGV, avoid_agv: AGV | None = None) -> bool:
+    def lift(self, agv: AGV, avoid_agv: AGV | None = None, onto_route: bool = False) -> bool:
         """An operator carries a boxed-in idle AGV to the nearest free node off the requester's
-        way (its route, then also its next leg, if it can); False if there is none."""
+        way (its route, then also its next leg, if it can); False if there is none.
+        ``onto_route``: else to the free node of that route the requester reaches last (it
+        is moved again if it is still in the way then)."""
         if agv.lift_to is not None:
             return True
         banned = {agv.node}
@@ -324,6 +337,10 @@ class FleetModel(mesa.Model):
         target = self.nearest_free_node(agv.node, banned | set(avoid_agv.next_leg if avoid_agv else ()))
         if target is None:
             target = self.nearest_free_node(agv.node, banned)
+        if target is None and onto_route and avoid_agv is not None:
+            queues = self.traffic.queues
+            target = next((n for n in reversed(avoid_agv.route)
+                           if n != agv.node and n not in self.traffic.holder and not queues.get(n)), None)
         if target is None:
             return False
         self.traffic.acquire(agv, target)

@@ -352,6 +352,47 @@ def test_a_parked_agv_can_be_lifted_onto_the_next_leg_when_nothing_else_is_free(
     assert_invariants(model, result)
 
 
+def test_an_idle_agv_on_a_one_way_loop_drives_ahead_of_the_agv_it_blocks():
+    # X idles on B, R's next node; on the one-way ring A->B->C->D->A every node X can move to
+    # or be lifted to is on R's way: X drives ahead of R (to C), and once R has left A, the
+    # operator lifts X there -- instead of the run waiting for the horizon
+    scenario = parse_scenario({
+        "name": "ring", "seed": 0,
+        "floor": {"nodes": [{"id": "A", "x": 0, "y": 0, "kind": "port"}, {"id": "B", "x": 100, "y": 0},
+                            {"id": "C", "x": 100, "y": 100}, {"id": "D", "x": 0, "y": 100, "kind": "port"}],
+                  "arcs": [{"from": a, "to": b, "oneway": True} for a, b in ("AB", "BC", "CD", "DA")]},
+        "fleet": [{"id": "R", "at": "A"}, {"id": "X", "at": "B"}],
+        "tasks": [{"id": "T1", "pickup": "A", "dropoff": "D", "agv": "R"}],
+    }, source="<ring>")
+    model = FleetModel(scenario)
+    result = model.run(progress=False)
+    assert result.tasks.status.tolist() == ["completed"]
+    moves = result.events[result.events.kind.isin(["move_aside", "lift"])]
+    assert list(moves.agv_id) == ["X", "X"] and list(moves.kind) == ["move_aside", "lift"]
+    assert moves.detail.iloc[0] == "to C for R" and moves.detail.iloc[1].endswith("to A")
+    assert not (result.events.kind == "stuck").any()
+    assert result.summary["sim_time_s"] < 120
+    assert_invariants(model, result)
+
+
+def test_a_boxed_in_idle_agv_is_lifted_onto_the_route_when_every_free_node_is_on_it():
+    # X and Y idle on B and C, R's first nodes; the only free nodes, D and E, are on R's way
+    # to E: X is lifted to E (reached last), Y steps ahead, and R gets through
+    scenario = parse_scenario({
+        "name": "lane", "seed": 0, "floor": _line_floor(["A", "B", "C", "D", "E"], {"A", "E"}),
+        "fleet": [{"id": "R", "at": "A"}, {"id": "X", "at": "B"}, {"id": "Y", "at": "C"}],
+        "tasks": [{"id": "T1", "pickup": "A", "dropoff": "E", "agv": "R"}],
+    }, source="<lane>")
+    model = FleetModel(scenario)
+    result = model.run(progress=False)
+    assert result.tasks.status.tolist() == ["completed"], result.tasks.reason.tolist()
+    lifts = result.events[result.events.kind == "lift"]
+    assert lifts.iloc[0].agv_id == "X" and lifts.iloc[0].detail.endswith("to E")
+    assert not (result.events.kind == "stuck").any()
+    assert result.summary["sim_time_s"] < 600
+    assert_invariants(model, result)
+
+
 def test_output_files_are_written_all_or_nothing(tmp_path):
     result = FleetModel(load_builtin("paper-fig")).run(progress=False)
     (tmp_path / "summary.json").mkdir()
