@@ -168,12 +168,27 @@ class FleetModel(mesa.Model):
         bar = _progress(total, progress)
         while self.running and not self.finished:
             before = self.env.now
+            self._skip_quiet_steps()
             self.step()
             if bar is not None:
                 bar.update(self.env.now - before)
         if bar is not None:
             bar.close()
         return self.result()
+
+    def _skip_quiet_steps(self) -> None:
+        """Move the clock over whole steps in which nothing is scheduled (a task released
+        hours later, an idle fleet before ``until``): the data collector would record the
+        same row each time, and a long quiet stretch would cost a step per ``step_s``."""
+        env = self.env
+        while env.peek() <= env.now:  # what is due now first (e.g. the last step's stop condition)
+            env.step()
+        now = env.now
+        end = self.until_s if self.until_s is not None else self.last_release_s + HORIZON_AFTER_LAST_RELEASE_S
+        quiet = min(env.peek(), end) - now
+        skip = self.step_s * math.floor(quiet / self.step_s) - self.step_s  # the last step runs as usual
+        if skip > 0.0:
+            env.run(until=now + skip)
 
     # ------------------------------------------------------------- events
     def _releaser(self):

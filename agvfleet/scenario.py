@@ -74,6 +74,9 @@ FALLBACK_ESTIMATORS = ("lsmw", "rls", "rls-vff", "kf", "kf-trend", "euclidean", 
 #: Upper bound on the expected number of generated tasks (guards against a typo
 #: such as ``rate_per_hour: 1e9`` filling the memory).
 MAX_GENERATED_TASKS = 1_000_000
+#: Upper bound on every time in a scenario (s): about 32 years of simulated operation,
+#: where a double still resolves 0.2 microseconds (guards against ``until: 1e300``).
+MAX_TIME_S = 1e9
 
 _GENERATED_TASK_ID = re.compile(r"G\d+")
 _NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
@@ -238,15 +241,15 @@ class _TaskModel(_Model):
     id: Id
     pickup: Id
     dropoff: Id
-    release: float = Field(0.0, ge=0.0)
+    release: float = Field(0.0, ge=0.0, le=MAX_TIME_S)
     agv: Id | None = None
     load: float = Field(DEFAULT_PAYLOAD, ge=0.0, le=1.0)  # payload fraction
 
 
 class _TaskGeneratorModel(_Model):
     rate_per_hour: float = Field(gt=0.0)
-    until: float = Field(gt=0.0)
-    start: float = Field(0.0, ge=0.0)
+    until: float = Field(gt=0.0, le=MAX_TIME_S)
+    start: float = Field(0.0, ge=0.0, le=MAX_TIME_S)
 
 
 class _TasksMappingModel(_Model):
@@ -269,14 +272,14 @@ class _CoordinatorModel(_Model):
     reassign_margin: float = Field(0.10, ge=0.0)
     charge_below: float = Field(0.20, ge=0.0, lt=CHARGE_TO)  # at or above it, charging never ends
     batch: bool = False
-    load_s: float = Field(2.0, ge=0.0)
-    unload_s: float = Field(2.0, ge=0.0)
+    load_s: float = Field(2.0, ge=0.0, le=MAX_TIME_S)
+    unload_s: float = Field(2.0, ge=0.0, le=MAX_TIME_S)
 
 
 class _ScenarioModel(_Model):
     name: str = Field(min_length=1, max_length=100, pattern=_NAME_PATTERN)
     seed: int = Field(0, ge=0)
-    until: float | None = Field(None, gt=0.0)
+    until: float | None = Field(None, gt=0.0, le=MAX_TIME_S)
     floor: dict[str, Any]
     fleet: Any
     tasks: Any = []
@@ -550,6 +553,8 @@ class Scenario:
         if until_s is not None:
             if not _is_number(until_s) or not math.isfinite(until_s) or until_s <= 0:
                 raise ScenarioError(self.source, "--until", f"must be a number of seconds > 0, got {until_s!r}")
+            if until_s > MAX_TIME_S:
+                raise ScenarioError(self.source, "--until", f"must be at most {MAX_TIME_S:g} s, got {until_s!r}")
             changes["until_s"] = float(until_s)
         if policy is not None:
             if policy not in POLICIES:

@@ -393,6 +393,25 @@ def test_a_boxed_in_idle_agv_is_lifted_onto_the_route_when_every_free_node_is_on
     assert_invariants(model, result)
 
 
+@pytest.mark.parametrize("until", [None, 5e8])
+def test_a_quiet_stretch_is_crossed_in_one_step(until):
+    # nothing happens for 1e8 s before the task: a step per 10 s would be 1e7 steps
+    data = {"name": "quiet", "seed": 0, "floor": {"layout": "paper-map"}, "fleet": [{"id": "A1", "at": "J1"}],
+            "tasks": [{"id": "T1", "pickup": "P5", "dropoff": "P16", "release": 1e8}]}
+    if until is not None:
+        data["until"] = until
+    model = FleetModel(parse_scenario(data, source="<quiet>"))
+    result = model.run(progress=False)
+    task = result.tasks.iloc[0]
+    assert task.status == "completed" and task.assigned_s == 1e8
+    assert result.summary["sim_time_s"] == (until if until is not None else pytest.approx(task.dropoff_s))
+    frame = model.datacollector.get_model_vars_dataframe()
+    assert len(frame) < 20 and frame.time_s.is_monotonic_increasing
+    assert frame.time_s.iloc[-1] == result.summary["sim_time_s"]
+    # the step grid is kept: every collected instant is a multiple of step_s (or the end)
+    assert all(t % model.step_s == 0 or t == frame.time_s.iloc[-1] for t in frame.time_s)
+
+
 def test_output_files_are_written_all_or_nothing(tmp_path):
     result = FleetModel(load_builtin("paper-fig")).run(progress=False)
     (tmp_path / "summary.json").mkdir()

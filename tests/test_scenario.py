@@ -230,6 +230,7 @@ def test_overrides_replace_file_values_and_leave_the_original():
     ({"seed": 1.5}, "--seed"),
     ({"until_s": 0}, "--until"),
     ({"until_s": float("nan")}, "--until"),
+    ({"until_s": 1e12}, "--until"),
 ])
 def test_bad_overrides(kwargs, field):
     s = load_builtin("paper-map")
