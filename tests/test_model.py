@@ -160,17 +160,21 @@ def test_head_on_deadlock_is_detected_recorded_and_resolved():
     assert_invariants(model, result)
 
 
-def test_battery_death_hands_the_task_to_another_agv():
-    # AGV1 starts on the pickup with a nearly empty battery; no charger on this floor.
-    scenario = parse_scenario({
-        "name": "battery-death", "seed": 5,
+def _dying_agv_scenario(name: str, tasks: list[dict]):
+    """A line N0..N9 (ports at the ends) with a bay D off N0: AGV1 starts on N0 with a nearly
+    empty battery, AGV2 on D with a full one; no charger on this floor."""
+    return parse_scenario({
+        "name": name, "seed": 5,
         "floor": {"nodes": [{"id": f"N{i}", "x": 40 * i, "y": 0, "kind": "port" if i in (0, 9) else "junction"}
                             for i in range(10)] + [{"id": "D", "x": 0, "y": 40, "kind": "junction"}],
                   "arcs": [{"from": f"N{i}", "to": f"N{i+1}"} for i in range(9)] + [{"from": "N0", "to": "D"}]},
         "fleet": [{"id": "AGV1", "at": "N0", "soc": 0.0015}, {"id": "AGV2", "at": "D", "soc": 1.0}],
-        "tasks": [{"id": "T1", "pickup": "N0", "dropoff": "N9", "release": 0}],
-        "coordinator": {"policy": "euclidean"},
-    }, source="<battery-death>")
+        "tasks": tasks, "coordinator": {"policy": "euclidean"},
+    }, source=f"<{name}>")
+
+
+def test_battery_death_hands_the_task_to_another_agv():
+    scenario = _dying_agv_scenario("battery-death", [{"id": "T1", "pickup": "N0", "dropoff": "N9", "release": 0}])
     model = FleetModel(scenario)
     result = model.run(progress=False)
     events = result.events
@@ -187,17 +191,10 @@ def test_every_task_pinned_to_a_halted_agv_fails_at_once():
     # T1 comes back from the halted AGV1; T2 waits for AGV1 behind it in the queue. Both fail
     # when AGV1 halts (a task failing while the queue was walked once hid the next one, which
     # then waited for the horizon); T3 is still served by AGV2.
-    scenario = parse_scenario({
-        "name": "pinned-halt", "seed": 5,
-        "floor": {"nodes": [{"id": f"N{i}", "x": 40 * i, "y": 0, "kind": "port" if i in (0, 9) else "junction"}
-                            for i in range(10)] + [{"id": "D", "x": 0, "y": 40, "kind": "junction"}],
-                  "arcs": [{"from": f"N{i}", "to": f"N{i+1}"} for i in range(9)] + [{"from": "N0", "to": "D"}]},
-        "fleet": [{"id": "AGV1", "at": "N0", "soc": 0.0015}, {"id": "AGV2", "at": "D", "soc": 1.0}],
-        "tasks": [{"id": "T1", "pickup": "N0", "dropoff": "N9", "release": 0, "agv": "AGV1"},
-                  {"id": "T2", "pickup": "N0", "dropoff": "N9", "release": 1, "agv": "AGV1"},
-                  {"id": "T3", "pickup": "N0", "dropoff": "N9", "release": 2}],
-        "coordinator": {"policy": "euclidean"},
-    }, source="<pinned-halt>")
+    scenario = _dying_agv_scenario("pinned-halt", [
+        {"id": "T1", "pickup": "N0", "dropoff": "N9", "release": 0, "agv": "AGV1"},
+        {"id": "T2", "pickup": "N0", "dropoff": "N9", "release": 1, "agv": "AGV1"},
+        {"id": "T3", "pickup": "N0", "dropoff": "N9", "release": 2}])
     model = FleetModel(scenario)
     result = model.run(progress=False)
     tasks = result.tasks.set_index("task_id")
