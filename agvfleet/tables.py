@@ -29,6 +29,7 @@ Example
 
 from __future__ import annotations
 
+import csv
 import io
 import math
 import sys
@@ -90,18 +91,53 @@ class TableError(ValueError):
 
 # ------------------------------------------------------------------ reading
 def _read_csv_text(path: str | Path | io.StringIO, source: str) -> pd.DataFrame:
+    """The csv as a frame of strings, every row checked to have the header's fields.
+
+    A UTF-8 byte-order mark, CRLF or CR line ends, quoted fields, blank lines and empty
+    trailing fields (a spreadsheet's trailing commas) are fine. A row with more or fewer
+    fields than the header, or a header naming a column twice, is a :class:`TableError`
+    (read naively, such a row shifts its values into the wrong columns).
+    """
     try:
-        frame = pd.read_csv(path, dtype=object, keep_default_na=False, skipinitialspace=True)
+        text = path.getvalue() if isinstance(path, io.StringIO) else Path(path).read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         raise TableError(source, "file", "no such file") from None
     except IsADirectoryError:
         raise TableError(source, "file", "is a directory, expected a csv file") from None
-    except pd.errors.EmptyDataError:
-        raise TableError(source, "file", "empty file: expected a header row and data rows") from None
-    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+    except PermissionError:
+        raise TableError(source, "file", "cannot be read (permission denied)") from None
+    except UnicodeDecodeError as exc:
         raise TableError(source, "file", f"not a readable csv file ({str(exc).splitlines()[0]})") from None
-    frame.columns = [str(c).strip() for c in frame.columns]
-    return frame
+    try:
+        rows = [row for row in csv.reader(io.StringIO(text, newline=""), skipinitialspace=True)
+                if any(cell.strip() for cell in row)]
+    except csv.Error as exc:
+        raise TableError(source, "file", f"not a readable csv file ({exc})") from None
+    if not rows:
+        raise TableError(source, "file", "empty file: expected a header row and data rows")
+    header = [cell.strip() for cell in rows[0]]
+    while header and not header[-1]:  # trailing commas after the last column name
+        header.pop()
+    seen: set[str] = set()
+    for name in header:
+        if name in seen:
+            raise TableError(source, f"header, column {name or '(empty)'}", "appears twice")
+        seen.add(name)
+    body = []
+    for i, row in enumerate(rows[1:], start=1):
+        if len(row) > len(header) and not any(cell.strip() for cell in row[len(header):]):
+            row = row[:len(header)]  # empty trailing fields
+        if len(row) != len(header):
+            first = row[0].strip() if row else ""
+            raise TableError(source, f"row {i} (arc {first})" if first else f"row {i}",
+                             f"{len(row)} fields, the header has {len(header)} "
+                             "(a name with a comma must be quoted)")
+        body.append(row)
+    return pd.DataFrame(body, columns=header, dtype=object)
+
+
+def _cell(row: int, arc: str, column: str) -> str:
+    return f"row {row} (arc {arc}), column {column}" if arc else f"row {row}, column {column}"
 
 
 def _level_columns(frame: pd.DataFrame, source: str, head: tuple[str, ...], suffix: str) -> tuple[str, ...]:
@@ -151,10 +187,6 @@ def table2_columns(frame: pd.DataFrame, source: str = "table2") -> tuple[str, ..
     return _level_columns(frame, source, TABLE2_HEAD, "_pct")
 
 
-def _cell(row: int, arc: str, column: str) -> str:
-    return f"row {row} (arc {arc}), column {column}" if arc else f"row {row}, column {column}"
-
-
 def _check(frame: pd.DataFrame, source: str, columns: tuple[str, ...], positive: bool) -> pd.DataFrame:
     """Validate ``frame`` against ``columns`` and return arc (str) + float columns."""
     missing = [c for c in columns if c not in frame.columns]
@@ -167,8 +199,8 @@ def _check(frame: pd.DataFrame, source: str, columns: tuple[str, ...], positive:
     for i, (_, record) in enumerate(frame.iterrows(), start=1):
         raw_arc = record["arc"]
         arc = "" if raw_arc is None or (isinstance(raw_arc, float) and math.isnan(raw_arc)) else str(raw_arc).strip()
-        if arc.endswith(".0") and arc[:-2].isdigit():  # a numeric frame turned 516 into 516.0
-            arc = arc[:-2]
+        if isinstance(raw_arc, (float, np.floating)) and arc.endswith(".0") and arc[:-2].isdigit():
+            arc = arc[:-2]  # a numeric frame turned 516 into 516.0 (a csv's text "7.0" stays)
         if not arc:
             raise TableError(source, _cell(i, "", "arc"), "empty arc name")
         if arc in seen:
@@ -179,7 +211,7 @@ def _check(frame: pd.DataFrame, source: str, columns: tuple[str, ...], positive:
             raw = record[column]
             text = "" if raw is None else str(raw).strip()
             try:
-                if isinstance(raw, bool):
+                if isinstance(raw, (bool, np.bool_)) or "_" in text:  # float() reads "1_7" as 17
                     raise ValueError
                 value = float(text)
             except ValueError:

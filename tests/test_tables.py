@@ -80,6 +80,13 @@ def test_read_table1_keeps_arc_as_string_and_ignores_extra_columns(tmp_path):
      "row 2 (arc 516), column arc", "duplicate"),
     ("", "file", "empty"),
     (HEADER + "\n", "file", "no data rows"),
+    # an unquoted comma in an arc name: one field too many would shift every value left
+    (HEADER + "\nP5,P16,30,1.5,1.7,1.7,1.9,2.3,2.5,2.8\n", "row 1 (arc P5)", "10 fields, the header has 9"),
+    (HEADER + "\n516,30,1.5,1.7,1.7,1.9,2.3,2.5,2.8\n245,17,1.2,1.3,1.5,1.5,1.8,1.97,2.0,9\n",
+     "row 2 (arc 245)", "10 fields"),
+    (HEADER + "\n516,30,1.5,1.7,1.7,1.9,2.3,2.5\n", "row 1 (arc 516)", "8 fields"),
+    (HEADER + ",soc_90_s\n516,30,1.5,1.7,1.7,1.9,2.3,2.5,2.8,1.7\n", "header, column soc_90_s", "twice"),
+    (HEADER + "\n516,30,1.5,1_7,1.7,1.9,2.3,2.5,2.8\n", "row 1 (arc 516), column static_s", "not a number"),
 ])
 def test_bad_input_names_the_cell(tmp_path, text, cell, words):
     p = _write(tmp_path, text)
@@ -126,6 +133,15 @@ def test_printed_and_computed_table2_must_have_the_same_levels():
     with pytest.raises(TableError, match="no column 'soc_40_pct'") as info:
         compare_printed_table2(computed, extra)
     assert info.value.source == "computed Table II"
+
+
+def test_spreadsheet_quirks_read_as_intended(tmp_path):
+    # a byte-order mark, CRLF line ends, trailing commas, a quoted arc with a comma, blank lines
+    text = ("\ufeff" + HEADER + ",\r\n\"P5,P16\",30,1.5,1.7,1.7,1.9,2.3,2.5,2.8,\r\n\r\n"
+            "7.0,17,1.2,1.3,1.5,1.5,1.8,1.97,2.0,\r\n")
+    t1 = read_table1(_write(tmp_path, text))
+    assert t1.arc.tolist() == ["P5,P16", "7.0"]  # a csv's text is kept as written
+    assert t1.loc[1, "soc_60_s"] == 1.97 and list(t1.columns) == list(TABLE1_COLUMNS)
 
 
 def test_missing_file_is_a_table_error(tmp_path):
