@@ -75,6 +75,9 @@ class FleetModel(mesa.Model):
     def __init__(self, scenario: Scenario, *, seed: int | None = None, until_s: float | None = None,
                  policy: str | None = None, estimator: str | None = None, step_s: float = 10.0,
                  physics: Physics | None = None, collect_agents: bool = False):
+        if isinstance(step_s, bool) or not isinstance(step_s, (int, float, np.integer, np.floating)) \
+                or not 0.0 < float(step_s) < math.inf:
+            raise ValueError(f"step_s={step_s!r} must be a number of seconds > 0")
         scenario = scenario.with_overrides(seed=seed, until_s=until_s, policy=policy, estimator=estimator)
         super().__init__(rng=scenario.seed)
         self.scenario = scenario

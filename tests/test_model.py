@@ -568,3 +568,9 @@ def test_invariants_on_random_one_way_floors_with_dense_fleets():
             assert (result.tasks[result.tasks.status == "failed"].reason != "").all()
         ran += 1
     assert rejected > 0   # the generator does reach the floor checks
+
+
+@pytest.mark.parametrize("step_s", [0, -1.0, float("nan"), float("inf"), None, True, "10"])
+def test_a_bad_step_is_a_value_error_naming_it(step_s):
+    with pytest.raises(ValueError, match="step_s="):
+        FleetModel(load_builtin("paper-fig"), step_s=step_s)
