@@ -43,6 +43,8 @@ def test_create_unknown_name_lists_known():
     ("rls-vff", {"alpha3": 3.0}, "alpha3"), ("rls-vff", {"form": "x"}, "form"),
     ("rls-vff", {"k": 0}, "k"), ("static", {"n": 0}, "n"), ("euclidean", {"length_cm": -1}, "length_cm"),
     ("kf", {"q": float("nan")}, "q"), ("kf", {"r": "a"}, "r"),
+    ("kf", {"x0": -5.0}, "x0"), ("kf", {"x0": 0}, "x0"), ("kf-trend", {"x0": -1.0}, "x0"),
+    ("lsmw", {"l": 1e20}, "l"), ("lsmw", {"l": 2 ** 63}, "l"), ("rls-vff", {"k": 1e20}, "k"),
 ])
 def test_create_bad_parameter_names_it(name, kw, field):
     with pytest.raises(ValueError, match=field):
@@ -50,7 +52,8 @@ def test_create_bad_parameter_names_it(name, kw, field):
 
 
 @pytest.mark.parametrize("name", names())
-@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, 0.0, -1.0, "x", None, True, 10 ** 400])
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, 0.0, -1.0, "x", None, True, np.True_, 10 ** 400,
+                                 np.array([1.0, 2.0])])
 def test_bad_observation_raises_naming_value(name, bad):
     est = create(name)
     feed(est, [1.7, 1.8])  # also when the estimator is already running
@@ -365,6 +368,46 @@ def test_a_bool_is_neither_a_time_nor_a_state_of_charge():
         est.update(True, soc=0.5)
     with pytest.raises(ValueError, match="soc=True"):
         est.update(1.7, soc=True)
+    with pytest.raises(ValueError, match="soc=np.True_"):
+        est.update(1.7, soc=np.True_)
+
+
+@pytest.mark.parametrize("name,high", [("kf-adaptive", 10.0), ("kf-soc", 10.0), ("kf-soc", 100.0)])
+def test_adaptive_trend_recovers_from_a_drop(name, high):
+    # a step from high to 1 s: the trend dives below zero once; it must not stay there
+    est = create(name)
+    soc = [1.0]
+
+    def step(y):
+        soc[0] = max(0.0, soc[0] - 1e-5)
+        est.update(y, soc=soc[0])
+    for _ in range(200):
+        step(high)
+    for _ in range(2000):
+        step(1.0)
+        assert est.predict() > 0.0  # never a time <= 0, even right after the step
+    assert est.predict() == pytest.approx(1.0, rel=0.02) and est.estimate == pytest.approx(1.0, rel=0.02)
+
+
+@pytest.mark.parametrize("name,params", [
+    ("kf-adaptive", {"q": 0.0, "q_slope": 0.0, "cv": 1e-9, "cv_min": 1e-9}),
+    ("kf-soc", {"p0": 1e20}),
+])
+def test_adaptive_covariance_stays_positive_definite(name, params):
+    est = create(name, **params)
+    rng = np.random.default_rng(3)
+    for i in range(5000):
+        est.update(1.6 + 0.05 * rng.standard_normal(), soc=1.0 - 1e-4 * i)
+        (p00, p01), (_, p11) = est.P
+        assert p00 > 0.0 and p11 > 0.0 and p01 * p01 <= p00 * p11 * (1.0 + 1e-12)
+    assert 1.4 < est.predict() < 1.8
+
+
+@pytest.mark.parametrize("name", names())
+def test_tiny_but_valid_times_stay_finite(name):
+    est = create(name)
+    feed(est, [1e-170, 2e-170, 1.5e-170])
+    assert math.isfinite(est.predict()) and math.isfinite(est.estimate)
 
 
 @pytest.mark.parametrize("name", [n for n in names() if n != "euclidean"])

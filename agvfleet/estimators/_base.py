@@ -6,7 +6,10 @@ import math
 import numbers
 from typing import Callable
 
+import numpy as np
+
 _INF = math.inf
+_NP_TRUE = np.True_  # numpy's True compares as 1, like True: neither is a time
 
 
 class NotReadyError(RuntimeError):
@@ -23,10 +26,10 @@ def bad_observation(y: object) -> ValueError:
 def check_observation(y: object) -> float:
     """Return ``y`` as a float, or raise ValueError naming it (NaN, inf, <= 0, non-number)."""
     try:
-        ok = 0.0 < y < _INF and y is not True  # type: ignore[operator]  # NaN compares False, so it fails too
+        ok = 0.0 < y < _INF and y is not True and y is not _NP_TRUE  # type: ignore[operator]  # NaN fails too
         if ok:
             return float(y)  # type: ignore[arg-type]
-    except (TypeError, OverflowError):  # OverflowError: an int beyond float range
+    except (TypeError, ValueError, ArithmeticError):  # an int beyond float range, an array, a Decimal NaN
         pass
     raise bad_observation(y)
 
@@ -34,8 +37,8 @@ def check_observation(y: object) -> float:
 def check_soc(soc: object) -> float:
     """Return ``soc`` as a float in [0, 1], or raise ValueError naming it."""
     try:
-        ok = 0.0 <= soc <= 1.0 and not isinstance(soc, bool)  # type: ignore[operator]
-    except TypeError:
+        ok = 0.0 <= soc <= 1.0 and not isinstance(soc, (bool, np.bool_))  # type: ignore[operator]
+    except (TypeError, ValueError):  # ValueError: an array's truth value
         ok = False
     if not ok:
         raise ValueError(f"soc={soc!r} is not a state of charge: it must be a number in [0, 1]")

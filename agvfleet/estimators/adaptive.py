@@ -6,6 +6,9 @@ import math
 
 from ._base import Estimator, check_observation, check_param, check_soc
 
+_TINY = 1e-300  # floor of squared scales: every variance stays > 0 for any time > 0
+_P_FLOOR = 1e-15  # floor of the covariance diagonal, relative to level^2
+
 
 class KFAdaptive(Estimator):
     """Innovation-adaptive level + slope Kalman filter with multiplicative measurement noise.
@@ -28,6 +31,10 @@ class KFAdaptive(Estimator):
     * innovation gate: an innovation beyond ``gate`` standard deviations (after fading)
       counts with the Huber weight (its R is scaled by (|e| / (gate sqrt S))), so one
       obstacle-delayed traversal does not drag the estimate.
+
+    A trend that would predict a time <= 0 (after a steep drop) is dropped: the prediction
+    is the level and the slope restarts at 0. P is kept positive definite (its diagonal
+    floored at 1e-15 level^2, the cross term within the Cauchy-Schwarz bound).
 
     Parameters
     ----------
@@ -102,16 +109,16 @@ class KFAdaptive(Estimator):
             self.p00 = self.p11 = self.p0 * y * y
         sl = self.slope
         lp = lv + sl * dt
-        if lp <= 0.0:  # a steep negative slope must not make the noise model meaningless
-            lp = lv
-        scale2 = lp * lp
+        if lp <= 0.0:  # a trend to a time <= 0 is no trend: drop it (kept, it could stick for good)
+            sl, lp = 0.0, lv
+        scale2 = max(lp * lp, _TINY)  # a time of 1e-170 s would square to 0
         # prediction cycle
         adt = dt if dt >= 0.0 else -dt
         p11 = self.p11
         p01 = self.p01 + dt * p11
         p00 = self.p00 + dt * (self.p01 + p01) + self.q * adt * scale2
         p11 = p11 + self.q_slope * adt * scale2
-        r = self.cv2 * scale2
+        r = max(self.cv2 * scale2, _TINY)
         e = y - lp
         e2 = e * e
         s = p00 + r
@@ -137,13 +144,18 @@ class KFAdaptive(Estimator):
         lv = lp + k0 * e
         self.level = lv
         self.slope = sl + k1 * e
-        self.p11 = p11 - k1 * p01
-        self.p01 = (1.0 - k0) * p01
-        self.p00 = p00 = (1.0 - k0) * p00
+        # P stays positive definite: rounding (q = 0, a huge p0) could drive it negative
+        floor = _P_FLOOR * scale2
+        p11 = max(p11 - k1 * p01, floor)
+        p00 = max((1.0 - k0) * p00, floor)
+        p01 = (1.0 - k0) * p01
+        bound = math.sqrt(p00 * p11)
+        self.p11, self.p00 = p11, p00
+        self.p01 = bound if p01 > bound else (-bound if p01 < -bound else p01)
         # residual-based noise estimate with Sage-Husa weights
         d = 1.0 - self.b
         eps = y - lv
-        cv2 = (1.0 - d) * self.cv2 + d * (eps * eps + p00) / (lv * lv if lv > 0.0 else scale2)
+        cv2 = (1.0 - d) * self.cv2 + d * (eps * eps + p00) / (max(lv * lv, _TINY) if lv > 0.0 else scale2)
         lo, hi = self.cv_min * self.cv_min, self.cv_max * self.cv_max
         self.cv2 = lo if cv2 < lo else (hi if cv2 > hi else cv2)
         self.innovation = e
@@ -154,7 +166,8 @@ class KFAdaptive(Estimator):
         lv = self.level
         if lv != lv:
             raise self._not_ready()
-        return lv + self.slope
+        lp = lv + self.slope
+        return lp if lp > 0.0 else lv  # as the cycle does: a trend to a time <= 0 is dropped
 
 
 class KFSoc(KFAdaptive):
@@ -215,4 +228,5 @@ class KFSoc(KFAdaptive):
         if lv != lv:
             raise self._not_ready()
         dt = self.last_dt if soc is None else (self.soc - check_soc(soc)) / self.soc_unit
-        return lv + self.slope * dt
+        lp = lv + self.slope * dt
+        return lp if lp > 0.0 else lv

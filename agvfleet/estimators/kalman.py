@@ -31,7 +31,7 @@ class KF(Estimator):
     r : float
         Measurement-noise variance, s^2 (> 0).
     x0 : float or None
-        Initial state, s. None: x0 is the first observation (then P runs the normal cycle
+        Initial state, s (> 0: a time). None: x0 is the first observation (then P runs the normal cycle
         from p0, exactly as filterpy with x = y_1).
     p0 : float
         Initial variance, s^2 (>= 0).
@@ -45,7 +45,7 @@ class KF(Estimator):
         super().__init__()
         self.q = check_param("q", q, lo=0.0)
         self.r = check_param("r", r, lo=0.0, lo_open=True)
-        self.x0 = None if x0 is None else check_param("x0", x0)
+        self.x0 = None if x0 is None else check_param("x0", x0, lo=0.0, lo_open=True)
         self.p0 = check_param("p0", p0, lo=0.0)
         self.x = math.nan if x0 is None else self.x0
         self.P = self.p0
@@ -103,7 +103,7 @@ class KFTrend(Estimator):
     r : float
         Measurement-noise variance, s^2 (> 0).
     x0 : float or None
-        Initial level, s (slope starts at 0). None: the first observation.
+        Initial level, s (> 0; slope starts at 0). None: the first observation.
     p0 : float
         Initial covariance P_0 = p0 * I (>= 0).
     """
@@ -118,7 +118,7 @@ class KFTrend(Estimator):
         self.q = check_param("q", q, lo=0.0)
         self.q_slope = check_param("q_slope", q_slope, lo=0.0)
         self.r = check_param("r", r, lo=0.0, lo_open=True)
-        self.x0 = None if x0 is None else check_param("x0", x0)
+        self.x0 = None if x0 is None else check_param("x0", x0, lo=0.0, lo_open=True)
         self.p0 = check_param("p0", p0, lo=0.0)
         self.level = math.nan if x0 is None else self.x0
         self.slope = 0.0

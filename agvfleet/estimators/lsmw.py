@@ -32,7 +32,7 @@ class LSMW(Estimator):
 
     def __init__(self, l: int = 5, trend: bool = True) -> None:
         super().__init__()
-        self.l = check_param("l", l, lo=1, integer=True)
+        self.l = check_param("l", l, lo=1, hi=1e9, integer=True)
         if not isinstance(trend, bool):
             raise ValueError(f"parameter trend={trend!r} must be True or False")
         self.trend = trend

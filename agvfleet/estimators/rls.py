@@ -180,7 +180,7 @@ class RLSVFF(RLS):
         self.alpha1 = check_param("alpha1", alpha1, lo=1.0 / 3.0, hi=1.0, hi_open=True)
         self.alpha2 = check_param("alpha2", alpha2, lo=0.0)
         self.alpha3 = check_param("alpha3", alpha3, lo=0.0, hi=2.0)
-        self.k = check_param("k", k, lo=1, integer=True)
+        self.k = check_param("k", k, lo=1, hi=1e9, integer=True)
         if form not in ("ratio", "error"):
             raise ValueError(f"parameter form={form!r} must be 'ratio' or 'error'")
         self.form = form
