@@ -174,6 +174,7 @@ class CostModel:
         self.estimator_params = dict(estimator_params or {})
         self.factor_params = dict(factor_params or {})
         self._needs_length = False
+        self._needs_soc = False
         if self.agv_dependent:
             if estimator not in estimator_names():
                 raise ValueError(f"estimator={estimator!r} is unknown "
@@ -182,6 +183,7 @@ class CostModel:
             # (create() inspects the signature each call, too slow for the first report of every arc)
             prototype = create_estimator(estimator, **self.estimator_params)
             self._estimator_cls = type(prototype)
+            self._needs_soc = bool(getattr(prototype, "uses_soc", False))
             self._new_estimator = fresh_copies(prototype)
             # arc-aware estimators (the ``euclidean`` baseline) get each arc's own length
             self._needs_length = ("length_cm" in inspect.signature(self._estimator_cls).parameters
@@ -223,9 +225,20 @@ class CostModel:
         O(1): no loop over the fleet or the floor.
         """
         i = self._arc(u, v)
-        if not (isinstance(observed_s, (int, float)) and 0.0 < observed_s < math.inf):
-            raise ValueError(f"observed_s={observed_s!r} must be a finite traversal time > 0 s "
+        given = observed_s
+        if type(observed_s) is not float:  # the usual case, checked fast; then numpy's, not bools
+            numeric = isinstance(observed_s, (int, np.integer, np.floating)) \
+                and not isinstance(observed_s, (bool, np.bool_))
+            try:
+                observed_s = float(observed_s) if numeric else math.nan
+            except OverflowError:  # an int beyond float range
+                observed_s = math.nan
+        if not 0.0 < observed_s < math.inf:
+            raise ValueError(f"observed_s={given!r} must be a finite traversal time > 0 s "
                              f"(AGV {agv_id!r}, arc {u}->{v})")
+        if soc is None and self._needs_soc:
+            raise ValueError(f"soc=None: estimator {self.estimator!r} needs the state of charge "
+                             f"reported with each traversal (AGV {agv_id!r}, arc {u}->{v})")
         self.n_reports += 1
         if not self.agv_dependent:
             return self._base_list[i]
@@ -248,10 +261,7 @@ class CostModel:
         else:
             est = entry[0]
             before = entry[1] * f_now / entry[2]
-        if getattr(est, "uses_soc", False):
-            if soc is None:
-                raise ValueError(f"soc=None: estimator {self.estimator!r} needs the state of charge "
-                                 f"reported with each traversal (AGV {agv_id!r}, arc {u}->{v})")
+        if self._needs_soc:
             est.update(observed_s, soc=soc)
         else:
             est.update(observed_s)

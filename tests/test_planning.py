@@ -704,3 +704,29 @@ def test_soc_passed_to_estimators_that_advertise_it(paper_map, monkeypatch):
     assert SocAware.seen == [0.7]
     with pytest.raises(ValueError, match="soc"):
         costs.observe("A", "P5", "P16", 2.0)
+
+
+def test_observe_takes_numpy_times_and_rejects_bad_ones_without_side_effects():
+    from agvfleet.floor import ShopFloor
+
+    floor = ShopFloor.builtin("grid:3x3")
+    char = {(u, v): 2.0 for u, v in floor.graph.edges}
+    u, v = next(iter(char))
+    for policy in ("euclidean", "static", "estimated"):
+        costs = CostModel(floor, policy, characterisation=char)
+        for bad in (True, np.True_, "2", None, math.nan, -1.0, 0, 10 ** 400):
+            with pytest.raises(ValueError, match="observed_s="):
+                costs.observe("A", u, v, bad)
+        assert costs.n_reports == 0 and costs.belief_version("A") == 0
+        for good in (np.int64(2), np.float32(2.0), np.float64(2.0), 2):
+            costs.observe("A", u, v, good)
+        assert costs.n_reports == 4
+    # a battery-aware estimator without the SoC: refused before anything moves
+    costs = CostModel(floor, "estimated", "kf-soc", characterisation=char)
+    with pytest.raises(ValueError, match="soc=None"):
+        costs.observe("A", u, v, 2.0)
+    assert costs.n_reports == 0 and costs.belief_version("A") == 0
+    # the shortest positive time is a time: no log-of-zero error from the condition factor
+    costs = CostModel(floor, "estimated", characterisation=char)
+    costs.observe("A", u, v, 5e-324)
+    assert costs.factor("A") > 0.0
