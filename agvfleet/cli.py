@@ -157,11 +157,18 @@ def _experiment(args: argparse.Namespace) -> int:
 
 
 def _commit() -> str:
+    """The agvfleet checkout's commit (``+dirty`` if its code has changes), whatever the
+    current folder; "unknown" outside a git checkout (an installed package)."""
+    root = Path(__file__).resolve().parent.parent
     try:
+        inside = subprocess.run(["git", "rev-parse", "--show-toplevel"], capture_output=True, text=True,
+                                check=True, cwd=root).stdout.strip()
+        if Path(inside).resolve() != root:  # e.g. installed into a venv inside another repository
+            return "unknown"
         sha = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                             check=True).stdout.strip()
+                             check=True, cwd=root).stdout.strip()
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "agvfleet",
-                                "experiments"], capture_output=True, text=True).stdout.strip()
+                                "experiments"], capture_output=True, text=True, cwd=root).stdout.strip()
         return sha + ("+dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"

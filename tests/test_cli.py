@@ -134,3 +134,19 @@ def test_console_script_help_and_bad_input_without_traceback(tmp_path):
     assert ok.returncode == 0 and "run" in ok.stdout
     bad = subprocess.run([str(exe), "run", str(BAD[0])], capture_output=True, text=True, cwd=tmp_path)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_the_recorded_commit_is_agvfleet_s_whatever_the_current_folder(tmp_path, monkeypatch):
+    import subprocess
+
+    from agvfleet.cli import _commit
+
+    root = Path(__file__).resolve().parent.parent
+    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=root)
+    if head.returncode != 0:
+        pytest.skip("not a git checkout")
+    other = tmp_path / "other"
+    other.mkdir()
+    subprocess.run(["git", "init", "-q", str(other)], check=True)
+    monkeypatch.chdir(other)  # another repository (with no commit at all)
+    assert _commit().split("+")[0] == head.stdout.strip()
