@@ -93,6 +93,11 @@ def _check_time(name: str, value: Any) -> float:
     return float(value)
 
 
+def _check_limit(limit_s: Any) -> float:
+    """A search limit in s: a duration >= 0, or inf for none."""
+    return math.inf if limit_s == math.inf else _check_time("limit_s", limit_s)
+
+
 class CostModel:
     """What the L1 controller believes each arc costs each AGV, in seconds, under one policy.
 
@@ -188,7 +193,10 @@ class CostModel:
             # arc-aware estimators (the ``euclidean`` baseline) get each arc's own length
             self._needs_length = ("length_cm" in inspect.signature(self._estimator_cls).parameters
                                   and "length_cm" not in self.estimator_params)
-            ConditionFactor(**self.factor_params)
+            try:
+                ConditionFactor(**self.factor_params)
+            except TypeError as exc:  # an unknown keyword
+                raise ValueError(f"factor_params={self.factor_params!r}: {exc}") from None
         # agv -> ConditionFactor, and its factor as a float (read by every cost query)
         self._cond: dict[str, ConditionFactor] = {}
         self._factor: dict[str, float] = {}
@@ -211,7 +219,7 @@ class CostModel:
     def _arc(self, u: str, v: str) -> int:
         try:
             return self.arc_index[(u, v)]
-        except KeyError:
+        except (KeyError, TypeError):  # TypeError: an unhashable node id
             raise ValueError(f"arc ({u!r}, {v!r}) is not on floor {self.floor.name!r}") from None
 
     def observe(self, agv_id: str, u: str, v: str, observed_s: float, soc: float | None = None) -> float:
@@ -293,6 +301,9 @@ class CostModel:
         Its own per-arc estimates are kept; by the staleness rule they are rescaled by
         ``factor / factor_at_last_update`` until the AGV drives those arcs again.
         """
+        if isinstance(factor, bool) or not isinstance(factor, (int, float, np.integer, np.floating)) \
+                or not 0.0 < factor < math.inf:
+            raise ValueError(f"factor={factor!r} must be a finite number > 0")
         if self.agv_dependent:
             self._version[agv_id] = self._version.get(agv_id, 0) + 1
             params = dict(self.factor_params, factor0=factor)
@@ -847,12 +858,14 @@ class Planner:
     def base_from(self, node: str, limit_s: float = math.inf) -> np.ndarray:
         """Base-cost travel time (s) from ``node`` to every node (indexed like ``node_index``);
         inf beyond ``limit_s``."""
-        return dijkstra(self._fwd, directed=True, indices=self._node("node", node), limit=limit_s)
+        i = self._node("node", node)
+        return dijkstra(self._fwd, directed=True, indices=i, limit=_check_limit(limit_s))
 
     def base_to(self, node: str, limit_s: float = math.inf) -> np.ndarray:
         """Base-cost travel time (s) from every node to ``node`` (indexed like ``node_index``);
         inf beyond ``limit_s``."""
         i = self._node("node", node)
+        limit_s = _check_limit(limit_s)
         tree = self._cached_tree(i)
         if tree is not None:  # the same times as a search stopped at limit_s
             dist = np.where(tree <= limit_s, tree, math.inf)
@@ -960,8 +973,8 @@ class Planner:
         index = self.node_index
         try:
             nodes = np.fromiter((index[c.node] for c in candidates), dtype=np.int64, count=len(ids))
-        except KeyError:
-            bad = next(c for c in candidates if c.node not in index)
+        except (KeyError, TypeError):  # TypeError: an unhashable node id
+            bad = next(c for c in candidates if not isinstance(c.node, str) or c.node not in index)
             raise ValueError(f"candidates[{bad.agv_id}].node={bad.node!r} is not a node of floor "
                              f"{self.floor.name!r}") from None
         ready_s = [c.ready_in_s for c in candidates]
@@ -1030,6 +1043,8 @@ class Planner:
         """
         p, d = self._node("pickup", pickup), self._node("dropoff", dropoff)
         handling = _check_time("load_s", load_s) + _check_time("unload_s", unload_s)
+        if beat_s != math.inf:
+            _check_time("beat_s", beat_s)
         if not candidates:
             return _NO_DECISION
         ids, nodes, ready = self._candidate_arrays(candidates)

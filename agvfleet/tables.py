@@ -268,7 +268,7 @@ def paper_table2() -> pd.DataFrame:
 
 
 # ---------------------------------------------------------------- computing
-def table2(table1: pd.DataFrame) -> pd.DataFrame:
+def table2(table1: pd.DataFrame, source: str = "table1") -> pd.DataFrame:
     """Table II: percent difference of each real cost from that arc's heuristic cost.
 
     ``pct = (cost - euclidean_s) / euclidean_s * 100`` with ``euclidean_s`` of the same
@@ -281,11 +281,16 @@ def table2(table1: pd.DataFrame) -> pd.DataFrame:
     >>> table2(t1)["soc_50_pct"].round(1).tolist()
     [100.0, 50.0]
     """
-    t1 = validate_table1(table1)
+    t1 = validate_table1(table1, source)
     out = pd.DataFrame({"arc": t1["arc"]})
     for source_column in t1.columns[3:]:
         column = "static_vs_heuristic_pct" if source_column == "static_s" else source_column[:-len("_s")] + "_pct"
         out[column] = (t1[source_column] - t1["euclidean_s"]) / t1["euclidean_s"] * 100.0
+        beyond = np.flatnonzero(~np.isfinite(out[column].to_numpy(float)))
+        if beyond.size:  # a cost near 1e308 s, or a heuristic near 1e-308 s
+            k = int(beyond[0])
+            raise TableError(source, _cell(k + 1, t1["arc"].iloc[k], source_column),
+                             "the percentage overflows (cost and heuristic too far apart)")
     return out
 
 
@@ -338,7 +343,8 @@ def compare_printed_table2(computed: pd.DataFrame, printed: pd.DataFrame, tol_pc
     >>> [(r.arc, r.column) for r in slips.itertuples()]
     [('245', 'soc_70_pct'), ('912', 'soc_60_pct')]
     """
-    if tol_pct < 0 or not math.isfinite(tol_pct):
+    if isinstance(tol_pct, bool) or not isinstance(tol_pct, (int, float, np.integer, np.floating)) \
+            or not 0.0 <= tol_pct < math.inf:
         raise ValueError(f"tol_pct must be a finite number >= 0, got {tol_pct!r}")
     columns = table2_columns(computed, "computed Table II")
     printed_columns = table2_columns(printed, "printed Table II")
@@ -419,8 +425,8 @@ def write_table(df: pd.DataFrame, path_stem: Path, caption: str, *,
     path_stem = Path(path_stem)
     if not isinstance(df, pd.DataFrame):
         raise TypeError(f"write_table needs a pandas DataFrame, got {type(df).__name__}")
-    if not str(caption).strip():
-        raise ValueError("caption must be a non-empty string")
+    if not isinstance(caption, str) or not caption.strip():
+        raise ValueError(f"caption={caption!r} must be a non-empty string")
     path_stem.parent.mkdir(parents=True, exist_ok=True)
 
     columns = [str(c) for c in df.columns]
@@ -475,7 +481,7 @@ def table2_main(table1_path: str, out_dir: str | None) -> int:
     raises :class:`TableError` for bad input (the CLI turns it into exit 2).
     """
     t1 = read_table1(table1_path)
-    t2 = table2(t1)
+    t2 = table2(t1, str(table1_path))
     target = Path(out_dir) if out_dir is not None else Path(table1_path).resolve().parent
     try:
         target.mkdir(parents=True, exist_ok=True)

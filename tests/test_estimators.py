@@ -428,3 +428,8 @@ def test_fresh_copies_behave_exactly_like_new_estimators(name):
         assert copy_a.estimate == built.estimate
     assert copy_b.n_obs == 0 and copy_a.n_obs == 60
     assert copy_a.params() == built.params()
+
+
+def test_error_summary_needs_a_mask_of_the_series_shape():
+    with pytest.raises(ValueError, match="mask"):
+        error_summary([1.0, 2.0], [1.0, 2.5], [1.0, 2.0], mask=[True])

@@ -730,3 +730,28 @@ def test_observe_takes_numpy_times_and_rejects_bad_ones_without_side_effects():
     costs = CostModel(floor, "estimated", characterisation=char)
     costs.observe("A", u, v, 5e-324)
     assert costs.factor("A") > 0.0
+
+
+def test_bad_query_arguments_are_value_errors_naming_them():
+    from agvfleet.floor import ShopFloor
+
+    floor = ShopFloor.builtin("grid:3x3")
+    char = {(u, v): 2.0 for u, v in floor.graph.edges}
+    with pytest.raises(ValueError, match="factor_params"):
+        CostModel(floor, "estimated", characterisation=char, factor_params={"zz": 0})
+    for policy in ("static", "estimated"):
+        planner = Planner(floor, CostModel(floor, policy, characterisation=char))
+        cands = [Candidate("A", "J0_0")]
+        for beat in (-1.0, math.nan, "1"):
+            with pytest.raises(ValueError, match="beat_s="):
+                planner.choose("J1_1", "J2_2", cands, 1.0, 1.0, beat_s=beat)
+        with pytest.raises(ValueError, match="is not on floor"):
+            planner.costs.arc_cost_s("A", ["x"], "J0_0")
+        with pytest.raises(ValueError, match="node="):
+            planner.choose("J1_1", "J2_2", [Candidate("A", ["x"])], 1.0, 1.0)
+        for query in (planner.base_from, planner.base_to):
+            with pytest.raises(ValueError, match="limit_s="):
+                query("J0_0", math.nan)
+        for factor in (-1.0, 0.0, math.inf, True):
+            with pytest.raises(ValueError, match="factor="):
+                planner.costs.reset_condition("A", factor)

@@ -229,3 +229,21 @@ def test_table2_main_prints_and_writes(tmp_path, capsys):
     bad = _write(tmp_path, HEADER + "\n516,30,1.5,x,1.7,1.9,2.3,2.5,2.8\n", "bad.csv")
     with pytest.raises(TableError, match=r"row 1 \(arc 516\), column static_s"):
         table2_main(str(bad), None)
+
+
+def test_a_percentage_beyond_float_range_is_an_error_naming_the_cell(tmp_path):
+    p = _write(tmp_path, HEADER + "\n516,30,1.5,1e308,1.7,1.9,2.3,2.5,2.8\n")
+    with pytest.raises(TableError) as info:
+        table2_main(str(p), str(tmp_path / "out"))
+    assert info.value.source == str(p) and info.value.cell == "row 1 (arc 516), column static_s"
+    assert not (tmp_path / "out" / "table2.csv").exists()
+
+
+@pytest.mark.parametrize("call", [
+    lambda: write_table(pd.DataFrame({"a": [1]}), Path("/tmp/never"), None),
+    lambda: compare_printed_table2(table2(paper_table1()), paper_table2(), "1"),
+    lambda: compare_printed_table2(table2(paper_table1()), paper_table2(), True),
+])
+def test_bad_arguments_are_value_errors(call):
+    with pytest.raises(ValueError):
+        call()

@@ -58,6 +58,8 @@ def error_summary(ys: Sequence[float], estimates: Sequence[float], predictions: 
     if not (y.shape == e.shape == p.shape):
         raise ValueError(f"ys, estimates, predictions differ in shape: {y.shape}, {e.shape}, {p.shape}")
     m = np.ones(y.shape, bool) if mask is None else np.asarray(mask, bool)
+    if m.shape != y.shape:
+        raise ValueError(f"mask has shape {m.shape}, the series {y.shape}")
     post = np.abs(y - e)[m & np.isfinite(e)]
     ok = m & np.isfinite(p)
     ahead = np.abs(y - p)[ok]
