@@ -433,3 +433,18 @@ def test_fresh_copies_behave_exactly_like_new_estimators(name):
 def test_error_summary_needs_a_mask_of_the_series_shape():
     with pytest.raises(ValueError, match="mask"):
         error_summary([1.0, 2.0], [1.0, 2.5], [1.0, 2.0], mask=[True])
+
+
+@pytest.mark.parametrize("name", names())
+def test_a_copy_is_independent_of_the_original(name):
+    import copy
+
+    est, twin = create(name), create(name)
+    feed(est, SEQ[:6])
+    feed(twin, SEQ[:6])
+    clone = copy.copy(est)
+    assert clone.predict() == est.predict()
+    feed(clone, [9.0] * 6, soc0=0.5)  # only the clone sees these
+    est.update(SEQ[6], soc=0.9)
+    twin.update(SEQ[6], soc=0.9)
+    assert est.predict() == twin.predict() and est.n_obs == twin.n_obs

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections import deque
 from typing import Callable
 
 import numpy as np
@@ -104,6 +105,20 @@ class Estimator:
     def params(self) -> dict:
         """The constructor parameters (so that ``create(name, **est.params())`` clones it fresh)."""
         return {}
+
+    def __copy__(self) -> "Estimator":
+        """An independent estimator in this state: a window (a deque) is copied too, so that
+        updating the copy never changes the original."""
+        cls = type(self)
+        clone = cls.__new__(cls)
+        for name in (n for klass in cls.__mro__ for n in getattr(klass, "__slots__", ())):
+            if hasattr(self, name):
+                value = getattr(self, name)
+                setattr(clone, name, value.copy() if isinstance(value, (deque, list, dict)) else value)
+        if hasattr(self, "__dict__"):  # a subclass without __slots__
+            clone.__dict__.update({k: v.copy() if isinstance(v, (deque, list, dict)) else v
+                                   for k, v in self.__dict__.items()})
+        return clone
 
     def __repr__(self) -> str:
         p = ", ".join(f"{k}={v!r}" for k, v in self.params().items())
