@@ -32,6 +32,8 @@ $(STAMP): pyproject.toml
 	@py=$$($(FIND_PY)); \
 	if [ -z "$$py" ]; then \
 	  echo "error: agvfleet needs Python >= 3.12 (Mesa 3.5); none found. Install one or run 'make PYTHON=/path/to/python3.12'." >&2; exit 1; fi; \
+	if [ -x $(VPY) ] && ! $(VPY) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 12) else 1)' 2>/dev/null; then \
+	  echo "error: $(VENV) was made with $$($(VPY) -V 2>&1), agvfleet needs Python >= 3.12: remove $(VENV) (rm -rf $(VENV)) and run make again." >&2; exit 1; fi; \
 	if [ ! -x $(VPY) ]; then echo "creating $(VENV) with $$py"; $$py -m venv $(VENV); fi
 	$(VPY) -m pip install -q --upgrade pip
 	$(VPY) -m pip install -q -e '.[test]'
