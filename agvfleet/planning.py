@@ -618,21 +618,19 @@ class Planner:
         self._leg_cache[key] = (version, cost, path)
         return cost, path
 
-    def _to_target(self, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _to_target(self, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Toward ``j`` (cached): every node's base-cost time to it (s), its next hop on that
-        path, every arc's change of that time, time(head) - time(tail) (inf where the
-        head cannot reach ``j``: such an arc never helps), and every node's arc to its
-        next hop (-1 for none)."""
+        path (< 0 for none), and every arc's change of that time, time(head) - time(tail)
+        (inf where the head cannot reach ``j``: such an arc never helps)."""
         hit = self._to_targets.get(j)
         if hit is None:
             dist, nxt = dijkstra(self._rev, directed=True, indices=j, return_predecessors=True)
             with np.errstate(invalid="ignore"):
-                gain = dist[self._head] - dist[self._tail]
-            gain[~np.isfinite(dist[self._head])] = math.inf
-            nxt_arc = np.full(len(nxt), -1, dtype=np.int64)
-            has = np.flatnonzero(nxt >= 0)
-            nxt_arc[has] = self._arc_positions(has, nxt[has])
-            hit = (dist, nxt, gain, nxt_arc)
+                gain = dist.take(self._head) - dist.take(self._tail)
+            # inf - finite is inf already; inf - inf (neither end reaches j) is NaN. A tail
+            # that cannot reach j while its head can does not exist (the arc joins them).
+            gain[gain != gain] = math.inf
+            hit = (dist, nxt, gain)
             while self._to_targets and len(self._to_targets) >= self._target_cap:
                 self._to_targets.pop(next(iter(self._to_targets)))
             if self._target_cap > 0:
@@ -648,13 +646,13 @@ class Planner:
         key = (i, j)
         hit = self._routes.get(key)
         if hit is None:
-            nxt_arc, head = self._to_target(j)[3], self._head_list
-            arcs, x = [], i
+            nxt = self._to_target(j)[1]
+            nodes, x = [i], i
             while x != j:
-                a = int(nxt_arc[x])
-                arcs.append(a)
-                x = head[a]
-            hit = ([i] + [head[a] for a in arcs], np.array(arcs, dtype=np.int64))
+                x = int(nxt[x])
+                nodes.append(x)
+            hops = np.array(nodes, dtype=np.int64)
+            hit = (nodes, self._arc_positions(hops[:-1], hops[1:]))
             if len(self._routes) >= LEG_CACHE:
                 self._routes.pop(next(iter(self._routes)))
             self._routes[key] = hit
@@ -688,7 +686,7 @@ class Planner:
         """
         if i == j:
             return 0.0, [i]
-        to_j, _, gain, _ = self._to_target(j)
+        to_j, _, gain = self._to_target(j)
         if not math.isfinite(to_j[i]):
             return math.inf, None
         route, route_arcs = self._route(i, j)
@@ -783,7 +781,7 @@ class Planner:
         binding = hit[2] if hit is not None else None
         if binding is None:
             return plain
-        to_j, _, gain, _ = self._to_target(j)
+        to_j, _, gain = self._to_target(j)
         floor_ratio = self.costs.lower_ratio(agv_id)
         arc, cost = binding  # the arc that sets the plain ratio: if a path may use it, so be it
         a, b = int(self._tail[arc]), int(self._head[arc])

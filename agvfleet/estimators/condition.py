@@ -62,7 +62,9 @@ class ConditionFactor:
             ref = check_observation(reference_s)
         except ValueError:
             raise ValueError(f"reference_s={reference_s!r} must be a finite number > 0 seconds") from None
-        z = math.log(obs) - math.log(ref)  # obs / ref could underflow to 0 (5e-324 s)
+        ratio = obs / ref
+        # the ratio can underflow to 0 (5e-324 s) or overflow: then the logs apart
+        z = math.log(ratio) if 0.0 < ratio < math.inf else math.log(obs) - math.log(ref)
         p = self.P + self.q
         k = p / (p + self.r)
         self.log_factor += k * (z - self.log_factor)
