@@ -72,7 +72,7 @@ POLICIES = ("euclidean", "static", "estimated")
 SEARCH_SLACK = 3.0
 #: base-cost trees toward this many targets (ports, chargers) are kept for A* heuristics
 TARGET_CACHE = 256
-#: ... and at most this many bytes of them (a tree costs about 20 bytes per node and arc)
+#: ... and at most this many bytes of them (a tree: 12 bytes per node, 8 per arc)
 TARGET_CACHE_BYTES = 256 * 2**20
 #: per-(AGV, from, to) searches kept until that AGV's beliefs change
 LEG_CACHE = 8192
@@ -531,14 +531,14 @@ class Planner:
         # the last reversed base search (base_to): (node, limit_s, times), reused by choose()
         self._last_to: tuple[int, float, np.ndarray] | None = None
         self._tail, self._head = tail, head
-        self._head_list = head.tolist()
         self._arc_keys = tail.astype(np.int64) * n + head  # ascending: arcs are sorted by (tail, head)
         self._routes: dict[tuple[int, int], tuple[list[int], np.ndarray]] = {}
-        self._rho_cache: dict[tuple[str, int], tuple[int, float]] = {}
+        # (agv, target) -> (belief version, rho, the arc that binds it and its cost, or None)
+        self._rho_cache: dict[tuple[str, int], tuple[int, float, tuple[int, float] | None]] = {}
         self._last_avoid: tuple[tuple, tuple[float, list[int] | None]] | None = None
         self._ranked: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # target -> nodes nearest first
         self._to_targets: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        self._target_cap = max(16, min(TARGET_CACHE, TARGET_CACHE_BYTES // (20 * n + 8 * len(costs.arcs) + 1)))
+        self._target_cap = max(16, min(TARGET_CACHE, TARGET_CACHE_BYTES // (12 * n + 8 * len(costs.arcs) + 1)))
         self._reduced = self._fwd.copy()
         self._scratch = np.empty(len(costs.arcs))
         # geometry, for search radii: base seconds per cm of straight line (median arc)
@@ -641,6 +641,11 @@ class Planner:
         """Positions (in ``arcs``) of the arcs tails[k] -> heads[k], which must exist."""
         return np.searchsorted(self._arc_keys, tails * len(self.costs.nodes) + heads)
 
+    def _path_arcs(self, nodes: list[int]) -> np.ndarray:
+        """Positions (in ``arcs``) of the arcs along a path given by its node positions."""
+        hops = np.array(nodes, dtype=np.int64)
+        return self._arc_positions(hops[:-1], hops[1:])
+
     def _route(self, i: int, j: int) -> tuple[list[int], np.ndarray]:
         """The base tree's route i -> j (j reachable): its node positions and arc positions (cached)."""
         key = (i, j)
@@ -651,8 +656,7 @@ class Planner:
             while x != j:
                 x = int(nxt[x])
                 nodes.append(x)
-            hops = np.array(nodes, dtype=np.int64)
-            hit = (nodes, self._arc_positions(hops[:-1], hops[1:]))
+            hit = (nodes, self._path_arcs(nodes))
             if len(self._routes) >= LEG_CACHE:
                 self._routes.pop(next(iter(self._routes)))
             self._routes[key] = hit
@@ -727,10 +731,8 @@ class Planner:
             # cannot happen (the base path is inside the limit); stay exact anyway
             dist, pred = dijkstra(mat, directed=True, indices=i, return_predecessors=True)
         path = self._walk(pred, i, j)
-        hops = np.array(path, dtype=np.int64)
-        arcs = self._arc_positions(hops[:-1], hops[1:])
         cost = 0.0
-        for c in w[arcs].tolist():  # in order along the path
+        for c in w[self._path_arcs(path)].tolist():  # in order along the path
             cost += c
         return cost, path
 

@@ -66,6 +66,11 @@ def check_param(name: str, value: object, *, lo: float | None = None, hi: float 
     return int(v) if integer else v
 
 
+def _slot_names(cls: type) -> list[str]:
+    """Every slot of ``cls`` and its bases (the state of a slotted estimator)."""
+    return [name for klass in cls.__mro__ for name in getattr(klass, "__slots__", ())]
+
+
 class Estimator:
     """Base of the scalar on-line estimators of one cost parameter (one AGV, one arc).
 
@@ -111,7 +116,7 @@ class Estimator:
         updating the copy never changes the original."""
         cls = type(self)
         clone = cls.__new__(cls)
-        for name in (n for klass in cls.__mro__ for n in getattr(klass, "__slots__", ())):
+        for name in _slot_names(cls):
             if hasattr(self, name):
                 value = getattr(self, name)
                 setattr(clone, name, value.copy() if isinstance(value, (deque, list, dict)) else value)
@@ -126,6 +131,7 @@ class Estimator:
 
 
 _SCALARS = (int, float, bool, str, type(None))
+
 
 
 def fresh_copies(prototype: Estimator) -> Callable[[], Estimator]:
@@ -143,7 +149,7 @@ def fresh_copies(prototype: Estimator) -> Callable[[], Estimator]:
     (1, 0, 0.001)
     """
     cls = type(prototype)
-    slots = [name for klass in cls.__mro__ for name in getattr(klass, "__slots__", ())]
+    slots = _slot_names(cls)
     if hasattr(prototype, "__dict__") or not slots:
         params = prototype.params()
         return lambda: cls(**params)
