@@ -116,9 +116,15 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except MemoryError:  # a scenario too large for this machine: one line, never a traceback
+        print("error: out of memory (the scenario is too large for this machine: a smaller floor, fleet, "
+              "task stream or --until)", file=sys.stderr)
+        return 1
 
 
 def _dispatch(args: argparse.Namespace) -> int:
+    if getattr(args, "out", None) is not None and not args.out.strip():
+        raise UsageError(f"{args.command}: --out: empty folder name (give a folder, or leave --out out)")
     if args.command == "run":
         return _run(args)
     if args.command == "scenario":

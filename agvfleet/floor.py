@@ -57,6 +57,11 @@ NODE_KINDS = ("port", "junction", "charger")
 PAPER_MAP_SURFACES = {"rough": 1.073, "worn": 1.175, "smooth": 0.951, "plain": 1.0}
 
 
+#: The largest floor built (nodes): a grid layout, or a scenario's ``floor.nodes``, beyond
+#: it is refused from the text, before anything is built.
+MAX_NODES = 1_000_000
+
+
 class FloorError(ValueError):
     """A floor description is invalid. ``field`` names the offending entry."""
 
@@ -257,8 +262,8 @@ class ShopFloor:
         m = re.fullmatch(r"grid:(\d+)x(\d+)", layout)
         if m:
             rows, cols = int(m.group(1)), int(m.group(2))
-            if rows < 1 or cols < 1 or rows * cols < 2 or rows * cols > 1_000_000:
-                raise FloorError("floor.layout", f"grid size {rows}x{cols} out of range (2 to 1,000,000 nodes)")
+            if rows < 1 or cols < 1 or rows * cols < 2 or rows * cols > MAX_NODES:
+                raise FloorError("floor.layout", f"grid size {rows}x{cols} out of range (2 to {MAX_NODES:,} nodes)")
             return cls(grid_graph(rows, cols), name=layout)
         raise FloorError("floor.layout", f"unknown layout {layout!r} (expected paper-fig, paper-map or grid:ROWSxCOLS)")
 

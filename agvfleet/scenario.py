@@ -59,8 +59,9 @@ import yaml
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, TypeAdapter, ValidationError
 
 from agvfleet import yamlio
-from agvfleet.floor import FloorError, ShopFloor, show_value
+from agvfleet.floor import MAX_NODES, FloorError, ShopFloor, show_value
 from agvfleet.physics import CHARGE_TO, DEFAULT_PAYLOAD
+from agvfleet.safefile import MAX_SCENARIO_BYTES, InputFileError, read_regular
 from agvfleet.traffic import TRAFFIC_RULES
 
 __all__ = [
@@ -640,6 +641,7 @@ def parse_scenario(data: object, source: str, base_dir: str | os.PathLike | None
     top = _validate(_ScenarioModel, data, source, "")
 
     _validate(_FloorModel, top.floor, source, "floor")
+    _check_sizes(top.floor, top.fleet, source)
     floor_spec = dict(top.floor)
     if "file" in floor_spec:
         floor, floor_spec = _floor_file(floor_spec, source, base_dir)
@@ -669,6 +671,33 @@ def parse_scenario(data: object, source: str, base_dir: str | os.PathLike | None
         name=top.name, seed=top.seed, until_s=None if top.until is None else float(top.until),
         floor=floor, coordinator=coordinator, source=source, floor_spec=floor_spec,
         fleet_spec=fleet_spec, task_list=tuple(task_list), task_generator=task_generator)
+
+
+def _check_sizes(floor: dict[str, Any], fleet: Any, source: str) -> None:
+    """The floor's and the fleet's sizes as the text gives them, checked before anything is
+    built: at most MAX_NODES nodes, and no more AGVs than nodes (a node holds one AGV)."""
+    nodes = 0
+    layout = floor.get("layout")
+    m = re.fullmatch(r"grid:(\d+)x(\d+)", layout) if isinstance(layout, str) else None
+    if m:
+        nodes += int(m.group(1)) * int(m.group(2))
+    elif layout in ("paper-fig", "paper-map"):
+        nodes += ShopFloor.builtin(layout).graph.number_of_nodes()
+    if isinstance(floor.get("nodes"), list):
+        nodes += len(floor["nodes"])
+    if nodes > MAX_NODES:
+        where = "floor.layout" if m and not floor.get("nodes") else "floor.nodes"
+        raise ScenarioError(source, where, f"{nodes:,} nodes is beyond the limit of {MAX_NODES:,}")
+    known = "file" not in floor and nodes > 0  # a floor file's size is known once it is read
+    limit = nodes if known else MAX_NODES
+    if isinstance(fleet, dict):
+        count = fleet.get("count")
+        if isinstance(count, int) and not isinstance(count, bool) and count > limit:
+            raise ScenarioError(source, "fleet.count", f"{count:,} AGVs do not fit on a floor of "
+                                f"{'' if known else 'at most '}{limit:,} nodes (a node holds one AGV)")
+    elif isinstance(fleet, list) and len(fleet) > limit:
+        raise ScenarioError(source, "fleet", f"{len(fleet):,} AGVs do not fit on a floor of "
+                            f"{'' if known else 'at most '}{limit:,} nodes (a node holds one AGV)")
 
 
 def _floor_file(spec: dict[str, Any], source: str, base_dir: str | os.PathLike | None) -> tuple[ShopFloor, dict]:
@@ -829,13 +858,13 @@ def _id_list(ids: set[str]) -> str:
 def load_scenario(path: str | os.PathLike) -> Scenario:
     """Read and validate a scenario file; every problem raises :class:`ScenarioError`."""
     source = os.fspath(path)
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read()
+    try:  # a regular file of at most MAX_SCENARIO_BYTES; a FIFO or a device is refused at once
+        raw = read_regular(path, MAX_SCENARIO_BYTES)
     except FileNotFoundError:
         raise ScenarioError(source, "file", "no such file") from None
-    except IsADirectoryError:
-        raise ScenarioError(source, "file", "is a directory, not a scenario file") from None
+    except InputFileError as err:
+        message = "is a directory, not a scenario file" if str(err).startswith("is a directory") else str(err)
+        raise ScenarioError(source, "file", message) from None
     except OSError as err:
         raise ScenarioError(source, "file", f"cannot read: {err.strerror or err}") from None
     try:

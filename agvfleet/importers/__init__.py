@@ -110,16 +110,15 @@ def detect_format(path: str | os.PathLike, source: str | None = None) -> str:
 
 def read_bytes(path: str | os.PathLike, source: str) -> bytes:
     """The bytes of a floor file; missing, unreadable or huge files raise FloorFileError."""
-    try:
-        size = os.path.getsize(path)
-        if size > MAX_FILE_BYTES:
-            raise FloorFileError(source, "file", f"{size:,} bytes is beyond the {MAX_FILE_BYTES:,} read")
-        with open(path, "rb") as fh:
-            return fh.read()
+    from agvfleet.safefile import InputFileError, read_regular
+
+    try:  # a regular file only (a FIFO or a device is refused at once), at most MAX_FILE_BYTES
+        return read_regular(path, MAX_FILE_BYTES)
     except FileNotFoundError:
         raise FloorFileError(source, "file", "no such file") from None
-    except IsADirectoryError:
-        raise FloorFileError(source, "file", "is a directory, not a floor file") from None
+    except InputFileError as err:
+        message = "is a directory, not a floor file" if str(err).startswith("is a directory") else str(err)
+        raise FloorFileError(source, "file", message) from None
     except OSError as err:
         raise FloorFileError(source, "file", f"cannot read: {err.strerror or err}") from None
 
