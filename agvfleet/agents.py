@@ -161,6 +161,8 @@ class AGV(mesa.Agent):
         self.unreported_wait_s = 0.0  # ... not yet in a record
         self.waiting_since: float | None = None  # when the wait going on now began
         self.traversals = 0
+        #: the arc being driven: (from, to, start_s, soc_start, wait_s before it), else None
+        self.on_arc: tuple[str, str, float, float, float] | None = None
         self._wake: simpy.Event | None = None  # set only while the AGV waits, idle
         self.link = Link(self)
         self._handlers: dict[AgvState, Callable[[], Generator]] = {
@@ -368,8 +370,10 @@ class AGV(mesa.Agent):
         start = env.now
         drive = model.physics.drive(self.vehicle, length_cm, surface, model.noise,
                                     load=self.payload if self.carrying else 0.0)
+        self.wait_s += wait_s  # counted now: the run may stop while the arc is driven
+        self.on_arc = (u, v, start, drive.soc_start, wait_s)
         yield env.timeout(drive.duration_s)
-        self.wait_s += wait_s
+        self.on_arc = None
         if not drive.completed:
             model.record_traversal(self, u, v, start, drive, math.nan, wait_s, task, False)
             self._halt(u, v)

@@ -260,6 +260,10 @@ class FleetModel(mesa.Model):
         now = self.env.now
         for agv in self.agvs.values():  # waits still going on, or followed by no traversal
             agv.end_waits("until the end of the run")
+            if agv.on_arc is not None and agv.on_arc[4] > 0.0:  # the arc after it is not done: no row holds it
+                u, v, _, _, waited = agv.on_arc
+                self.record_event("wait", agv, u, f"{waited:.6f} s, then it drove {u}->{v}, "
+                                                  "still on the arc at the end of the run")
         for task in self.tasks:
             if not task.ended:
                 task.status = TaskStatus.OPEN
@@ -301,7 +305,10 @@ class FleetModel(mesa.Model):
             "traversals": sum(1 for r in self.records.traversals if r[-1]),
             "halts": self.halts,
             "agvs": {
-                a.agv_id: {"state": a.state, "soc": a.soc, "traversals": a.traversals, "wait_s": a.wait_s,
+                a.agv_id: {"state": a.state, "soc": a.soc if a.on_arc is None else a.on_arc[3],
+                           "on_arc": None if a.on_arc is None else {"from": a.on_arc[0], "to": a.on_arc[1],
+                                                                    "start_s": a.on_arc[2]},
+                           "traversals": a.traversals, "wait_s": a.wait_s,
                            "tasks_completed": served.get(a.agv_id, []),
                            "start_node": start[a.agv_id].at, "start_soc": start[a.agv_id].soc}
                 for a in sorted(self.agvs.values(), key=lambda a: a.agv_id)
