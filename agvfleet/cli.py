@@ -61,6 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                      help="progress bar on stderr (default: only on a terminal)")
     run.add_argument("--no-figures", action="store_true", help="do not write floor.png and timeline.png")
+    run.add_argument("--format", choices=("csv", "parquet"), default="csv",
+                     help="format of the tables: csv (default) or parquet (for logs of millions of rows)")
 
     scen = sub.add_parser("scenario", help="print a built-in scenario as YAML")
     scen.add_argument("name", nargs="?", help="built-in scenario name (omit to list them)")
@@ -101,13 +103,14 @@ def main(argv: list[str] | None = None) -> int:
     from agvfleet.floor import FloorError
     from agvfleet.replay import ReplayError
     from agvfleet.scenario import ScenarioError
+    from agvfleet.streaming import OutputError
     from agvfleet.sweep.execute import SweepError
     from agvfleet.tables import TableError
 
     try:
         args = build_parser().parse_args(argv)
         return _dispatch(args)
-    except (ScenarioError, SweepError, TableError, UsageError, FloorError, ReplayError) as err:
+    except (ScenarioError, SweepError, TableError, UsageError, FloorError, ReplayError, OutputError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except OSError as err:  # an output folder that cannot be written, a vanished file
@@ -160,18 +163,33 @@ def _dispatch(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from agvfleet.model import run_scenario
     from agvfleet.scenario import load_scenario
+    from agvfleet.stopping import StopFlag, stop_on_signals
+    from agvfleet.streaming import OutputFolder
 
     scenario = load_scenario(args.scenario)
     # validate the overrides before any work is done
     scenario = scenario.with_overrides(seed=args.seed, until_s=args.until, policy=args.policy,
                                        estimator=args.estimator, traffic=args.traffic)
     out = Path(args.out) if args.out else Path("results") / "runs" / scenario.name
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out: {out} exists and is not a folder")
-    for note in scenario.floor.notes:
-        print(f"note: {scenario.floor_spec.get('file', scenario.source)}: {note}", file=sys.stderr)
-    result = run_scenario(scenario, out, progress=args.progress, figures=not args.no_figures)
+    flag = StopFlag()
+    with stop_on_signals(flag):  # SIGINT / SIGTERM: stop at the current event, keep what was done
+        folder = OutputFolder(out)
+        temp = folder.prepare()  # the folder is checked (and its sibling written) before anything runs
+        try:
+            for note in scenario.floor.notes:
+                print(f"note: {scenario.floor_spec.get('file', scenario.source)}: {note}", file=sys.stderr)
+            result = run_scenario(scenario, temp, progress=args.progress, figures=not args.no_figures,
+                                  stream_to=temp, record_format=args.format, stop=flag)
+            folder.commit()
+        except BaseException:
+            folder.discard()
+            raise
     s = result.summary
+    if flag.requested:
+        state = "complete" if s["complete"] else f"stopped at t = {s['sim_time_s']:.1f} s (complete: false)"
+        print(f"{flag.signal_name or 'stop'}: {s['scenario']}: the run {state}; its files are in {out}",
+              file=sys.stderr)
+        return flag.exit_code
     lead = s["mean_lead_time_s"]
     print(f"{s['scenario']}: policy={s['policy']} estimator={s['estimator']} seed={s['seed']} "
           f"sim_time={s['sim_time_s']:.1f}s tasks={json.dumps(s['tasks'])} "

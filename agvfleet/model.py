@@ -16,12 +16,12 @@ Example
 from __future__ import annotations
 
 import math
+import os
 import sys
 from typing import Any
 
 import mesa
 import numpy as np
-import simpy
 
 from agvfleet.agents import AGV, Port
 from agvfleet.bulk import arcs_of, gc_paused
@@ -32,6 +32,8 @@ from agvfleet.physics import Physics, StandardNormals, reference_drives_s
 from agvfleet.records import (ASSIGNMENT_COLUMNS, EVENT_COLUMNS, TASK_COLUMNS, TRAVERSAL_COLUMNS, RunRecords,
                               RunResult, frame)
 from agvfleet.scenario import Scenario
+from agvfleet.stopping import StopFlag, StoppableEnvironment
+from agvfleet.streaming import RecordStream
 from agvfleet.traffic import make_rule
 
 #: With no ``until``, a run stops this long after the last release at the latest;
@@ -71,13 +73,24 @@ class FleetModel(mesa.Model):
         The ground truth (default: the Table-I calibration).
     collect_agents : bool
         Also collect per-AGV SoC and state at every step (costly for large fleets).
+    stream_to : path, optional
+        Write the traversals, assignments and events into this folder in chunks as the run
+        goes (memory flat in the run's length; :mod:`agvfleet.streaming`) instead of keeping
+        them in ``self.records``; the result's frames are read back from the files.
+    record_format : str
+        ``csv`` (default) or ``parquet``: the format of the streamed tables.
+    stop : StopFlag, optional
+        Once set (a signal handler, :func:`agvfleet.stopping.stop_on_signals`), the run ends at
+        the current event; its summary says ``"complete": false``.
     """
 
     @gc_paused  # start-up builds large structures and no garbage cycles (agvfleet.bulk.gc_paused)
     def __init__(self, scenario: Scenario, *, seed: int | None = None, until_s: float | None = None,
                  policy: str | None = None, estimator: str | None = None, traffic: str | None = None,
                  step_s: float = 10.0,
-                 physics: Physics | None = None, collect_agents: bool = False):
+                 physics: Physics | None = None, collect_agents: bool = False,
+                 stream_to: str | os.PathLike | None = None, record_format: str = "csv",
+                 stop: StopFlag | None = None):
         if isinstance(step_s, bool) or not isinstance(step_s, (int, float, np.integer, np.floating)) \
                 or not 0.0 < float(step_s) < math.inf:
             raise ValueError(f"step_s={step_s!r} must be a number of seconds > 0")
@@ -89,12 +102,12 @@ class FleetModel(mesa.Model):
         self.config = scenario.coordinator
         self.until_s = scenario.until_s
         self.step_s = float(step_s)
-        self.env = simpy.Environment()
+        self.env = StoppableEnvironment(stop)
         self.physics = physics or Physics()
         # the drive noise: the model's own draws, fetched in blocks (drawn lazily, so the
         # set-up draws below keep their places in the stream)
         self.noise = StandardNormals(self.rng)
-        self.records = RunRecords()
+        self.records = RunRecords() if stream_to is None else RecordStream(stream_to, record_format)
         self.arc_data = {(u, v): (d["length"], d["surface"]) for u, v, d in arcs_of(self.floor.graph)}
         commissioning_rng = self.rng.spawn(1)[0]
         self.characterisation = characterise(self.floor, self.physics, commissioning_rng)
@@ -166,7 +179,7 @@ class FleetModel(mesa.Model):
         """Run to the end (``until`` or every task ended) and return the results."""
         total = self.until_s if self.until_s is not None else None
         bar = _progress(total, progress)
-        while self.running and not self.finished:
+        while self.running and not self.finished and not self.env.stopped:
             before = self.env.now
             self._skip_quiet_steps()
             self.step()
@@ -181,7 +194,7 @@ class FleetModel(mesa.Model):
         hours later, an idle fleet before ``until``): the data collector would record the
         same row each time, and a long quiet stretch would cost a step per ``step_s``."""
         env = self.env
-        while env.peek() <= env.now:  # what is due now first (e.g. the last step's stop condition)
+        while env.peek() <= env.now and not env.stopped:  # what is due now first (e.g. the last step's stop condition)
             env.step()
         now = env.now
         end = self.until_s if self.until_s is not None else self.last_release_s + HORIZON_AFTER_LAST_RELEASE_S
@@ -277,6 +290,7 @@ class FleetModel(mesa.Model):
             served.setdefault(t.agv_id, []).append(t.task_id)
         lead = [t.dropoff_s - t.release_s for t in completed]
         sim_time_s = now
+        stopped = self.env.stopped and not self.finished
         cfg = self.config
         start = {spec.id: spec for spec in self.vehicle_specs}  # where each AGV began (for replays)
         summary: dict[str, Any] = {
@@ -286,6 +300,8 @@ class FleetModel(mesa.Model):
             "estimator_params": dict(cfg.estimator_params),
             "seed": self.scenario.seed,
             "sim_time_s": sim_time_s,
+            "complete": not stopped,  # False: stopped early (a signal) at sim_time_s
+            "stopped_at_s": sim_time_s if stopped else None,
             "until_s": self.until_s,
             "tasks": {
                 "total": len(self.tasks),
@@ -298,11 +314,11 @@ class FleetModel(mesa.Model):
             "wait_time_s": float(sum(a.wait_s for a in self.agvs.values())),
             "conflicts": self.traffic.conflicts,
             "deadlocks": len(self.traffic.deadlocks),
-            "lifts": sum(1 for e in self.records.events if e[1] == "lift"),
-            "watchdog": sum(1 for e in self.records.events if e[1] == "watchdog"),
+            "lifts": self.records.count("lift"),
+            "watchdog": self.records.count("watchdog"),
             "traffic": cfg.traffic,
             "reassignments": self.coordinator.reassignments,
-            "traversals": sum(1 for r in self.records.traversals if r[-1]),
+            "traversals": self.records.completed_traversals(),
             "halts": self.halts,
             "agvs": {
                 a.agv_id: {"state": a.state, "soc": a.soc if a.on_arc is None else a.on_arc[3],
@@ -314,6 +330,10 @@ class FleetModel(mesa.Model):
                 for a in sorted(self.agvs.values(), key=lambda a: a.agv_id)
             },
         }
+        if isinstance(self.records, RecordStream):  # the rows are on disk
+            self.records.write_tasks(task_rows)
+            self.records.close()
+            return RunResult(summary=summary, floor=self.floor, files=self.records.files())
         return RunResult(
             summary=summary,
             tasks=frame(task_rows, TASK_COLUMNS),
@@ -326,9 +346,12 @@ class FleetModel(mesa.Model):
 
 def run_scenario(scenario: Scenario, out_dir=None, **overrides) -> RunResult:
     """Run a scenario (with CLI-style overrides) and write its files when ``out_dir`` is given
-    (``figures=False``: no floor.png)."""
+    (``figures=False``: no floor.png). ``stream_to=out_dir`` (and ``record_format``, ``stop``:
+    see :class:`FleetModel`) streams the tables into it as the run goes."""
     progress = overrides.pop("progress", None)
     figures = overrides.pop("figures", True)
+    if overrides.get("stream_to") is not None and out_dir is None:
+        out_dir = overrides["stream_to"]
     result = FleetModel(scenario, **overrides).run(progress=progress)
     if out_dir is not None:
         result.write(out_dir, figures=figures)

@@ -27,24 +27,64 @@ FLOAT_FORMAT = "%.6f"
 
 @dataclass
 class RunRecords:
-    """Rows appended while a model runs; one list of tuples per output table."""
+    """Rows appended while a model runs; one list of tuples per output table (kept in memory:
+    :class:`agvfleet.streaming.RecordStream` writes them to disk instead)."""
 
     traversals: list[tuple] = field(default_factory=list)
     assignments: list[tuple] = field(default_factory=list)
     events: list[tuple] = field(default_factory=list)
 
+    def count(self, kind: str) -> int:
+        """Events of ``kind``."""
+        return sum(1 for e in self.events if e[1] == kind)
 
-@dataclass
+    def completed_traversals(self) -> int:
+        """Traversals that reached the arc's head."""
+        return sum(1 for r in self.traversals if r[-1])
+
+
+TABLE_NAMES = ("tasks", "assignments", "traversals", "events")
+
+
 class RunResult:
     """A finished run: the summary and the four tables as pandas DataFrames (and the
-    floor it ran on, for the figures; None when not known)."""
+    floor it ran on, for the figures; None when not known).
 
-    summary: dict[str, Any]
-    tasks: pd.DataFrame
-    assignments: pd.DataFrame
-    traversals: pd.DataFrame
-    events: pd.DataFrame
-    floor: Any = field(default=None, repr=False)
+    A table may live in a file instead (``files``: table name -> its ``.csv`` or
+    ``.parquet``, a streamed run): it is read from there the first time it is used.
+    """
+
+    def __init__(self, summary: dict[str, Any], tasks: pd.DataFrame | None = None,
+                 assignments: pd.DataFrame | None = None, traversals: pd.DataFrame | None = None,
+                 events: pd.DataFrame | None = None, floor: Any = None, *,
+                 files: dict[str, Path] | None = None):
+        self.summary = summary
+        self.floor = floor
+        self.files: dict[str, Path] = dict(files or {})
+        self._tables: dict[str, pd.DataFrame | None] = {"tasks": tasks, "assignments": assignments,
+                                                        "traversals": traversals, "events": events}
+        for name in TABLE_NAMES:
+            if self._tables[name] is None and name not in self.files:
+                raise TypeError(f"RunResult: no {name} table (give a DataFrame or a file)")
+
+    def __repr__(self) -> str:
+        return f"RunResult(scenario={self.summary.get('scenario')!r}, sim_time_s={self.summary.get('sim_time_s')!r})"
+
+    def table(self, name: str) -> pd.DataFrame:
+        """The table ``name`` (read from its file the first time, when it was streamed)."""
+        frame_ = self._tables[name]
+        if frame_ is None:
+            from agvfleet.streaming import read_table
+
+            frame_ = self._tables[name] = read_table(self.files[name])
+        return frame_
+
+    tasks = property(lambda self: self.table("tasks"), lambda self, v: self._tables.__setitem__("tasks", v))
+    assignments = property(lambda self: self.table("assignments"),
+                           lambda self, v: self._tables.__setitem__("assignments", v))
+    traversals = property(lambda self: self.table("traversals"),
+                          lambda self, v: self._tables.__setitem__("traversals", v))
+    events = property(lambda self: self.table("events"), lambda self, v: self._tables.__setitem__("events", v))
 
     def write(self, out_dir: str | Path, figures: bool = True) -> list[Path]:
         """Write summary.json, tasks.csv, assignments.csv, traversals.csv, events.csv,
@@ -53,14 +93,19 @@ class RunResult:
 
         All or nothing: every file is written under a temporary name first and renamed
         into place only when all were written, so a failed write leaves no mix of old
-        and new files.
+        and new files. A table streamed into ``out_dir`` already stays as it is.
         """
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         summary = json.dumps(_clean(self.summary), indent=2, sort_keys=True) + "\n"
         texts: dict[str, str | bytes] = {"summary.json": summary}
-        for name in ("tasks", "assignments", "traversals", "events"):
-            texts[f"{name}.csv"] = _seconds_as_float(getattr(self, name)).to_csv(
+        kept = []
+        for name in TABLE_NAMES:
+            path = self.files.get(name)
+            if path is not None and self._tables[name] is None and path.parent.resolve() == out.resolve():
+                kept.append(path)  # streamed here: already written
+                continue
+            texts[f"{name}.csv"] = seconds_as_float(self.table(name)).to_csv(
                 index=False, float_format=FLOAT_FORMAT, lineterminator="\n")
         texts.update(self.pictures(figures))
         paths = [out / name for name in texts]
@@ -78,7 +123,7 @@ class RunResult:
         finally:
             for temp in temps:
                 temp.unlink(missing_ok=True)
-        return paths
+        return paths[:1] + kept + paths[1:]
 
     def pictures(self, figures: bool = True) -> dict[str, str | bytes]:
         """The files beside the tables: ``floor.json`` (the floor, for replays; whenever the
@@ -117,7 +162,7 @@ def _write(path: Path, content: str | bytes) -> None:
             handle.write(content)
 
 
-def _seconds_as_float(df: pd.DataFrame) -> pd.DataFrame:
+def seconds_as_float(df: pd.DataFrame) -> pd.DataFrame:
     """Times, costs and charge levels as floats, so that one format applies (0 -> 0.000000)."""
     cols = [c for c in df.columns if c.endswith("_s") or c.startswith(("soc_", "level_"))]
     return df.astype({c: float for c in cols}) if cols else df
