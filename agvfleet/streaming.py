@@ -150,6 +150,7 @@ class RecordStream:
         if fmt not in FORMATS:
             raise ValueError(f"record_format={fmt!r}: expected one of {', '.join(FORMATS)}")
         self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
         self.fmt = fmt
         self.chunk_rows = CHUNK_ROWS if chunk_rows is None else chunk_rows
         self.traversals = _Counted(self._writer("traversals"), self._traversal_done)
