@@ -66,12 +66,19 @@ class ReplayError(ValueError):
 # ------------------------------------------------------------------ reading
 def read_run(run_dir: str | Path) -> RunResult:
     """The run in ``run_dir`` as a :class:`RunResult` (tables as written, the floor from floor.json)."""
+    from pyarrow import ArrowException as ArrowError
+
     from agvfleet.floor import FloorError, ShopFloor
+    from agvfleet.streaming import read_table
 
     folder = Path(run_dir)
     if not folder.is_dir():
         raise ReplayError(f"{folder}: not a folder (give the folder `agvfleet run --out` wrote)")
-    missing = [name for name in _NEEDED if not (folder / name).is_file()]
+    if not (folder / "traversals.csv").is_file() and (folder / "traversals.parquet").is_file():
+        suffix = "parquet"  # agvfleet run --format parquet
+    else:
+        suffix = "csv"
+    missing = [name for name in _NEEDED if not (folder / name.replace(".csv", f".{suffix}")).is_file()]
     if missing:
         hint = " (written by agvfleet run since the replay came; run it again)" if missing == ["floor.json"] else ""
         raise ReplayError(f"{folder}: not a run folder: no {', '.join(missing)}{hint}")
@@ -79,19 +86,13 @@ def read_run(run_dir: str | Path) -> RunResult:
         summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
         name = str(summary.get("scenario", folder.name)) if isinstance(summary, dict) else folder.name
         floor = ShopFloor.from_spec(json.loads((folder / "floor.json").read_text(encoding="utf-8")), name=name)
-        tables = {name: pd.read_csv(folder / f"{name}.csv", keep_default_na=False, na_values=[""])
-                  for name in ("traversals", "tasks", "events")}
-        path = folder / "assignments.csv"
-        tables["assignments"] = pd.read_csv(path, keep_default_na=False, na_values=[""]) if path.is_file() else \
+        tables = {name: read_table(folder / f"{name}.{suffix}") for name in ("traversals", "tasks", "events")}
+        path = folder / f"assignments.{suffix}"
+        tables["assignments"] = read_table(path) if path.is_file() else \
             pd.DataFrame(columns=["time_s", "task_id", "agv_id", "previous_agv_id", "kind"])
-    except (ValueError, FloorError, OSError, UnicodeDecodeError) as err:
+    except (ValueError, FloorError, OSError, UnicodeDecodeError, ArrowError) as err:
         raise ReplayError(f"{folder}: cannot read the run: {' '.join(str(err).split())}") from None
     _check_columns(folder, tables)
-    for name in ("traversals", "tasks", "events", "assignments"):
-        for col in ("agv_id", "previous_agv_id", "task_id", "detail", "from", "to", "node"):
-            if col in tables[name]:
-                column = tables[name][col]
-                tables[name][col] = column.astype(str).where(column.notna(), "")
     if not isinstance(summary, dict) or not isinstance(summary.get("agvs", {}), dict):
         raise ReplayError(f"{folder}: summary.json: not a run summary")
     return RunResult(summary=summary, floor=floor, **tables)

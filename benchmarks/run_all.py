@@ -1,4 +1,4 @@
-"""`make bench`: every benchmark in one go (estimators, decisions, simulation, floors, sweeps).
+"""`make bench`: every benchmark in one go (estimators, decisions, simulation, floors, sweeps, the soak).
 
 The top level is guarded: bench_sweep starts Dask worker processes, which are spawned and
 import the main script.
@@ -10,7 +10,7 @@ from pathlib import Path
 
 HERE = Path(__file__).parent
 BENCHMARKS = ("bench_estimators.py", "bench_planning.py", "bench_sim.py", "bench_traffic.py", "bench_floors.py",
-              "bench_sweep.py", "bench_page.py")
+              "bench_sweep.py", "bench_page.py", "bench_soak.py")
 
 
 def main() -> None:

@@ -47,6 +47,14 @@ def test_bench_floors_times_the_warehouse_map(capsys):
     assert "ready <= 3 s at 40,000 nodes" in capsys.readouterr().out
 
 
+def test_bench_soak_measures_a_child_run(tmp_path):
+    bench = _load("bench_soak")
+    scenario = tmp_path / "soak.yaml"
+    scenario.write_text(bench.scenario_yaml(400.0))
+    row = bench.run_child(scenario, 200.0, tmp_path / "out")
+    assert row["traversals"] > 100 and row["peak_mb"] > 10 and row["wall_s"] > 0
+
+
 @pytest.mark.parametrize("name", ["bench_estimators", "bench_planning", "run_all"])
 def test_other_benchmarks_import(name, monkeypatch):
     if name == "run_all":  # running it is `make bench` itself: only check what it would run

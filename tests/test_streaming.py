@@ -67,6 +67,10 @@ def test_parquet_and_csv_of_one_run_hold_the_same_rows(tmp_path, capsys):
         pd.testing.assert_frame_equal(csv, parquet, check_dtype=False, atol=1e-6)
     assert len(read_table(tmp_path / "p" / "traversals.parquet")) > 100
     assert (tmp_path / "c" / "summary.json").read_text() == (tmp_path / "p" / "summary.json").read_text()
+    from agvfleet.replay import read_run
+
+    pd.testing.assert_frame_equal(read_run(tmp_path / "c").traversals, read_run(tmp_path / "p").traversals,
+                                  check_dtype=False, atol=1e-6)  # a replay reads either
 
 
 def test_a_rerun_replaces_the_folder_as_a_whole(tmp_path, capsys):
