@@ -283,7 +283,8 @@ class OutputFolder:
 
     def _target(self) -> Path:
         """The folder itself (a symbolic link to a folder: the folder it points to)."""
-        return self.path.resolve() if self.path.is_symlink() else self.path
+        path = Path(os.path.abspath(self.path))  # "." and "run/.." name a folder too
+        return path.resolve() if path.is_symlink() else path
 
     def commit(self) -> None:
         """Put the written sibling in place of the folder (the old one is deleted)."""

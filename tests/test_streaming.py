@@ -102,7 +102,7 @@ def test_out_under_a_file_fails_before_the_run(tmp_path, capsys, monkeypatch):
     (tmp_path / "afile").write_text("x")
     assert main(["run", str(path), "--out", str(tmp_path / "afile" / "run")]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and str(tmp_path / "afile" / "run") in err and ".tmp" not in err
+    assert len(err.splitlines()) == 1 and str(tmp_path / "afile" / "run") in err and ".partial" not in err
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root ignores permissions")
