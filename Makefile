@@ -25,7 +25,7 @@ help:
 	@echo "make test    - install into .venv and run the test suite"
 	@echo "make study   - run every experiment into results/ (FULL=1 for full size)"
 	@echo "make exp1 | table1 | exp3 - one experiment"
-	@echo "make bench   - benchmarks (estimators, simulation, decisions, the live page)"
+	@echo "make bench   - benchmarks (estimators, simulation, decisions, the live page, the soak)"
 	@echo "make serve   - the live page (agvfleet serve) at http://127.0.0.1:8765/"
 	@echo "make figures - the README's pictures in docs/ (page screenshot, replay frame, timeline)"
 
