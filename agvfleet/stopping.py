@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import threading
 from typing import Iterator
 
 import simpy
@@ -73,7 +74,10 @@ class StoppableEnvironment(simpy.Environment):
 def stop_on_signals(flag: StopFlag, signals: tuple[int, ...] = (signal.SIGINT, signal.SIGTERM)) -> Iterator[StopFlag]:
     """While inside, the first SIGINT / SIGTERM sets ``flag`` (a second one acts as usual:
     SIGINT raises KeyboardInterrupt, SIGTERM ends the process); the old handlers come back
-    on leaving."""
+    on leaving. Outside the main thread nothing is installed (Python allows handlers there only)."""
+    if threading.current_thread() is not threading.main_thread():  # handlers can be set in the main thread only
+        yield flag
+        return
     previous = {sig: signal.getsignal(sig) for sig in signals}
 
     def handler(signum, _frame) -> None:
