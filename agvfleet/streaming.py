@@ -43,7 +43,8 @@ __all__ = ["FORMATS", "CHUNK_ROWS", "TableWriter", "RecordStream", "OutputFolder
 
 #: Output formats of the tables.
 FORMATS = ("csv", "parquet")
-#: Rows held in memory per table before they are written (a Parquet row group).
+#: Rows held in memory per table before they are written (a Parquet row group); the
+#: environment variable ``AGVFLEET_CHUNK_ROWS`` overrides it.
 CHUNK_ROWS = 20_000
 #: Table name -> its columns (DESIGN.md §4 and README).
 TABLES: dict[str, list[str]] = {"tasks": TASK_COLUMNS, "assignments": ASSIGNMENT_COLUMNS,
@@ -152,7 +153,9 @@ class RecordStream:
         self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=True)
         self.fmt = fmt
-        self.chunk_rows = CHUNK_ROWS if chunk_rows is None else chunk_rows
+        if chunk_rows is None:  # AGVFLEET_CHUNK_ROWS: e.g. to watch a run's files grow
+            chunk_rows = int(os.environ.get("AGVFLEET_CHUNK_ROWS") or CHUNK_ROWS)
+        self.chunk_rows = chunk_rows
         self.traversals = _Counted(self._writer("traversals"), self._traversal_done)
         self.assignments = self._writer("assignments")
         self.events = _Counted(self._writer("events"), self._event_seen)

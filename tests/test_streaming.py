@@ -25,10 +25,10 @@ REPRO = Path(__file__).parent / "data" / "repro"
 TABLES = ("tasks", "assignments", "traversals", "events")
 LONG = """name: long
 seed: 1
-until: 200000
+until: 30000
 floor: {layout: "grid:12x12"}
 fleet: {count: 20}
-tasks: {generator: {rate_per_hour: 600, until: 200000}}
+tasks: {generator: {rate_per_hour: 600, until: 30000}}
 coordinator: {policy: static}
 """
 
@@ -155,15 +155,18 @@ def test_a_signal_mid_run_leaves_readable_files_marked_incomplete(tmp_path, sig,
     scenario = tmp_path / "long.yaml"
     scenario.write_text(LONG)
     out = tmp_path / "out"
+    env = {**os.environ, "AGVFLEET_CHUNK_ROWS": "50"}  # rows reach the disk as the run goes
     child = subprocess.Popen([sys.executable, "-m", "agvfleet.cli", "run", str(scenario), "--out", str(out),
                               "--no-figures", "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             cwd=tmp_path)
+                             cwd=tmp_path, env=env)
     try:
         deadline = time.monotonic() + 60
-        while not any(p.name.endswith(".partial") for p in tmp_path.iterdir()):  # the run has begun
+        while True:  # wait until it simulates: the first chunk of traversals is on disk
             assert child.poll() is None and time.monotonic() < deadline, child.stderr.read().decode()
+            streamed = list(tmp_path.glob(".out.*.partial/traversals.csv"))
+            if streamed and len(streamed[0].read_text().splitlines()) > 50:
+                break
             time.sleep(0.05)
-        time.sleep(1.5)  # the model is built and simulating
         child.send_signal(sig)
         _, err = child.communicate(timeout=60)
     finally:
@@ -173,7 +176,7 @@ def test_a_signal_mid_run_leaves_readable_files_marked_incomplete(tmp_path, sig,
     assert child.returncode == code, err
     assert len(err) == 1 and signal.Signals(sig).name in err[0] and "complete: false" in err[0]
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["complete"] is False and 0 < summary["stopped_at_s"] == summary["sim_time_s"] < 200000
+    assert summary["complete"] is False and 0 < summary["stopped_at_s"] == summary["sim_time_s"] < 30000
     tables = {name: read_table(out / f"{name}.csv") for name in TABLES}
     assert len(tables["traversals"]) == summary["traversals"] + (~tables["traversals"].completed).sum()
     assert len(tables["tasks"]) == summary["tasks"]["total"]
