@@ -123,8 +123,10 @@ def _is_scenario(path: str) -> bool:
     """A YAML file whose top level has ``fleet`` (a scenario, not a floor)."""
     if Path(path).suffix.lower() not in (".yaml", ".yml") or path.lower().endswith((".building.yaml", ".building.yml")):
         return False
-    try:
-        head = Path(path).read_text(encoding="utf-8", errors="replace")[:200_000]
+    from agvfleet.safefile import MAX_SCENARIO_BYTES, read_regular
+
+    try:  # a FIFO or a device is no scenario (and is refused, unread, where it is loaded)
+        head = read_regular(path, MAX_SCENARIO_BYTES).decode("utf-8", errors="replace")[:200_000]
     except OSError:
         return False
     return any(line.startswith("fleet:") for line in head.splitlines())

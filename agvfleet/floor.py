@@ -332,8 +332,12 @@ class ShopFloor:
         """
         path = Path(path)
         suffix = path.suffix.lower()
-        try:
-            raw = path.read_bytes()
+        from agvfleet.safefile import MAX_FLOOR_BYTES, read_regular
+
+        try:  # a regular file only: a FIFO or a device is refused at once
+            raw = read_regular(path, MAX_FLOOR_BYTES)
+        except FileNotFoundError:
+            raise FloorError("file", "no such file") from None
         except OSError as err:
             raise FloorError("file", f"cannot read: {err.strerror or err}") from None
         if suffix == ".graphml":

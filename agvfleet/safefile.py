@@ -20,11 +20,13 @@ from __future__ import annotations
 import os
 import stat
 
-__all__ = ["InputFileError", "MAX_SCENARIO_BYTES", "read_regular"]
+__all__ = ["InputFileError", "MAX_SCENARIO_BYTES", "MAX_FLOOR_BYTES", "read_regular"]
 
 #: The largest scenario file read (bytes): 64 MiB, far beyond any hand-written scenario
 #: (a 40,000-node floor written out in full is about 3 MB).
 MAX_SCENARIO_BYTES = 64 * 1024 * 1024
+#: The largest floor file read (bytes): an imported map or plant model may be big.
+MAX_FLOOR_BYTES = 200_000_000
 
 
 class InputFileError(OSError):

@@ -303,3 +303,11 @@ def test_a_wait_before_an_arc_in_flight_is_counted():
         assert result.summary["wait_time_s"] == pytest.approx(t.wait_s.sum() + waits, abs=1e-5), until
         counted += (e.kind == "wait").sum() and any("still on the arc" in d for d in e.detail)
     assert counted > 0  # one of the stops fell during an arc that followed a wait
+
+
+@pytest.mark.parametrize("command", [["floor", "info"], ["floor", "draw"], ["sweep"]])
+def test_other_commands_refuse_a_fifo_at_once(tmp_path, capsys, command):
+    fifo = tmp_path / "f.yaml"
+    os.mkfifo(fifo)
+    out = ["--out", str(tmp_path / ("x.png" if "draw" in command else "o"))] if command != ["floor", "info"] else []
+    assert "FIFO" in _run_quickly([*command, str(fifo), *out], capsys)

@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from agvfleet import yamlio
+from agvfleet.safefile import MAX_FLOOR_BYTES
 from agvfleet.bulk import gc_paused
 from agvfleet.floor import FloorError, ShopFloor, show_value
 from agvfleet.importers._build import FloorFileError
@@ -58,7 +59,7 @@ OPTIONS: dict[str, dict[str, str]] = {
 }
 
 #: The largest floor file read, bytes.
-MAX_FILE_BYTES = 200_000_000
+MAX_FILE_BYTES = MAX_FLOOR_BYTES
 
 
 @gc_paused
