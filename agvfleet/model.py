@@ -274,8 +274,8 @@ class FleetModel(mesa.Model):
         for agv in self.agvs.values():  # waits still going on, or followed by no traversal
             agv.end_waits("until the end of the run")
             if agv.on_arc is not None and agv.on_arc[4] > 0.0:  # the arc after it is not done: no row holds it
-                u, v, _, _, waited = agv.on_arc
-                self.record_event("wait", agv, u, f"{waited:.6f} s, then it drove {u}->{v}, "
+                u, v, start_s, _, waited = agv.on_arc
+                self.record_event("wait", agv, u, f"{waited:.6f} s, then it drove {u}->{v} from {start_s:.6f} s, "
                                                   "still on the arc at the end of the run")
         for task in self.tasks:
             if not task.ended:

@@ -47,6 +47,9 @@ _MARKS = {"halt": ("X", "#d7191c", "halt"), "lift": ("^", "#000000", "operator l
 _SPAN_COLUMNS = ["agv_id", "start_s", "end_s", "state"]
 
 
+#: In a ``wait`` event's detail: the start of the arc the wait preceded (an arc in flight at the end).
+_DROVE_FROM = re.compile(r"then it drove \S+ from ([0-9.]+) s")
+
 def _natural(text: str) -> tuple:
     return tuple(int(p) if p.isdigit() else p for p in re.split(r"(\d+)", str(text)))
 
@@ -104,7 +107,9 @@ def _event_spans(events: pd.DataFrame, end_s: float) -> list[tuple]:
             spans.append((agv, time_s, end_s, "halted"))
         elif kind == "wait":
             waited = float(detail.split(" s", 1)[0]) if detail else 0.0
-            spans.append((agv, time_s - waited, time_s, "waiting"))
+            until = _DROVE_FROM.search(detail)  # a wait before an arc still driven at the end: it ended then
+            end = float(until.group(1)) if until else time_s
+            spans.append((agv, end - waited, end, "waiting"))
     spans += [(agv, start, end_s, "charging") for agv, start in charging.items()]
     return spans
 
