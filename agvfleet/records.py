@@ -102,7 +102,7 @@ class RunResult:
         kept = []
         for name in TABLE_NAMES:
             path = self.files.get(name)
-            if path is not None and self._tables[name] is None and path.parent.resolve() == out.resolve():
+            if path is not None and path.parent.resolve() == out.resolve():
                 kept.append(path)  # streamed here: already written
                 continue
             texts[f"{name}.csv"] = seconds_as_float(self.table(name)).to_csv(
