@@ -35,6 +35,7 @@ import mesa
 import simpy
 
 from agvfleet.domain import AgvState, Report, Task
+from agvfleet.events import CHARGER_CHECK_S, REFUSE_S, obstacle_s
 from agvfleet.physics import CHARGE_TO, Battery, Vehicle
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -43,6 +44,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 IDLE, TO_PICKUP, LOADING, TO_DROPOFF = AgvState.IDLE, AgvState.TO_PICKUP, AgvState.LOADING, AgvState.TO_DROPOFF
 UNLOADING, TO_CHARGER, CHARGING, HALTED = AgvState.UNLOADING, AgvState.TO_CHARGER, AgvState.CHARGING, AgvState.HALTED
+BROKEN = AgvState.BROKEN
 STATES = tuple(AgvState)
 
 #: Seconds until an operator tows a halted AGV off the floor (its nodes become free).
@@ -161,6 +163,8 @@ class AGV(mesa.Agent):
         self.unreported_wait_s = 0.0  # ... not yet in a record
         self.waiting_since: float | None = None  # when the wait going on now began
         self.traversals = 0
+        self.fault_s: float | None = None  # a breakdown due (its repair time, s): taken at the next node
+        self.failed_charger: str | None = None  # a charger that gave no current, not yet reported
         self._wake: simpy.Event | None = None  # set only while the AGV waits, idle
         self.link = Link(self)
         self._handlers: dict[AgvState, Callable[[], Generator]] = {
@@ -253,11 +257,40 @@ class AGV(mesa.Agent):
                                              self.reported_soc, None))
         self.wake("lift")
 
+    def break_down(self, repair_s: float) -> bool:
+        """A fault (the truth, :mod:`agvfleet.events`): the AGV stops at the next node it stands on
+        and is repaired ``repair_s`` later. False when it is halted, broken or due to break already."""
+        if self.state == HALTED or self.state == BROKEN or self.fault_s is not None:
+            return False
+        self.fault_s = float(repair_s)
+        self.wake("fault")
+        return True
+
     # ------------------------------------------------------------ process
     def _run(self) -> Generator:
         handlers = self._handlers
         while self.state != HALTED:
+            if self.fault_s is not None:
+                yield from self._broken()
+                continue
             self.state = yield from handlers[self.state]()
+
+    def _broken(self) -> Generator:
+        """Broken down where it stands: it blocks its node, reports the fault (its task goes back
+        to the L1; a load on board is returned to its pickup by the operator), waits for the
+        repair, then is idle again."""
+        repair_s, self.fault_s = self.fault_s, None
+        model = self.model
+        self.end_waits("then it broke down")
+        self.state = BROKEN
+        model.traffic_rule.broken(self)
+        model.record_event("breakdown", self, self.node, f"repair {repair_s:.1f} s"
+                           + (", its load returned to the pickup" if self.carrying else ""))
+        self.report()
+        self.task, self.charger, self.carrying, self.payload, self.next_leg = None, None, False, 0.0, ()
+        yield model.env.timeout(repair_s)
+        model.record_event("repaired", self, self.node, f"after {repair_s:.1f} s")
+        self.state = IDLE  # it reports on its next round, right away
 
     def _idle(self) -> Generator:
         """One round idle: be lifted, take a task or a charger, or wait as the traffic rule says."""
@@ -267,7 +300,11 @@ class AGV(mesa.Agent):
         if self.task is not None:
             return TO_DROPOFF if self.task.loaded else TO_PICKUP
         self.charge_wait = False
-        self.report()  # the L1 answers with a charger, a task, or nothing
+        if self.failed_charger is not None:  # the L1 learns the charger gave no current, then answers
+            report, self.failed_charger = self._report_now(failed_charger=self.failed_charger), None
+            self.model.coordinator.report(report)
+        else:
+            self.report()  # the L1 answers with a charger, a task, or nothing
         if self.charger is not None:
             return TO_CHARGER
         if self.task is not None or self.lift_to is not None:
@@ -332,6 +369,13 @@ class AGV(mesa.Agent):
         self.model.traffic_rule.busy(self)
         battery = self.vehicle.battery
         start = env.now
+        events = self.model.floor_events
+        if events is not None and events.charger_out(self.charger, start):
+            yield env.timeout(CHARGER_CHECK_S)  # no current flows: the AGV gives up and says so
+            self.model.record_event("charger_out", self, self.charger, f"no current after {CHARGER_CHECK_S:.0f} s, "
+                                    f"soc={battery.soc:.4f}")
+            self.failed_charger, self.charger = self.charger, None
+            return IDLE
         duration = max(0.0, (CHARGE_TO - battery.soc) / battery.charge_rate_per_s)
         self.model.record_event("charge_start", self, self.charger, f"soc={battery.soc:.4f}")
         yield env.timeout(duration)
@@ -359,15 +403,25 @@ class AGV(mesa.Agent):
     def traverse(self, u: str, v: str, task: Task | None) -> Generator:
         """L0.0: drive the arc u -> v (this AGV already holds both nodes); L0.1: report.
 
+        Returns True when it arrived at ``v``, False when its battery emptied on the way, None
+        when the arc was closed (it stays on ``u``, see :meth:`_refuse`).
+
         The traversal's ``wait_s`` is all the waiting for nodes since the last one (also
         attempts that ended in a detour, a back-off or a dropped task)."""
         model = self.model
         env = model.env
-        wait_s, self.unreported_wait_s = self.unreported_wait_s, 0.0
         length_cm, surface = model.arc_data[u, v]
+        load = self.payload if self.carrying else 0.0
+        extra_s = 0.0
+        if model.floor_events is not None:  # the floor changes (agvfleet.events: the truth)
+            now = model.floor_events.arc_now(u, v, env.now)
+            if now.closed:
+                return (yield from self._refuse(u, v))
+            surface = now.surface
+            extra_s = obstacle_s(model.physics, self.vehicle, length_cm, now, load)
+        wait_s, self.unreported_wait_s = self.unreported_wait_s, 0.0
         start = env.now
-        drive = model.physics.drive(self.vehicle, length_cm, surface, model.noise,
-                                    load=self.payload if self.carrying else 0.0)
+        drive = model.physics.drive(self.vehicle, length_cm, surface, model.noise, load=load, obstacle_s=extra_s)
         yield env.timeout(drive.duration_s)
         self.wait_s += wait_s
         if not drive.completed:
@@ -383,6 +437,16 @@ class AGV(mesa.Agent):
                                                                 soc_start=drive.soc_start))
         model.record_traversal(self, u, v, start, drive, predicted_s, wait_s, task, True)
         return True
+
+    def _refuse(self, u: str, v: str) -> Generator:
+        """The arc is closed: the AGV sees it at the tail, does not drive it, and reports it
+        (returns None: still on ``u``; the time spent looking counts as waiting)."""
+        env = self.model.env
+        yield env.timeout(REFUSE_S)
+        self.unreported_wait_s += REFUSE_S
+        self.model.record_event("arc_refused", self, f"{u}->{v}", "closed: not driven")
+        self.model.coordinator.report(self._report_now(refused_arc=(u, v)))
+        return None
 
     def _halt(self, u: str, v: str) -> None:
         self.state = HALTED

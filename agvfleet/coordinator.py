@@ -16,7 +16,10 @@ What a report means to it (``Coordinator.report``):
   AGV is slow to reach;
 * a change of state: ``loading`` (the task stays with it), ``loading -> to_dropoff``
   (loaded), ``unloading -> idle`` (delivered), ``halted`` (its task goes back to the
-  queue), ``charging -> idle`` (charged: its condition factor restarts).
+  queue), ``charging -> idle`` (charged: its condition factor restarts), ``broken`` (a
+  fault: its task goes back to the queue; ``broken -> idle`` when repaired);
+* a refused arc or a charger that gave no current: believed out of service for a retry
+  time that doubles (:mod:`agvfleet.closures`).
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 import mesa
 import numpy as np
 
+from agvfleet.closures import Refusals
 from agvfleet.domain import AgvState, Report, Task, TaskStatus
 from agvfleet.planning import Candidate, CostModel, Decision, Planner, ReassignState, reassign_choice
 
@@ -38,6 +42,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 IDLE, LOADING, TO_DROPOFF, UNLOADING = AgvState.IDLE, AgvState.LOADING, AgvState.TO_DROPOFF, AgvState.UNLOADING
 TO_CHARGER, CHARGING, HALTED = AgvState.TO_CHARGER, AgvState.CHARGING, AgvState.HALTED
+BROKEN = AgvState.BROKEN
 
 #: A task is re-checked on its AGV's reports at most this often (s); idle AGVs trigger more.
 RECHECK_EVERY_S = 10.0
@@ -95,6 +100,8 @@ class Coordinator(mesa.Agent):
         self._factor_at_check: dict[str, float] = {}
         self._checked_s: dict[str, float] = {}  # task -> last report-triggered re-check
         self.has_chargers = bool(model.floor.chargers)
+        self.refusals = Refusals(model.env, self.costs, lambda kind, where, detail:
+                                 model.record_event(kind, None, where, detail), self._chargers_back)
         # node position -> an idle AGV may stand there: set whenever one arrives or turns idle,
         # cleared lazily when a look finds none, so that candidates are found by a search near
         # the pickup without going through the idle set
@@ -119,6 +126,11 @@ class Coordinator(mesa.Agent):
             self.idle[agv_id] = r
         if r.arc is not None:
             return self._traversed(r)
+        if r.refused_arc is not None:
+            self.refusals.arc_refused(*r.refused_arc)
+            return None
+        if r.failed_charger is not None:
+            self.refusals.charger_failed(r.failed_charger)
         state = r.state
         if prev.state != state:
             if state == LOADING:
@@ -127,11 +139,16 @@ class Coordinator(mesa.Agent):
                 self.task_loaded(self.assigned[agv_id])
             elif state == HALTED:
                 self.agv_halted(r, self.assigned.pop(agv_id, None))
+            elif state == BROKEN:
+                self.agv_broken(r, prev)
             elif state == IDLE:
                 if prev.state == UNLOADING:
                     self.task_completed(self.assigned.pop(agv_id))
                 elif prev.state == CHARGING:
-                    self.costs.reset_condition(agv_id)  # its old slowness is gone
+                    if r.failed_charger is None:
+                        self.costs.reset_condition(agv_id)  # its old slowness is gone
+                        if agv_id in self.charger_of:
+                            self.refusals.charger_worked(self.charger_of[agv_id])
                     self.release_charger(agv_id)
                 elif prev.state == TO_CHARGER:
                     self.release_charger(agv_id)
@@ -157,6 +174,7 @@ class Coordinator(mesa.Agent):
         agv = r
         u, v = r.arc
         predicted = self.costs.observe(agv.agv_id, u, v, r.observed_s, r.soc_start)
+        self.refusals.arc_passed(u, v)
         if agv.agv_id in self.idle:  # parking or stepping aside
             self._idle_mark[self.planner.node_index[v]] = True
             self._note_idle_factor(agv.agv_id)
@@ -530,6 +548,21 @@ class Coordinator(mesa.Agent):
         self.dispatch()
         self.model.check_starvation(self.model.env.now)
 
+    def agv_broken(self, agv: Report, prev: Report) -> None:
+        """A fault report: the AGV's task goes back to the queue (a load on board to its pickup)."""
+        task = self.assigned.pop(agv.agv_id, None)
+        if task is not None and prev.state == UNLOADING:
+            self.task_completed(task)  # it had unloaded before the fault
+            task = None
+        elif prev.state == CHARGING:
+            self.costs.reset_condition(agv.agv_id)
+        self.agv_halted(agv, task)
+
+    def _chargers_back(self) -> None:
+        """A charger is believed usable again: AGVs waiting for one look again."""
+        for waiter in list(self.charge_waiters):
+            self._links[waiter].wake("charger")
+
     # ------------------------------------------------------------- planning
     def plan(self, agv_id: str, src: str, dst: str, avoid: set[str]) -> list[str]:
         """The route (nodes) ``src -> dst`` for this AGV on its believed costs, around
@@ -548,7 +581,8 @@ class Coordinator(mesa.Agent):
 
     def reserve_charger(self, agv: Report) -> str | None:
         """The nearest free charger for ``agv`` (reserved), or None (then it waits for one)."""
-        free = [c for c in self.model.floor.chargers if c not in self.charger_holder]
+        usable = self.refusals.charger_usable
+        free = [c for c in self.model.floor.chargers if c not in self.charger_holder and usable(c)]
         best, best_cost = None, math.inf
         holder_id = self.model.traffic_rule.holder_id
         for charger in free:

@@ -41,6 +41,7 @@ class AgvState(StrEnum):
     TO_CHARGER = "to_charger"
     CHARGING = "charging"
     HALTED = "halted"
+    BROKEN = "broken"  # a fault: it stands still, blocking its node, until repaired (then idle)
 
 
 #: States in which an AGV drives (toward a goal) or waits idle: a traffic rule may move it.
@@ -116,6 +117,10 @@ class Report:
         ... the time it took (s) ...
     soc_start : float or None
         ... and the SoC when it began.
+    refused_arc : (str, str) or None
+        An arc the AGV found closed at its tail and did not drive (it stands on the tail).
+    failed_charger : str or None
+        A charger that delivered no current (the AGV reports ``idle`` on it, uncharged).
     """
 
     agv_id: str
@@ -127,6 +132,8 @@ class Report:
     arc: tuple[str, str] | None = None
     observed_s: float | None = None
     soc_start: float | None = None
+    refused_arc: tuple[str, str] | None = None
+    failed_charger: str | None = None
 
     @property
     def is_traversal(self) -> bool:

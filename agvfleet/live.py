@@ -52,6 +52,7 @@ STATE_GROUPS = {
     AgvState.IDLE: "idle", AgvState.TO_PICKUP: "to pickup", AgvState.LOADING: "loaded",
     AgvState.TO_DROPOFF: "loaded", AgvState.UNLOADING: "loaded", AgvState.TO_CHARGER: "charging",
     AgvState.CHARGING: "charging", AgvState.HALTED: "halted",
+    AgvState.BROKEN: "halted",
 }
 _FROM_SCENARIO = "(scenario's)"
 

@@ -95,6 +95,7 @@ class FleetModel(mesa.Model):
         # set-up draws below keep their places in the stream)
         self.noise = StandardNormals(self.rng)
         self.records = RunRecords()
+        self.floor_events = None  # the floor's changes (agvfleet.events), when the scenario has any
         self.arc_data = {(u, v): (d["length"], d["surface"]) for u, v, d in arcs_of(self.floor.graph)}
         commissioning_rng = self.rng.spawn(1)[0]
         self.characterisation = characterise(self.floor, self.physics, commissioning_rng)
@@ -116,6 +117,11 @@ class FleetModel(mesa.Model):
         self.last_release_s = max((t.release_s for t in self.tasks), default=0.0)
         self.halts = 0
         self.completed_tasks = 0  # kept by task_ended: data collection never scans the tasks
+        if scenario.events or scenario.faults is not None:
+            from agvfleet.events import start_events
+
+            horizon = self.until_s if self.until_s is not None else self.last_release_s + HORIZON_AFTER_LAST_RELEASE_S
+            self.floor_events = start_events(self, scenario.events, scenario.faults, horizon)
         self.env.process(self._releaser())
         self.datacollector = mesa.DataCollector(
             model_reporters={
@@ -256,6 +262,12 @@ class FleetModel(mesa.Model):
         self.records.events.append((self.env.now, kind, agv.agv_id if agv is not None else "", node, detail))
 
     # ------------------------------------------------------------ results
+    def _disruption_summary(self) -> dict[str, int]:
+        """Counts of what the floor's events did (only in runs with events)."""
+        kinds = [e[1] for e in self.records.events]
+        return {"breakdowns": kinds.count("breakdown"), "arcs_refused": kinds.count("arc_refused"),
+                "chargers_out": kinds.count("charger_out")}
+
     def result(self) -> RunResult:
         now = self.env.now
         for agv in self.agvs.values():  # waits still going on, or followed by no traversal
@@ -300,6 +312,7 @@ class FleetModel(mesa.Model):
             "reassignments": self.coordinator.reassignments,
             "traversals": sum(1 for r in self.records.traversals if r[-1]),
             "halts": self.halts,
+            **(self._disruption_summary() if self.floor_events is not None else {}),
             "agvs": {
                 a.agv_id: {"state": a.state, "soc": a.soc, "traversals": a.traversals, "wait_s": a.wait_s,
                            "tasks_completed": served.get(a.agv_id, []),

@@ -190,6 +190,9 @@ class CostModel:
         # fleet-level arc conditions (module docstring, "Traffic costs")
         self.traffic_s = base.copy()
         self.traffic_version = 0
+        #: arcs the L1 believes closed (an AGV refused them): their traffic cost is inf meanwhile
+        self.closed_arcs: set[int] = set()
+        self.closure_version = 0  # counts closures and re-openings (fields are rebuilt at once)
         self._arc_log = [0.0] * len(base)  # the condition now, as a log-ratio
         self._arc_log_used = [0.0] * len(base)  # ... as traffic_s has it
         self._log_refresh = math.log1p(ARC_REFRESH)
@@ -322,10 +325,28 @@ class CostModel:
         log = self._arc_log[i]
         log += ARC_GAIN * (min(max(log_ratio, -50.0), 50.0) - log)
         self._arc_log[i] = log
-        if abs(log - self._arc_log_used[i]) > self._log_refresh:
+        if abs(log - self._arc_log_used[i]) > self._log_refresh and i not in self.closed_arcs:
             self._arc_log_used[i] = log
             self.traffic_s[i] = self._base_list[i] * max(math.exp(log), MIN_COST_FRACTION)
             self.traffic_version += 1
+
+    def close_arc(self, u: str, v: str) -> None:
+        """Believe ``u -> v`` closed (an AGV refused it): no traffic field leads over it."""
+        i = self._arc(u, v)
+        if i not in self.closed_arcs:
+            self.closed_arcs.add(i)
+            self.traffic_s[i] = math.inf
+            self.traffic_version += 1
+            self.closure_version += 1
+
+    def reopen_arc(self, u: str, v: str) -> None:
+        """Believe ``u -> v`` passable again (time to try it): its traffic cost as learned before."""
+        i = self._arc(u, v)
+        if i in self.closed_arcs:
+            self.closed_arcs.discard(i)
+            self.traffic_s[i] = self._base_list[i] * max(math.exp(self._arc_log_used[i]), MIN_COST_FRACTION)
+            self.traffic_version += 1
+            self.closure_version += 1
 
     def reset_condition(self, agv_id: str, factor: float = 1.0) -> None:
         """Restart an AGV's condition factor at ``factor`` (e.g. after a full charge).

@@ -299,6 +299,8 @@ class _ScenarioModel(_Model):
     fleet: Any
     tasks: Any = []
     coordinator: _CoordinatorModel = _CoordinatorModel()
+    events: Any = None  # checked by agvfleet.scenario_events
+    faults: Any = None
 
 
 assert POLICIES == typing.get_args(_CoordinatorModel.model_fields["policy"].annotation)
@@ -465,6 +467,8 @@ class Scenario:
     fleet_spec: tuple[VehicleSpec, ...] | _FleetGenerator = field(repr=False, default=())
     task_list: tuple[TaskSpec, ...] = field(repr=False, default=())
     task_generator: _TaskGenerator | None = field(repr=False, default=None)
+    events: tuple = field(repr=False, default=())  # agvfleet.events.EventSpec, see agvfleet.scenario_events
+    faults: Any = field(repr=False, default=None)  # agvfleet.events.FaultSpec or None
 
     # ----------------------------------------------------------- expansion
     @property
@@ -553,6 +557,10 @@ class Scenario:
                 raise ScenarioError(self.source, "--traffic",
                                     f"unknown traffic rule {traffic!r} (expected one of {', '.join(TRAFFIC_RULES)})")
             coord["traffic"] = traffic
+            if traffic != "pibt" and (self.faults is not None
+                                      or any(e.kind in ("close", "breakdown") for e in self.events)):
+                raise ScenarioError(self.source, "--traffic", f"the scenario's closures and breakdowns need pibt, "
+                                                              f"not {traffic!r}")
         if estimator is not None:
             _check_estimator(estimator, self.source, "--estimator")
             coord["estimator"] = estimator
@@ -585,6 +593,10 @@ class Scenario:
         else:
             data["tasks"] = task_list
         data["coordinator"] = _plain(dataclasses.asdict(self.coordinator))
+        if self.events:  # only when given: a scenario without events keeps its old form (and run ids)
+            data["events"] = [_plain(e.spec) for e in self.events]
+        if self.faults is not None:
+            data["faults"] = {"mtbf_h": self.faults.mtbf_h, "mttr_s": self.faults.mttr_s}
         return data
 
     def to_yaml(self) -> str:
@@ -665,10 +677,17 @@ def parse_scenario(data: object, source: str, base_dir: str | os.PathLike | None
         policy=c.policy, estimator=c.estimator, estimator_params=_plain(c.estimator_params),
         reassign_margin=float(c.reassign_margin), charge_below=float(c.charge_below), batch=c.batch,
         load_s=float(c.load_s), unload_s=float(c.unload_s), traffic=c.traffic)
+    events, faults = (), None
+    if top.events is not None or top.faults is not None:
+        from agvfleet.scenario_events import parse_events, parse_faults
+
+        events = parse_events(top.events, floor, vehicle_ids, c.traffic, source)
+        faults = parse_faults(top.faults, c.traffic, source)
     return Scenario(
         name=top.name, seed=top.seed, until_s=None if top.until is None else float(top.until),
         floor=floor, coordinator=coordinator, source=source, floor_spec=floor_spec,
-        fleet_spec=fleet_spec, task_list=tuple(task_list), task_generator=task_generator)
+        fleet_spec=fleet_spec, task_list=tuple(task_list), task_generator=task_generator,
+        events=events, faults=faults)
 
 
 def _floor_file(spec: dict[str, Any], source: str, base_dir: str | os.PathLike | None) -> tuple[ShopFloor, dict]:

@@ -9,7 +9,8 @@ has learned of that arc). "Closest to the goal" in PIBT is the lowest
 Fields are cached per goal (at most ``max_bytes`` of them, least recently built
 first out) and rebuilt when the traffic costs have moved since (``traffic_version``),
 at most once per ``refresh_s`` simulated seconds each, so that a burst of learning
-does not rebuild them on every report.
+does not rebuild them on every report -- but at once when the L1 comes to believe an arc
+closed, or open again (``closure_version``).
 
 Example
 -------
@@ -75,6 +76,15 @@ class DistanceFields:
         self.builds = 0
         self._sync()
 
+    @property
+    def closed(self) -> bool:
+        """True while the L1 believes some arc closed (its traffic cost is inf)."""
+        return bool(self.costs.closed_arcs)
+
+    def sync(self) -> None:
+        """Take the traffic costs as they are now (a closure is learned at once, not after ``refresh_s``)."""
+        self._sync()
+
     def _sync(self) -> None:
         if self._version != self.costs.traffic_version:
             self._version = self.costs.traffic_version
@@ -85,12 +95,13 @@ class DistanceFields:
         """Every node's believed time (s) to node position ``goal`` (inf where it cannot reach it)."""
         hit = self._fields.get(goal)
         version = self.costs.traffic_version
-        if hit is not None and (hit[0] == version or now_s - hit[1] < self.refresh_s):
+        if hit is not None and (hit[0] == version or (now_s - hit[1] < self.refresh_s
+                                                      and hit[3] == self.costs.closure_version)):
             return hit[2]
         self._sync()
         field = array("d", dijkstra(self._rev, directed=True, indices=goal).tobytes())
         self.builds += 1
-        self._fields[goal] = (version, now_s, field)
+        self._fields[goal] = (version, now_s, field, self.costs.closure_version)
         self._fields.move_to_end(goal)
         while len(self._fields) > self._cap:
             self._fields.popitem(last=False)

@@ -402,11 +402,12 @@ def _attempt(rule: "PibtRule", w: Walker, rings: int) -> JointPlan | NoPlan | No
         return NoPlan("it stands on a node another plan keeps", soon=True)
     # the targets: of the nodes w could reach in the region (the others aside), the closest to
     # its goal; failing that, the nearest that is closer to its goal than it has been
+    succ = rule._succ if not rule.fields.closed else [rule._open_succ(x) for x in range(len(rule._succ))]
     hops, frontier = {start: 0}, [start]
     while frontier:
         nxt = []
         for x in frontier:
-            for y in rule._succ[x]:
+            for y in succ[x]:
                 if y in allowed and y not in hops:
                     hops[y] = hops[x] + 1
                     nxt.append(y)
@@ -428,7 +429,7 @@ def _attempt(rule: "PibtRule", w: Walker, rings: int) -> JointPlan | NoPlan | No
     where = [b.head if b.mode == EXTENDED else b.tail for b in members]
     targets = [min(better, key=lambda x: (field[x], x)), min(better, key=lambda x: (hops[x], field[x], x))]
     for target in dict.fromkeys(targets):
-        moves = find_moves(rule._succ, cost, allowed, where, 0, target)
+        moves = find_moves(succ, cost, allowed, where, 0, target)
         if moves:
             break
     if not moves:

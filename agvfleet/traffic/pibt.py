@@ -151,6 +151,13 @@ class PibtRule:
         self._reset(w)
         self._run()
 
+    def broken(self, agv: Any) -> None:
+        """``agv`` broke down where it stands: an immovable obstacle (a granted arc is given back)
+        until it is repaired and moves again (``drive_to`` / ``idle`` make it movable)."""
+        w = self.walkers[agv.agv_id]
+        self._ungrant(w)
+        self.busy(agv)
+
     def dropped(self, agv: Any) -> None:
         """The L1 took ``agv``'s task away: it stops where it is (or at the node it drives to)."""
         agv.wake("drop")
@@ -164,6 +171,12 @@ class PibtRule:
         env = self.env
         try:
             while True:
+                if agv.fault_s is not None:  # a breakdown: it stops where it stands
+                    if w.plan is not None:
+                        w.plan.abort(f"{agv.agv_id} broke down")
+                    self._ungrant(w)
+                    agv.end_waits("then it broke down")
+                    return False
                 if task is not None and agv.task is not task:
                     if w.plan is not None:
                         w.plan.abort(f"{agv.agv_id} lost its task")
@@ -203,7 +216,9 @@ class PibtRule:
                     self.model.record_event("park", agv, agv.node, f"to bay {self.nodes[bay]}")
         if w.mode != EXTENDED:
             yield from agv.doze(RETRY_S * 4 if waiting_for_charger else None)
-        if w.mode == EXTENDED:
+        if w.mode == EXTENDED and agv.fault_s is not None:
+            self._ungrant(w)  # it broke down before it moved
+        elif w.mode == EXTENDED:
             yield from self._drive(w, agv.task)
 
     def arrived(self, agv: Any, u: str, v: str) -> None:
@@ -259,12 +274,39 @@ class PibtRule:
     def _drive(self, w: Walker, task: Any) -> Generator:
         """Drive the granted arc tail -> head; False if the AGV halted."""
         ok = yield from w.agv.traverse(self.nodes[w.tail], self.nodes[w.head], task)
+        if ok is None:  # the arc is closed: the L1 has heard; it stays on its tail and looks again
+            self._refused(w)
+            return True
         if w.hold:
             w.movable = False  # it stands still for the operator
         elif ok and (task is None or w.agv.task is task):
             self._schedule(w)  # its next step (after the L1 heard of this arc)
             self._run()
         return ok
+
+    def _refused(self, w: Walker) -> None:
+        """The AGV found its granted arc closed: it gives the head back and searches afresh on
+        the L1's new beliefs (the closed arc's traffic cost is inf: no field leads over it)."""
+        if w.plan is not None:
+            w.plan.abort(f"{w.agv.agv_id} found {self.nodes[w.tail]}->{self.nodes[w.head]} closed")
+        head, w.head, w.mode = w.head, -1, CONTRACTED
+        self._vacate(head)
+        self.fields.sync()
+        if w.goal != NO_GOAL and not w.escalated:
+            w.field = self.fields.to_goal(w.goal, self.env.now)
+        if w.hold:
+            w.movable = False
+        self._reset(w)
+        self._schedule(w)
+        self._run()
+
+    def _open_succ(self, x: int) -> list[int]:
+        """The successors of node ``x`` over arcs the L1 does not believe closed."""
+        succ = self._succ[x]
+        if not self.fields.closed:
+            return succ
+        arc_s, pos = self.fields.arc_s, self._arc_pos[x]
+        return [v for v in succ if arc_s[pos[v]] < math.inf]
 
     def _ungrant(self, w: Walker) -> None:
         """Give back a granted arc not yet driven (its task was taken away meanwhile)."""
@@ -454,7 +496,7 @@ class PibtRule:
         w.searched = set(k.searched)
         if w.mode == REQUESTING:
             w.searched.add(w.head)
-        w.candidates = [v for v in self._succ[w.tail] if v not in w.searched]
+        w.candidates = [v for v in self._open_succ(w.tail) if v not in w.searched]
 
     def _next_node(self, w: Walker) -> int:
         """The candidate closest to its goal (module docstring), or its tail to stay."""
@@ -481,6 +523,8 @@ class PibtRule:
             if o is not None and not o.movable and v != goal and self._long_pin(o):
                 continue
             a = arc_s[pos[v]]
+            if a == math.inf:  # believed closed
+                continue
             c = a + field[v]
             options.append((c, v))
             if c < best_c:
@@ -507,9 +551,10 @@ class PibtRule:
 
     @staticmethod
     def _long_pin(b: Walker) -> bool:
-        """``b`` will not move for long: it charges, or it halted (it waits for the tow)."""
+        """``b`` will not move for long: it charges, it halted (it waits for the tow) or it broke
+        down (it waits for the repair)."""
         state = b.agv.state
-        return state == AgvState.CHARGING or state == AgvState.HALTED
+        return state == AgvState.CHARGING or state == AgvState.HALTED or state == AgvState.BROKEN
 
     # --------------------------------------------------------------- state
     def _reset(self, w: Walker) -> None:
@@ -520,10 +565,10 @@ class PibtRule:
         w.tree_field = None
         if w.mode == REQUESTING:
             w.searched = {w.tail, w.head}
-            w.candidates = [v for v in self._succ[w.tail] if v != w.head]
+            w.candidates = [v for v in self._open_succ(w.tail) if v != w.head]
         else:
             w.searched = set()
-            w.candidates = self._succ[w.tail] + [w.tail]
+            w.candidates = self._open_succ(w.tail) + [w.tail]
         w.ptmp = w.own
         w.own_search = False
 

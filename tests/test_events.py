@@ -1,0 +1,258 @@
+"""A floor that changes (issue 16): scenario ``events`` / ``faults``, what the physics does with
+them, what the coordinator learns, and the fleet's invariants under random events."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from agvfleet.cli import main
+from agvfleet.closures import RETRY_CLOSED_S
+from agvfleet.events import REFUSE_S
+from agvfleet.floor import ShopFloor
+from agvfleet.model import FleetModel
+from agvfleet.scenario import ScenarioError, parse_scenario
+from fleet_checks import assert_invariants
+
+PAPER = {"name": "ev", "seed": 3, "floor": {"layout": "paper-map"},
+         "fleet": [{"id": "A1", "at": "J1"}, {"id": "A2", "at": "J3"}]}
+
+
+def _scenario(**extra):
+    return parse_scenario({**PAPER, **extra}, "ev.yaml")
+
+
+# ------------------------------------------------------------------ validation
+@pytest.mark.parametrize("entry, field, words", [
+    ({"kind": "close", "at": 100, "until": 50, "arcs": [["P24", "J1"]]}, "events[1].until", "must be > at"),
+    ({"kind": "close", "at": 10, "until": 50, "arcs": [["P24", "P12"]]}, "events[1].arcs[0]", "no arc P24 -> P12"),
+    ({"kind": "close", "at": 10, "until": 50}, "events[1].arcs", "missing"),
+    ({"kind": "slow", "at": 10, "until": 50, "arcs": [["P24", "J1"]]}, "events[1]", "extra_s or factor"),
+    ({"kind": "slow", "at": 10, "until": 50, "region": "plain", "factor": 0.5}, "events[1].factor", "greater than 1"),
+    ({"kind": "slow", "at": 10, "until": 50, "region": "nowhere", "extra_s": 2}, "events[1].region", "no arc has region"),
+    ({"kind": "surface", "at": 10, "region": {"x": [1e5, 2e5], "y": [0, 1]}, "surface": 1.1}, "events[1].region",
+     "holds no arc"),
+    ({"kind": "breakdown", "at": 10, "agv": "A9", "repair_s": 30}, "events[1].agv", "unknown AGV"),
+    ({"kind": "breakdown", "at": 10, "agv": "A1", "repair_s": -3}, "events[1].repair_s", "greater than 0"),
+    ({"kind": "charger_out", "at": 10, "until": 50, "charger": "P5"}, "events[1].charger", "not a charger"),
+    ({"kind": "flood", "at": 10}, "events[1].kind", "must be one of"),
+    ({"kind": "close", "at": 10, "until": 50, "arcs": [["P24", "J1"]], "untill": 3}, "events[1].untill",
+     "unknown field"),
+    ("close", "events[1]", "must be a mapping"),
+])
+def test_a_malformed_event_names_its_field(entry, field, words):
+    ok = {"kind": "slow", "at": 0, "until": 10, "region": "plain", "extra_s": 1}
+    with pytest.raises(ScenarioError) as err:
+        _scenario(events=[ok, entry])
+    assert err.value.field == field
+    assert words in err.value.message
+
+
+def test_faults_and_closures_need_pibt():
+    with pytest.raises(ScenarioError, match="faults.*pibt"):
+        _scenario(faults={"mtbf_h": 1, "mttr_s": 60}, coordinator={"traffic": "reserve"})
+    with pytest.raises(ScenarioError, match=r"events\[0\].kind.*pibt"):
+        _scenario(events=[{"kind": "close", "at": 1, "until": 2, "arcs": [["P24", "J1"]]}],
+                  coordinator={"traffic": "reserve"})
+    s = _scenario(events=[{"kind": "breakdown", "at": 1, "agv": "A1", "repair_s": 5}])
+    with pytest.raises(ScenarioError, match="--traffic"):
+        s.with_overrides(traffic="reserve")
+
+
+def test_a_bad_events_file_exits_2_with_one_line(tmp_path, capsys):
+    path = tmp_path / "bad.yaml"
+    path.write_text("name: bad\nfloor: {layout: paper-map}\nfleet: [{id: A1, at: J1}]\n"
+                    "events:\n  - {kind: slow, at: 5, until: 60, region: plain, extra_s: 2}\n"
+                    "  - {kind: slow, at: 5, until: 60, region: plain, extra_s: 2}\n"
+                    "  - {kind: close, at: 900, until: 600, arcs: [[P24, J1]]}\n")
+    assert main(["run", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "bad.yaml: events[2].until: must be > at" in err and "Traceback" not in err
+
+
+def test_events_round_trip_and_no_events_keep_the_old_form():
+    s = _scenario(events=[{"kind": "slow", "at": 0, "until": 10, "region": "plain", "extra_s": 1}],
+                  faults={"mtbf_h": 2, "mttr_s": 60})
+    again = parse_scenario(s.to_dict(), "again")
+    assert again.events == s.events and again.faults == s.faults
+    plain = _scenario().to_dict()
+    assert "events" not in plain and "faults" not in plain
+
+
+# --------------------------------------------------------------------- physics
+def _one_task(**extra):
+    return _scenario(fleet=[{"id": "A1", "at": "P24"}],
+                     tasks=[{"id": "T1", "pickup": "P5", "dropoff": "P16", "release": 0}], **extra)
+
+
+def test_a_slow_zone_slows_the_drives_on_it_and_only_while_it_lasts():
+    base = FleetModel(_one_task(), seed=1).run()
+    slow = FleetModel(_one_task(events=[{"kind": "slow", "at": 0, "until": 1e6, "arcs": [["P5", "P16"]],
+                                         "extra_s": 7.5}]), seed=1).run()
+    t0 = base.traversals.set_index(["from", "to"]).observed_s
+    t1 = slow.traversals.set_index(["from", "to"]).observed_s
+    assert t1[("P5", "P16")] == pytest.approx(t0[("P5", "P16")] + 7.5, rel=1e-3)
+    assert t1[("P24", "P5")] == t0[("P24", "P5")]
+    later = FleetModel(_one_task(events=[{"kind": "slow", "at": 1e5, "until": 1e6, "arcs": [["P5", "P16"]],
+                                          "factor": 3}]), seed=1).run()
+    assert later.traversals.observed_s.tolist() == base.traversals.observed_s.tolist()
+
+
+def test_a_factor_multiplies_the_motion_time_and_a_surface_changes_friction():
+    base = FleetModel(_one_task(), seed=1).run().traversals.set_index(["from", "to"]).observed_s
+    f = FleetModel(_one_task(events=[{"kind": "slow", "at": 0, "until": 1e6, "arcs": [["P5", "P16"]], "factor": 2}]),
+                   seed=1).run().traversals.set_index(["from", "to"]).observed_s
+    assert 1.6 * base[("P5", "P16")] < f[("P5", "P16")] < 2.0 * base[("P5", "P16")]  # the fixed overhead is not doubled
+    s = FleetModel(_one_task(events=[{"kind": "surface", "at": 0, "region": "rough", "surface": 1.3}]),
+                   seed=1).run().traversals.set_index(["from", "to"]).observed_s
+    assert s[("P5", "P16")] > base[("P5", "P16")] and s[("P24", "P5")] == base[("P24", "P5")]
+
+
+def test_same_scenario_and_seed_give_byte_identical_files_with_events(tmp_path):
+    events = [{"kind": "slow", "at": 100, "until": 600, "region": "smooth", "factor": 2},
+              {"kind": "close", "at": 200, "until": 700, "arcs": [["J1", "J2"]]},
+              {"kind": "breakdown", "at": 300, "agv": "A2", "repair_s": 200}]
+    s = _scenario(until=1200, tasks={"generator": {"rate_per_hour": 90, "until": 1100}}, events=events,
+                  faults={"mtbf_h": 0.2, "mttr_s": 60})
+    for k in (1, 2):
+        FleetModel(s).run().write(tmp_path / f"r{k}", figures=False)
+    for name in ("summary.json", "tasks.csv", "traversals.csv", "events.csv", "assignments.csv"):
+        assert (tmp_path / "r1" / name).read_bytes() == (tmp_path / "r2" / name).read_bytes(), name
+
+
+# ------------------------------------------------------------ what the L1 learns
+def test_a_broken_agvs_task_is_reassigned_and_completed_by_another():
+    s = _scenario(fleet=[{"id": "A1", "at": "P2"}, {"id": "A2", "at": "P3"}],
+                  tasks=[{"id": "T1", "pickup": "P9", "dropoff": "P5", "release": 0}],
+                  events=[{"kind": "breakdown", "at": 1.0, "agv": "A1", "repair_s": 3000}])
+    model = FleetModel(s, seed=1)
+    result = model.run()
+    a = result.assignments
+    assert a.iloc[0].agv_id == "A1"
+    assert "A2" in set(a.agv_id)
+    ev = result.events
+    assert (ev.kind == "breakdown").sum() == 1 and (ev.kind == "task_returned").sum() == 1
+    t = result.tasks.iloc[0]
+    assert t.status == "completed" and t.agv_id == "A2"
+    assert result.summary["breakdowns"] == 1
+    assert_invariants(model, result)
+
+
+def test_a_broken_agv_is_an_obstacle_others_route_around():
+    # A1 breaks down on J2 for the whole run; A2 must go P1 -> P3 on a floor where J1-J2-J3 is
+    # the short way and P16 - P9 - P12 the way round
+    s = _scenario(fleet=[{"id": "A1", "at": "J2"}, {"id": "A2", "at": "P1"}],
+                  tasks=[{"id": "T1", "pickup": "P1", "dropoff": "P12", "release": 5, "agv": "A2"}],
+                  events=[{"kind": "breakdown", "at": 0, "agv": "A1", "repair_s": 1e5}])
+    model = FleetModel(s, seed=1)
+    result = model.run()
+    assert result.tasks.iloc[0].status == "completed"
+    assert "J2" not in set(result.traversals[result.traversals.agv_id == "A2"].to)
+    assert_invariants(model, result)
+
+
+def test_a_refused_arc_is_planned_around_and_retried_later():
+    close = [{"kind": "close", "at": 0, "until": 5000, "arcs": [["J1", "J2"]]}]
+    s = _scenario(fleet=[{"id": "A1", "at": "P1"}],
+                  tasks=[{"id": f"T{k}", "pickup": "P1", "dropoff": "P2", "release": 600.0 * k} for k in range(3)]
+                  + [{"id": f"R{k}", "pickup": "P2", "dropoff": "P1", "release": 600.0 * k + 300} for k in range(3)],
+                  events=close)
+    model = FleetModel(s, seed=1)
+    result = model.run()
+    assert (result.tasks.status == "completed").all()
+    tr, ev = result.traversals, result.events
+    assert not ((tr["from"] == "J1") & (tr.to == "J2")).any()  # never driven while closed
+    refused = ev[ev.kind == "arc_refused"]
+    avoided = ev[ev.kind == "arc_avoided"]
+    assert len(refused) >= 1 and len(avoided) == len(refused)
+    # the first refusal is believed for RETRY_CLOSED_S; refusals after retries wait twice as long
+    gaps = refused.time_s.diff().dropna()
+    assert (gaps >= RETRY_CLOSED_S - 1e-6).all()
+    assert "retry after 120 s" in avoided.detail.iloc[0]
+    if len(avoided) > 1:
+        assert "retry after 240 s" in avoided.detail.iloc[1]
+    # and a refusal costs the AGV REFUSE_S of waiting at the tail
+    assert result.summary["wait_time_s"] >= REFUSE_S * len(refused) - 1e-6
+    assert_invariants(model, result)
+
+
+def test_a_dead_charger_is_reported_and_avoided():
+    s = parse_scenario({"name": "ch", "seed": 1, "floor": {"layout": "paper-map"},
+                        "fleet": [{"id": "A1", "at": "P1", "soc": 0.15}], "until": 300,
+                        "coordinator": {"charge_below": 0.2},
+                        "events": [{"kind": "charger_out", "at": 0, "until": 250, "charger": "C1"}]}, "ch.yaml")
+    result = FleetModel(s).run()
+    kinds = result.events.kind.tolist()
+    assert "charger_out" in kinds and "charger_avoided" in kinds and "charger_retry" in kinds
+    assert kinds.index("charger_out") < kinds.index("charger_avoided")
+    assert result.summary["chargers_out"] >= 1
+    # after the retry (charger back at 250 s) it charges
+    starts = result.events[result.events.kind == "charge_start"].time_s
+    assert (starts > 250).any() or "charge_start" not in kinds[:kinds.index("charger_out")]
+
+
+# ----------------------------------------------------------- random invariants
+@st.composite
+def _random_run(draw):
+    rows, cols = draw(st.integers(2, 4)), draw(st.integers(3, 5))
+    floor = ShopFloor.builtin(f"grid:{rows}x{cols}")
+    arcs = sorted(floor.graph.edges)
+    n_agvs = draw(st.integers(2, min(5, rows * cols - 2)))
+    events = []
+    for _ in range(draw(st.integers(1, 5))):
+        kind = draw(st.sampled_from(["slow", "close", "close", "breakdown", "surface"]))
+        at = draw(st.floats(0, 600))
+        span = draw(st.floats(20, 900))
+        pick = draw(st.lists(st.sampled_from(arcs), min_size=1, max_size=3, unique=True))
+        if kind == "slow":
+            events.append({"kind": "slow", "at": at, "until": at + span, "arcs": [list(a) for a in pick],
+                           "factor": draw(st.floats(1.1, 4))})
+        elif kind == "close":
+            events.append({"kind": "close", "at": at, "until": at + span, "arcs": [list(a) for a in pick]})
+        elif kind == "surface":
+            events.append({"kind": "surface", "at": at, "arcs": [list(a) for a in pick],
+                           "surface": draw(st.floats(0.9, 1.15))})
+        else:
+            events.append({"kind": "breakdown", "at": at, "agv": f"AGV{draw(st.integers(1, n_agvs))}",
+                           "repair_s": draw(st.floats(5, 600))})
+    data = {"name": "rnd", "seed": draw(st.integers(0, 2**16)), "floor": {"layout": f"grid:{rows}x{cols}"},
+            "fleet": {"count": n_agvs, "soc": [0.6, 1.0]},
+            "tasks": {"generator": {"rate_per_hour": draw(st.floats(30, 200)), "until": 900}},
+            "events": events, "coordinator": {"policy": draw(st.sampled_from(["euclidean", "estimated"]))}}
+    if draw(st.booleans()):
+        data["faults"] = {"mtbf_h": draw(st.floats(0.1, 1.0)), "mttr_s": draw(st.floats(10, 200))}
+    return data
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_random_run())
+def test_random_events_on_random_floors_keep_the_invariants(data):
+    scenario = parse_scenario(data, "random")
+    model = FleetModel(scenario)
+    result = model.run()
+    # no task lost: every one completed, or failed with a reason (the run has no until)
+    assert_invariants(model, result)
+    assert set(result.tasks.status) <= {"completed", "failed"}
+    # no AGV drove an arc while it was closed, and none tried an arc the L1 believed closed
+    truth = model.floor_events
+    tr = result.traversals
+    for r in tr.itertuples(index=False):
+        start = r.end_s - r.observed_s
+        assert not truth.closed_during(r._3, r.to, start, start + 1e-9), f"{r.agv_id} drove {r._3}->{r.to} closed"
+    ev = result.events
+    believed: dict[str, float] = {}
+    for r in ev.itertuples(index=False):
+        if r.kind == "arc_refused":
+            assert r.time_s - REFUSE_S >= believed.get(r.node, -math.inf) - 1e-6, \
+                f"{r.agv_id} tried {r.node}, believed closed until {believed[r.node]}"
+        elif r.kind == "arc_avoided":
+            believed[r.node] = float(r.detail.split()[1])
+    for r in tr.itertuples(index=False):
+        start = r.end_s - r.observed_s
+        key = f"{r._3}->{r.to}"
+        spans = ev[(ev.kind == "arc_avoided") & (ev.node == key)]
+        for t, detail in zip(spans.time_s, spans.detail):
+            assert not (t < start < float(detail.split()[1])), f"{r.agv_id} drove {key}, believed closed"
