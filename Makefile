@@ -19,12 +19,12 @@ FIND_PY := for p in $(PY_CANDIDATES); do \
 	  if $$p -c 'import sys; sys.exit(0 if sys.version_info >= (3, 12) else 1)' 2>/dev/null; then echo $$p; break; fi; \
 	done
 
-.PHONY: install test study exp1 table1 table2 exp3 bench figures serve clean help
+.PHONY: install test study exp1 table1 table2 exp3 exp4 bench figures serve clean help
 
 help:
 	@echo "make test    - install into .venv and run the test suite"
 	@echo "make study   - run every experiment into results/ (FULL=1 for full size)"
-	@echo "make exp1 | table1 | exp3 - one experiment"
+	@echo "make exp1 | table1 | exp3 | exp4 - one experiment"
 	@echo "make bench   - benchmarks (estimators, simulation, decisions, the live page)"
 	@echo "make serve   - the live page (agvfleet serve) at http://127.0.0.1:8765/"
 	@echo "make figures - the README's pictures in docs/ (page screenshot, replay frame, timeline)"
@@ -57,6 +57,9 @@ table2: table1
 
 exp3: $(STAMP)
 	$(VENV)/bin/agvfleet experiment policies --out $(OUT) $(if $(FULL),--full)
+
+exp4: $(STAMP)
+	$(VENV)/bin/agvfleet experiment disruption --out $(OUT) $(if $(FULL),--full)
 
 study: $(STAMP)
 	$(VENV)/bin/agvfleet experiment all --out $(OUT) $(if $(FULL),--full)

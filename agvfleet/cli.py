@@ -33,6 +33,7 @@ EXPERIMENTS = {
     "estimators": "experiments.exp1_estimators",
     "costs": "experiments.exp2_costs",
     "policies": "experiments.exp3_policies",
+    "disruption": "experiments.exp4_disruption",
     "traffic": "experiments.exp5_traffic",
 }
 

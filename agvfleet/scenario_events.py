@@ -12,7 +12,7 @@ Kinds and their fields are in :mod:`agvfleet.events`. Every problem is a
 >>> parse_scenario({**base, "events": [{"kind": "close", "at": 10, "until": 5, "arcs": [["P24", "J1"]]}]}, "x.yaml")
 Traceback (most recent call last):
 ...
-agvfleet.scenario.ScenarioError: x.yaml: events[0].until: must be > at (10.0), got 5
+agvfleet.scenario.ScenarioError: x.yaml: events[0].until: must be > at (10.0), got 5.0
 """
 
 from __future__ import annotations

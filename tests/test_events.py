@@ -256,3 +256,17 @@ def test_random_events_on_random_floors_keep_the_invariants(data):
         spans = ev[(ev.kind == "arc_avoided") & (ev.node == key)]
         for t, detail in zip(spans.time_s, spans.detail):
             assert not (t < start < float(detail.split()[1])), f"{r.agv_id} drove {key}, believed closed"
+
+
+def test_the_controller_never_imports_the_events_truth():
+    """The L1 (coordinator, its beliefs, planning, traffic) learns events from reports only:
+    importing it must not import :mod:`agvfleet.events` (nor the physics)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; import agvfleet.coordinator, agvfleet.closures, agvfleet.planning, agvfleet.traffic.pibt, "
+            "agvfleet.traffic.joint, agvfleet.traffic.fields, agvfleet.domain; "
+            "bad = sorted(m for m in sys.modules if m in ('agvfleet.physics', 'agvfleet.events')); "
+            "print(bad); sys.exit(bool(bad))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout + out.stderr
