@@ -39,7 +39,8 @@ from agvfleet.sweep import ci95
 TITLE = "Experiment IV - disruption: slow zone, closure and breakdown mid-shift"
 
 CELLS = [("euclidean", "kf"), ("static", "kf"), ("estimated", "kf"), ("estimated", "kf-cusum")]
-METRICS = ["mean_lead_time_s", "throughput_per_h", "wait_time_s", "completed_tasks"]
+METRICS = ["mean_lead_time_s", "throughput_per_h", "wait_time_s", "completed_tasks", "zone_drives_during",
+           "zone_drives_after"]
 #: seconds per bin of the curves over time
 BIN_S = 150.0
 #: lead time counts as recovered within this fraction of the undisturbed run's
@@ -59,7 +60,7 @@ DISRUPTION = {
         {"kind": "breakdown", "at": 1100, "agv": "AGV2", "repair_s": 400},
     ],
     "grid:6x6": [
-        {"kind": "slow", "at": 900, "until": 1500, "region": {"x": [0, 250], "y": [0, 250]}, "factor": 3.0},
+        {"kind": "slow", "at": 900, "until": 1500, "region": {"x": [50, 200], "y": [50, 200]}, "factor": 3.0},
         {"kind": "close", "at": 1000, "until": 1600,
          "arcs": [["J2_2", "J2_3"], ["J2_3", "J2_2"], ["J3_2", "J3_3"], ["J3_3", "J3_2"]]},
         {"kind": "breakdown", "at": 1100, "agv": "AGV2", "repair_s": 400},
@@ -127,8 +128,26 @@ def run_one(job: tuple[str, str, str, bool, int, int, float | None]) -> tuple[di
            "completed_tasks": summ["tasks"]["completed"], "open_tasks": summ["tasks"]["open"],
            "failed_tasks": summ["tasks"]["failed"], "breakdowns": summ.get("breakdowns", 0),
            "arcs_refused": summ.get("arcs_refused", 0), "lifts": summ["lifts"]}
+    row.update(_slow_zone_use(floor_name, scenario, result))
     lead_bins, thr_bins = _bins(result.tasks, until)
     return row, lead_bins, thr_bins
+
+
+def _slow_zone_use(floor_name: str, scenario: Any, result: Any) -> dict:
+    """Drives that started on the slow zone's arcs while it lasted and in as long a span after it
+    (the same arcs and spans in an undisturbed run): does a policy route round the zone, and
+    does it come back when the zone is gone?"""
+    slow = [e for e in DISRUPTION[floor_name] if e["kind"] == "slow"]
+    if not slow:
+        return {}
+    e = slow[0]
+    zone = set(parse_scenario({**scenario.to_dict(), "events": [e]}, "zone").events[0].arcs)
+    tr = result.traversals
+    start = (tr.end_s - tr.observed_s).to_numpy()
+    on = np.fromiter(((u, v) in zone for u, v in zip(tr["from"], tr.to)), dtype=bool, count=len(tr))
+    span = e["until"] - e["at"]
+    return {"zone_drives_during": int((on & (start >= e["at"]) & (start < e["until"])).sum()),
+            "zone_drives_after": int((on & (start >= e["until"]) & (start < e["until"] + span)).sum())}
 
 
 def run(out_dir: Path, full: bool = False, seed: int = 2016, replications: int | None = None,
@@ -289,8 +308,9 @@ def _write_md(out_dir: Path, table: pd.DataFrame, paired: pd.DataFrame, recovery
         lines += [f"## {f} ({spec['agvs']} AGVs, SoC {spec['soc'][0]}..{spec['soc'][1]}, "
                   f"{spec['rate_per_hour']:.0f} tasks/h, {spec['until_s']:.0f} s shift)", "", f"Disruption: {events}.", "",
                   "| policy | lead time undisturbed, s | lead time disturbed, s | excess, % | throughput disturbed, /h "
-                  "| vs euclidean (disturbed lead), % | recovery after the floor is clear, s |",
-                  "|---|---|---|---|---|---|---|"]
+                  "| vs euclidean (disturbed lead), % | recovery after the floor is clear, s "
+                  "| drives on the slow zone's arcs while slow / after (undisturbed: same spans) |",
+                  "|---|---|---|---|---|---|---|---|"]
         for (p, e), cell in table[table.floor == f].groupby(["policy", "estimator"], sort=False):
             def val(metric: str, disturbed: bool) -> str:
                 r = cell[(cell.metric == metric) & (cell.disturbed == disturbed)].iloc[0]
@@ -304,15 +324,37 @@ def _write_md(out_dir: Path, table: pd.DataFrame, paired: pd.DataFrame, recovery
             rec = recovery[(recovery.floor == f) & (recovery.policy == p) & (recovery.estimator == e)].iloc[0]
             rec_text = (f"{rec.recovery_s:.0f} [{rec.ci95_low:.0f}, {rec.ci95_high:.0f}]" if bool(rec.recovered)
                         else f"> {rec.recovery_s:.0f} (not by the end)")
+            zone = " / ".join(f"{_mean(cell, m, True):.0f} ({_mean(cell, m, False):.0f})"
+                              for m in ("zone_drives_during", "zone_drives_after"))
             lines.append(f"| {_label(p, e)} | {val('mean_lead_time_s', False)} | {val('mean_lead_time_s', True)} | "
                          f"{_fmt(exc.change_pct, exc.ci95_low, exc.ci95_high, signed=True)} | "
-                         f"{val('throughput_per_h', True)} | {vs_text} | {rec_text} |")
-        lines += ["", _sentence(f, paired, recovery), ""]
+                         f"{val('throughput_per_h', True)} | {vs_text} | {rec_text} | {zone} |")
+        lines += ["", _sentence(f, paired, recovery), "", _zone_text(f, table), ""]
     lines += ["Recovery: from the end of the disruption (the last event over) until the mean lead time of the "
               f"tasks completed per {BIN_S:.0f} s bin stays within {RECOVERED_WITHIN:.0%} of the undisturbed run's "
               "to the end of the shift; its interval is a bootstrap over replications. Excess: paired change of "
               "the shift's mean lead time, disturbed against undisturbed (same policy and seed)."]
     (out_dir / "exp4_disruption.md").write_text("\n".join(lines) + "\n")
+
+
+def _mean(cell: pd.DataFrame, metric: str, disturbed: bool) -> float:
+    r = cell[(cell.metric == metric) & (cell.disturbed == disturbed)]
+    return float(r["mean"].iloc[0]) if len(r) else math.nan
+
+
+def _zone_text(f: str, table: pd.DataFrame) -> str:
+    """How much each policy drove the slow zone while it was slow, and after, against the same
+    spans of the undisturbed shift (read from the table)."""
+    parts = []
+    for (p, e), cell in table[table.floor == f].groupby(["policy", "estimator"], sort=False):
+        during = _mean(cell, "zone_drives_during", True) / max(_mean(cell, "zone_drives_during", False), 1e-9)
+        after = _mean(cell, "zone_drives_after", True) / max(_mean(cell, "zone_drives_after", False), 1e-9)
+        parts.append(f"`{_label(p, e)}` {during:.2f} while slow, {after:.2f} after")
+    return ("Use of the slow zone's arcs, disturbed over undisturbed shift (same spans; below 1: routed round it; "
+            "the catch-up after the disruption raises both): " + "; ".join(parts) + ". Under `euclidean` and "
+            "`static` the traffic costs never move, so only the jam changes the ways; under `estimated` the fleet's "
+            "learned arc conditions steer PIBT round the zone -- onto arcs that are busier -- and an arc nobody "
+            "drives is not observed again, so its learned slowness outlasts the zone.")
 
 
 def _event_text(e: dict) -> str:
