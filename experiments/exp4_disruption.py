@@ -202,8 +202,11 @@ def _table(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def _paired(runs: pd.DataFrame) -> pd.DataFrame:
-    """Paired changes, percent: disturbed vs undisturbed (same policy and seed), and under
-    disruption each policy vs euclidean (same seed)."""
+    """Paired changes: disturbed vs undisturbed (same policy and seed), and under disruption each
+    policy vs euclidean (same seed). ``diff`` is the mean paired difference (metric units) with its
+    95 % CI; ``change_pct`` and its CI are the same as a percentage of the reference's mean (a
+    ratio of means: a mean of per-replication ratios would be ruled by the replications with the
+    smallest reference)."""
     out = []
     for f, group in runs.groupby("floor", sort=False):
         base = group[(group.policy == "euclidean") & group.disturbed].set_index("replication")
@@ -211,17 +214,16 @@ def _paired(runs: pd.DataFrame) -> pd.DataFrame:
             quiet = cell[~cell.disturbed].set_index("replication")
             loud = cell[cell.disturbed].set_index("replication")
             for metric in ("mean_lead_time_s", "throughput_per_h"):
-                change = 100.0 * (loud[metric] - quiet[metric]) / quiet[metric]
-                mean, low, high = ci95(change.to_numpy())
-                out.append({"floor": f, "policy": p, "estimator": e, "comparison": "disturbed_vs_undisturbed",
-                            "metric": metric, "replications": int(change.notna().sum()), "change_pct": mean,
-                            "ci95_low": low, "ci95_high": high})
-                if p != "euclidean":
-                    change = 100.0 * (loud[metric] - base[metric]) / base[metric]
-                    mean, low, high = ci95(change.to_numpy())
-                    out.append({"floor": f, "policy": p, "estimator": e, "comparison": "vs_euclidean_disturbed",
-                                "metric": metric, "replications": int(change.notna().sum()), "change_pct": mean,
-                                "ci95_low": low, "ci95_high": high})
+                pairs = [("disturbed_vs_undisturbed", quiet)] + ([("vs_euclidean_disturbed", base)]
+                                                                if p != "euclidean" else [])
+                for comparison, ref in pairs:
+                    diff = (loud[metric] - ref[metric]).to_numpy(dtype=float)
+                    mean, low, high = ci95(diff)
+                    scale = 100.0 / float(np.nanmean(ref[metric].to_numpy(dtype=float)))
+                    out.append({"floor": f, "policy": p, "estimator": e, "comparison": comparison,
+                                "metric": metric, "replications": int(np.isfinite(diff).sum()),
+                                "diff": mean, "diff_ci95_low": low, "diff_ci95_high": high,
+                                "change_pct": mean * scale, "ci95_low": low * scale, "ci95_high": high * scale})
     return pd.DataFrame(out)
 
 
@@ -332,8 +334,10 @@ def _write_md(out_dir: Path, table: pd.DataFrame, paired: pd.DataFrame, recovery
         lines += ["", _sentence(f, paired, recovery), "", _zone_text(f, table), ""]
     lines += ["Recovery: from the end of the disruption (the last event over) until the mean lead time of the "
               f"tasks completed per {BIN_S:.0f} s bin stays within {RECOVERED_WITHIN:.0%} of the undisturbed run's "
-              "to the end of the shift; its interval is a bootstrap over replications. Excess: paired change of "
-              "the shift's mean lead time, disturbed against undisturbed (same policy and seed)."]
+              "to the end of the shift; its interval is a bootstrap over replications. Excess and `vs euclidean`: "
+              "the mean paired difference of the shift's mean lead time (disturbed against undisturbed with the "
+              "same policy and seed; a policy against `euclidean` under the same disruption and seed), as a "
+              "percentage of the reference's mean, with its 95 % CI; `exp4_paired.csv` has it in seconds too."]
     (out_dir / "exp4_disruption.md").write_text("\n".join(lines) + "\n")
 
 
@@ -353,8 +357,8 @@ def _zone_text(f: str, table: pd.DataFrame) -> str:
     return ("Use of the slow zone's arcs, disturbed over undisturbed shift (same spans; below 1: routed round it; "
             "the catch-up after the disruption raises both): " + "; ".join(parts) + ". Under `euclidean` and "
             "`static` the traffic costs never move, so only the jam changes the ways; under `estimated` the fleet's "
-            "learned arc conditions steer PIBT round the zone -- onto arcs that are busier -- and an arc nobody "
-            "drives is not observed again, so its learned slowness outlasts the zone.")
+            "learned arc conditions also steer PIBT's ways round the zone, and an arc is re-learned only when AGVs "
+            "drive it again.")
 
 
 def _event_text(e: dict) -> str:
