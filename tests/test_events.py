@@ -203,7 +203,7 @@ def _random_run(draw):
     n_agvs = draw(st.integers(2, min(5, rows * cols - 2)))
     events = []
     for _ in range(draw(st.integers(1, 5))):
-        kind = draw(st.sampled_from(["slow", "close", "close", "breakdown", "surface"]))
+        kind = draw(st.sampled_from(["slow", "close", "close", "breakdown", "surface", "charger_out"]))
         at = draw(st.floats(0, 600))
         span = draw(st.floats(20, 900))
         pick = draw(st.lists(st.sampled_from(arcs), min_size=1, max_size=3, unique=True))
@@ -212,16 +212,19 @@ def _random_run(draw):
                            "factor": draw(st.floats(1.1, 4))})
         elif kind == "close":
             events.append({"kind": "close", "at": at, "until": at + span, "arcs": [list(a) for a in pick]})
+        elif kind == "charger_out" and floor.chargers:
+            events.append({"kind": "charger_out", "at": at, "until": at + span,
+                           "charger": draw(st.sampled_from(sorted(floor.chargers)))})
         elif kind == "surface":
             events.append({"kind": "surface", "at": at, "arcs": [list(a) for a in pick],
                            "surface": draw(st.floats(0.9, 1.15))})
-        else:
+        elif kind == "breakdown":
             events.append({"kind": "breakdown", "at": at, "agv": f"AGV{draw(st.integers(1, n_agvs))}",
                            "repair_s": draw(st.floats(5, 600))})
     data = {"name": "rnd", "seed": draw(st.integers(0, 2**16)), "floor": {"layout": f"grid:{rows}x{cols}"},
-            "fleet": {"count": n_agvs, "soc": [0.6, 1.0]},
+            "fleet": {"count": n_agvs, "soc": [draw(st.sampled_from([0.12, 0.6])), 1.0]},
             "tasks": {"generator": {"rate_per_hour": draw(st.floats(30, 200)), "until": 900}},
-            "events": events, "coordinator": {"policy": draw(st.sampled_from(["euclidean", "estimated"]))}}
+            "events": events, "coordinator": {"policy": draw(st.sampled_from(["euclidean", "estimated"])), "charge_below": 0.15}}
     if draw(st.booleans()):
         data["faults"] = {"mtbf_h": draw(st.floats(0.1, 1.0)), "mttr_s": draw(st.floats(10, 200))}
     return data
