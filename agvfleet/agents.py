@@ -145,7 +145,10 @@ class AGV(mesa.Agent):
         self.agv_id = spec.id
         self.node: str | None = spec.at
         # a plant already running: drivetrains are warm (no cold-grease drag)
-        self.vehicle = Vehicle(battery=Battery(soc=spec.soc), tyre_wear=spec.tyre_wear, driven_s=math.inf)
+        self.vehicle_type = model.scenario.vehicle_type(spec.type)  # its datasheet
+        self.physics = model.physics_for(spec.type)  # L0.0: the truth of its own drive
+        self.vehicle = Vehicle(battery=self.vehicle_type.battery(spec.soc), tyre_wear=spec.tyre_wear,
+                               driven_s=math.inf)
         self.reported_soc = spec.soc  # what the battery gauge last told the L1
         self.state = IDLE
         self.task: Task | None = None
@@ -366,7 +369,7 @@ class AGV(mesa.Agent):
         wait_s, self.unreported_wait_s = self.unreported_wait_s, 0.0
         length_cm, surface = model.arc_data[u, v]
         start = env.now
-        drive = model.physics.drive(self.vehicle, length_cm, surface, model.noise,
+        drive = self.physics.drive(self.vehicle, length_cm, surface, model.noise,
                                     load=self.payload if self.carrying else 0.0)
         yield env.timeout(drive.duration_s)
         self.wait_s += wait_s

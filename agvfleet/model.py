@@ -91,13 +91,15 @@ class FleetModel(mesa.Model):
         self.step_s = float(step_s)
         self.env = simpy.Environment()
         self.physics = physics or Physics()
+        self._physics_by_type: dict[str, Physics] = {}
         # the drive noise: the model's own draws, fetched in blocks (drawn lazily, so the
         # set-up draws below keep their places in the stream)
         self.noise = StandardNormals(self.rng)
         self.records = RunRecords()
         self.arc_data = {(u, v): (d["length"], d["surface"]) for u, v, d in arcs_of(self.floor.graph)}
         commissioning_rng = self.rng.spawn(1)[0]
-        self.characterisation = characterise(self.floor, self.physics, commissioning_rng)
+        # commissioning with a vehicle of the fleet's (first) type
+        self.characterisation = characterise(self.floor, self.physics_for(scenario.reference_type), commissioning_rng)
         self.coordinator = Coordinator(self, self.config, self.characterisation)
         self.traffic_rule = make_rule(self.config.traffic, self)
         self.traffic = self.traffic_rule.traffic  # the node reservations (conflicts, deadlocks)
@@ -128,6 +130,14 @@ class FleetModel(mesa.Model):
             agenttype_reporters={AGV: {"soc": "soc", "state": "state"}} if collect_agents else None,
         )
         self.datacollector.collect(self)
+
+    def physics_for(self, vehicle_type: str) -> Physics:
+        """The ground truth of a vehicle type: the model's physics scaled by the type's datasheet
+        (:meth:`agvfleet.vehicles.VehicleType.physics`; the paper robot's is ``self.physics``)."""
+        found = self._physics_by_type.get(vehicle_type)
+        if found is None:
+            found = self._physics_by_type[vehicle_type] = self.scenario.vehicle_type(vehicle_type).physics(self.physics)
+        return found
 
     # ---------------------------------------------------------------- run
     @property

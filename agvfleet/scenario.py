@@ -62,6 +62,7 @@ from agvfleet import yamlio
 from agvfleet.floor import FloorError, ShopFloor, show_value
 from agvfleet.physics import CHARGE_TO, DEFAULT_PAYLOAD
 from agvfleet.traffic import TRAFFIC_RULES
+from agvfleet.vehicles import BUILTIN_TYPES, DEFAULT_TYPE, VehicleType
 
 __all__ = [
     "POLICIES", "ScenarioError", "VehicleSpec", "TaskSpec", "CoordinatorConfig", "Scenario",
@@ -112,12 +113,14 @@ class ScenarioError(ValueError):
 # ============================================================ public records
 @dataclass(frozen=True)
 class VehicleSpec:
-    """One AGV at the start: ``id``, start node ``at``, ``soc`` in [0, 1], ``tyre_wear`` in [0, 1)."""
+    """One AGV at the start: ``id``, start node ``at``, ``soc`` in [0, 1], ``tyre_wear`` in [0, 1),
+    and its vehicle ``type`` (a name in the scenario's ``vehicles`` or :data:`agvfleet.vehicles.BUILTIN_TYPES`)."""
 
     id: str
     at: str
     soc: float
     tyre_wear: float = 0.0
+    type: str = DEFAULT_TYPE
 
 
 @dataclass(frozen=True)
@@ -176,6 +179,7 @@ class _FleetGenerator:
     soc: tuple[float, float]
     tyre_wear: tuple[float, float]
     at: tuple[str, ...] | None
+    type: str = DEFAULT_TYPE
 
 
 @dataclass(frozen=True)
@@ -234,6 +238,7 @@ class _VehicleModel(_Model):
     at: Id
     soc: float = Field(1.0, ge=0.0, le=1.0)
     tyre_wear: float = Field(0.0, ge=0.0, lt=1.0)
+    type: Id | None = None  # a vehicle type: a key of ``vehicles`` or a built-in one
 
 
 class _FleetGeneratorModel(_Model):
@@ -241,6 +246,20 @@ class _FleetGeneratorModel(_Model):
     soc: Annotated[tuple[float, float], _range(0.0, 1.0)] = (1.0, 1.0)
     tyre_wear: Annotated[tuple[float, float], _range(0.0, 1.0, hi_open=True)] = (0.0, 0.0)
     at: list[Id] | None = None
+    type: Id | None = None
+
+
+class _VehicleTypeModel(_Model):
+    """A vehicle type's datasheet (agvfleet.vehicles.VehicleType checks how the fields agree)."""
+
+    battery_mah: float = Field(None, gt=0.0, le=1e7)
+    cells: int = Field(None, ge=1, le=1000)
+    nominal_v: float = Field(None, gt=0.0, le=1200.0)
+    max_speed_cm_s: float = Field(None, gt=0.0)
+    payload_kg: float = Field(None, ge=0.0, le=1e5)
+    idle_current_a: float = Field(None, gt=0.0, le=1e4)
+    drive_current_a: float = Field(None, gt=0.0, le=1e4)
+    charge_c_rate: float = Field(None, gt=0.0, le=10.0)
 
 
 class _TaskModel(_Model):
@@ -298,6 +317,7 @@ class _ScenarioModel(_Model):
     floor: dict[str, Any]
     fleet: Any
     tasks: Any = []
+    vehicles: dict[Id, _VehicleTypeModel] = {}
     coordinator: _CoordinatorModel = _CoordinatorModel()
 
 
@@ -465,6 +485,23 @@ class Scenario:
     fleet_spec: tuple[VehicleSpec, ...] | _FleetGenerator = field(repr=False, default=())
     task_list: tuple[TaskSpec, ...] = field(repr=False, default=())
     task_generator: _TaskGenerator | None = field(repr=False, default=None)
+    vehicle_types: dict[str, VehicleType] = field(repr=False, default_factory=dict)
+
+    @property
+    def reference_type(self) -> str:
+        """The type of the fleet's first AGV: the one the floor is characterised with (known
+        without drawing anything)."""
+        spec = self.fleet_spec
+        if isinstance(spec, _FleetGenerator):
+            return spec.type
+        return spec[0].type if spec else DEFAULT_TYPE
+
+    def vehicle_type(self, name: str) -> VehicleType:
+        """The type ``name``: the scenario's own, else a built-in (KeyError when neither)."""
+        found = self.vehicle_types.get(name) or BUILTIN_TYPES.get(name)
+        if found is None:
+            raise KeyError(name)
+        return found
 
     # ----------------------------------------------------------- expansion
     @property
@@ -496,7 +533,8 @@ class Scenario:
                 starts += [ports[i] for i in rng.choice(len(ports), size=n - len(parking), replace=False)]
         socs = rng.uniform(spec.soc[0], spec.soc[1], size=n)
         wears = rng.uniform(spec.tyre_wear[0], spec.tyre_wear[1], size=n)
-        return [VehicleSpec(id=f"AGV{i + 1}", at=str(starts[i]), soc=float(socs[i]), tyre_wear=float(wears[i]))
+        return [VehicleSpec(id=f"AGV{i + 1}", at=str(starts[i]), soc=float(socs[i]), tyre_wear=float(wears[i]),
+                            type=spec.type)
                 for i in range(n)]
 
     def tasks(self, rng: np.random.Generator) -> list[TaskSpec]:
@@ -574,9 +612,14 @@ class Scenario:
             fleet: Any = {"count": spec.count, "soc": _range_out(spec.soc), "tyre_wear": _range_out(spec.tyre_wear)}
             if spec.at is not None:
                 fleet["at"] = list(spec.at)
+            if spec.type != DEFAULT_TYPE:
+                fleet["type"] = spec.type
         else:
-            fleet = [{"id": v.id, "at": v.at, "soc": v.soc, "tyre_wear": v.tyre_wear} for v in spec]
+            fleet = [{"id": v.id, "at": v.at, "soc": v.soc, "tyre_wear": v.tyre_wear,
+                      **({"type": v.type} if v.type != DEFAULT_TYPE else {})} for v in spec]
         data["fleet"] = fleet
+        if self.vehicle_types:
+            data["vehicles"] = {name: t.to_dict() for name, t in self.vehicle_types.items()}
         task_list = [_task_out(t) for t in self.task_list]
         if self.task_generator is not None:
             g = self.task_generator
@@ -652,7 +695,8 @@ def parse_scenario(data: object, source: str, base_dir: str | os.PathLike | None
         except (TypeError, ValueError, KeyError) as err:  # shapes floor.py does not anticipate
             raise ScenarioError(source, "floor", f"invalid floor: {err}") from None
 
-    fleet_spec = _parse_fleet(top.fleet, floor, source)
+    vehicle_types = _parse_vehicle_types(top.vehicles, source)
+    fleet_spec = _parse_fleet(top.fleet, floor, source, {**BUILTIN_TYPES, **vehicle_types})
     vehicle_ids = ([f"AGV{i}" for i in range(1, fleet_spec.count + 1)] if isinstance(fleet_spec, _FleetGenerator)
                    else [v.id for v in fleet_spec])
     task_list, task_generator, prefix = _parse_tasks(top.tasks, source)
@@ -668,7 +712,32 @@ def parse_scenario(data: object, source: str, base_dir: str | os.PathLike | None
     return Scenario(
         name=top.name, seed=top.seed, until_s=None if top.until is None else float(top.until),
         floor=floor, coordinator=coordinator, source=source, floor_spec=floor_spec,
-        fleet_spec=fleet_spec, task_list=tuple(task_list), task_generator=task_generator)
+        fleet_spec=fleet_spec, task_list=tuple(task_list), task_generator=task_generator,
+        vehicle_types=vehicle_types)
+
+
+def _parse_vehicle_types(raw: dict, source: str) -> dict[str, VehicleType]:
+    """``vehicles: {NAME: {...}}`` -> types (the fields the entry leaves out are the paper robot's)."""
+    out = {}
+    for name, entry in raw.items():
+        given = {k: getattr(entry, k) for k in type(entry).model_fields if k in entry.model_fields_set}
+        try:
+            out[name] = VehicleType.from_spec(name, given)
+        except ValueError as err:
+            field_name, _, message = str(err).partition(": ")
+            raise ScenarioError(source, f"vehicles.{name}.{field_name}", message) from None
+        except TypeError as err:  # pragma: no cover - the schema forbids unknown keys
+            raise ScenarioError(source, f"vehicles.{name}", str(err)) from None
+    return out
+
+
+def _check_type(name: str | None, types_known: dict[str, VehicleType], field_name: str, source: str) -> str:
+    if name is None:
+        return DEFAULT_TYPE
+    if name not in types_known:
+        raise ScenarioError(source, field_name, f"unknown vehicle type {name!r} "
+                                                f"(expected one of {', '.join(sorted(types_known))})")
+    return name
 
 
 def _floor_file(spec: dict[str, Any], source: str, base_dir: str | os.PathLike | None) -> tuple[ShopFloor, dict]:
@@ -688,7 +757,8 @@ def _floor_file(spec: dict[str, Any], source: str, base_dir: str | os.PathLike |
     return floor, {**spec, "file": path}
 
 
-def _parse_fleet(raw: Any, floor: ShopFloor, source: str) -> tuple[VehicleSpec, ...] | _FleetGenerator:
+def _parse_fleet(raw: Any, floor: ShopFloor, source: str,
+                 types_known: dict[str, VehicleType]) -> tuple[VehicleSpec, ...] | _FleetGenerator:
     g = floor.graph
     n_nodes = g.number_of_nodes()
     if isinstance(raw, (list, tuple)):
@@ -710,7 +780,8 @@ def _parse_fleet(raw: Any, floor: ShopFloor, source: str) -> tuple[VehicleSpec, 
                                     f"node {v.at!r} already holds {seen_nodes[v.at]} (a node holds one AGV)")
             seen_nodes[v.at] = v.id
             _check_start(can_start, floor, v.at, f"fleet[{i}].at", source)
-            out.append(VehicleSpec(id=v.id, at=v.at, soc=float(v.soc), tyre_wear=float(v.tyre_wear)))
+            kind = _check_type(v.type, types_known, f"fleet[{i}].type", source)
+            out.append(VehicleSpec(id=v.id, at=v.at, soc=float(v.soc), tyre_wear=float(v.tyre_wear), type=kind))
         return tuple(out)
     if isinstance(raw, dict):
         gen = _validate(_FleetGeneratorModel, raw, source, "fleet")
@@ -732,7 +803,8 @@ def _parse_fleet(raw: Any, floor: ShopFloor, source: str) -> tuple[VehicleSpec, 
                 raise ScenarioError(source, "fleet.count",
                                     f"{gen.count} AGVs do not fit on a floor of {n_nodes} nodes{where} (a node holds one AGV)")
         return _FleetGenerator(count=gen.count, soc=gen.soc, tyre_wear=gen.tyre_wear,
-                               at=None if gen.at is None else tuple(gen.at))
+                               at=None if gen.at is None else tuple(gen.at),
+                               type=_check_type(gen.type, types_known, "fleet.type", source))
     raise ScenarioError(source, "fleet", f"must be a list of AGVs or a generator mapping {{count, soc, ...}}, got {show_value(raw)}")
 
 
