@@ -35,7 +35,7 @@ import mesa
 import simpy
 
 from agvfleet.domain import AgvState, Report, Task
-from agvfleet.physics import CHARGE_TO, Battery, Vehicle
+from agvfleet.physics import Vehicle
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.model import FleetModel
@@ -171,7 +171,7 @@ class AGV(mesa.Agent):
             UNLOADING: self._unloading, TO_CHARGER: self._to_charger, CHARGING: self._charging,
         }
         model.traffic_rule.place(self, spec.at)
-        model.coordinator.register(self.link, self._report_now())
+        model.coordinator.register(self.link, self._report_now(), self.vehicle_type)
         self.process = model.env.process(self._run())
 
     # ------------------------------------------------------------- reporters
@@ -335,10 +335,12 @@ class AGV(mesa.Agent):
         self.model.traffic_rule.busy(self)
         battery = self.vehicle.battery
         start = env.now
-        duration = max(0.0, (CHARGE_TO - battery.soc) / battery.charge_rate_per_s)
-        self.model.record_event("charge_start", self, self.charger, f"soc={battery.soc:.4f}")
+        charge_to = self.model.config.charge_to  # the charger (L0) is set to stop there
+        duration = max(0.0, (charge_to - battery.soc) / battery.charge_rate_per_s)
+        queued = self.model.coordinator.queue_wait_s.get(self.agv_id, 0.0)
+        self.model.record_event("charge_start", self, self.charger, f"soc={battery.soc:.4f}, queued {queued:.1f} s")
         yield env.timeout(duration)
-        battery.charge(duration)  # the charger itself (L0) stops at CHARGE_TO
+        battery.charge(duration)  # the charger itself (L0) stops at charge_to
         self.reported_soc = battery.soc
         self.model.record_event("charge_end", self, self.charger, f"soc={battery.soc:.4f} after {env.now - start:.1f} s")
         self.charger = None
@@ -389,7 +391,8 @@ class AGV(mesa.Agent):
 
     def _halt(self, u: str, v: str) -> None:
         self.state = HALTED
-        self.model.record_event("halt", self, f"{u}->{v}", f"battery empty, soc={self.vehicle.battery.soc:.4f}")
+        self.model.record_event("halt", self, f"{u}->{v}", f"battery empty, soc={self.vehicle.battery.soc:.4f}, "
+                                                            f"the L1 believed soc={self.reported_soc:.4f}")
         self.report()
         self.task = None
         self.charger = None

@@ -29,7 +29,9 @@ from typing import TYPE_CHECKING, Any
 import mesa
 import numpy as np
 
+from agvfleet.charging import RangeGuard
 from agvfleet.domain import AgvState, Report, Task, TaskStatus
+from agvfleet.energy import EnergyModel
 from agvfleet.planning import Candidate, CostModel, Decision, Planner, ReassignState, reassign_choice
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -49,6 +51,12 @@ TAKEOVER_CHECKS = 3
 #: grid:32x32 at 6 tasks/AGV-hour, 1.2 and 1.0 gave 2-8 % longer mean lead times (3 seeds;
 #: ``python benchmarks/takeover_slack.py``).
 TAKEOVER_SLACK = 1.5
+#: Until an AGV has reported, the charge of an arc is believed this many times its reference
+#: (the characterised time at nominal draw, measured at full charge): over the battery's
+#: plateau an AGV drives slower than fresh off the charger, so an arc takes more charge
+#: (about 1.6x for the paper robot). Erring high sends an AGV to charge rather than into a
+#: halt; a few reports replace the prior.
+ENERGY_PRIOR_FACTOR = 1.5
 
 
 
@@ -74,6 +82,15 @@ class Coordinator(mesa.Agent):
         self.costs = CostModel(model.floor, config.policy, config.estimator, dict(config.estimator_params),
                                characterisation)
         self.planner = Planner(model.floor, self.costs)
+        # the charge of each arc, learned per (AGV, arc) from the reported SoC (agvfleet.energy)
+        self.energy = EnergyModel(model.floor, characterisation, config.estimator, dict(config.estimator_params))
+        self.range = RangeGuard(self)
+        self.charge_first: set[str] = set()  # AGVs that failed a range check a charge would fix
+        self._prior: dict[str, float] = {}  # agv -> the time condition factor of its type before reports
+        self._reference_type = model.scenario.vehicle_type(model.scenario.reference_type)
+        self._queued_s: dict[str, float] = {}  # agv -> when it joined the charger queue
+        self.charge_sessions: list[tuple[str, str, float, float]] = []  # agv, charger, queue wait s, reserved at s
+        self.queue_wait_s: dict[str, float] = {}  # agv -> how long it queued for its last charger
         self.pending: list[Task] = []  # released, not yet assigned, in release order
         self._pinned_pending = 0  # how many of them are pinned to an AGV
         self.reports: dict[str, Report] = {}  # agv -> its last report
@@ -105,10 +122,18 @@ class Coordinator(mesa.Agent):
         self._idle_pushed: dict[str, float] = {}  # agv -> the factor of its entry in the heap
 
     # ---------------------------------------------------------------- L0.1 in
-    def register(self, link: Any, report: Report) -> None:
-        """An AGV joins the fleet: its command link and first report (where it starts)."""
+    def register(self, link: Any, report: Report, vehicle_type: Any = None) -> None:
+        """An AGV joins the fleet: its command link, first report (where it starts) and its
+        datasheet (:class:`agvfleet.vehicles.VehicleType`; None: the fleet's reference type).
+        A type faster than the reference is believed faster by the speed ratio until it reports."""
         self._links[report.agv_id] = link
         self.reports[report.agv_id] = report
+        vtype = self._reference_type if vehicle_type is None else vehicle_type
+        prior = self._reference_type.max_speed_cm_s / vtype.max_speed_cm_s
+        if prior != 1.0:
+            self._prior[report.agv_id] = prior
+            self.costs.reset_condition(report.agv_id, prior)
+        self.energy.register(report.agv_id, vtype, prior * ENERGY_PRIOR_FACTOR)
 
     def report(self, r: Report) -> float | None:
         """Take one L0.1 report; after an arc, return the prediction the L1 had for it (s)."""
@@ -126,12 +151,15 @@ class Coordinator(mesa.Agent):
             elif state == TO_DROPOFF and prev.state == LOADING:
                 self.task_loaded(self.assigned[agv_id])
             elif state == HALTED:
+                self.charge_first.discard(agv_id)
                 self.agv_halted(r, self.assigned.pop(agv_id, None))
+            elif state == CHARGING:
+                self.charge_first.discard(agv_id)
             elif state == IDLE:
                 if prev.state == UNLOADING:
                     self.task_completed(self.assigned.pop(agv_id))
                 elif prev.state == CHARGING:
-                    self.costs.reset_condition(agv_id)  # its old slowness is gone
+                    self.costs.reset_condition(agv_id, self._prior.get(agv_id, 1.0))  # its old slowness is gone
                     self.release_charger(agv_id)
                 elif prev.state == TO_CHARGER:
                     self.release_charger(agv_id)
@@ -144,19 +172,33 @@ class Coordinator(mesa.Agent):
 
     def _ready(self, r: Report) -> None:
         """An idle AGV asks for work: a charger if it is low, else a task."""
-        if self.needs_charge(r):
-            charger = self.reserve_charger(r)
-            if charger is not None:
-                self._links[r.agv_id].send_to_charger(charger)
-                return
-            self._links[r.agv_id].wait_for_charger()
+        if self.needs_charge(r) and self._go_charge(r):
+            return
         self.agv_idle(r)
+
+    def _go_charge(self, r: Report) -> bool:
+        """Send ``r`` to a charger (True), or queue it for one; an AGV that cannot reach any
+        charger on its predicted charge is not sent (``stranded``)."""
+        if not self.range.can_reach_charger(r):
+            if r.agv_id not in self._queued_s:
+                self._queued_s[r.agv_id] = math.inf  # noted once
+                self.model.record_event("stranded", None, r.node,
+                                        f"{r.agv_id}: soc {r.soc:.4f} cannot reach a charger; not sent")
+            return False
+        charger = self.reserve_charger(r)
+        if charger is not None:
+            self._links[r.agv_id].send_to_charger(charger)
+            return True
+        self._links[r.agv_id].wait_for_charger()
+        return False
 
     def _traversed(self, r: Report) -> float:
         """After an arc: learn its time; re-check the AGV's task on news."""
         agv = r
         u, v = r.arc
         predicted = self.costs.observe(agv.agv_id, u, v, r.observed_s, r.soc_start)
+        if r.soc_start is not None:
+            self.energy.observe(agv.agv_id, u, v, r.soc_start, r.soc)
         if agv.agv_id in self.idle:  # parking or stepping aside
             self._idle_mark[self.planner.node_index[v]] = True
             self._note_idle_factor(agv.agv_id)
@@ -202,7 +244,8 @@ class Coordinator(mesa.Agent):
                 agv = self.reports[task.pinned_agv]
                 if agv.state == HALTED:
                     self.model.fail_task(task, f"pinned AGV {agv.agv_id} halted")
-                elif agv.agv_id in self.idle and self.available(agv):
+                elif agv.agv_id in self.idle and self.available(agv) and \
+                        self.range.fits(agv, task.pickup, task.dropoff, task.task_id):
                     cost = self.planner.completion_s(agv.agv_id, agv.node, task.pickup, task.dropoff, 0.0,
                                                      self.config.load_s, self.config.unload_s)
                     self._assign(task, agv, Decision(agv.agv_id, cost, None, None), "assign", None)
@@ -217,17 +260,38 @@ class Coordinator(mesa.Agent):
                     candidates = self._candidates_near(task)
                     if not candidates:  # no idle AGV is available: the rest waits too
                         break
-                    decision = self.planner.choose(task.pickup, task.dropoff, candidates,
-                                                   self.config.load_s, self.config.unload_s)
-                    if decision.agv_id is None:  # no idle AGV can reach this pickup (yet)
+                    decision = self._choose_in_range(task, candidates)
+                    if decision.agv_id is None:  # no idle AGV can reach this pickup (yet), or in range
                         continue
                     self._assign(task, self.reports[decision.agv_id], decision, "assign", None)
                     gone.add(task)
         if gone:
             self.pending = [t for t in self.pending if t not in gone]
             self._pinned_pending -= sum(1 for t in gone if t.pinned_agv is not None)
+        if self.charge_first:
+            self._send_charge_first()
         if self.pending:
             self.model.check_starvation(now)
+
+    def _choose_in_range(self, task: Task, candidates: list[Candidate]) -> Decision:
+        """``Planner.choose`` among the candidates whose range fits the task (the best is
+        checked; one that does not fit is passed over, and charges first when that helps)."""
+        cands = list(candidates)
+        while True:
+            decision = self.planner.choose(task.pickup, task.dropoff, cands, self.config.load_s, self.config.unload_s)
+            if decision.agv_id is None or self.range.fits(self.reports[decision.agv_id], task.pickup, task.dropoff,
+                                                           task.task_id):
+                return decision
+            cands = [c for c in cands if c.agv_id != decision.agv_id]
+            if not cands:
+                return Decision(None, math.inf, None, None)
+
+    def _send_charge_first(self) -> None:
+        """Idle AGVs that failed a range check a charge would fix: wake them (each asks for a
+        charger on its next round; the one reporting now is sent by ``agv_idle``)."""
+        for agv_id in list(self.charge_first):
+            if agv_id in self.idle and agv_id not in self.assigned and agv_id not in self.charger_of:
+                self._links[agv_id].wake("charge")
 
     def _dispatch_batch(self, unpinned: list[Task]) -> set[Task]:
         """Assign ``unpinned`` jointly over the available idle AGVs; returns those assigned."""
@@ -239,7 +303,8 @@ class Coordinator(mesa.Agent):
         by_id = {t.task_id: t for t in unpinned}
         assigned = set()
         for task_id, decision in pairs:
-            if decision.agv_id is not None:
+            if decision.agv_id is not None and self.range.fits(self.reports[decision.agv_id], by_id[task_id].pickup,
+                                                               by_id[task_id].dropoff, task_id):
                 task = by_id[task_id]
                 self._assign(task, self.reports[decision.agv_id], decision, "assign", None)
                 assigned.add(task)
@@ -316,6 +381,8 @@ class Coordinator(mesa.Agent):
         if switch_to is None:
             return
         new = self.reports[switch_to]
+        if not self.range.fits(new, task.pickup, task.dropoff, task.task_id):
+            return
         new_cost = best.cost_s if best.agv_id == switch_to else best.runner_up_cost_s
         decision = Decision(switch_to, new_cost, current.agv_id, current_cost)
         del self.assigned[current.agv_id]
@@ -442,8 +509,9 @@ class Coordinator(mesa.Agent):
         """Every available idle AGV as a candidate (``available`` inlined: this runs per decision)."""
         charging, below = self.has_chargers, self.config.charge_below
         assigned = self.assigned
+        first = self.charge_first
         return [Candidate(a.agv_id, a.node) for a in self.idle.values()
-                if a.state == IDLE and a.agv_id not in assigned and not (charging and a.soc < below)]
+                if a.state == IDLE and a.agv_id not in assigned and not (charging and (a.soc < below or a.agv_id in first))]
 
     def drop_unloaded(self, task: Task) -> None:
         """The task is no longer re-assignable (loading, loaded, returned or ended)."""
@@ -471,6 +539,8 @@ class Coordinator(mesa.Agent):
             self._idle_mark[self.planner.node_index[agv.node]] = True
         self._note_idle_factor(agv.agv_id)
         self.dispatch()
+        if agv.agv_id not in self.assigned and agv.agv_id in self.idle and self._charge_when_idle(agv):
+            return
         if agv.agv_id in self.assigned or not self.unloaded or not self.available(agv):
             return
         # one search from the idle AGV bounds its completion of every re-assignable task;
@@ -543,12 +613,42 @@ class Coordinator(mesa.Agent):
 
     # ------------------------------------------------------------- charging
     def needs_charge(self, agv: Report) -> bool:
-        """Below ``charge_below`` by the AGV's last report (the L1 does not read batteries)."""
-        return self.has_chargers and agv.soc < self.config.charge_below
+        """Below ``charge_below`` by the AGV's last report (the L1 does not read batteries), or
+        it failed a range check that a charge would fix."""
+        return self.has_chargers and (agv.soc < self.config.charge_below or agv.agv_id in self.charge_first)
+
+    def _charge_when_idle(self, agv: Report) -> bool:
+        """After ``dispatch`` left ``agv`` without a task: charge first (a failed range check),
+        or opportunity charging below ``idle_charge_below`` when a charger is free and no
+        task waits. True when it was sent to a charger."""
+        if not self.has_chargers or agv.node is None or agv.agv_id in self.charger_of:
+            return False
+        cfg = self.config
+        opportunity = (agv.soc < cfg.idle_charge_below and cfg.idle_charge_below > cfg.charge_below
+                       and not self.pending and len(self.charger_holder) < len(self.model.floor.chargers)
+                       and not self.charge_waiters)
+        if agv.agv_id not in self.charge_first and not opportunity:
+            return False
+        if self._go_charge(agv):
+            self.idle.pop(agv.agv_id, None)
+            return True
+        if agv.agv_id not in self.charge_first:  # opportunity only: no queueing for it
+            self.charge_waiters.pop(agv.agv_id, None)
+            self._queued_s.pop(agv.agv_id, None)
+        return False
 
     def reserve_charger(self, agv: Report) -> str | None:
-        """The nearest free charger for ``agv`` (reserved), or None (then it waits for one)."""
+        """The nearest free charger for ``agv`` (reserved), or None (then it waits for one, in
+        a first-come first-served queue: a free charger goes to the AGVs queued before it)."""
+        held = self.charger_of.get(agv.agv_id)
+        if held is not None:
+            return held
         free = [c for c in self.model.floor.chargers if c not in self.charger_holder]
+        if self.charge_waiters and agv.agv_id != next(iter(self.charge_waiters)):
+            queue = list(self.charge_waiters)
+            ahead = queue.index(agv.agv_id) if agv.agv_id in self.charge_waiters else len(queue)
+            if ahead >= len(free):  # the free chargers go to those ahead in the queue
+                free = []
         best, best_cost = None, math.inf
         holder_id = self.model.traffic_rule.holder_id
         for charger in free:
@@ -561,10 +661,19 @@ class Coordinator(mesa.Agent):
                 continue
             if cost < best_cost:
                 best, best_cost = charger, cost
+        now = self.model.env.now
         if best is None:
+            if agv.agv_id not in self.charge_waiters:
+                self._queued_s[agv.agv_id] = now
+                self.model.record_event("charge_queue", None, agv.node,
+                                        f"{agv.agv_id} waits for a charger ({len(self.charge_waiters)} ahead)")
             self.charge_waiters[agv.agv_id] = agv
             return None
         self.charge_waiters.pop(agv.agv_id, None)
+        since = self._queued_s.pop(agv.agv_id, now)
+        waited = now - since if math.isfinite(since) else 0.0
+        self.charge_sessions.append((agv.agv_id, best, waited, now))
+        self.queue_wait_s[agv.agv_id] = waited
         self.idle.pop(agv.agv_id, None)
         self.charger_holder[best] = agv.agv_id
         self.charger_of[agv.agv_id] = best
@@ -576,4 +685,4 @@ class Coordinator(mesa.Agent):
         if charger is not None:
             self.charger_holder.pop(charger, None)
         for waiter in list(self.charge_waiters):
-            self._links[waiter].wake("charger")  # each looks again; one wins the charger
+            self._links[waiter].wake("charger")  # each looks again; the head of the queue wins

@@ -110,7 +110,7 @@ class ArcLog:
     def update(self, traversals: list[tuple]) -> None:
         for k in range(self.seen, len(traversals)):
             row = traversals[k]
-            if row[-1]:  # completed
+            if row[12]:  # completed (records.TRAVERSAL_COMPLETED)
                 self.rows.setdefault((row[3], row[4]), []).append(k)
         self.seen = len(traversals)
 

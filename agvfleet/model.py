@@ -29,8 +29,8 @@ from agvfleet.coordinator import Coordinator
 from agvfleet.domain import Task, TaskStatus
 from agvfleet.floor import ShopFloor
 from agvfleet.physics import Physics, StandardNormals, reference_drives_s
-from agvfleet.records import (ASSIGNMENT_COLUMNS, EVENT_COLUMNS, TASK_COLUMNS, TRAVERSAL_COLUMNS, RunRecords,
-                              RunResult, frame)
+from agvfleet.records import (ASSIGNMENT_COLUMNS, EVENT_COLUMNS, TASK_COLUMNS, TRAVERSAL_COLUMNS,
+                              TRAVERSAL_COMPLETED, RunRecords, RunResult, frame)
 from agvfleet.scenario import Scenario
 from agvfleet.traffic import make_rule
 
@@ -251,7 +251,10 @@ class FleetModel(mesa.Model):
                          wait_s: float, task: Task | None, completed: bool) -> None:
         self.records.traversals.append((
             start_s - wait_s, self.env.now, agv.agv_id, u, v, drive.duration_s, predicted_s, drive.soc_start,
-            drive.soc_end, wait_s, drive.level_start, task.task_id if task is not None else "", completed))
+            drive.soc_end, wait_s, drive.level_start, task.task_id if task is not None else "", completed,
+            # the L1's predicted charge of the arc, and the charge the physics drew (SoC)
+            self.coordinator.energy.last_prediction(agv.agv_id) if completed else math.nan,
+            drive.soc_start - drive.soc_end))
 
     def record_assignment(self, now: float, task: Task, agv_id: str, previous: str | None, kind: str,
                           decision) -> None:
@@ -308,8 +311,11 @@ class FleetModel(mesa.Model):
             "watchdog": sum(1 for e in self.records.events if e[1] == "watchdog"),
             "traffic": cfg.traffic,
             "reassignments": self.coordinator.reassignments,
-            "traversals": sum(1 for r in self.records.traversals if r[-1]),
+            "traversals": sum(1 for r in self.records.traversals if r[TRAVERSAL_COMPLETED]),
             "halts": self.halts,
+            "range_aware": cfg.range_aware and bool(self.floor.chargers),
+            "energy": _energy_summary(self.records.traversals),
+            "charging": _charging_summary(self.coordinator.charge_sessions, self.records.events),
             "agvs": {
                 a.agv_id: {"state": a.state, "soc": a.soc, "traversals": a.traversals, "wait_s": a.wait_s,
                            "tasks_completed": served.get(a.agv_id, []),
@@ -336,6 +342,32 @@ def run_scenario(scenario: Scenario, out_dir=None, **overrides) -> RunResult:
     if out_dir is not None:
         result.write(out_dir, figures=figures)
     return result
+
+
+def _energy_summary(rows: list[tuple]) -> dict[str, Any]:
+    """The one-step-ahead error of the L1's energy predictions against the charge the physics
+    drew, over the completed traversals (SoC fractions; relative: |pred - true| / true)."""
+    pred = np.array([r[TRAVERSAL_COMPLETED + 1] for r in rows if r[TRAVERSAL_COMPLETED]], dtype=float)
+    true = np.array([r[TRAVERSAL_COMPLETED + 2] for r in rows if r[TRAVERSAL_COMPLETED]], dtype=float)
+    ok = np.isfinite(pred) & (true > 0)
+    if not ok.any():
+        return {"traversals": 0, "mean_abs_error_soc": None, "mean_abs_rel_error": None,
+                "mean_abs_rel_error_last_half": None, "total_soc": 0.0}
+    err = np.abs(pred[ok] - true[ok])
+    rel = err / true[ok]
+    return {"traversals": int(ok.sum()), "mean_abs_error_soc": float(err.mean()),
+            "mean_abs_rel_error": float(rel.mean()),
+            "mean_abs_rel_error_last_half": float(rel[len(rel) // 2:].mean()), "total_soc": float(true[ok].sum())}
+
+
+def _charging_summary(sessions: list[tuple], events: list[tuple]) -> dict[str, Any]:
+    """Charger reservations and the queue waits before them."""
+    waits = [s[2] for s in sessions]
+    return {"sessions": len(sessions), "queued": sum(1 for w in waits if w > 0),
+            "mean_queue_wait_s": float(np.mean(waits)) if waits else 0.0,
+            "max_queue_wait_s": float(max(waits)) if waits else 0.0,
+            "range_passed_over": sum(1 for e in events if e[1] == "range"),
+            "stranded": sum(1 for e in events if e[1] == "stranded")}
 
 
 def _nan(value: float | None) -> float:

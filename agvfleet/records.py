@@ -20,7 +20,9 @@ TASK_COLUMNS = ["task_id", "agv_id", "release_s", "assigned_s", "pickup_s", "dro
 ASSIGNMENT_COLUMNS = ["time_s", "task_id", "agv_id", "previous_agv_id", "kind", "policy", "cost_s",
                       "runner_up_agv_id", "runner_up_cost_s"]
 TRAVERSAL_COLUMNS = ["start_s", "end_s", "agv_id", "from", "to", "observed_s", "predicted_s", "soc_start",
-                     "soc_end", "wait_s", "level_start", "task_id", "completed"]
+                     "soc_end", "wait_s", "level_start", "task_id", "completed", "energy_pred", "energy_obs"]
+#: Where ``completed`` is in a traversal row (the energy columns come after it).
+TRAVERSAL_COMPLETED = TRAVERSAL_COLUMNS.index("completed")
 EVENT_COLUMNS = ["time_s", "kind", "agv_id", "node", "detail"]
 FLOAT_FORMAT = "%.6f"
 

@@ -160,6 +160,18 @@ class CoordinatorConfig:
     traffic : str
         The traffic rule, one of :data:`agvfleet.traffic.TRAFFIC_RULES`: ``pibt`` (Causal
         PIBT, the default) or ``reserve`` (the earlier rule, for comparison).
+    range_aware : bool
+        Range-aware dispatch (default True, on floors with a charger): an AGV takes a task only
+        if its reported SoC less the predicted charge to the pickup, the dropoff and on to the
+        nearest charger stays >= ``reserve_soc``; otherwise it charges first
+        (:mod:`agvfleet.charging`). False: any AGV above ``charge_below`` takes any task.
+    reserve_soc : float
+        The charge range-aware dispatch keeps in hand at the charger, in [0, charge_to) (0.10).
+    charge_to : float
+        A charger stops at this SoC, in (charge_below, 1] (0.95).
+    idle_charge_below : float
+        Opportunity charging: an AGV left idle (no task for it) below this SoC goes to a free
+        charger (default 0: off; it has an effect only above ``charge_below``).
     """
 
     policy: str = "estimated"
@@ -171,6 +183,10 @@ class CoordinatorConfig:
     load_s: float = 2.0
     unload_s: float = 2.0
     traffic: str = TRAFFIC_RULES[0]
+    range_aware: bool = True
+    reserve_soc: float = 0.10
+    charge_to: float = CHARGE_TO
+    idle_charge_below: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -303,11 +319,15 @@ class _CoordinatorModel(_Model):
     estimator: str = "kf"
     estimator_params: dict[str, Any] = {}
     reassign_margin: float = Field(0.10, ge=0.0)
-    charge_below: float = Field(0.20, ge=0.0, lt=CHARGE_TO)  # at or above it, charging never ends
+    charge_below: float = Field(0.20, ge=0.0, lt=1.0)  # below charge_to (checked), else charging never ends
     batch: bool = False
     load_s: float = Field(2.0, ge=0.0, le=MAX_TIME_S)
     unload_s: float = Field(2.0, ge=0.0, le=MAX_TIME_S)
     traffic: Literal["pibt", "reserve"] = TRAFFIC_RULES[0]
+    range_aware: bool = True
+    reserve_soc: float = Field(0.10, ge=0.0, lt=1.0)
+    charge_to: float = Field(CHARGE_TO, gt=0.0, le=1.0)
+    idle_charge_below: float = Field(0.0, ge=0.0, le=1.0)
 
 
 class _ScenarioModel(_Model):
@@ -708,7 +728,14 @@ def parse_scenario(data: object, source: str, base_dir: str | os.PathLike | None
     coordinator = CoordinatorConfig(
         policy=c.policy, estimator=c.estimator, estimator_params=_plain(c.estimator_params),
         reassign_margin=float(c.reassign_margin), charge_below=float(c.charge_below), batch=c.batch,
-        load_s=float(c.load_s), unload_s=float(c.unload_s), traffic=c.traffic)
+        load_s=float(c.load_s), unload_s=float(c.unload_s), traffic=c.traffic, range_aware=c.range_aware,
+        reserve_soc=float(c.reserve_soc), charge_to=float(c.charge_to), idle_charge_below=float(c.idle_charge_below))
+    if not coordinator.charge_below < coordinator.charge_to:
+        raise ScenarioError(source, "coordinator.charge_below",
+                            f"must be below charge_to ({coordinator.charge_to}), got {coordinator.charge_below}")
+    if not coordinator.reserve_soc < coordinator.charge_to:
+        raise ScenarioError(source, "coordinator.reserve_soc",
+                            f"must be below charge_to ({coordinator.charge_to}), got {coordinator.reserve_soc}")
     return Scenario(
         name=top.name, seed=top.seed, until_s=None if top.until is None else float(top.until),
         floor=floor, coordinator=coordinator, source=source, floor_spec=floor_spec,
