@@ -1,0 +1,183 @@
+"""Range-aware dispatch, energy learned per arc, chargers as a queue (issue 13)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from agvfleet.energy import EnergyModel
+from agvfleet.floor import ShopFloor
+from agvfleet.model import FleetModel
+from agvfleet.physics import Physics, Vehicle
+from agvfleet.scenario import load_scenario, parse_scenario
+from agvfleet.vehicles import BUILTIN_TYPES, PAPER_ROBOT
+
+REPRO = "/work/shared/data/repro/range-blind-dispatch.yaml"
+CORRIDOR = {
+    "name": "corridor",
+    "floor": {"nodes": [{"id": "C", "x": 0, "y": -100, "kind": "charger"}, {"id": "P1", "x": 0, "y": 0, "kind": "port"}]
+              + [{"id": f"J{i}", "x": 3000 * i, "y": 0, "kind": "junction"} for i in range(1, 14)]
+              + [{"id": "P2", "x": 42000, "y": 0, "kind": "port"}],
+              "arcs": [{"from": "C", "to": "P1"}, {"from": "P1", "to": "J1"}]
+              + [{"from": f"J{i}", "to": f"J{i + 1}"} for i in range(1, 13)] + [{"from": "J13", "to": "P2"}]},
+    "fleet": [{"id": "AGV1", "at": "C", "soc": 0.3}],
+    "tasks": [{"id": "T1", "pickup": "P1", "dropoff": "P2"}],
+    "coordinator": {"policy": "estimated", "charge_below": 0.2},
+}
+
+
+def run(data, **coord):
+    data = dict(data, coordinator={**data.get("coordinator", {}), **coord})
+    model = FleetModel(parse_scenario(data, "test.yaml"))
+    return model, model.run(progress=False)
+
+
+def scenario_file_or_copy():
+    try:
+        return load_scenario(REPRO)
+    except Exception:  # the shared data is not on every machine: the same scenario inline
+        return parse_scenario(dict(CORRIDOR, name="range-blind-dispatch", seed=1), "inline.yaml")
+
+
+def test_range_blind_dispatch_completes_after_charging():
+    result = FleetModel(scenario_file_or_copy()).run(progress=False)
+    tasks, events = result.tasks, result.events
+    assert list(tasks.status) == ["completed"]
+    assert result.summary["halts"] == 0
+    charge = events[events.kind == "charge_end"].time_s.iloc[0]
+    assert tasks.assigned_s.iloc[0] >= charge  # charged first, then took the task
+    assert (events.kind == "range").sum() >= 1
+
+
+def test_without_range_awareness_the_agv_halts_and_the_task_is_back():
+    _, result = run(CORRIDOR, range_aware=False)
+    assert result.summary["halts"] == 1
+    halt = result.events[result.events.kind == "halt"].detail.iloc[0]
+    assert "the L1 believed soc=" in halt
+    assert result.tasks.status.iloc[0] in ("failed", "open")
+
+
+def two_agvs(low_soc: float):
+    """A low AGV next to the pickup and a full one farther away."""
+    data = dict(CORRIDOR, fleet=[{"id": "LOW", "at": "P1", "soc": low_soc}, {"id": "FULL", "at": "J2", "soc": 0.95}],
+                tasks=[{"id": "T1", "pickup": "P1", "dropoff": "P2"}])
+    data["floor"] = dict(data["floor"], nodes=data["floor"]["nodes"] + [{"id": "C2", "x": 42000, "y": -100,
+                                                                          "kind": "charger"}],
+                         arcs=data["floor"]["arcs"] + [{"from": "P2", "to": "C2"}])
+    return data
+
+
+def test_an_agv_below_the_reserve_is_never_assigned():
+    model, result = run(two_agvs(0.35))
+    first = result.assignments.iloc[0]
+    assert first.agv_id == "FULL"
+    assert "LOW" not in set(result.assignments.agv_id)
+    assert result.summary["halts"] == 0 and list(result.tasks.status) == ["completed"]
+    # without the check the nearer, low AGV takes it
+    _, blind = run(two_agvs(0.35), range_aware=False)
+    assert blind.assignments.iloc[0].agv_id == "LOW"
+
+
+def test_an_agv_whose_task_fits_is_assigned():
+    model, result = run(two_agvs(0.9))
+    assert result.assignments.iloc[0].agv_id == "LOW"
+    assert (result.events.kind == "range").sum() == 0
+
+
+def test_the_range_check_uses_the_reserve_and_a_charger_after_the_dropoff():
+    model = FleetModel(parse_scenario(two_agvs(0.9), "t.yaml"))
+    c = model.coordinator
+    low = c.reports["LOW"]
+    need = c.range.need_soc(low, "P1", "P2")
+    to_pickup = c.range.route_soc("LOW", "P1", "P1")
+    leg = c.range.route_soc("LOW", "P1", "P2")
+    back = c.range.to_charger_soc("LOW", "P2")
+    assert to_pickup == 0.0 and need == pytest.approx(leg + back)
+    assert c.range.nearest_charger("P2") == "C2"
+    tight = dataclasses.replace(low, soc=need + c.config.reserve_soc - 1e-6)
+    assert not c.range.fits(tight, "P1", "P2")
+    assert c.range.fits(dataclasses.replace(low, soc=need + c.config.reserve_soc + 1e-6), "P1", "P2")
+
+
+def test_energy_estimate_within_10_percent_after_a_handful_of_traversals():
+    floor = ShopFloor.builtin("paper-map")
+    u, v = "J1", "J2"
+    physics = Physics()
+    length, surface = floor.arc_length_cm(u, v), floor.arc_surface(u, v)
+    assert surface == 1.0  # a plain arc
+    # the reference: a full, warm robot's measured time (what characterise gives)
+    veh0 = Vehicle(PAPER_ROBOT.battery(1.0), driven_s=math.inf)
+    ref = physics.expected_traversal_s(veh0, length, surface)
+    model = EnergyModel(floor, {(a, b): ref for a, b in floor.graph.edges})
+    model.register("A", PAPER_ROBOT, 1.5)
+    veh = Vehicle(PAPER_ROBOT.battery(0.6), driven_s=math.inf)
+    rng = np.random.default_rng(3)
+    errors = []
+    for _ in range(12):
+        truth = physics.energy_fraction(veh, length, surface)  # the physics' expected charge (no noise)
+        d = physics.drive(veh, length, surface, rng)
+        pred = model.observe("A", u, v, d.soc_start, d.soc_end)
+        errors.append(abs(pred - truth) / truth)
+    assert max(errors[4:]) < 0.10, errors  # one-step-ahead, from the fifth traversal on
+    # an arc it never drove (also plain): the prior times its learned condition factor
+    w, x = "P24", "J1"
+    assert floor.arc_surface(w, x) == 1.0
+    ref_x = physics.expected_traversal_s(veh0, floor.arc_length_cm(w, x), 1.0)
+    model_x = EnergyModel(floor, {(a, b): ref_x if (a, b) == (w, x) else ref for a, b in floor.graph.edges})
+    model_x.register("A", PAPER_ROBOT, 1.5)
+    for _ in range(8):
+        d = physics.drive(veh, length, surface, rng)
+        model_x.observe("A", u, v, d.soc_start, d.soc_end)
+    truth = physics.energy_fraction(veh, floor.arc_length_cm(w, x), 1.0)
+    assert model_x.arc_soc("A", w, x) == pytest.approx(truth, rel=0.15)
+
+
+def test_run_summary_reports_the_energy_error():
+    _, result = run(two_agvs(0.9))
+    energy = result.summary["energy"]
+    assert energy["traversals"] == result.summary["traversals"] > 5
+    assert energy["mean_abs_rel_error_last_half"] < 0.10
+    tr = result.traversals
+    assert list(tr.columns[-2:]) == ["energy_pred", "energy_obs"]
+    np.testing.assert_allclose(tr.energy_obs, tr.soc_start - tr.soc_end)
+
+
+def test_a_charger_queue_serves_in_order():
+    data = {"name": "queue", "until": 20000, "floor": {"layout": "paper-map"},
+            "fleet": [{"id": "A1", "at": "J1", "soc": 0.15}, {"id": "A2", "at": "J2", "soc": 0.12},
+                      {"id": "A3", "at": "J3", "soc": 0.1}, {"id": "A4", "at": "P5", "soc": 0.18}],
+            "tasks": [], "coordinator": {"charge_below": 0.2}}
+    model = FleetModel(parse_scenario(data, "q.yaml"))
+    assert len(model.floor.chargers) == 1
+    result = model.run(progress=False)
+    ev = result.events
+    queued = [d.split()[0] for d in ev[ev.kind == "charge_queue"].detail]
+    started = list(ev[ev.kind == "charge_start"].agv_id)
+    assert len(started) == 4 and len(queued) == 3
+    assert started[1:] == queued  # first come, first served
+    charging = result.summary["charging"]
+    assert charging["sessions"] == 4 and charging["queued"] == 3 and charging["max_queue_wait_s"] > 1000
+    waits = [float(d.split("queued ")[1].split()[0]) for d in ev[ev.kind == "charge_start"].detail]
+    assert waits[0] == 0.0 and waits[1] < waits[2] < waits[3]
+
+
+def test_an_agv_that_cannot_reach_a_charger_is_not_sent():
+    data = two_agvs(0.9)
+    data["fleet"] = [{"id": "FAR", "at": "J7", "soc": 0.01}]
+    data["tasks"] = []
+    data["until"] = 100
+    _, result = run(data)
+    ev = result.events
+    assert (ev.kind == "stranded").sum() == 1
+    assert result.summary["traversals"] == 0 and result.summary["halts"] == 0
+
+
+def test_same_seed_byte_identical_with_energy(tmp_path):
+    s = parse_scenario(two_agvs(0.35), "t.yaml")
+    for name in ("a", "b"):
+        FleetModel(s).run(progress=False).write(tmp_path / name, figures=False)
+    for name in ("summary.json", "traversals.csv", "events.csv"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
