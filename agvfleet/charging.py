@@ -9,7 +9,9 @@ The rules (defaults in :class:`agvfleet.scenario.CoordinatorConfig`):
   (the nearest charger: by believed time from the dropoff). An AGV chosen for a task that
   does not fit is passed over for it; if the task would fit after a charge
   (``need <= charge_to - reserve_soc``) it goes to charge first, so it comes back as a
-  candidate. Candidates are ranked as before (earliest believed completion).
+  candidate. While it queues for a charger it stays a candidate for the tasks that do fit
+  (taking one leaves the queue). Candidates are ranked as before (earliest believed
+  completion).
 * **Chargers are a resource**: one AGV per charger (reserved from the moment it is sent);
   an AGV that needs one and finds none free waits in a first-come first-served queue; a
   charger that frees goes to the head of the queue (the nearest free one by believed time).
@@ -99,8 +101,9 @@ class RangeGuard:
         if agv.soc - need >= reserve:
             return True
         chargeable = need <= self.config.charge_to - reserve and agv.soc < self.config.charge_to - 1e-9
-        if chargeable:
+        if chargeable and agv.agv_id not in self.c.charge_first:
             self.c.charge_first.add(agv.agv_id)
+            self.c.to_wake.add(agv.agv_id)  # woken once, to ask for a charger
         self.c.model.record_event("range", None, agv.node,
                                   f"{agv.agv_id} passed over for {task_id}: soc {agv.soc:.4f} - need {need:.4f} "
                                   f"< reserve {reserve:.2f}" + ("; charges first" if chargeable else ""))

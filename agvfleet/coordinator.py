@@ -86,6 +86,7 @@ class Coordinator(mesa.Agent):
         self.energy = EnergyModel(model.floor, characterisation, config.estimator, dict(config.estimator_params))
         self.range = RangeGuard(self)
         self.charge_first: set[str] = set()  # AGVs that failed a range check a charge would fix
+        self.to_wake: set[str] = set()  # ... marked since the last dispatch: woken once
         self._prior: dict[str, float] = {}  # agv -> the time condition factor of its type before reports
         self._reference_type = model.scenario.vehicle_type(model.scenario.reference_type)
         self._queued_s: dict[str, float] = {}  # agv -> when it joined the charger queue
@@ -171,8 +172,9 @@ class Coordinator(mesa.Agent):
         return None
 
     def _ready(self, r: Report) -> None:
-        """An idle AGV asks for work: a charger if it is low, else a task."""
-        if self.needs_charge(r) and self._go_charge(r):
+        """An idle AGV asks for work: a charger if it is low (or queued for one), else a task."""
+        self.to_wake.discard(r.agv_id)
+        if (self.needs_charge(r) or r.agv_id in self.charge_waiters) and self._go_charge(r):
             return
         self.agv_idle(r)
 
@@ -268,7 +270,7 @@ class Coordinator(mesa.Agent):
         if gone:
             self.pending = [t for t in self.pending if t not in gone]
             self._pinned_pending -= sum(1 for t in gone if t.pinned_agv is not None)
-        if self.charge_first:
+        if self.to_wake:
             self._send_charge_first()
         if self.pending:
             self.model.check_starvation(now)
@@ -289,7 +291,8 @@ class Coordinator(mesa.Agent):
     def _send_charge_first(self) -> None:
         """Idle AGVs that failed a range check a charge would fix: wake them (each asks for a
         charger on its next round; the one reporting now is sent by ``agv_idle``)."""
-        for agv_id in list(self.charge_first):
+        woken, self.to_wake = sorted(self.to_wake), set()
+        for agv_id in woken:
             if agv_id in self.idle and agv_id not in self.assigned and agv_id not in self.charger_of:
                 self._links[agv_id].wake("charge")
 
@@ -336,6 +339,10 @@ class Coordinator(mesa.Agent):
         task.decided_s = now
         self.assigned[agv.agv_id] = task
         self.idle.pop(agv.agv_id, None)
+        if agv.agv_id in self.charge_first:  # queued to charge first, it took a task that fits meanwhile
+            self.charge_first.discard(agv.agv_id)
+            self.charge_waiters.pop(agv.agv_id, None)
+            self._queued_s.pop(agv.agv_id, None)
         if task.pinned_agv is None:
             self.unloaded[task.task_id] = task
             self._unloaded_at.setdefault(task.pickup, {})[task.task_id] = task
@@ -509,9 +516,10 @@ class Coordinator(mesa.Agent):
         """Every available idle AGV as a candidate (``available`` inlined: this runs per decision)."""
         charging, below = self.has_chargers, self.config.charge_below
         assigned = self.assigned
-        first = self.charge_first
+        first, waiters = self.charge_first, self.charge_waiters
         return [Candidate(a.agv_id, a.node) for a in self.idle.values()
-                if a.state == IDLE and a.agv_id not in assigned and not (charging and (a.soc < below or a.agv_id in first))]
+                if a.state == IDLE and a.agv_id not in assigned
+                and not (charging and (a.soc < below or (a.agv_id in first and a.agv_id not in waiters)))]
 
     def drop_unloaded(self, task: Task) -> None:
         """The task is no longer re-assignable (loading, loaded, returned or ended)."""
@@ -615,7 +623,8 @@ class Coordinator(mesa.Agent):
     def needs_charge(self, agv: Report) -> bool:
         """Below ``charge_below`` by the AGV's last report (the L1 does not read batteries), or
         it failed a range check that a charge would fix."""
-        return self.has_chargers and (agv.soc < self.config.charge_below or agv.agv_id in self.charge_first)
+        return self.has_chargers and (agv.soc < self.config.charge_below or (
+            agv.agv_id in self.charge_first and agv.agv_id not in self.charge_waiters))
 
     def _charge_when_idle(self, agv: Report) -> bool:
         """After ``dispatch`` left ``agv`` without a task: charge first (a failed range check),
