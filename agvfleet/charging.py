@@ -14,7 +14,9 @@ The rules (defaults in :class:`agvfleet.scenario.CoordinatorConfig`):
   completion).
 * **Chargers are a resource**: one AGV per charger (reserved from the moment it is sent);
   an AGV that needs one and finds none free waits in a first-come first-served queue; a
-  charger that frees goes to the head of the queue (the nearest free one by believed time).
+  charger that frees goes to the head of the queue (the nearest free one by believed time,
+  among those it is predicted to reach with half the reserve left; a farther free charger
+  it might not reach is not taken: it queues for a nearer one).
 * **When to charge**: below ``charge_below`` (0.20) by its last report; after failing a
   range check that a charge would fix; idle with nothing to do below
   ``idle_charge_below`` (0.30, opportunity charging). A charger stops at ``charge_to``
@@ -52,6 +54,9 @@ class RangeGuard:
         self.chargers = chargers
         self.enabled = bool(self.config.range_aware and chargers)
         self._nearest: np.ndarray | None = None  # node position -> position in chargers of the nearest
+        # (agv, task) -> (node, soc) of a failed check: the same AGV, still there with the same
+        # charge, fails again without a search (an idle AGV is asked about every pending task)
+        self._failed: dict[tuple[str, str], tuple[str, float]] = {}
 
     # ------------------------------------------------------------ chargers
     def _nearest_index(self) -> np.ndarray:
@@ -96,10 +101,16 @@ class RangeGuard:
         When not, and a charge would make it fit, the AGV is marked to charge first."""
         if not self.enabled or agv.node is None:
             return True
+        key = (agv.agv_id, task_id or f"{pickup}->{dropoff}")
+        if self._failed.get(key) == (agv.node, agv.soc):
+            return False
         need = self.need_soc(agv, pickup, dropoff)
         reserve = self.config.reserve_soc
         if agv.soc - need >= reserve:
             return True
+        self._failed[key] = (agv.node, agv.soc)
+        if len(self._failed) > 100_000:  # bounded: old entries only save a search
+            self._failed.clear()
         chargeable = need <= self.config.charge_to - reserve and agv.soc < self.config.charge_to - 1e-9
         if chargeable and agv.agv_id not in self.c.charge_first:
             self.c.charge_first.add(agv.agv_id)

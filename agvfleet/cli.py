@@ -34,6 +34,7 @@ EXPERIMENTS = {
     "costs": "experiments.exp2_costs",
     "policies": "experiments.exp3_policies",
     "traffic": "experiments.exp5_traffic",
+    "energy": "experiments.exp_energy",
 }
 
 

@@ -51,6 +51,10 @@ TAKEOVER_CHECKS = 3
 #: grid:32x32 at 6 tasks/AGV-hour, 1.2 and 1.0 gave 2-8 % longer mean lead times (3 seeds;
 #: ``python benchmarks/takeover_slack.py``).
 TAKEOVER_SLACK = 1.5
+#: A dispatch stops after this many tasks whose only candidates failed the range check (they
+#: wait for an AGV with more charge, or a charged one): a long backlog is not gone through
+#: for every AGV that turns idle low.
+RANGE_FAILED_TASKS = 8
 #: Until an AGV has reported, the charge of an arc is believed this many times its reference
 #: (the characterised time at nominal draw, measured at full charge): over the battery's
 #: plateau an AGV drives slower than fresh off the charger, so an arc takes more charge
@@ -256,6 +260,7 @@ class Coordinator(mesa.Agent):
             if self.config.batch:
                 gone |= self._dispatch_batch([t for t in self.pending if t.pinned_agv is None])
             else:
+                out_of_range = 0
                 for task in self.pending:
                     if task.pinned_agv is not None:
                         continue
@@ -264,6 +269,10 @@ class Coordinator(mesa.Agent):
                         break
                     decision = self._choose_in_range(task, candidates)
                     if decision.agv_id is None:  # no idle AGV can reach this pickup (yet), or in range
+                        if decision.runner_up_agv_id == "range":
+                            out_of_range += 1
+                            if out_of_range >= RANGE_FAILED_TASKS:
+                                break
                         continue
                     self._assign(task, self.reports[decision.agv_id], decision, "assign", None)
                     gone.add(task)
@@ -286,7 +295,7 @@ class Coordinator(mesa.Agent):
                 return decision
             cands = [c for c in cands if c.agv_id != decision.agv_id]
             if not cands:
-                return Decision(None, math.inf, None, None)
+                return Decision(None, math.inf, "range", None)  # every candidate out of range
 
     def _send_charge_first(self) -> None:
         """Idle AGVs that failed a range check a charge would fix: wake them (each asks for a
@@ -665,9 +674,11 @@ class Coordinator(mesa.Agent):
             if holder is not None and holder != agv.agv_id and self.reports[holder].state != IDLE:
                 continue
             try:
-                cost = self.planner.path(agv.agv_id, agv.node, charger)[0]
+                cost, nodes = self.planner.path(agv.agv_id, agv.node, charger)
             except ValueError:
                 continue
+            if self.range.enabled and self.energy.path_soc(agv.agv_id, nodes) > agv.soc - 0.5 * self.config.reserve_soc:
+                continue  # range-aware: not a free charger it might not reach (it queues for a nearer one)
             if cost < best_cost:
                 best, best_cost = charger, cost
         now = self.model.env.now

@@ -37,7 +37,7 @@ Example
 ...                 "fleet": [{"id": "A", "at": "J1", "sock": 1}]}, "demo.yaml")
 Traceback (most recent call last):
 ...
-agvfleet.scenario.ScenarioError: demo.yaml: fleet[0].sock: unknown field 'sock' (did you mean 'soc'? expected one of id, at, soc, tyre_wear)
+agvfleet.scenario.ScenarioError: demo.yaml: fleet[0].sock: unknown field 'sock' (did you mean 'soc'? expected one of id, at, soc, tyre_wear, type)
 """
 
 from __future__ import annotations

@@ -29,12 +29,12 @@ from agvfleet.sweep import make_run, run_many
 TITLE = "Experiment VI - range-aware dispatch: halts per 1,000 tasks with and without it"
 POLICIES = ("euclidean", "static", "estimated")
 VEHICLES = ("paper", "warehouse")
-#: floor -> (floor spec, AGVs, tasks per hour)
-FLOORS: dict[str, tuple[dict[str, Any], int, float]] = {
-    "hotel": ({"file": "hotel.building.yaml"}, 3, 40.0),
-    "office": ({"file": "office.building.yaml"}, 4, 60.0),
+#: floor -> (floor spec, AGVs, tasks per hour per vehicle type: about what the fleet serves)
+FLOORS: dict[str, tuple[dict[str, Any], int, dict[str, float]]] = {
+    "hotel": ({"file": "hotel.building.yaml"}, 3, {"paper": 30.0, "warehouse": 60.0}),
+    "office": ({"file": "office.building.yaml"}, 4, {"paper": 40.0, "warehouse": 80.0}),
     "warehouse": ({"file": "warehouse-10-20-10-2-1.map", "format": "movingai", "cell_cm": 100, "ports": 200,
-                   "chargers": 6}, 12, 150.0),
+                   "chargers": 6}, 12, {"paper": 30.0, "warehouse": 120.0}),
 }
 #: vehicle -> starting SoC range (low: the battery matters within the run)
 SOC = {"paper": [0.1, 0.6], "warehouse": [0.01, 0.05]}
@@ -54,7 +54,7 @@ def scenario(floor: str, vehicle: str, policy: str, range_aware: bool, until_s: 
     spec, agvs, rate = FLOORS[floor]
     return {"name": f"energy-{floor}-{vehicle}", "until": until_s, "floor": dict(spec),
             "fleet": {"count": agvs, "soc": SOC[vehicle], "type": vehicle},
-            "tasks": {"generator": {"rate_per_hour": rate, "until": until_s}},
+            "tasks": {"generator": {"rate_per_hour": rate[vehicle], "until": until_s}},
             "coordinator": {"policy": policy, "estimator": "kf", "charge_below": CHARGE_BELOW[vehicle],
                             "range_aware": range_aware}}
 
@@ -114,7 +114,7 @@ def _write_md(out_dir: Path, runs: pd.DataFrame, until_s: float) -> None:
     n = int(runs.replication.max()) + 1
     lines = [f"# {TITLE}", "",
              f"{n} seeds per cell, {until_s:.0f} simulated s; fleets: "
-             + ", ".join(f"{f} {FLOORS[f][1]} AGVs at {FLOORS[f][2]:.0f} tasks/h" for f in FLOORS)
+             + ", ".join(f"{f} {FLOORS[f][1]} AGVs at {FLOORS[f][2]} tasks/h" for f in FLOORS)
              + f"; starting SoC paper {SOC['paper']}, warehouse {SOC['warehouse']}.", "",
              "| floor | vehicle | policy | halts / 1,000 tasks (aware) | (blind) | tasks / h (aware) | (blind) "
              "| throughput aware / blind |", "|---|---|---|---|---|---|---|---|"]
