@@ -51,6 +51,15 @@ TAKEOVER_CHECKS = 3
 #: grid:32x32 at 6 tasks/AGV-hour, 1.2 and 1.0 gave 2-8 % longer mean lead times (3 seeds;
 #: ``python benchmarks/takeover_slack.py``).
 TAKEOVER_SLACK = 1.5
+#: Confidence-aware re-assignment: a task moves only when the other AGV is better by the
+#: margin plus ``confidence_z`` standard deviations of the two AGVs' cost beliefs (the log-variance
+#: of their condition factors added). A factor learned from one or two reports is a noisy
+#: guess (5-10 %): without this, ``estimated`` moved tasks on such guesses and its lead times
+#: were ~3 % longer than ``euclidean``'s on the RMF floors (benchmarks/leadtime_ratio.py).
+#: (``coordinator.confidence_z``, default 0: off -- it also delays the paper's AGV#6 / AGV#7
+#: swap, which is decided on the first report of a drained AGV).
+#: ... and the margin never exceeds this.
+MAX_MARGIN = 0.9
 #: A dispatch stops after this many tasks whose only candidates failed the range check (they
 #: wait for an AGV with more charge, or a charged one): a long backlog is not gone through
 #: for every AGV that turns idle low.
@@ -288,12 +297,15 @@ class Coordinator(mesa.Agent):
         """``Planner.choose`` among the candidates whose range fits the task (the best is
         checked; one that does not fit is passed over, and charges first when that helps)."""
         cands = list(candidates)
+        failed: set[str] = set()
         while True:
             decision = self.planner.choose(task.pickup, task.dropoff, cands, self.config.load_s, self.config.unload_s)
             if decision.agv_id is None or self.range.fits(self.reports[decision.agv_id], task.pickup, task.dropoff,
                                                            task.task_id):
                 return decision
-            cands = [c for c in cands if c.agv_id != decision.agv_id]
+            failed.add(decision.agv_id)
+            # a local candidate set (``_candidates_near``) holds the best few only: go on among all
+            cands = [c for c in self._all_available() if c.agv_id not in failed]
             if not cands:
                 return Decision(None, math.inf, "range", None)  # every candidate out of range
 
@@ -384,15 +396,21 @@ class Coordinator(mesa.Agent):
         # time along its base routes, choose() rules most re-checks out before any search
         upper = self.planner.completion_upper_s(current.agv_id, current.node, task.pickup, task.dropoff, 0.0,
                                                 cfg.load_s, cfg.unload_s)
+        held_var = self.costs.factor_log_var(current.agv_id)
+        least = min(cfg.reassign_margin + cfg.confidence_z * math.sqrt(held_var), MAX_MARGIN)  # any pair's margin
         best = self.planner.choose(task.pickup, task.dropoff, cands, cfg.load_s, cfg.unload_s,
-                                   beat_s=(1.0 - cfg.reassign_margin) * upper)
+                                   beat_s=(1.0 - least) * upper)
         now = self.model.env.now
         if best.agv_id is None:  # no switch: note the task as reassign_choice would
             self.reassign_state.record_assign(task.task_id, current.agv_id, now)
             return
         current_cost = self.planner.completion_s(current.agv_id, current.node, task.pickup, task.dropoff, 0.0,
                                                  cfg.load_s, cfg.unload_s)
-        switch_to = reassign_choice(task.task_id, (current.agv_id, current_cost), best, cfg.reassign_margin,
+        pair_var = held_var + max(self.costs.factor_log_var(a) for a in (best.agv_id, best.runner_up_agv_id)
+                                  if a is not None)
+        margin = min(cfg.reassign_margin + cfg.confidence_z * math.sqrt(pair_var), MAX_MARGIN) \
+            if cfg.confidence_z else cfg.reassign_margin
+        switch_to = reassign_choice(task.task_id, (current.agv_id, current_cost), best, margin,
                                     self.reassign_state, task.loaded, task.pinned_agv is not None, now)
         if switch_to is None:
             return
@@ -677,7 +695,8 @@ class Coordinator(mesa.Agent):
                 cost, nodes = self.planner.path(agv.agv_id, agv.node, charger)
             except ValueError:
                 continue
-            if self.range.enabled and self.energy.path_soc(agv.agv_id, nodes) > agv.soc - 0.5 * self.config.reserve_soc:
+            if self.range.enabled and self.energy.path_soc(agv.agv_id, nodes) > \
+                    agv.soc - 0.5 * min(self.config.reserve_soc, agv.soc):
                 continue  # range-aware: not a free charger it might not reach (it queues for a nearer one)
             if cost < best_cost:
                 best, best_cost = charger, cost

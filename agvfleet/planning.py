@@ -353,6 +353,14 @@ class CostModel:
         """The AGV's learned condition factor (1.0 for euclidean/static and before any report)."""
         return self._factor.get(agv_id, 1.0)
 
+    def factor_log_var(self, agv_id: str) -> float:
+        """The variance of the log of the AGV's condition factor (0 for euclidean/static; the
+        filter's prior variance before any report): how far its costs may be off, as a log-ratio."""
+        if not self.agv_dependent:
+            return 0.0
+        cond = self._cond.get(agv_id)
+        return cond.P if cond is not None else ConditionFactor(**self.factor_params).P
+
     def arc_cost_s(self, agv_id: str, u: str, v: str) -> float:
         """The believed traversal time of ``u -> v`` for this AGV now, s."""
         i = self._arc(u, v)

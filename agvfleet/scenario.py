@@ -172,6 +172,9 @@ class CoordinatorConfig:
     idle_charge_below : float
         Opportunity charging: an AGV left idle (no task for it) below this SoC goes to a free
         charger (default 0: off; it has an effect only above ``charge_below``).
+    confidence_z : float
+        Confidence-aware re-assignment (``estimated``): the margin grows by this many standard
+        deviations of the two AGVs' condition factors (default 0: off).
     """
 
     policy: str = "estimated"
@@ -187,6 +190,7 @@ class CoordinatorConfig:
     reserve_soc: float = 0.10
     charge_to: float = CHARGE_TO
     idle_charge_below: float = 0.0
+    confidence_z: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -328,6 +332,7 @@ class _CoordinatorModel(_Model):
     reserve_soc: float = Field(0.10, ge=0.0, lt=1.0)
     charge_to: float = Field(CHARGE_TO, gt=0.0, le=1.0)
     idle_charge_below: float = Field(0.0, ge=0.0, le=1.0)
+    confidence_z: float = Field(0.0, ge=0.0, le=10.0)
 
 
 class _ScenarioModel(_Model):
@@ -729,7 +734,8 @@ def parse_scenario(data: object, source: str, base_dir: str | os.PathLike | None
         policy=c.policy, estimator=c.estimator, estimator_params=_plain(c.estimator_params),
         reassign_margin=float(c.reassign_margin), charge_below=float(c.charge_below), batch=c.batch,
         load_s=float(c.load_s), unload_s=float(c.unload_s), traffic=c.traffic, range_aware=c.range_aware,
-        reserve_soc=float(c.reserve_soc), charge_to=float(c.charge_to), idle_charge_below=float(c.idle_charge_below))
+        reserve_soc=float(c.reserve_soc), charge_to=float(c.charge_to), idle_charge_below=float(c.idle_charge_below),
+        confidence_z=float(c.confidence_z))
     if not coordinator.charge_below < coordinator.charge_to:
         raise ScenarioError(source, "coordinator.charge_below",
                             f"must be below charge_to ({coordinator.charge_to}), got {coordinator.charge_below}")

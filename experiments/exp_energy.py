@@ -13,7 +13,7 @@ Per run: halts, tasks released / completed, halts per 1,000 released tasks, task
 the charger sessions and queue waits, and the energy estimate's one-step-ahead error
 (``summary.json`` ``energy``). Writes ``exp_energy.csv`` (every run) and ``exp_energy.md``
 (per floor, vehicle and policy: halts per 1,000 tasks and throughput with and without range
-awareness, and their ratio). Quick: 2 seeds, ~2 min on 2 cores; ``--full``: 6 seeds.
+awareness, and their ratio). Quick: 2 seeds of 3 h, a few minutes on 2 cores; ``--full``: 6 seeds of 8 h.
 """
 
 from __future__ import annotations
@@ -34,15 +34,15 @@ FLOORS: dict[str, tuple[dict[str, Any], int, dict[str, float]]] = {
     "hotel": ({"file": "hotel.building.yaml"}, 3, {"paper": 30.0, "warehouse": 60.0}),
     "office": ({"file": "office.building.yaml"}, 4, {"paper": 40.0, "warehouse": 80.0}),
     "warehouse": ({"file": "warehouse-10-20-10-2-1.map", "format": "movingai", "cell_cm": 100, "ports": 200,
-                   "chargers": 6}, 12, {"paper": 30.0, "warehouse": 120.0}),
+                   "chargers": 6}, 8, {"paper": 20.0, "warehouse": 80.0}),
 }
 #: vehicle -> starting SoC range (low: the battery matters within the run)
-SOC = {"paper": [0.1, 0.6], "warehouse": [0.01, 0.05]}
+SOC = {"paper": [0.1, 0.6], "warehouse": [0.02, 0.3]}
 #: vehicle -> charge_below, the same in both arms: low, to use the battery (the regime where a
 #: range-blind dispatcher sends an AGV on a task it cannot finish)
 CHARGE_BELOW = {"paper": 0.05, "warehouse": 0.01}
 #: (seeds, simulated s): quick and --full
-QUICK, FULL = (2, 14400.0), (6, 28800.0)
+QUICK, FULL = (2, 10800.0), (6, 28800.0)
 FILES = {
     "exp_energy.csv": "one row per run: floor, vehicle, policy, range_aware, seed, halts, tasks, throughput, charging",
     "exp_energy.md": "halts per 1,000 tasks and tasks per hour with and without range awareness",

@@ -1,0 +1,78 @@
+"""Issue 13 item 6: the geometric-mean lead time of ``estimated`` over ``euclidean``.
+
+On the public floors shipped in agvfleet/floors (Open-RMF office, hotel, battle_royale; the
+openTCS loop) with a few paper robots each, a battery-mixed fleet (SoC drawn in
+[0.15, 1.0]), a Poisson task stream, ``SEEDS`` seeds per floor: the same fleet and tasks
+under both policies. Prints per floor and over all layout-seeds the geometric mean of
+lead(estimated) / lead(euclidean) with its 95 % interval (Student t on the log ratios).
+
+    python benchmarks/leadtime_ratio.py [SEEDS] [UNTIL_S] [--bimodal]
+
+``--bimodal``: half the fleet in the knee of the battery curve (SoC 0.04-0.08, no
+charging), half full -- costs that really differ.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+from scipy import stats
+
+from agvfleet.model import FleetModel
+from agvfleet.scenario import parse_scenario
+
+import json, os
+EXTRA = json.loads(os.environ.get("LEAD_COORD", "{}"))  # e.g. {"confidence_z": 2}  # extra coordinator keys (experiments)
+FLOORS = {"office.building.yaml": 4, "hotel.building.yaml": 3, "battle_royale.building.yaml": 4,
+          "plant_v6_loop.xml": 3}
+
+
+def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal: bool) -> float:
+    rng = np.random.default_rng(seed)
+    if bimodal:
+        socs = [float(rng.uniform(0.04, 0.08)) if i % 2 == 0 else float(rng.uniform(0.95, 1.0)) for i in range(agvs)]
+    else:
+        socs = [float(x) for x in rng.uniform(0.15, 1.0, size=agvs)]
+    data = {"name": "lead", "seed": seed, "until": until_s, "floor": {"file": floor},
+            "fleet": {"count": agvs, "soc": [0.5, 0.5]},
+            "tasks": {"generator": {"rate_per_hour": 25.0 * agvs, "until": until_s}},
+            "coordinator": {"policy": policy, "charge_below": 0.0 if bimodal else 0.1, **EXTRA}}
+    s = parse_scenario(data, "lead.yaml")
+    starts = [v.at for v in s.vehicles(np.random.default_rng(seed + 1))]
+    data["fleet"] = [{"id": f"AGV{i + 1}", "at": at, "soc": soc} for i, (at, soc) in enumerate(zip(starts, socs))]
+    summary = FleetModel(parse_scenario(data, "lead.yaml")).run(progress=False).summary
+    return summary["mean_lead_time_s"] or math.nan
+
+
+def gmean_ci(ratios: list[float]) -> tuple[float, float, float]:
+    logs = np.log(np.array(ratios))
+    m = logs.mean()
+    h = stats.t.ppf(0.975, len(logs) - 1) * logs.std(ddof=1) / math.sqrt(len(logs)) if len(logs) > 1 else math.nan
+    return math.exp(m), math.exp(m - h), math.exp(m + h)
+
+
+def main() -> None:
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    seeds = int(args[0]) if args else 10
+    until_s = float(args[1]) if len(args) > 1 else 3600.0
+    bimodal = "--bimodal" in sys.argv
+    every = []
+    for floor, agvs in FLOORS.items():
+        ratios = []
+        for k in range(seeds):
+            seed = 1000 + k
+            e, u = lead(floor, agvs, seed, "estimated", until_s, bimodal), lead(floor, agvs, seed, "euclidean",
+                                                                                  until_s, bimodal)
+            if math.isfinite(e) and math.isfinite(u) and u > 0:
+                ratios.append(e / u)
+        every += ratios
+        g, lo, hi = gmean_ci(ratios)
+        print(f"{floor:32s} n={len(ratios):3d} gmean={g:.4f} [{lo:.4f}, {hi:.4f}]", flush=True)
+    g, lo, hi = gmean_ci(every)
+    print(f"{'all':32s} n={len(every):3d} gmean={g:.4f} [{lo:.4f}, {hi:.4f}]")
+
+
+if __name__ == "__main__":
+    main()
