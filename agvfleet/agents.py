@@ -117,9 +117,10 @@ class Link:
             agv.task = None
             agv.model.traffic_rule.dropped(agv)
 
-    def send_to_charger(self, charger: str) -> None:
-        """Drive to ``charger`` (reserved for it) and charge."""
+    def send_to_charger(self, charger: str, stop_at: float | None = None) -> None:
+        """Drive to ``charger`` (reserved for it) and charge (to ``stop_at``; None: ``charge_to``)."""
         self._agv.charger = charger
+        self._agv.charge_stop_at = stop_at
         self._agv.charge_wait = False
 
     def wait_for_charger(self) -> None:
@@ -156,6 +157,7 @@ class AGV(mesa.Agent):
         self.payload = 0.0
         self.charger: str | None = None  # the charger the L1 sent it to
         self.charge_wait = False  # the L1 told it to wait for a charger
+        self.charge_stop_at: float | None = None  # the SoC the L1 set its charger to stop at
         self.path: list[str] = []  # the route it follows, and how far along it is
         self.path_i = 0
         self.next_leg: tuple[str, ...] = ()  # the planned pickup -> dropoff leg, while going to pick up
@@ -335,7 +337,7 @@ class AGV(mesa.Agent):
         self.model.traffic_rule.busy(self)
         battery = self.vehicle.battery
         start = env.now
-        charge_to = self.model.config.charge_to  # the charger (L0) is set to stop there
+        charge_to = self.charge_stop_at if self.charge_stop_at is not None else self.model.config.charge_to
         duration = max(0.0, (charge_to - battery.soc) / battery.charge_rate_per_s)
         queued = self.model.coordinator.queue_wait_s.get(self.agv_id, 0.0)
         self.model.record_event("charge_start", self, self.charger, f"soc={battery.soc:.4f}, queued {queued:.1f} s")

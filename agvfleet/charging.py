@@ -17,8 +17,9 @@ The rules (defaults in :class:`agvfleet.scenario.CoordinatorConfig`):
   charger that frees goes to the head of the queue (the nearest free one by believed time,
   among those it is predicted to reach with half the reserve left; a farther free charger
   it might not reach is not taken: it queues for a nearer one).
-* **When to charge**: below ``charge_below`` (0.20) by its last report; after failing a
-  range check that a charge would fix; idle with nothing to do below
+* **When to charge**: below ``charge_below`` (0.20) by its last report (to ``charge_to``);
+  after failing a range check that a charge would fix (a detour: to the task's charge +
+  ``reserve_soc`` + ``CHARGE_FIRST_TOPUP`` (0.25), at most ``charge_to``); idle with nothing to do below
   ``idle_charge_below`` (0.30, opportunity charging). A charger stops at ``charge_to``
   (0.95).
 * **Stranded**: an AGV whose predicted charge to every charger exceeds its reported SoC is
@@ -41,7 +42,11 @@ from agvfleet.domain import Report
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.coordinator import Coordinator
 
-__all__ = ["RangeGuard"]
+__all__ = ["RangeGuard", "CHARGE_FIRST_TOPUP"]
+
+#: An AGV sent to charge first (a failed range check) charges to the charge the task needs
+#: plus the reserve plus this much (at most ``charge_to``): a detour, not a full charge.
+CHARGE_FIRST_TOPUP = 0.25
 
 
 class RangeGuard:
@@ -112,6 +117,10 @@ class RangeGuard:
         if len(self._failed) > 100_000:  # bounded: old entries only save a search
             self._failed.clear()
         chargeable = need <= self.config.charge_to - reserve and agv.soc < self.config.charge_to - 1e-9
+        if chargeable:
+            # a charge-first detour: enough for this task and a margin, not a full charge
+            target = min(self.config.charge_to, need + reserve + CHARGE_FIRST_TOPUP)
+            self.c.charge_target[agv.agv_id] = max(self.c.charge_target.get(agv.agv_id, 0.0), target)
         if chargeable and agv.agv_id not in self.c.charge_first:
             self.c.charge_first.add(agv.agv_id)
             self.c.to_wake.add(agv.agv_id)  # woken once, to ask for a charger

@@ -100,6 +100,7 @@ class Coordinator(mesa.Agent):
         self.range = RangeGuard(self)
         self.charge_first: set[str] = set()  # AGVs that failed a range check a charge would fix
         self.to_wake: set[str] = set()  # ... marked since the last dispatch: woken once
+        self.charge_target: dict[str, float] = {}  # ... the SoC their charge-first detour stops at
         self._prior: dict[str, float] = {}  # agv -> the time condition factor of its type before reports
         self._reference_type = model.scenario.vehicle_type(model.scenario.reference_type)
         self._queued_s: dict[str, float] = {}  # agv -> when it joined the charger queue
@@ -202,7 +203,9 @@ class Coordinator(mesa.Agent):
             return False
         charger = self.reserve_charger(r)
         if charger is not None:
-            self._links[r.agv_id].send_to_charger(charger)
+            target = self.charge_target.pop(r.agv_id, None)
+            stop_at = target if target is not None and r.soc >= self.config.charge_below else self.config.charge_to
+            self._links[r.agv_id].send_to_charger(charger, stop_at)
             return True
         self._links[r.agv_id].wait_for_charger()
         return False
@@ -362,6 +365,7 @@ class Coordinator(mesa.Agent):
         self.idle.pop(agv.agv_id, None)
         if agv.agv_id in self.charge_first:  # queued to charge first, it took a task that fits meanwhile
             self.charge_first.discard(agv.agv_id)
+            self.charge_target.pop(agv.agv_id, None)
             self.charge_waiters.pop(agv.agv_id, None)
             self._queued_s.pop(agv.agv_id, None)
         if task.pinned_agv is None:
