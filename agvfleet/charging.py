@@ -62,6 +62,7 @@ class RangeGuard:
         # (agv, task) -> (node, soc) of a failed check: the same AGV, still there with the same
         # charge, fails again without a search (an idle AGV is asked about every pending task)
         self._failed: dict[tuple[str, str], tuple[str, float]] = {}
+        self.passed_over = 0  # range checks failed (each recorded as a ``range`` event)
 
     # ------------------------------------------------------------ chargers
     def _nearest_index(self) -> np.ndarray:
@@ -114,6 +115,7 @@ class RangeGuard:
         if agv.soc - need >= reserve:
             return True
         self._failed[key] = (agv.node, agv.soc)
+        self.passed_over += 1
         if len(self._failed) > 100_000:  # bounded: old entries only save a search
             self._failed.clear()
         chargeable = need <= self.config.charge_to - reserve and agv.soc < self.config.charge_to - 1e-9

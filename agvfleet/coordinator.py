@@ -106,6 +106,7 @@ class Coordinator(mesa.Agent):
         self._queued_s: dict[str, float] = {}  # agv -> when it joined the charger queue
         self.charge_sessions: list[tuple[str, str, float, float]] = []  # agv, charger, queue wait s, reserved at s
         self.queue_wait_s: dict[str, float] = {}  # agv -> how long it queued for its last charger
+        self.stranded = 0  # AGVs not sent to a charger they could not reach (``stranded`` events)
         self.pending: list[Task] = []  # released, not yet assigned, in release order
         self._pinned_pending = 0  # how many of them are pinned to an AGV
         self.reports: dict[str, Report] = {}  # agv -> its last report
@@ -198,6 +199,7 @@ class Coordinator(mesa.Agent):
         if not self.range.can_reach_charger(r):
             if r.agv_id not in self._queued_s:
                 self._queued_s[r.agv_id] = math.inf  # noted once
+                self.stranded += 1
                 self.model.record_event("stranded", None, r.node,
                                         f"{r.agv_id}: soc {r.soc:.4f} cannot reach a charger; not sent")
             return False

@@ -92,6 +92,7 @@ class FleetModel(mesa.Model):
         self.env = simpy.Environment()
         self.physics = physics or Physics()
         self._physics_by_type: dict[str, Physics] = {}
+        self.energy_errors: list[tuple[float, float]] = []  # (predicted, drawn) charge per completed traversal
         # the drive noise: the model's own draws, fetched in blocks (drawn lazily, so the
         # set-up draws below keep their places in the stream)
         self.noise = StandardNormals(self.rng)
@@ -253,8 +254,10 @@ class FleetModel(mesa.Model):
             start_s - wait_s, self.env.now, agv.agv_id, u, v, drive.duration_s, predicted_s, drive.soc_start,
             drive.soc_end, wait_s, drive.level_start, task.task_id if task is not None else "", completed,
             # the L1's predicted charge of the arc, and the charge the physics drew (SoC)
-            self.coordinator.energy.last_prediction(agv.agv_id) if completed else math.nan,
-            drive.soc_start - drive.soc_end))
+            energy_pred := self.coordinator.energy.last_prediction(agv.agv_id) if completed else math.nan,
+            energy_obs := drive.soc_start - drive.soc_end))
+        if completed and energy_obs > 0.0 and energy_pred == energy_pred:
+            self.energy_errors.append((energy_pred, energy_obs))  # kept here: records may be streamed
 
     def record_assignment(self, now: float, task: Task, agv_id: str, previous: str | None, kind: str,
                           decision) -> None:
@@ -314,8 +317,8 @@ class FleetModel(mesa.Model):
             "traversals": sum(1 for r in self.records.traversals if r[TRAVERSAL_COMPLETED]),
             "halts": self.halts,
             "range_aware": cfg.range_aware and bool(self.floor.chargers),
-            "energy": _energy_summary(self.records.traversals),
-            "charging": _charging_summary(self.coordinator.charge_sessions, self.records.events),
+            "energy": _energy_summary(self.energy_errors),
+            "charging": _charging_summary(self.coordinator),
             "agvs": {
                 a.agv_id: {"state": a.state, "soc": a.soc, "traversals": a.traversals, "wait_s": a.wait_s,
                            "tasks_completed": served.get(a.agv_id, []),
@@ -344,11 +347,11 @@ def run_scenario(scenario: Scenario, out_dir=None, **overrides) -> RunResult:
     return result
 
 
-def _energy_summary(rows: list[tuple]) -> dict[str, Any]:
+def _energy_summary(pairs: list[tuple[float, float]]) -> dict[str, Any]:
     """The one-step-ahead error of the L1's energy predictions against the charge the physics
     drew, over the completed traversals (SoC fractions; relative: |pred - true| / true)."""
-    pred = np.array([r[TRAVERSAL_COMPLETED + 1] for r in rows if r[TRAVERSAL_COMPLETED]], dtype=float)
-    true = np.array([r[TRAVERSAL_COMPLETED + 2] for r in rows if r[TRAVERSAL_COMPLETED]], dtype=float)
+    pred = np.array([p for p, _ in pairs], dtype=float)
+    true = np.array([t for _, t in pairs], dtype=float)
     ok = np.isfinite(pred) & (true > 0)
     if not ok.any():
         return {"traversals": 0, "mean_abs_error_soc": None, "mean_abs_rel_error": None,
@@ -360,14 +363,14 @@ def _energy_summary(rows: list[tuple]) -> dict[str, Any]:
             "mean_abs_rel_error_last_half": float(rel[len(rel) // 2:].mean()), "total_soc": float(true[ok].sum())}
 
 
-def _charging_summary(sessions: list[tuple], events: list[tuple]) -> dict[str, Any]:
+def _charging_summary(coordinator: Coordinator) -> dict[str, Any]:
     """Charger reservations and the queue waits before them."""
-    waits = [s[2] for s in sessions]
-    return {"sessions": len(sessions), "queued": sum(1 for w in waits if w > 0),
+    waits = [s[2] for s in coordinator.charge_sessions]
+    return {"sessions": len(waits), "queued": sum(1 for w in waits if w > 0),
             "mean_queue_wait_s": float(np.mean(waits)) if waits else 0.0,
             "max_queue_wait_s": float(max(waits)) if waits else 0.0,
-            "range_passed_over": sum(1 for e in events if e[1] == "range"),
-            "stranded": sum(1 for e in events if e[1] == "stranded")}
+            "range_passed_over": coordinator.range.passed_over,
+            "stranded": coordinator.stranded}
 
 
 def _nan(value: float | None) -> float:
