@@ -719,9 +719,15 @@ def fit_table1(table: dict[str, dict[str, float]] | None = None,
         t[~np.isfinite(t)] = 1e3
         return (t - paper) / paper
 
-    x0 = np.array([0.7, 30.0, 15.0, 1.0, 1.0, 1.0])
-    fit = least_squares(residuals, x0, bounds=([0.0, 5.0, 1.0, 0.1, 0.1, 0.1], [3.0, 200.0, 200.0, 3.0, 3.0, 3.0]),
-                        x_scale=[0.1, 1.0, 1.0, 0.05, 0.05, 0.05])
+    # Where the top speed is not the limit (v_max far above the drive speeds) the cost is flat in
+    # v_max, and a loose stop or a one-sided Jacobian can end there (scipy 1.18 did, at v_max 180
+    # cm/s, cost 5 % above the optimum): central differences, tight tolerances, and the best of
+    # two starts make the fit the same on every scipy this package accepts.
+    bounds = ([0.0, 5.0, 1.0, 0.1, 0.1, 0.1], [3.0, 200.0, 200.0, 3.0, 3.0, 3.0])
+    starts = (np.array([0.7, 30.0, 15.0, 1.0, 1.0, 1.0]), np.array([0.5, 60.0, 20.0, 1.0, 1.0, 1.0]))
+    fits = [least_squares(residuals, x0, bounds=bounds, x_scale=[0.1, 1.0, 1.0, 0.05, 0.05, 0.05], jac="3-point",
+                          ftol=1e-12, xtol=1e-12, gtol=1e-12) for x0 in starts]
+    fit = min(fits, key=lambda f: f.cost)
     phys, surf = model(fit.x)
     pred = predict(fit.x)
     rel = (np.array(pred) - paper) / paper
