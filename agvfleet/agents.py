@@ -36,7 +36,7 @@ import simpy
 
 from agvfleet.domain import AgvState, Report, Task
 from agvfleet.events import CHARGER_CHECK_S, REFUSE_S, obstacle_s
-from agvfleet.physics import CHARGE_TO, Battery, Vehicle
+from agvfleet.physics import Vehicle
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.model import FleetModel
@@ -119,9 +119,10 @@ class Link:
             agv.task = None
             agv.model.traffic_rule.dropped(agv)
 
-    def send_to_charger(self, charger: str) -> None:
-        """Drive to ``charger`` (reserved for it) and charge."""
+    def send_to_charger(self, charger: str, stop_at: float | None = None) -> None:
+        """Drive to ``charger`` (reserved for it) and charge (to ``stop_at``; None: ``charge_to``)."""
         self._agv.charger = charger
+        self._agv.charge_stop_at = stop_at
         self._agv.charge_wait = False
 
     def wait_for_charger(self) -> None:
@@ -147,7 +148,10 @@ class AGV(mesa.Agent):
         self.agv_id = spec.id
         self.node: str | None = spec.at
         # a plant already running: drivetrains are warm (no cold-grease drag)
-        self.vehicle = Vehicle(battery=Battery(soc=spec.soc), tyre_wear=spec.tyre_wear, driven_s=math.inf)
+        self.vehicle_type = model.scenario.vehicle_type(spec.type)  # its datasheet
+        self.physics = model.physics_for(spec.type)  # L0.0: the truth of its own drive
+        self.vehicle = Vehicle(battery=self.vehicle_type.battery(spec.soc), tyre_wear=spec.tyre_wear,
+                               driven_s=math.inf)
         self.reported_soc = spec.soc  # what the battery gauge last told the L1
         self.state = IDLE
         self.task: Task | None = None
@@ -155,6 +159,7 @@ class AGV(mesa.Agent):
         self.payload = 0.0
         self.charger: str | None = None  # the charger the L1 sent it to
         self.charge_wait = False  # the L1 told it to wait for a charger
+        self.charge_stop_at: float | None = None  # the SoC the L1 set its charger to stop at
         self.path: list[str] = []  # the route it follows, and how far along it is
         self.path_i = 0
         self.next_leg: tuple[str, ...] = ()  # the planned pickup -> dropoff leg, while going to pick up
@@ -174,7 +179,7 @@ class AGV(mesa.Agent):
             UNLOADING: self._unloading, TO_CHARGER: self._to_charger, CHARGING: self._charging,
         }
         model.traffic_rule.place(self, spec.at)
-        model.coordinator.register(self.link, self._report_now())
+        model.coordinator.register(self.link, self._report_now(), self.vehicle_type)
         self.process = model.env.process(self._run())
 
     # ------------------------------------------------------------- reporters
@@ -378,10 +383,12 @@ class AGV(mesa.Agent):
                                     f"soc={battery.soc:.4f}")
             self.failed_charger, self.charger = self.charger, None
             return IDLE
-        duration = max(0.0, (CHARGE_TO - battery.soc) / battery.charge_rate_per_s)
-        self.model.record_event("charge_start", self, self.charger, f"soc={battery.soc:.4f}")
+        charge_to = self.charge_stop_at if self.charge_stop_at is not None else self.model.config.charge_to
+        duration = max(0.0, (charge_to - battery.soc) / battery.charge_rate_per_s)
+        queued = self.model.coordinator.queue_wait_s.get(self.agv_id, 0.0)
+        self.model.record_event("charge_start", self, self.charger, f"soc={battery.soc:.4f}, queued {queued:.1f} s")
         yield env.timeout(duration)
-        battery.charge(duration)  # the charger itself (L0) stops at CHARGE_TO
+        battery.charge(duration)  # the charger itself (L0) stops at charge_to
         self.reported_soc = battery.soc
         self.model.record_event("charge_end", self, self.charger, f"soc={battery.soc:.4f} after {env.now - start:.1f} s")
         self.charger = None
@@ -420,10 +427,10 @@ class AGV(mesa.Agent):
             if now.closed:
                 return (yield from self._refuse(u, v))
             surface = now.surface
-            extra_s = obstacle_s(model.physics, self.vehicle, length_cm, now, load)
+            extra_s = obstacle_s(self.physics, self.vehicle, length_cm, now, load)
         wait_s, self.unreported_wait_s = self.unreported_wait_s, 0.0
         start = env.now
-        drive = model.physics.drive(self.vehicle, length_cm, surface, model.noise, load=load, obstacle_s=extra_s)
+        drive = self.physics.drive(self.vehicle, length_cm, surface, model.noise, load=load, obstacle_s=extra_s)
         self.wait_s += wait_s  # counted now: the run may stop while the arc is driven
         self.on_arc = (u, v, start, drive.soc_start, wait_s)
         yield env.timeout(drive.duration_s)
@@ -454,7 +461,8 @@ class AGV(mesa.Agent):
 
     def _halt(self, u: str, v: str) -> None:
         self.state = HALTED
-        self.model.record_event("halt", self, f"{u}->{v}", f"battery empty, soc={self.vehicle.battery.soc:.4f}")
+        self.model.record_event("halt", self, f"{u}->{v}", f"battery empty, soc={self.vehicle.battery.soc:.4f}, "
+                                                            f"the L1 believed soc={self.reported_soc:.4f}")
         self.report()
         self.task = None
         self.charger = None

@@ -35,6 +35,7 @@ EXPERIMENTS = {
     "policies": "experiments.exp3_policies",
     "disruption": "experiments.exp4_disruption",
     "traffic": "experiments.exp5_traffic",
+    "energy": "experiments.exp_energy",
 }
 
 

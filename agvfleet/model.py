@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+from array import array
 from typing import Any
 
 import mesa
@@ -104,6 +105,10 @@ class FleetModel(mesa.Model):
         self.step_s = float(step_s)
         self.env = StoppableEnvironment(stop)
         self.physics = physics or Physics()
+        self._physics_by_type: dict[str, Physics] = {}
+        # the L1's predicted and the drawn charge per completed traversal (SoC), packed: 16 B a
+        # traversal, so a streamed run's memory stays nearly flat
+        self.energy_errors = (array("d"), array("d"))
         # the drive noise: the model's own draws, fetched in blocks (drawn lazily, so the
         # set-up draws below keep their places in the stream)
         self.noise = StandardNormals(self.rng)
@@ -111,7 +116,8 @@ class FleetModel(mesa.Model):
         self.floor_events = None  # the floor's changes (agvfleet.events), when the scenario has any
         self.arc_data = {(u, v): (d["length"], d["surface"]) for u, v, d in arcs_of(self.floor.graph)}
         commissioning_rng = self.rng.spawn(1)[0]
-        self.characterisation = characterise(self.floor, self.physics, commissioning_rng)
+        # commissioning with a vehicle of the fleet's (first) type
+        self.characterisation = characterise(self.floor, self.physics_for(scenario.reference_type), commissioning_rng)
         self.coordinator = Coordinator(self, self.config, self.characterisation)
         self.traffic_rule = make_rule(self.config.traffic, self)
         self.traffic = self.traffic_rule.traffic  # the node reservations (conflicts, deadlocks)
@@ -147,6 +153,14 @@ class FleetModel(mesa.Model):
             agenttype_reporters={AGV: {"soc": "soc", "state": "state"}} if collect_agents else None,
         )
         self.datacollector.collect(self)
+
+    def physics_for(self, vehicle_type: str) -> Physics:
+        """The ground truth of a vehicle type: the model's physics scaled by the type's datasheet
+        (:meth:`agvfleet.vehicles.VehicleType.physics`; the paper robot's is ``self.physics``)."""
+        found = self._physics_by_type.get(vehicle_type)
+        if found is None:
+            found = self._physics_by_type[vehicle_type] = self.scenario.vehicle_type(vehicle_type).physics(self.physics)
+        return found
 
     # ---------------------------------------------------------------- run
     @property
@@ -260,7 +274,13 @@ class FleetModel(mesa.Model):
                          wait_s: float, task: Task | None, completed: bool) -> None:
         self.records.traversals.append((
             start_s - wait_s, self.env.now, agv.agv_id, u, v, drive.duration_s, predicted_s, drive.soc_start,
-            drive.soc_end, wait_s, drive.level_start, task.task_id if task is not None else "", completed))
+            drive.soc_end, wait_s, drive.level_start, task.task_id if task is not None else "", completed,
+            # the L1's predicted charge of the arc, and the charge the physics drew (SoC)
+            energy_pred := self.coordinator.energy.last_prediction(agv.agv_id) if completed else math.nan,
+            energy_obs := drive.soc_start - drive.soc_end))
+        if completed and energy_obs > 0.0 and energy_pred == energy_pred:
+            self.energy_errors[0].append(energy_pred)  # kept here: records may be streamed
+            self.energy_errors[1].append(energy_obs)
 
     def record_assignment(self, now: float, task: Task, agv_id: str, previous: str | None, kind: str,
                           decision) -> None:
@@ -332,6 +352,9 @@ class FleetModel(mesa.Model):
             "reassignments": self.coordinator.reassignments,
             "traversals": self.records.completed_traversals(),
             "halts": self.halts,
+            "range_aware": cfg.range_aware and bool(self.floor.chargers),
+            "energy": _energy_summary(self.energy_errors),
+            "charging": _charging_summary(self.coordinator),
             **(self._disruption_summary() if self.floor_events is not None else {}),
             "agvs": {
                 a.agv_id: {"state": a.state, "soc": a.soc if a.on_arc is None else a.on_arc[3],
@@ -369,6 +392,32 @@ def run_scenario(scenario: Scenario, out_dir=None, **overrides) -> RunResult:
     if out_dir is not None:
         result.write(out_dir, figures=figures)
     return result
+
+
+def _energy_summary(pairs: tuple[array, array]) -> dict[str, Any]:
+    """The one-step-ahead error of the L1's energy predictions against the charge the physics
+    drew, over the completed traversals (SoC fractions; relative: |pred - true| / true)."""
+    pred = np.frombuffer(pairs[0], dtype=float) if len(pairs[0]) else np.zeros(0)
+    true = np.frombuffer(pairs[1], dtype=float) if len(pairs[1]) else np.zeros(0)
+    ok = np.isfinite(pred) & (true > 0)
+    if not ok.any():
+        return {"traversals": 0, "mean_abs_error_soc": None, "mean_abs_rel_error": None,
+                "mean_abs_rel_error_last_half": None, "total_soc": 0.0}
+    err = np.abs(pred[ok] - true[ok])
+    rel = err / true[ok]
+    return {"traversals": int(ok.sum()), "mean_abs_error_soc": float(err.mean()),
+            "mean_abs_rel_error": float(rel.mean()),
+            "mean_abs_rel_error_last_half": float(rel[len(rel) // 2:].mean()), "total_soc": float(true[ok].sum())}
+
+
+def _charging_summary(coordinator: Coordinator) -> dict[str, Any]:
+    """Charger reservations and the queue waits before them."""
+    waits = [s[2] for s in coordinator.charge_sessions]
+    return {"sessions": len(waits), "queued": sum(1 for w in waits if w > 0),
+            "mean_queue_wait_s": float(np.mean(waits)) if waits else 0.0,
+            "max_queue_wait_s": float(max(waits)) if waits else 0.0,
+            "range_passed_over": coordinator.range.passed_over,
+            "stranded": coordinator.stranded}
 
 
 def _nan(value: float | None) -> float:

@@ -37,7 +37,7 @@ Example
 ...                 "fleet": [{"id": "A", "at": "J1", "sock": 1}]}, "demo.yaml")
 Traceback (most recent call last):
 ...
-agvfleet.scenario.ScenarioError: demo.yaml: fleet[0].sock: unknown field 'sock' (did you mean 'soc'? expected one of id, at, soc, tyre_wear)
+agvfleet.scenario.ScenarioError: demo.yaml: fleet[0].sock: unknown field 'sock' (did you mean 'soc'? expected one of id, at, soc, tyre_wear, type)
 """
 
 from __future__ import annotations
@@ -63,6 +63,7 @@ from agvfleet.floor import MAX_NODES, FloorError, ShopFloor, show_value
 from agvfleet.physics import CHARGE_TO, DEFAULT_PAYLOAD
 from agvfleet.safefile import MAX_SCENARIO_BYTES, InputFileError, read_regular
 from agvfleet.traffic import TRAFFIC_RULES
+from agvfleet.vehicles import BUILTIN_TYPES, DEFAULT_TYPE, VehicleType
 
 __all__ = [
     "POLICIES", "ScenarioError", "VehicleSpec", "TaskSpec", "CoordinatorConfig", "Scenario",
@@ -113,12 +114,14 @@ class ScenarioError(ValueError):
 # ============================================================ public records
 @dataclass(frozen=True)
 class VehicleSpec:
-    """One AGV at the start: ``id``, start node ``at``, ``soc`` in [0, 1], ``tyre_wear`` in [0, 1)."""
+    """One AGV at the start: ``id``, start node ``at``, ``soc`` in [0, 1], ``tyre_wear`` in [0, 1),
+    and its vehicle ``type`` (a name in the scenario's ``vehicles`` or :data:`agvfleet.vehicles.BUILTIN_TYPES`)."""
 
     id: str
     at: str
     soc: float
     tyre_wear: float = 0.0
+    type: str = DEFAULT_TYPE
 
 
 @dataclass(frozen=True)
@@ -158,6 +161,21 @@ class CoordinatorConfig:
     traffic : str
         The traffic rule, one of :data:`agvfleet.traffic.TRAFFIC_RULES`: ``pibt`` (Causal
         PIBT, the default) or ``reserve`` (the earlier rule, for comparison).
+    range_aware : bool
+        Range-aware dispatch (default True, on floors with a charger): an AGV takes a task only
+        if its reported SoC less the predicted charge to the pickup, the dropoff and on to the
+        nearest charger stays >= ``reserve_soc``; otherwise it charges first
+        (:mod:`agvfleet.charging`). False: any AGV above ``charge_below`` takes any task.
+    reserve_soc : float
+        The charge range-aware dispatch keeps in hand at the charger, in [0, charge_to) (0.10).
+    charge_to : float
+        A charger stops at this SoC, in (charge_below, 1] (0.95).
+    idle_charge_below : float
+        Opportunity charging: an AGV left idle (no task for it) below this SoC goes to a free
+        charger (default 0: off; it has an effect only above ``charge_below``).
+    confidence_z : float
+        Confidence-aware re-assignment (``estimated``): the margin grows by this many standard
+        deviations of the two AGVs' condition factors (default 0: off).
     """
 
     policy: str = "estimated"
@@ -169,6 +187,11 @@ class CoordinatorConfig:
     load_s: float = 2.0
     unload_s: float = 2.0
     traffic: str = TRAFFIC_RULES[0]
+    range_aware: bool = True
+    reserve_soc: float = 0.10
+    charge_to: float = CHARGE_TO
+    idle_charge_below: float = 0.0
+    confidence_z: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -177,6 +200,7 @@ class _FleetGenerator:
     soc: tuple[float, float]
     tyre_wear: tuple[float, float]
     at: tuple[str, ...] | None
+    type: str = DEFAULT_TYPE
 
 
 @dataclass(frozen=True)
@@ -235,6 +259,7 @@ class _VehicleModel(_Model):
     at: Id
     soc: float = Field(1.0, ge=0.0, le=1.0)
     tyre_wear: float = Field(0.0, ge=0.0, lt=1.0)
+    type: Id | None = None  # a vehicle type: a key of ``vehicles`` or a built-in one
 
 
 class _FleetGeneratorModel(_Model):
@@ -242,6 +267,20 @@ class _FleetGeneratorModel(_Model):
     soc: Annotated[tuple[float, float], _range(0.0, 1.0)] = (1.0, 1.0)
     tyre_wear: Annotated[tuple[float, float], _range(0.0, 1.0, hi_open=True)] = (0.0, 0.0)
     at: list[Id] | None = None
+    type: Id | None = None
+
+
+class _VehicleTypeModel(_Model):
+    """A vehicle type's datasheet (agvfleet.vehicles.VehicleType checks how the fields agree)."""
+
+    battery_mah: float = Field(None, gt=0.0, le=1e7)
+    cells: int = Field(None, ge=1, le=1000)
+    nominal_v: float = Field(None, gt=0.0, le=1200.0)
+    max_speed_cm_s: float = Field(None, gt=0.0)
+    payload_kg: float = Field(None, ge=0.0, le=1e5)
+    idle_current_a: float = Field(None, gt=0.0, le=1e4)
+    drive_current_a: float = Field(None, gt=0.0, le=1e4)
+    charge_c_rate: float = Field(None, gt=0.0, le=10.0)
 
 
 class _TaskModel(_Model):
@@ -285,11 +324,16 @@ class _CoordinatorModel(_Model):
     estimator: str = "kf"
     estimator_params: dict[str, Any] = {}
     reassign_margin: float = Field(0.10, ge=0.0)
-    charge_below: float = Field(0.20, ge=0.0, lt=CHARGE_TO)  # at or above it, charging never ends
+    charge_below: float = Field(0.20, ge=0.0, lt=1.0)  # below charge_to (checked), else charging never ends
     batch: bool = False
     load_s: float = Field(2.0, ge=0.0, le=MAX_TIME_S)
     unload_s: float = Field(2.0, ge=0.0, le=MAX_TIME_S)
     traffic: Literal["pibt", "reserve"] = TRAFFIC_RULES[0]
+    range_aware: bool = True
+    reserve_soc: float = Field(0.10, ge=0.0, lt=1.0)
+    charge_to: float = Field(CHARGE_TO, gt=0.0, le=1.0)
+    idle_charge_below: float = Field(0.0, ge=0.0, le=1.0)
+    confidence_z: float = Field(0.0, ge=0.0, le=10.0)
 
 
 class _ScenarioModel(_Model):
@@ -299,6 +343,7 @@ class _ScenarioModel(_Model):
     floor: dict[str, Any]
     fleet: Any
     tasks: Any = []
+    vehicles: dict[Id, _VehicleTypeModel] = {}
     coordinator: _CoordinatorModel = _CoordinatorModel()
     events: Any = None  # checked by agvfleet.scenario_events
     faults: Any = None
@@ -470,6 +515,23 @@ class Scenario:
     task_generator: _TaskGenerator | None = field(repr=False, default=None)
     events: tuple = field(repr=False, default=())  # agvfleet.events.EventSpec, see agvfleet.scenario_events
     faults: Any = field(repr=False, default=None)  # agvfleet.events.FaultSpec or None
+    vehicle_types: dict[str, VehicleType] = field(repr=False, default_factory=dict)
+
+    @property
+    def reference_type(self) -> str:
+        """The type of the fleet's first AGV: the one the floor is characterised with (known
+        without drawing anything)."""
+        spec = self.fleet_spec
+        if isinstance(spec, _FleetGenerator):
+            return spec.type
+        return spec[0].type if spec else DEFAULT_TYPE
+
+    def vehicle_type(self, name: str) -> VehicleType:
+        """The type ``name``: the scenario's own, else a built-in (KeyError when neither)."""
+        found = self.vehicle_types.get(name) or BUILTIN_TYPES.get(name)
+        if found is None:
+            raise KeyError(name)
+        return found
 
     # ----------------------------------------------------------- expansion
     @property
@@ -501,7 +563,8 @@ class Scenario:
                 starts += [ports[i] for i in rng.choice(len(ports), size=n - len(parking), replace=False)]
         socs = rng.uniform(spec.soc[0], spec.soc[1], size=n)
         wears = rng.uniform(spec.tyre_wear[0], spec.tyre_wear[1], size=n)
-        return [VehicleSpec(id=f"AGV{i + 1}", at=str(starts[i]), soc=float(socs[i]), tyre_wear=float(wears[i]))
+        return [VehicleSpec(id=f"AGV{i + 1}", at=str(starts[i]), soc=float(socs[i]), tyre_wear=float(wears[i]),
+                            type=spec.type)
                 for i in range(n)]
 
     def tasks(self, rng: np.random.Generator) -> list[TaskSpec]:
@@ -583,9 +646,14 @@ class Scenario:
             fleet: Any = {"count": spec.count, "soc": _range_out(spec.soc), "tyre_wear": _range_out(spec.tyre_wear)}
             if spec.at is not None:
                 fleet["at"] = list(spec.at)
+            if spec.type != DEFAULT_TYPE:
+                fleet["type"] = spec.type
         else:
-            fleet = [{"id": v.id, "at": v.at, "soc": v.soc, "tyre_wear": v.tyre_wear} for v in spec]
+            fleet = [{"id": v.id, "at": v.at, "soc": v.soc, "tyre_wear": v.tyre_wear,
+                      **({"type": v.type} if v.type != DEFAULT_TYPE else {})} for v in spec]
         data["fleet"] = fleet
+        if self.vehicle_types:
+            data["vehicles"] = {name: t.to_dict() for name, t in self.vehicle_types.items()}
         task_list = [_task_out(t) for t in self.task_list]
         if self.task_generator is not None:
             g = self.task_generator
@@ -666,7 +734,8 @@ def parse_scenario(data: object, source: str, base_dir: str | os.PathLike | None
         except (TypeError, ValueError, KeyError) as err:  # shapes floor.py does not anticipate
             raise ScenarioError(source, "floor", f"invalid floor: {err}") from None
 
-    fleet_spec = _parse_fleet(top.fleet, floor, source)
+    vehicle_types = _parse_vehicle_types(top.vehicles, source)
+    fleet_spec = _parse_fleet(top.fleet, floor, source, {**BUILTIN_TYPES, **vehicle_types})
     vehicle_ids = ([f"AGV{i}" for i in range(1, fleet_spec.count + 1)] if isinstance(fleet_spec, _FleetGenerator)
                    else [v.id for v in fleet_spec])
     task_list, task_generator, prefix = _parse_tasks(top.tasks, source)
@@ -678,7 +747,15 @@ def parse_scenario(data: object, source: str, base_dir: str | os.PathLike | None
     coordinator = CoordinatorConfig(
         policy=c.policy, estimator=c.estimator, estimator_params=_plain(c.estimator_params),
         reassign_margin=float(c.reassign_margin), charge_below=float(c.charge_below), batch=c.batch,
-        load_s=float(c.load_s), unload_s=float(c.unload_s), traffic=c.traffic)
+        load_s=float(c.load_s), unload_s=float(c.unload_s), traffic=c.traffic, range_aware=c.range_aware,
+        reserve_soc=float(c.reserve_soc), charge_to=float(c.charge_to), idle_charge_below=float(c.idle_charge_below),
+        confidence_z=float(c.confidence_z))
+    if not coordinator.charge_below < coordinator.charge_to:
+        raise ScenarioError(source, "coordinator.charge_below",
+                            f"must be below charge_to ({coordinator.charge_to}), got {coordinator.charge_below}")
+    if not coordinator.reserve_soc < coordinator.charge_to:
+        raise ScenarioError(source, "coordinator.reserve_soc",
+                            f"must be below charge_to ({coordinator.charge_to}), got {coordinator.reserve_soc}")
     events, faults = (), None
     if top.events is not None or top.faults is not None:
         from agvfleet.scenario_events import parse_events, parse_faults
@@ -689,7 +766,7 @@ def parse_scenario(data: object, source: str, base_dir: str | os.PathLike | None
         name=top.name, seed=top.seed, until_s=None if top.until is None else float(top.until),
         floor=floor, coordinator=coordinator, source=source, floor_spec=floor_spec,
         fleet_spec=fleet_spec, task_list=tuple(task_list), task_generator=task_generator,
-        events=events, faults=faults)
+        events=events, faults=faults, vehicle_types=vehicle_types)
 
 
 def _check_sizes(floor: dict[str, Any], fleet: Any, source: str) -> None:
@@ -719,6 +796,30 @@ def _check_sizes(floor: dict[str, Any], fleet: Any, source: str) -> None:
                             f"{'' if known else 'at most '}{limit:,} nodes (a node holds one AGV)")
 
 
+def _parse_vehicle_types(raw: dict, source: str) -> dict[str, VehicleType]:
+    """``vehicles: {NAME: {...}}`` -> types (the fields the entry leaves out are the paper robot's)."""
+    out = {}
+    for name, entry in raw.items():
+        given = {k: getattr(entry, k) for k in type(entry).model_fields if k in entry.model_fields_set}
+        try:
+            out[name] = VehicleType.from_spec(name, given)
+        except ValueError as err:
+            field_name, _, message = str(err).partition(": ")
+            raise ScenarioError(source, f"vehicles.{name}.{field_name}", message) from None
+        except TypeError as err:  # pragma: no cover - the schema forbids unknown keys
+            raise ScenarioError(source, f"vehicles.{name}", str(err)) from None
+    return out
+
+
+def _check_type(name: str | None, types_known: dict[str, VehicleType], field_name: str, source: str) -> str:
+    if name is None:
+        return DEFAULT_TYPE
+    if name not in types_known:
+        raise ScenarioError(source, field_name, f"unknown vehicle type {name!r} "
+                                                f"(expected one of {', '.join(sorted(types_known))})")
+    return name
+
+
 def _floor_file(spec: dict[str, Any], source: str, base_dir: str | os.PathLike | None) -> tuple[ShopFloor, dict]:
     """``floor: {file, format, <options>}``: the imported floor, and the spec with the file's
     absolute path (so that ``to_yaml`` reads back wherever it is written)."""
@@ -736,7 +837,8 @@ def _floor_file(spec: dict[str, Any], source: str, base_dir: str | os.PathLike |
     return floor, {**spec, "file": path}
 
 
-def _parse_fleet(raw: Any, floor: ShopFloor, source: str) -> tuple[VehicleSpec, ...] | _FleetGenerator:
+def _parse_fleet(raw: Any, floor: ShopFloor, source: str,
+                 types_known: dict[str, VehicleType]) -> tuple[VehicleSpec, ...] | _FleetGenerator:
     g = floor.graph
     n_nodes = g.number_of_nodes()
     if isinstance(raw, (list, tuple)):
@@ -758,7 +860,8 @@ def _parse_fleet(raw: Any, floor: ShopFloor, source: str) -> tuple[VehicleSpec, 
                                     f"node {v.at!r} already holds {seen_nodes[v.at]} (a node holds one AGV)")
             seen_nodes[v.at] = v.id
             _check_start(can_start, floor, v.at, f"fleet[{i}].at", source)
-            out.append(VehicleSpec(id=v.id, at=v.at, soc=float(v.soc), tyre_wear=float(v.tyre_wear)))
+            kind = _check_type(v.type, types_known, f"fleet[{i}].type", source)
+            out.append(VehicleSpec(id=v.id, at=v.at, soc=float(v.soc), tyre_wear=float(v.tyre_wear), type=kind))
         return tuple(out)
     if isinstance(raw, dict):
         gen = _validate(_FleetGeneratorModel, raw, source, "fleet")
@@ -780,7 +883,8 @@ def _parse_fleet(raw: Any, floor: ShopFloor, source: str) -> tuple[VehicleSpec, 
                 raise ScenarioError(source, "fleet.count",
                                     f"{gen.count} AGVs do not fit on a floor of {n_nodes} nodes{where} (a node holds one AGV)")
         return _FleetGenerator(count=gen.count, soc=gen.soc, tyre_wear=gen.tyre_wear,
-                               at=None if gen.at is None else tuple(gen.at))
+                               at=None if gen.at is None else tuple(gen.at),
+                               type=_check_type(gen.type, types_known, "fleet.type", source))
     raise ScenarioError(source, "fleet", f"must be a list of AGVs or a generator mapping {{count, soc, ...}}, got {show_value(raw)}")
 
 

@@ -36,6 +36,7 @@ from typing import Any, Iterable
 import pandas as pd
 
 from agvfleet.records import (ASSIGNMENT_COLUMNS, EVENT_COLUMNS, FLOAT_FORMAT, TASK_COLUMNS, TRAVERSAL_COLUMNS,
+                              TRAVERSAL_COMPLETED,
                               frame, seconds_as_float)
 
 __all__ = ["FORMATS", "CHUNK_ROWS", "TableWriter", "RecordStream", "OutputFolder", "OutputError", "read_table",
@@ -57,7 +58,7 @@ def _arrow_type(column: str):
 
     if column in _BOOL_COLUMNS:
         return pa.bool_()
-    if column.endswith("_s") or column.startswith(("soc_", "level_")):
+    if column.endswith("_s") or column.startswith(("soc_", "level_", "energy_")):
         return pa.float64()
     return pa.string()
 
@@ -166,7 +167,7 @@ class RecordStream:
         return TableWriter(self.folder / f"{name}.{_suffix(self.fmt)}", TABLES[name], self.fmt, self.chunk_rows)
 
     def _traversal_done(self, row: tuple) -> None:
-        self._completed += bool(row[-1])
+        self._completed += bool(row[TRAVERSAL_COMPLETED])
 
     def _event_seen(self, row: tuple) -> None:
         self._kinds[row[1]] += 1

@@ -55,6 +55,25 @@ def test_streamed_csv_is_byte_identical_to_the_in_memory_write(tmp_path, monkeyp
     assert len(result.traversals) == result.summary["traversals"] > 100  # read back from the file
 
 
+def test_a_streamed_run_with_a_halt_counts_what_the_in_memory_run_counts(tmp_path):
+    # the halted drive is a row with completed False: the running count must skip it
+    scenario = load_scenario(REPRO / "range-blind-dispatch.yaml")
+    data = scenario.to_dict()
+    data["coordinator"]["range_aware"] = False
+    from agvfleet.scenario import parse_scenario
+
+    scenario = parse_scenario(data, "range-blind.yaml")
+    memory = FleetModel(scenario).run(progress=False)
+    memory.write(tmp_path / "memory", figures=False)
+    streamed = FleetModel(scenario, stream_to=tmp_path / "stream").run(progress=False)
+    streamed.write(tmp_path / "stream", figures=False)
+    assert memory.summary["halts"] == 1
+    assert streamed.summary["traversals"] == memory.summary["traversals"] == int(memory.traversals.completed.sum())
+    assert len(memory.traversals) == memory.summary["traversals"] + 1
+    for name in ["summary.json"] + [f"{t}.csv" for t in TABLES]:
+        assert (tmp_path / "memory" / name).read_bytes() == (tmp_path / "stream" / name).read_bytes(), name
+
+
 def test_parquet_and_csv_of_one_run_hold_the_same_rows(tmp_path, capsys):
     path = _scenario_file(tmp_path, "grid-small", capsys)
     assert main(["run", str(path), "--out", str(tmp_path / "c"), "--until", "900", "--no-figures"]) == 0
