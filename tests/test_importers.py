@@ -277,3 +277,36 @@ def test_shared_samples_import_when_the_folder_is_there():
     for path in sorted(SHARED.iterdir()):
         if path.suffix in (".yaml", ".xml", ".map"):
             assert load_floor(path).graph.number_of_nodes() >= 2, path.name
+
+
+def test_rmf_a_level_without_measurements_is_aligned_to_the_reference_level_by_its_fiducials():
+    # L2 has no measurement line, only fiducials shared with L1 (the reference level): as
+    # rmf_building_map_tools does, its pixels are rotated, scaled and moved onto L1's metres
+    path = DATA / "hotel_fiducials.building.yaml"
+    floor = load_floor(path, level="L2")
+    building = yaml.safe_load(path.read_text())
+    l1, l2 = building["levels"]["L1"], building["levels"]["L2"]
+    v = l1["vertices"]
+    ref_scale = 3.4 / math.dist(v[0][:2], v[1][:2])  # metres per L1 pixel
+    ref1 = next(f for f in l1["fiducials"] if f[2] == "ref1")
+    x, y = floor.position("at_ref1")  # the vertex on L2's fiducial ref1 lands on L1's ref1
+    assert math.hypot(x - ref1[0] * ref_scale * 100, y + ref1[1] * ref_scale * 100) < 15.0  # cm (the fit's residual)
+    # the scale: within 2 % of L2's own measurement line in the full hotel map (3.4 m over 61.3 px)
+    w = l2["vertices"]
+    own = 3.4 / math.dist((393.469, 355.3), (393.469, 416.614))
+    (a,) = floor.graph.predecessors("L2_room1")  # L2's vertex 2, the room's only neighbour
+    assert floor.arc_length_cm(a, "L2_room1") / 100 == pytest.approx(math.dist(w[2][:2], w[3][:2]) * own, rel=0.02)
+
+
+def test_rmf_a_level_with_one_shared_fiducial_keeps_its_own_measurements():
+    building = {"name": "b", "levels": {
+        "L1": {"fiducials": [[0, 0, "f1"]], "vertices": [[0, 0, 0, "a"], [10, 0, 0, "b"]],
+               "measurements": [[0, 1, {"distance": [3, 1.0]}]], "lanes": [[0, 1, {"bidirectional": [4, True]}]]},
+        "L2": {"fiducials": [[5, 5, "f1"]], "vertices": [[0, 0, 0, "c"], [10, 0, 0, "d"]],
+               "measurements": [[0, 1, {"distance": [3, 2.0]}]],
+               "lanes": [[0, 1, {"bidirectional": [4, True]}], [1, 0, {}]]}}}
+    floor = rmf.from_data(building, "b.building.yaml", level="L2")
+    assert floor.arc_length_cm("c", "d") == pytest.approx(200.0)
+    building["levels"]["L2"]["measurements"] = []
+    with pytest.raises(FloorFileError, match="L2.measurements: none"):
+        rmf.from_data(building, "b.building.yaml", level="L2")

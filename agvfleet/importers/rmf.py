@@ -5,9 +5,13 @@ graph with the most arcs, ties to the first in the file). Only the vertices on t
 graph's lanes are nodes (as RMF's own nav-graph generator does).
 
 * **Positions.** ``coordinate_system: reference_image`` (the default): pixels, y flipped
-  (image rows grow down), times the level's scale -- the mean over its ``measurements``
-  of real distance / pixel distance (m per pixel), as rmf_building_map_tools computes it;
-  each level is scaled by its own measurements and keeps its image origin.
+  (image rows grow down), times the reference level's scale -- the mean over its
+  ``measurements`` of real distance / pixel distance (m per pixel), as
+  rmf_building_map_tools computes it. The reference level is ``reference_level_name``
+  (default: the first level). Another level that shares two or more ``fiducials`` (by
+  name) with it is rotated, scaled and moved onto it as rmf_building_map_tools does (so its
+  positions are those of the nav graph made from the map); without them it is scaled by
+  its own measurements and keeps its image origin.
   ``cartesian_meters``: metres as given. ``wgs84``: x = longitude, y = latitude, projected
   equirectangularly about the mean of the level's vertices (Earth radius 6,371,008.8 m).
   A nav graph is already in metres. Metres become cm (x 100).
@@ -79,7 +83,7 @@ def from_data(data: Any, source: str, *, level: str | None = None, graph: int | 
             if not 0 <= end < len(vertices):
                 raise FloorFileError(source, f"levels.{chosen}.lanes[{k}]", f"vertex {end} does not exist "
                                      f"(the level has {len(vertices)} vertices)")
-    xy_m = _metres(data, levels[chosen], vertices, used, source, chosen, nav)
+    xy_m = _metres(data, levels, chosen, vertices, used, source, nav)
     raw = _raw(vertices, used, xy_m, lane_list, source, chosen, graph_idx, nav)
     raw.name = str(data.get("name") or data.get("building_name") or name)
     return finish(raw, ports=ports, chargers=chargers)
@@ -162,7 +166,7 @@ def _vertices(level: dict, source: str, name: str, nav: bool) -> list[tuple[floa
     return out
 
 
-def _metres(data: dict, level: dict, vertices: list, used: list[int], source: str, name: str,
+def _metres(data: dict, levels: dict, name: str, vertices: list, used: list[int], source: str,
             nav: bool) -> dict[int, tuple[float, float]]:
     """Metre positions of the used vertices."""
     if nav:
@@ -179,8 +183,76 @@ def _metres(data: dict, level: dict, vertices: list, used: list[int], source: st
         k = math.cos(math.radians(lat0))
         return {i: (EARTH_RADIUS_M * math.radians(vertices[i][0] - lon0) * k,
                     EARTH_RADIUS_M * math.radians(vertices[i][1] - lat0)) for i in used}
+    level = levels[name]
+    ref = _reference_level(data, levels)
+    if name != ref and _has_measurements(levels[ref]):
+        ref_vertices = _vertices(levels[ref], source, ref, nav)
+        pairs = [(fr, f) for fr in _fiducials(levels[ref], source, ref) for f in _fiducials(level, source, name)
+                 if fr[2] == f[2]]
+        if len(pairs) >= 2:  # aligned to the reference level, as rmf_building_map_tools does
+            move = _fiducial_transform(pairs, _scale(levels[ref], ref_vertices, source, ref), source, name)
+            return {i: move(vertices[i][0], -vertices[i][1]) for i in used}
     scale = _scale(level, vertices, source, name)
     return {i: (vertices[i][0] * scale, -vertices[i][1] * scale) for i in used}
+
+
+def _reference_level(data: dict, levels: dict) -> str:
+    """``reference_level_name`` when it names a level, else the first level (as RMF)."""
+    ref = data.get("reference_level_name")
+    return str(ref) if ref is not None and str(ref) in levels else next(iter(levels))
+
+
+def _has_measurements(level: Any) -> bool:
+    return isinstance(level, dict) and bool(level.get("measurements"))
+
+
+def _fiducials(level: Any, source: str, name: str) -> list[tuple[float, float, Any]]:
+    """(x, -y, name) of a level's fiducials (pixels, y flipped as the vertices)."""
+    out = []
+    raw = level.get("fiducials") if isinstance(level, dict) else None
+    for k, f in enumerate(raw or []):
+        ok = isinstance(f, list) and len(f) >= 3 and all(
+            isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in f[:2])
+        if not ok:
+            raise FloorFileError(source, f"levels.{name}.fiducials[{k}]", f"a fiducial is [x, y, name], got {show_value(f)}")
+        out.append((float(f[0]), -float(f[1]), f[2]))
+    return out
+
+
+def _fiducial_transform(pairs: list, ref_scale: float, source: str, name: str):
+    """The map from a level's pixels (y flipped) to metres on the reference level, from the
+    fiducials the two share (rmf_building_map_tools' ``Transform.set_from_fiducials``: the
+    circular mean of the bearing differences, the mean ratio of distances, the mean offset)."""
+    sin_sum = cos_sum = 0.0
+    ratios = []
+    for a in range(len(pairs)):
+        for b in range(a + 1, len(pairs)):
+            (ra, ta), (rb, tb) = pairs[a], pairs[b]
+            ref_d = math.hypot(rb[0] - ra[0], rb[1] - ra[1])
+            tgt_d = math.hypot(tb[0] - ta[0], tb[1] - ta[1])
+            if not ref_d > 0 or not tgt_d > 0:
+                raise FloorFileError(source, f"levels.{name}.fiducials", f"fiducials {ra[2]} and {rb[2]} stand at "
+                                     "the same place (on this level or the reference level): the levels cannot be aligned")
+            turn = math.atan2(tb[1] - ta[1], tb[0] - ta[0]) - math.atan2(rb[1] - ra[1], rb[0] - ra[0])
+            sin_sum += math.sin(turn)
+            cos_sum += math.cos(turn)
+            ratios.append(tgt_d / ref_d)
+    theta = -math.atan2(sin_sum, cos_sum)
+    rel = sum(ratios) / float(len(ratios))
+    scale = ref_scale / rel
+    cr, sr = math.cos(theta), math.sin(theta)
+    tx = ty = 0.0
+    for r, t in pairs:
+        fx, fy = t[0] / rel, t[1] / rel
+        tx += cr * fx - sr * fy - r[0]
+        ty += sr * fx + cr * fy - r[1]
+    tx *= -ref_scale / float(len(pairs))
+    ty *= -ref_scale / float(len(pairs))
+
+    def move(x: float, y: float) -> tuple[float, float]:
+        return ((cr * x - sr * y) * scale + tx, (sr * x + cr * y) * scale + ty)
+
+    return move
 
 
 def _scale(level: dict, vertices: list, source: str, name: str) -> float:
