@@ -310,3 +310,11 @@ def test_rmf_a_level_with_one_shared_fiducial_keeps_its_own_measurements():
     building["levels"]["L2"]["measurements"] = []
     with pytest.raises(FloorFileError, match="L2.measurements: none"):
         rmf.from_data(building, "b.building.yaml", level="L2")
+
+
+def test_movingai_chargers_are_all_placed_when_the_open_floor_is_small():
+    # corners.map (12 free cells): 8 ports beside walls leave 4 cells, of which only one is off
+    # every inner wall -- the 2 chargers asked for must still both be placed
+    floor = load_floor(DATA / "corners.map", ports=8, chargers=2)
+    assert len(floor.ports) == 8 and len(floor.chargers) == 2
+    assert not set(floor.ports) & set(floor.chargers)

@@ -16,8 +16,9 @@ distance (arcs), ties to the first cell in row-major order:
 * ports among the cells beside a shelf -- free cells with a 4-neighbour that is blocked and
   not on the map's outer frame (the pick faces of a warehouse; every free cell when there
   are fewer such cells than ports) -- starting from the first such cell in row-major order;
-* chargers among the other free cells (the open floor), starting from the last one in
-  row-major order, so that the first port and the first charger sit at opposite corners.
+* chargers among the other free cells (the open floor; every free cell left when the open
+  floor has fewer cells than chargers), starting from the last one in row-major order, so
+  that the first port and the first charger sit at opposite corners.
 
 Example
 -------
@@ -174,7 +175,9 @@ def _place(free: np.ndarray, cells: np.ndarray, raw: RawFloor, kept: np.ndarray,
     chosen_ports = _spread(graph, beside if len(beside) >= max(n_ports, 1) else usable, n_ports, first=True)
     picked = set(chosen_ports)
     rest = [k for k in usable if k not in picked]
-    open_floor = [k for k in rest if not shelf[k]] or rest
+    open_floor = [k for k in rest if not shelf[k]]
+    if len(open_floor) < max(n_chargers, 1):  # too little open floor: the chargers go anywhere left
+        open_floor = rest
     chosen_chargers = _spread(graph, open_floor, n_chargers, first=False)
     return [int(kept[k]) for k in chosen_ports], [int(kept[k]) for k in chosen_chargers]
 
