@@ -318,3 +318,28 @@ def test_movingai_chargers_are_all_placed_when_the_open_floor_is_small():
     floor = load_floor(DATA / "corners.map", ports=8, chargers=2)
     assert len(floor.ports) == 8 and len(floor.chargers) == 2
     assert not set(floor.ports) & set(floor.chargers)
+
+
+@pytest.mark.parametrize("level,field", [
+    (1.5, "levels.L1"),
+    ({"vertices": True, "lanes": [[0, 1, {}]]}, "levels.L1.vertices"),
+    ({"vertices": [[0, 0, 0, "a"], [1, 0, 0, "b"]], "lanes": 7}, "levels.L1.lanes"),
+    ({"vertices": [[0, 0, 0, "a"], [1, 0, 0, "b"]], "lanes": [[0, 1, {}]], "measurements": "x"}, "levels.L1.measurements"),
+    ({"vertices": [[0, 0, 0, "a"], [1, 0, 0, "b"], [1e10, 0, 0, "c"]], "lanes": [[0, 1, {}], [1, 2, {}]],
+      "measurements": [[0, 1, {"distance": [3, 1e300]}]]}, "levels.L1.vertices[2]"),
+])
+def test_rmf_malformed_levels_raise_floor_file_errors_not_tracebacks(level, field):
+    with pytest.raises(FloorFileError) as err:
+        rmf.from_data({"name": "b", "levels": {"L1": level}}, "b.building.yaml")
+    assert err.value.field == field
+
+
+def test_rmf_a_malformed_reference_level_is_named_when_another_level_is_aligned_to_it():
+    good = {"vertices": [[0, 0, 0, "a"], [10, 0, 0, "b"]], "lanes": [[0, 1, {"bidirectional": [4, True]}]],
+            "measurements": [[0, 1, {"distance": [3, 1.0]}]], "fiducials": [[0, 0, "f1"], [10, 0, "f2"]]}
+    building = {"name": "b", "levels": {"L1": dict(good, fiducials=3.0), "L2": good}}
+    with pytest.raises(FloorFileError) as err:
+        rmf.from_data(building, "b.building.yaml", level="L2")
+    assert err.value.field == "levels.L1.fiducials"
+    building["levels"]["L1"] = dict(good, lanes={})  # an empty mapping where a list belongs: no lanes
+    assert rmf.from_data(building, "b.building.yaml").graph.number_of_nodes() == 2

@@ -92,7 +92,8 @@ def from_data(data: Any, source: str, *, level: str | None = None, graph: int | 
 # ------------------------------------------------------------------ parsing
 def _is_nav_graph(data: dict, levels: dict) -> bool:
     for lv in levels.values():
-        for v in (lv or {}).get("vertices") or []:
+        vertices = lv.get("vertices") if isinstance(lv, dict) else None
+        for v in vertices if isinstance(vertices, list) else []:
             if isinstance(v, list):
                 return len(v) == 3 and isinstance(v[2], dict)
     return "building_name" in data and "coordinate_system" not in data
@@ -111,7 +112,7 @@ def _lanes(level: Any, source: str, name: str, nav: bool) -> list[tuple[int, int
     if not isinstance(level, dict):
         raise FloorFileError(source, f"levels.{name}", "must be a mapping with vertices and lanes")
     out = []
-    for k, lane in enumerate(level.get("lanes") or []):
+    for k, lane in enumerate(_list(level, "lanes", source, name)):
         where = f"levels.{name}.lanes[{k}]"
         if not isinstance(lane, list) or len(lane) < 2 or not all(_is_index(x) for x in lane[:2]):
             raise FloorFileError(source, where, f"a lane is [start vertex, end vertex, {{params}}], got {show_value(lane)}")
@@ -124,6 +125,18 @@ def _lanes(level: Any, source: str, name: str, nav: bool) -> list[tuple[int, int
             raise FloorFileError(source, f"{where}.bidirectional", f"must be true or false, got {show_value(two_way)}")
         out.append((int(lane[0]), int(lane[1]), k, int(graph), two_way))
     return out
+
+
+def _list(level: Any, key: str, source: str, name: str) -> list:
+    """A level's list ``key`` (absent, null or ``{}``: empty); anything else is an error."""
+    if not isinstance(level, dict):
+        raise FloorFileError(source, f"levels.{name}", f"must be a mapping with vertices and lanes, got {show_value(level)}")
+    value = level.get(key)
+    if value is None or value == {}:
+        return []
+    if not isinstance(value, list):
+        raise FloorFileError(source, f"levels.{name}.{key}", f"must be a list, got {show_value(value)}")
+    return value
 
 
 def _is_index(x: Any) -> bool:
@@ -151,7 +164,7 @@ def _choose(lanes: dict[str, list], level: str | None, graph: int | None, source
 def _vertices(level: dict, source: str, name: str, nav: bool) -> list[tuple[float, float, str, dict]]:
     """(x, y, name, params) of every vertex of a level (params unwrapped)."""
     out = []
-    for k, v in enumerate(level.get("vertices") or []):
+    for k, v in enumerate(_list(level, "vertices", source, name)):
         where = f"levels.{name}.vertices[{k}]"
         shape = "[x, y, {params}]" if nav else "[x, y, z, name, {params}]"
         if not isinstance(v, list) or len(v) < (3 if nav else 4):
@@ -203,14 +216,13 @@ def _reference_level(data: dict, levels: dict) -> str:
 
 
 def _has_measurements(level: Any) -> bool:
-    return isinstance(level, dict) and bool(level.get("measurements"))
+    return isinstance(level, dict) and isinstance(level.get("measurements"), list) and bool(level["measurements"])
 
 
 def _fiducials(level: Any, source: str, name: str) -> list[tuple[float, float, Any]]:
     """(x, -y, name) of a level's fiducials (pixels, y flipped as the vertices)."""
     out = []
-    raw = level.get("fiducials") if isinstance(level, dict) else None
-    for k, f in enumerate(raw or []):
+    for k, f in enumerate(_list(level, "fiducials", source, name)):
         ok = isinstance(f, list) and len(f) >= 3 and all(
             isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in f[:2])
         if not ok:
@@ -258,7 +270,7 @@ def _fiducial_transform(pairs: list, ref_scale: float, source: str, name: str):
 def _scale(level: dict, vertices: list, source: str, name: str) -> float:
     """Metres per pixel: the mean over the level's measurement lines."""
     ratios = []
-    for k, m in enumerate(level.get("measurements") or []):
+    for k, m in enumerate(_list(level, "measurements", source, name)):
         where = f"levels.{name}.measurements[{k}]"
         ok = isinstance(m, list) and len(m) >= 3 and _is_index(m[0]) and _is_index(m[1]) and isinstance(m[2], dict)
         if not ok or not all(0 <= m[j] < len(vertices) for j in (0, 1)):
@@ -284,6 +296,10 @@ def _raw(vertices: list, used: list[int], xy_m: dict, lanes: list, source: str, 
     position = {i: k for k, i in enumerate(used)}
     x_cm = [xy_m[i][0] * 100.0 for i in used]
     y_cm = [xy_m[i][1] * 100.0 for i in used]
+    for k, i in enumerate(used):
+        if not (math.isfinite(x_cm[k]) and math.isfinite(y_cm[k])):
+            raise FloorFileError(source, f"levels.{level}.vertices[{i}]", "its position overflows (a vertex or the "
+                                 "scale is out of range)")
     ids = stable_ids([vertices[i][2] for i in used], x_cm, y_cm)
     tails, heads = [], []
     for a, b, _k, _g, two_way in lanes:
