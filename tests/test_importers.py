@@ -343,3 +343,18 @@ def test_rmf_a_malformed_reference_level_is_named_when_another_level_is_aligned_
     assert err.value.field == "levels.L1.fiducials"
     building["levels"]["L1"] = dict(good, lanes={})  # an empty mapping where a list belongs: no lanes
     assert rmf.from_data(building, "b.building.yaml").graph.number_of_nodes() == 2
+
+
+def test_movingai_default_counts_shrink_to_fit_a_small_map_but_asked_counts_do_not(tmp_path):
+    # tunnel.map (Kei18/lacam3, 9 free cells): the defaults 8 ports + 2 chargers do not fit
+    path = tmp_path / "tunnel.map"
+    path.write_text("type octile\nheight 6\nwidth 4\nmap\n.TTT\n....\n.TTT\n.TTT\n.TTT\n.TTT\n")
+    floor = load_floor(path)
+    assert (len(floor.ports), len(floor.chargers)) == (8, 1)
+    assert any("1 charger, not the default 2" in note for note in floor.notes)
+    tiny = tmp_path / "three.map"
+    tiny.write_text("type octile\nheight 1\nwidth 3\nmap\n...\n")
+    assert (len(load_floor(tiny).ports), len(load_floor(tiny).chargers)) == (3, 0)
+    assert (len(load_floor(tiny, chargers=1).ports), len(load_floor(tiny, chargers=1).chargers)) == (2, 1)
+    with pytest.raises(FloorFileError, match="8 ports and 2 chargers do not fit on 9 free cells"):
+        load_floor(path, ports=8, chargers=2)  # counts the user asked for are never shrunk

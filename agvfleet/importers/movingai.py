@@ -10,7 +10,8 @@ up, so a drawing looks like the map text); two-way arcs of ``cell_cm`` between 4
 :mod:`agvfleet.importers._build`).
 
 Ports and chargers: the user names cells (``ports: [x12_y40, ...]``), or asks for a count
-(default ``ports: 8``, ``chargers: 2``), spread by farthest-point sampling in path
+(default ``ports: 8``, ``chargers: 2``, fewer chargers and then ports where a small
+map has not that many free cells, with a note), spread by farthest-point sampling in path
 distance (arcs), ties to the first cell in row-major order:
 
 * ports among the cells beside a shelf -- free cells with a 4-neighbour that is blocked and
@@ -51,8 +52,8 @@ DEFAULT_CHARGERS = 2
 MAX_CELLS = 30_000_000
 
 
-def load(path: str | Path, *, cell_cm: float = DEFAULT_CELL_CM, ports: int | Sequence[str] = DEFAULT_PORTS,
-         chargers: int | Sequence[str] = DEFAULT_CHARGERS, source: str | None = None) -> ShopFloor:
+def load(path: str | Path, *, cell_cm: float = DEFAULT_CELL_CM, ports: int | Sequence[str] | None = None,
+         chargers: int | Sequence[str] | None = None, source: str | None = None) -> ShopFloor:
     """Read a ``.map`` file as a floor (see the module docstring for the rules)."""
     from agvfleet.importers import read_text
 
@@ -62,21 +63,25 @@ def load(path: str | Path, *, cell_cm: float = DEFAULT_CELL_CM, ports: int | Seq
 
 
 def load_text(text: str, source: str, *, cell_cm: float = DEFAULT_CELL_CM,
-              ports: int | Sequence[str] = DEFAULT_PORTS, chargers: int | Sequence[str] = DEFAULT_CHARGERS,
+              ports: int | Sequence[str] | None = None, chargers: int | Sequence[str] | None = None,
               name: str = "grid") -> ShopFloor:
     """The floor of a ``.map`` text; ``source`` names it in errors."""
     grid = _parse(text, source)
     raw, cells = _raw(grid, source, float(cell_cm), name)
-    named_ports = None if isinstance(ports, int) else list(ports)
-    named_chargers = None if isinstance(chargers, int) else list(chargers)
+    named_ports = None if ports is None or isinstance(ports, int) else list(ports)
+    named_chargers = None if chargers is None or isinstance(chargers, int) else list(chargers)
+    shrunk: list[str] = []  # a note when the default counts had to shrink to fit
 
     index = {n: i for i, n in enumerate(raw.ids)}
     named = {index[str(n)] for n in (named_ports or []) + (named_chargers or []) if str(n) in index}
 
     def place(kept: np.ndarray) -> tuple[list[int], list[int]]:
-        return _place(grid, cells, raw, kept, ports, chargers, source, named)
+        return _place(grid, cells, raw, kept, ports, chargers, source, named, shrunk)
 
-    return finish(raw, ports=named_ports, chargers=named_chargers, place=place)
+    floor = finish(raw, ports=named_ports, chargers=named_chargers, place=place)
+    if shrunk:
+        floor.notes = floor.notes + tuple(shrunk)
+    return floor
 
 
 # ------------------------------------------------------------------ parsing
@@ -159,14 +164,24 @@ def _raw(free: np.ndarray, source: str, cell_cm: float, name: str) -> tuple[RawF
 
 # ----------------------------------------------------------------- placement
 def _place(free: np.ndarray, cells: np.ndarray, raw: RawFloor, kept: np.ndarray, ports: Any, chargers: Any,
-           source: str, named: set[int]) -> tuple[list[int], list[int]]:
+           source: str, named: set[int], shrunk: list[str]) -> tuple[list[int], list[int]]:
     """Ports beside shelves and chargers on the open floor, each spread by farthest points
     in the kept part (never on a cell the user named)."""
     width = free.shape[1]
     shelf = _beside_shelf(free)[cells[kept] // width, cells[kept] % width]
-    n_ports = ports if isinstance(ports, int) else 0
-    n_chargers = chargers if isinstance(chargers, int) else 0
+    n_ports = DEFAULT_PORTS if ports is None else ports if isinstance(ports, int) else 0
+    n_chargers = DEFAULT_CHARGERS if chargers is None else chargers if isinstance(chargers, int) else 0
     usable = [k for k, i in enumerate(kept.tolist()) if i not in named]  # positions within kept
+    if n_ports + n_chargers > len(usable) and (ports is None or chargers is None):  # defaults: shrink to fit
+        asked = (n_ports, n_chargers)
+        if chargers is None:
+            n_chargers = max(0, min(n_chargers, len(usable) - n_ports))
+        if ports is None:
+            n_ports = max(0, min(n_ports, len(usable) - n_chargers))
+        told = [f"{n} {what}{'' if n == 1 else 's'}, not the default {was}"
+                for n, was, what, given in ((n_ports, asked[0], "port", ports), (n_chargers, asked[1], "charger", chargers))
+                if given is None and n != was]
+        shrunk.append(f"placed {'; '.join(told)} ({asked[0]} + {asked[1]} do not fit on {len(usable)} free cells)")
     if n_ports + n_chargers > len(usable):
         raise FloorFileError(source, "ports", f"{n_ports} ports and {n_chargers} chargers do not fit on "
                              f"{len(usable)} free cells", option=True)
