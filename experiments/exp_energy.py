@@ -89,7 +89,7 @@ def _row(job: tuple, row: dict[str, Any], until_s: float) -> dict[str, Any]:
     floor, vehicle, policy, aware, replication = job
     if row["status"] != "ok":
         raise RuntimeError(f"exp_energy run {job} failed: {row['error']}")
-    released = int(row["tasks.total"]) - 0
+    released = int(row["tasks.total"])
     return {"floor": floor, "vehicle": vehicle, "policy": policy, "range_aware": aware, "replication": replication,
             "seed": row["seed"], "halts": int(row["halts"]), "tasks": released,
             "completed": int(row["tasks.completed"]), "failed": int(row["tasks.failed"]),
@@ -114,7 +114,8 @@ def _write_md(out_dir: Path, runs: pd.DataFrame, until_s: float) -> None:
     n = int(runs.replication.max()) + 1
     lines = [f"# {TITLE}", "",
              f"{n} seeds per cell, {until_s:.0f} simulated s; fleets: "
-             + ", ".join(f"{f} {FLOORS[f][1]} AGVs at {FLOORS[f][2]} tasks/h" for f in FLOORS)
+             + ", ".join(f"{f} {FLOORS[f][1]} AGVs at " + " / ".join(f"{r:.0f} ({v})" for v, r in FLOORS[f][2].items())
+                         + " tasks/h" for f in sorted(set(runs.floor)))
              + f"; starting SoC paper {SOC['paper']}, warehouse {SOC['warehouse']}.", "",
              "| floor | vehicle | policy | halts / 1,000 tasks (aware) | (blind) | tasks / h (aware) | (blind) "
              "| throughput aware / blind |", "|---|---|---|---|---|---|---|---|"]
@@ -128,3 +129,30 @@ def _write_md(out_dir: Path, runs: pd.DataFrame, until_s: float) -> None:
     lines += ["", f"All cells: {int(aware.halts.sum())} halts in {int(aware.tasks.sum())} tasks with range awareness, "
               f"{int(blind.halts.sum())} in {int(blind.tasks.sum())} without."]
     (out_dir / "exp_energy.md").write_text("\n".join(lines) + "\n")
+
+
+def summary(out_dir: Path) -> dict:
+    """The README section of Experiment VI, read from the files :func:`run` wrote."""
+    out_dir = Path(out_dir)
+    for name in FILES:
+        if not (out_dir / name).is_file():
+            raise FileNotFoundError(f"{out_dir / name} (run `agvfleet experiment energy` first)")
+    runs = pd.read_csv(out_dir / "exp_energy.csv")
+    table = summarise(runs)
+    aware, blind = table[table.range_aware], table[~table.range_aware]
+    ratios = []
+    for _key, g in table.groupby(["floor", "vehicle", "policy"], sort=True):
+        a, b = g[g.range_aware].iloc[0], g[~g.range_aware].iloc[0]
+        if b.tasks_per_h > 0:
+            ratios.append(a.tasks_per_h / b.tasks_per_h)
+    worst = max(blind.itertuples(), key=lambda r: r.halts_per_1000)
+    parts = [f"{int(runs.replication.max()) + 1} seeds per cell on {', '.join(sorted(set(runs.floor)))}, "
+             f"the paper robot and the warehouse vehicle type, euclidean / static / estimated. With range awareness "
+             f"{int(aware.halts.sum())} halts in {int(aware.tasks.sum())} tasks; without it {int(blind.halts.sum())} in "
+             f"{int(blind.tasks.sum())} (at worst {worst.halts_per_1000:.1f} per 1,000 tasks: {worst.floor}, "
+             f"{worst.vehicle}, {worst.policy}).",
+             f"Throughput with range awareness against without: {min(ratios):.3f}x at the lowest, "
+             f"{float(np.median(ratios)):.3f}x the median over the cells.",
+             "Table: `exp_energy.md`."]
+    return {"title": TITLE, "files": dict(FILES), "headline_md": "\n\n".join(parts), "figures": [],
+            "command": "agvfleet experiment energy --out results", "order": 6}

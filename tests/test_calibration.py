@@ -14,7 +14,7 @@ from agvfleet.physics import (
     fit_table1, main, table1_comparison,
 )
 
-SHARED_CSV = Path("/work/shared/data/paper_table1.csv")
+SHARED_CSV = Path(__file__).parent / "data" / "paper" / "paper_table1.csv"  # a copy of ../shared/data/
 COLUMNS = list(TABLE1_LEVELS)
 
 
@@ -73,7 +73,6 @@ def test_paper_arcs_lengths_and_regions():
         assert PAPER_TABLE1[name]["euclidean_cm"] == length
 
 
-@pytest.mark.skipif(not SHARED_CSV.exists(), reason="shared paper data not present")
 def test_embedded_table_matches_the_csv():
     csv = pd.read_csv(SHARED_CSV, dtype={"arc": str})
     for row in csv.to_dict("records"):

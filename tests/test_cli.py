@@ -150,3 +150,18 @@ def test_the_recorded_commit_is_agvfleet_s_whatever_the_current_folder(tmp_path,
     subprocess.run(["git", "init", "-q", str(other)], check=True)
     monkeypatch.chdir(other)  # another repository (with no commit at all)
     assert _commit().split("+")[0] == head.stdout.strip()
+
+
+def test_every_experiment_runs_and_writes_its_readme_section():
+    # `experiment all` writes the results README from each module's summary(): one without it
+    # fails only at the end of the whole study
+    import importlib
+    import inspect
+
+    from agvfleet.cli import EXPERIMENTS
+
+    for name, module in EXPERIMENTS.items():
+        mod = importlib.import_module(module)
+        for function in ("run", "summary"):
+            assert callable(getattr(mod, function, None)), f"{module}.{function}"
+        assert list(inspect.signature(mod.summary).parameters) == ["out_dir"], module

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pandas as pd
 
 from experiments import exp_energy
+from experiments.report import validate_section
 
 
 def test_exp_energy_tiny(tmp_path):
@@ -16,3 +17,5 @@ def test_exp_energy_tiny(tmp_path):
     assert runs[~runs.range_aware].halts.sum() > 0  # the blind rule does halt on this floor
     md = (tmp_path / "exp_energy.md").read_text()
     assert "halts / 1,000 tasks" in md and "| hotel | paper | estimated |" in md
+    section = validate_section(exp_energy.summary(tmp_path), tmp_path)
+    assert "halts in" in section["headline_md"] and section["order"] == 6

@@ -13,7 +13,7 @@ from agvfleet.tables import (TABLE1_COLUMNS, TABLE2_COLUMNS, TableError, compare
                              paper_table1, paper_table2, read_table1, table2, table2_main, write_table)
 
 HEADER = ",".join(TABLE1_COLUMNS)
-SHARED = Path("/work/shared/data")
+SHARED = Path(__file__).parent / "data" / "paper"  # copies of ../shared/data/paper_table{1,2}.csv
 
 
 def _write(tmp_path: Path, text: str, name: str = "t1.csv") -> Path:
@@ -212,7 +212,6 @@ def test_paper_slips_are_the_two_five_point_cells():
         ("245", "soc_70_pct", 5.0), ("912", "soc_60_pct", -5.0)]
 
 
-@pytest.mark.skipif(not SHARED.is_dir(), reason="shared data folder not present")
 def test_embedded_paper_tables_match_the_shared_csv():
     pd.testing.assert_frame_equal(paper_table1(), read_table1(SHARED / "paper_table1.csv"))
     pd.testing.assert_frame_equal(paper_table2(), tables.read_table2(SHARED / "paper_table2.csv"))
