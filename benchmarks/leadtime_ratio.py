@@ -6,16 +6,19 @@ openTCS loop) with a few paper robots each, a battery-mixed fleet (SoC drawn in
 under both policies. Prints per floor and over all layout-seeds the geometric mean of
 lead(estimated) / lead(euclidean) with its 95 % interval (Student t on the log ratios).
 
-    python benchmarks/leadtime_ratio.py [SEEDS] [UNTIL_S] [--bimodal]
+    python benchmarks/leadtime_ratio.py [--seeds 10] [--until 3600] [--bimodal]
+                                        [--coordinator '{"confidence_z": 2}']
 
 ``--bimodal``: half the fleet in the knee of the battery curve (SoC 0.04-0.08, no
-charging), half full -- costs that really differ.
+charging), half full -- costs that really differ. ``--coordinator``: more coordinator keys
+(JSON) for both policies, e.g. the confidence-aware re-assignment.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import math
-import sys
 
 import numpy as np
 from scipy import stats
@@ -23,13 +26,13 @@ from scipy import stats
 from agvfleet.model import FleetModel
 from agvfleet.scenario import parse_scenario
 
-import json, os
-EXTRA = json.loads(os.environ.get("LEAD_COORD", "{}"))  # e.g. {"confidence_z": 2}  # extra coordinator keys (experiments)
 FLOORS = {"office.building.yaml": 4, "hotel.building.yaml": 3, "battle_royale.building.yaml": 4,
           "plant_v6_loop.xml": 3}
 
 
-def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal: bool) -> float:
+def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal: bool,
+         extra: dict | None = None) -> float:
+    """The mean lead time (s) of one run: ``floor`` with ``agvs`` paper robots under ``policy``."""
     rng = np.random.default_rng(seed)
     if bimodal:
         socs = [float(rng.uniform(0.04, 0.08)) if i % 2 == 0 else float(rng.uniform(0.95, 1.0)) for i in range(agvs)]
@@ -38,7 +41,7 @@ def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal:
     data = {"name": "lead", "seed": seed, "until": until_s, "floor": {"file": floor},
             "fleet": {"count": agvs, "soc": [0.5, 0.5]},
             "tasks": {"generator": {"rate_per_hour": 25.0 * agvs, "until": until_s}},
-            "coordinator": {"policy": policy, "charge_below": 0.0 if bimodal else 0.1, **EXTRA}}
+            "coordinator": {"policy": policy, "charge_below": 0.0 if bimodal else 0.1, **(extra or {})}}
     s = parse_scenario(data, "lead.yaml")
     starts = [v.at for v in s.vehicles(np.random.default_rng(seed + 1))]
     data["fleet"] = [{"id": f"AGV{i + 1}", "at": at, "soc": soc} for i, (at, soc) in enumerate(zip(starts, socs))]
@@ -53,18 +56,21 @@ def gmean_ci(ratios: list[float]) -> tuple[float, float, float]:
     return math.exp(m), math.exp(m - h), math.exp(m + h)
 
 
-def main() -> None:
-    args = [a for a in sys.argv[1:] if not a.startswith("--")]
-    seeds = int(args[0]) if args else 10
-    until_s = float(args[1]) if len(args) > 1 else 3600.0
-    bimodal = "--bimodal" in sys.argv
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--until", type=float, default=3600.0, help="simulated s per run")
+    parser.add_argument("--bimodal", action="store_true")
+    parser.add_argument("--coordinator", type=json.loads, default={}, help="more coordinator keys, JSON")
+    args = parser.parse_args(argv)
+    seeds, until_s, bimodal, extra = args.seeds, args.until, args.bimodal, args.coordinator
     every = []
     for floor, agvs in FLOORS.items():
         ratios = []
         for k in range(seeds):
             seed = 1000 + k
-            e, u = lead(floor, agvs, seed, "estimated", until_s, bimodal), lead(floor, agvs, seed, "euclidean",
-                                                                                  until_s, bimodal)
+            e = lead(floor, agvs, seed, "estimated", until_s, bimodal, extra)
+            u = lead(floor, agvs, seed, "euclidean", until_s, bimodal, extra)
             if math.isfinite(e) and math.isfinite(u) and u > 0:
                 ratios.append(e / u)
         every += ratios
