@@ -1,7 +1,7 @@
 """Traffic at scale: 1,000 busy AGVs on the MovingAI warehouse, and the cost of one traversal.
 
-1. The built-in ``warehouse`` scenario (``warehouse-10-20-10-2-1``, 5,699 cells) with 1,000
-   AGVs, every one busy (20 tasks per AGV-hour), 600 simulated seconds, under ``pibt`` and
+1. Experiment V's warehouse (``warehouse-10-20-10-2-1``, 5,699 cells, the ``warehouse``
+   vehicle type) with 1,000 AGVs, every one busy, 600 simulated seconds, under ``pibt`` and
    ``reserve``: wall time from the start (scenario read) to the files written, traversals,
    lifts, deadlocks. The LSMART simulator (Yan et al., arXiv 2602.15721, 2026) reports 1,000
    robots on this map for 600 s in 268 s of wall time on a 16-core desktop.
@@ -25,16 +25,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # the sibling benchmar
 from bench_sim import bare_simpy_event_s  # noqa: E402 - after the path
 
 from agvfleet.model import FleetModel, run_scenario  # noqa: E402
-from agvfleet.scenario import load_builtin, parse_scenario
+from agvfleet.scenario import parse_scenario
+from experiments import exp5_traffic
 
 LSMART_WALL_S = 268.0  # 1,000 robots, this map, 600 simulated s, 16 cores (arXiv 2602.15721)
 
 
 def warehouse(agvs: int, until_s: float, traffic: str):
-    data = load_builtin("warehouse").to_dict()
-    data.update(until=until_s, fleet={"count": agvs, "soc": [0.5, 1.0]},
-                tasks={"generator": {"rate_per_hour": 20.0 * agvs, "until": until_s}})
-    data["coordinator"].update(traffic=traffic, charge_below=0.0)
+    """Experiment V's scenario (one definition of it) under ``traffic``."""
+    data = exp5_traffic.scenario(agvs, until_s)
+    data["coordinator"]["traffic"] = traffic
     return parse_scenario(data, source=f"<bench warehouse {agvs} {traffic}>")
 
 

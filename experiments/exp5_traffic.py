@@ -2,8 +2,9 @@
 
 The MovingAI warehouse (``warehouse-10-20-10-2-1``: 5,699 cells of 1 m, shelf blocks with
 one-cell aisles; the built-in ``warehouse`` scenario: 200 ports beside the shelves, 6
-chargers) with fleets of 50 to 1,000 AGVs, every AGV busy (tasks arrive faster than the
-fleet can serve them), under both traffic rules (``pibt``, ``reserve``) and two cost
+chargers) with fleets of 50 to 1,000 warehouse-size AGVs (the built-in ``warehouse``
+vehicle type: 1.5 m/s, about 1.3 s per 1 m cell), every AGV busy (tasks arrive faster than
+the fleet can serve them), under both traffic rules (``pibt``, ``reserve``) and two cost
 policies (``euclidean``, ``estimated``). Replication *r* uses the same seed -- fleet, start
 nodes, task stream -- in every cell (common random numbers).
 
@@ -37,8 +38,11 @@ POLICIES = ("euclidean", "estimated")
 #: (fleet sizes, simulated seconds, replications): the quick study and ``--full``
 QUICK = ((50, 250, 500, 1000), 600.0, 1)
 FULL = ((50, 100, 200, 300, 500, 750, 1000), 600.0, 3)
-#: tasks per AGV-hour: far more than an AGV serves (a task takes minutes), so none is idle
-TASKS_PER_AGV_HOUR = 20.0
+#: the vehicle type of the fleet: a warehouse AGV on a warehouse map (the paper's 29 cm/s lab
+#: robot would take 6.5 s per 1 m cell; stops before this one used it)
+VEHICLE = "warehouse"
+#: tasks per AGV-hour: far more than an AGV serves (a task takes a minute or two), so none is idle
+TASKS_PER_AGV_HOUR = 80.0
 FILES = {
     "exp5_traffic.csv": "one row per run: rule, policy, fleet size, replication, seed and the traffic metrics",
     "exp5_traffic.md": "means with 95% intervals per cell and the pibt / reserve ratios",
@@ -57,7 +61,7 @@ def scenario(agvs: int, until_s: float) -> Any:
     """The warehouse with ``agvs`` AGVs, every one busy, for ``until_s`` simulated seconds."""
     base = load_builtin("warehouse").to_dict()
     base["until"] = until_s
-    base["fleet"] = {"count": agvs, "soc": [0.5, 1.0]}
+    base["fleet"] = {"count": agvs, "soc": [0.5, 1.0], "type": VEHICLE}
     base["tasks"] = {"generator": {"rate_per_hour": TASKS_PER_AGV_HOUR * agvs, "until": until_s}}
     base["coordinator"]["charge_below"] = 0.0  # a 10-minute shift: nobody needs to charge
     return base
@@ -171,7 +175,7 @@ def _mean(table: pd.DataFrame, agvs: int, rule: str, policy: str, metric: str) -
 def _write_md(out_dir: Path, runs: pd.DataFrame, table: pd.DataFrame, until_s: float, floors: pd.DataFrame) -> None:
     reps = int(table.replications.min())
     lines = [f"# {TITLE}", "",
-             f"Warehouse map (5,699 cells), every AGV busy, {until_s:.0f} simulated s, {reps} replication(s) "
+             f"Warehouse map (5,699 cells), `{VEHICLE}` vehicles, every AGV busy, {until_s:.0f} simulated s, {reps} replication(s) "
              "per cell (same seeds in every cell). Means (95 % interval where there are replications).", "",
              "| AGVs | rule | policy | traversals / AGV-h | tasks / h | lifts | deadlocks | watchdog | wait / traversal, s |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -240,7 +244,7 @@ def summary(out_dir: Path) -> dict:
     biggest = int(runs.agvs.max())
     pibt_lifts = int(runs[runs.rule == "pibt"].lifts.sum())
     old_lifts = int(runs[runs.rule == "reserve"].lifts.sum())
-    lines = [f"Warehouse map, every AGV busy, {len(runs)} runs. Over all runs: {pibt_lifts} operator lifts and "
+    lines = [f"Warehouse map, `{VEHICLE}` vehicles, every AGV busy, {len(runs)} runs. Over all runs: {pibt_lifts} operator lifts and "
              f"{int(runs[runs.rule == 'pibt'].deadlocks.sum())} deadlocks under `pibt`, against {old_lifts} lifts "
              f"and {int(runs[runs.rule == 'reserve'].deadlocks.sum())} deadlocks under `reserve`.", "",
              "| AGVs | policy | traversals pibt / reserve | tasks pibt / reserve |", "|---|---|---|---|"]
