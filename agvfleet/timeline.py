@@ -5,9 +5,10 @@ run folder): a traversal is *waiting* from its ``start_s`` until its drive began
 (``end_s - observed_s``) and *driving* after, *loaded* when it served a task already picked up;
 *loading* and *unloading* run from the AGV's arrival at the port (or the assignment, if it
 stood there already) until the task's ``pickup_s`` / ``dropoff_s``; *charging* from
-``charge_start`` to ``charge_end``; *halted* from the ``halt`` on; a ``wait`` event that no
-traversal followed is waiting too; the rest is *idle*. Halts, operator lifts and
-re-assignments are marked on their lanes. Up to :data:`MAX_LANES` lanes; beyond, an even
+``charge_start`` to ``charge_end``; *halted* from the ``halt`` on; *broken* from a
+``breakdown`` to its ``repaired`` (or the end); a ``wait`` event that no traversal followed is
+waiting too; the rest is *idle*. Halts, breakdowns, operator lifts and re-assignments are
+marked on their lanes. Up to :data:`MAX_LANES` lanes; beyond, an even
 sample of the fleet (the title says so).
 
 Example
@@ -37,13 +38,13 @@ __all__ = ["state_spans", "marks", "draw_timeline", "timeline_png", "lanes", "ST
 #: The lanes' colours, in drawing order (idle is the lane's background).
 STATE_COLOURS = {
     "driving empty": "#9ecae1", "driving loaded": "#2171b5", "waiting": "#fd8d3c", "loading": "#74c476",
-    "unloading": "#238b45", "charging": "#ffd92f", "halted": "#252525",
+    "unloading": "#238b45", "charging": "#ffd92f", "halted": "#252525", "broken": "#a50f15",
 }
 IDLE_COLOUR = "#f0f0f0"
 #: At most this many lanes; a larger fleet is shown by an even sample of it.
 MAX_LANES = 50
-_MARKS = {"halt": ("X", "#d7191c", "halt"), "lift": ("^", "#000000", "operator lift"),
-          "reassign": ("D", "#7b3294", "re-assigned")}
+_MARKS = {"halt": ("X", "#d7191c", "halt"), "breakdown": ("P", "#a50f15", "breakdown"),
+          "lift": ("^", "#000000", "operator lift"), "reassign": ("D", "#7b3294", "re-assigned")}
 _SPAN_COLUMNS = ["agv_id", "start_s", "end_s", "state"]
 
 
@@ -94,9 +95,11 @@ def _port_spans(trav: pd.DataFrame, tasks: pd.DataFrame) -> list[tuple]:
 
 
 def _event_spans(events: pd.DataFrame, end_s: float) -> list[tuple]:
-    """Charging (start -> end), halted (halt -> the end) and waits that no traversal followed."""
+    """Charging (start -> end), halted (halt -> the end), broken (breakdown -> repaired, or the
+    end) and waits that no traversal followed."""
     spans = []
     charging: dict[str, float] = {}
+    broken: dict[str, float] = {}
     for time_s, kind, agv, detail in zip(events.time_s, events.kind, events.agv_id.fillna("").astype(str),
                                          events.detail.fillna("").astype(str)):
         if kind == "charge_start":
@@ -105,19 +108,25 @@ def _event_spans(events: pd.DataFrame, end_s: float) -> list[tuple]:
             spans.append((agv, charging.pop(agv), time_s, "charging"))
         elif kind == "halt":
             spans.append((agv, time_s, end_s, "halted"))
+        elif kind == "breakdown":
+            broken[agv] = time_s
+        elif kind == "repaired" and agv in broken:
+            spans.append((agv, broken.pop(agv), time_s, "broken"))
         elif kind == "wait":
             waited = float(detail.split(" s", 1)[0]) if detail else 0.0
             until = _DROVE_FROM.search(detail)  # a wait before an arc still driven at the end: it ended then
             end = float(until.group(1)) if until else time_s
             spans.append((agv, end - waited, end, "waiting"))
     spans += [(agv, start, end_s, "charging") for agv, start in charging.items()]
+    spans += [(agv, start, end_s, "broken") for agv, start in broken.items()]
     return spans
 
 
 def marks(events: pd.DataFrame, assignments: pd.DataFrame) -> pd.DataFrame:
-    """``time_s, agv_id, kind`` of each halt, lift and re-assignment (on the AGV that got the task
-    and the one that lost it)."""
-    rows = [(t, a, k) for t, k, a in zip(events.time_s, events.kind, events.agv_id) if k in ("halt", "lift")]
+    """``time_s, agv_id, kind`` of each halt, breakdown, lift and re-assignment (on the AGV that
+    got the task and the one that lost it)."""
+    rows = [(t, a, k) for t, k, a in zip(events.time_s, events.kind, events.agv_id)
+            if k in ("halt", "breakdown", "lift")]
     re_ = assignments[assignments.kind == "reassign"]
     rows += [(t, a, "reassign") for t, a in zip(re_.time_s, re_.agv_id)]
     rows += [(t, a, "reassign") for t, a in zip(re_.time_s, re_.previous_agv_id) if isinstance(a, str) and a]

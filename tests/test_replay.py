@@ -14,7 +14,9 @@ from PIL import Image, ImageSequence
 from agvfleet.cli import main
 from agvfleet.drawing import floor_image
 from agvfleet.replay import frame_times, positions_at, read_run, tracks
-from agvfleet.timeline import lanes, state_spans, timeline_png
+from agvfleet.model import FleetModel, run_scenario
+from agvfleet.scenario import load_builtin
+from agvfleet.timeline import lanes, marks, state_spans, timeline_png
 
 SCENARIO = "grid-small"  # a built-in: 8 AGVs on a 6 x 6 grid, random tasks
 
@@ -22,9 +24,6 @@ SCENARIO = "grid-small"  # a built-in: 8 AGVs on a 6 x 6 grid, random tasks
 @pytest.fixture(scope="module")
 def ran(tmp_path_factory):
     """The built-in run (900 s), written as ``agvfleet run`` writes it; (folder, result)."""
-    from agvfleet.model import run_scenario
-    from agvfleet.scenario import load_builtin
-
     folder = tmp_path_factory.mktemp("viz") / "run"
     return folder, run_scenario(load_builtin(SCENARIO), folder, until_s=900.0)
 
@@ -161,3 +160,16 @@ def test_traversals_without_a_wait_start_driving_at_once():
                     pd.DataFrame(), pd.DataFrame(), trav, empty, floor=floor)
     pos = positions_at(tracks(run), [0.0, 4.0, 6.0, 9.0])
     assert pos.x[0].tolist() == [0.0, 12.5, 25.0, 25.0]  # a drive the battery did not finish ends half-way
+
+
+def test_a_breakdown_is_a_broken_span_and_a_mark_on_its_lane():
+    result = FleetModel(load_builtin("disruption")).run(progress=False)
+    events = result.events
+    down = events[events.kind == "breakdown"].iloc[0]
+    up = events[(events.kind == "repaired") & (events.agv_id == down.agv_id)].iloc[0]
+    spans = state_spans(result.traversals, result.tasks, events, result.summary["sim_time_s"])
+    broken = spans[spans.state == "broken"]
+    assert list(zip(broken.agv_id, broken.start_s, broken.end_s)) == [(down.agv_id, down.time_s, up.time_s)]
+    m = marks(events, result.assignments)
+    assert ((m.kind == "breakdown") & (m.agv_id == down.agv_id) & (m.time_s == down.time_s)).sum() == 1
+    assert timeline_png(result)[:4] == b"\x89PNG"
