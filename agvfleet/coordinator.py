@@ -101,7 +101,8 @@ class Coordinator(mesa.Agent):
                                characterisation)
         self.planner = Planner(model.floor, self.costs)
         # the charge of each arc, learned per (AGV, arc) from the reported SoC (agvfleet.energy)
-        self.energy = EnergyModel(model.floor, characterisation, config.estimator, dict(config.estimator_params))
+        self.energy = EnergyModel(model.floor, characterisation, config.estimator, dict(config.estimator_params),
+                                  per_arc=config.policy == "estimated")
         self.range = RangeGuard(self)
         self.charge_first: set[str] = set()  # AGVs that failed a range check a charge would fix
         self.to_wake: set[str] = set()  # ... marked since the last dispatch: woken once

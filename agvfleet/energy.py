@@ -63,17 +63,22 @@ class EnergyModel:
         Each arc's reference energy in s at nominal draw: its characterised traversal time.
     estimator, estimator_params : str, dict
         The per-(AGV, arc) estimator (as for times; a baseline name falls back to ``kf``).
+    per_arc : bool
+        Learn per (AGV, arc) (default; the coordinator does under the ``estimated`` policy),
+        or only each AGV's condition factor on the reference (under ``euclidean`` and
+        ``static``, whose time costs are not learned per arc either): memory per AGV, not
+        per (AGV, arc) -- a long run of a large fleet stays flat.
     """
 
     def __init__(self, floor: "ShopFloor", reference_s: dict[tuple[str, str], float], estimator: str = "kf",
-                 estimator_params: dict | None = None) -> None:
+                 estimator_params: dict | None = None, per_arc: bool = True) -> None:
         if estimator in BASELINE_ESTIMATORS or estimator not in estimator_names():
             estimator, estimator_params = "kf", {}
-        self.costs = CostModel(floor, "estimated", estimator, dict(estimator_params or {}), reference_s)
+        self.costs = CostModel(floor, "estimated", estimator, dict(estimator_params or {}), reference_s,
+                               per_arc=per_arc)
         self._soc_per_s: dict[str, float] = {}  # agv -> SoC fraction per second at nominal draw
         self._prior: dict[str, float] = {}  # agv -> its prior condition factor
         self._last: dict[str, float] = {}  # agv -> the prediction (SoC) for its last reported arc
-        self.errors_soc: list[float] = []  # |prediction - observed| per report, SoC
 
     def register(self, agv_id: str, vehicle_type: "VehicleType", prior_factor: float = 1.0) -> None:
         """An AGV joins: its datasheet (capacity, nominal draw) and the prior factor of its type."""
@@ -96,7 +101,6 @@ class EnergyModel:
             predicted = self.arc_soc(agv_id, u, v)
         else:
             predicted = self.costs.observe(agv_id, u, v, used / rate, soc_start) * rate
-            self.errors_soc.append(abs(predicted - used))
         self._last[agv_id] = predicted
         return predicted
 

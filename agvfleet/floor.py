@@ -89,6 +89,7 @@ class ShopFloor:
         self.graph = graph
         self.name = name
         self.notes = tuple(notes)
+        self._reached: tuple[Any, int, set] | None = None  # (node, node count, the nodes reaching it)
         self.validate()
         self._named = {d["name"]: (u, v) for u, v, d in arcs_of(graph) if d.get("name")}
         self.ports = self.nodes_of_kind("port")
@@ -147,6 +148,7 @@ class ShopFloor:
         ports = [n for n, d in g.nodes(data=True) if d["kind"] == "port"]
         if ports:
             reach, back = _reach_and_back(g, ports[0])
+            self._reached = (ports[0], len(g), back)
             for p in ports[1:]:
                 if p not in reach or p not in back:
                     raise FloorError(f"floor.nodes[{p}]", f"port {p} and port {ports[0]} cannot reach each other")
@@ -168,7 +170,11 @@ class ShopFloor:
         >>> sorted(ShopFloor.builtin("paper-fig").reaching("n1"))[:3]
         ['n1', 'n10', 'n11']
         """
-        return _reach_and_back(self.graph, node)[1]
+        g = self.graph
+        cached = getattr(self, "_reached", None)  # validate searched from the first port already
+        if cached is not None and cached[0] == node and cached[1] == len(g):
+            return set(cached[2])
+        return _reach_and_back(g, node)[1]
 
     def info(self) -> dict[str, Any]:
         """What ``agvfleet floor info`` prints: counts, one-way share, components, extent.

@@ -106,9 +106,9 @@ class FleetModel(mesa.Model):
         self.env = StoppableEnvironment(stop)
         self.physics = physics or Physics()
         self._physics_by_type: dict[str, Physics] = {}
-        # the L1's predicted and the drawn charge per completed traversal (SoC), packed: 16 B a
-        # traversal, so a streamed run's memory stays nearly flat
-        self.energy_errors = (array("d"), array("d"))
+        # the L1's energy error per completed traversal: running sums, and the relative errors
+        # packed (8 B a traversal, for the second half's mean), so a streamed run stays flat
+        self.energy_errors = EnergyErrors()
         # the drive noise: the model's own draws, fetched in blocks (drawn lazily, so the
         # set-up draws below keep their places in the stream)
         self.noise = StandardNormals(self.rng)
@@ -279,8 +279,7 @@ class FleetModel(mesa.Model):
             energy_pred := self.coordinator.energy.last_prediction(agv.agv_id) if completed else math.nan,
             energy_obs := drive.soc_start - drive.soc_end))
         if completed and energy_obs > 0.0 and energy_pred == energy_pred:
-            self.energy_errors[0].append(energy_pred)  # kept here: records may be streamed
-            self.energy_errors[1].append(energy_obs)
+            self.energy_errors.add(energy_pred, energy_obs)  # kept here: records may be streamed
 
     def record_assignment(self, now: float, task: Task, agv_id: str, previous: str | None, kind: str,
                           decision) -> None:
@@ -353,7 +352,7 @@ class FleetModel(mesa.Model):
             "traversals": self.records.completed_traversals(),
             "halts": self.halts,
             "range_aware": cfg.range_aware and bool(self.floor.chargers),
-            "energy": _energy_summary(self.energy_errors),
+            "energy": self.energy_errors.summary(),
             "charging": _charging_summary(self.coordinator),
             **(self._disruption_summary() if self.floor_events is not None else {}),
             "agvs": {
@@ -394,20 +393,35 @@ def run_scenario(scenario: Scenario, out_dir=None, **overrides) -> RunResult:
     return result
 
 
-def _energy_summary(pairs: tuple[array, array]) -> dict[str, Any]:
+class EnergyErrors:
     """The one-step-ahead error of the L1's energy predictions against the charge the physics
     drew, over the completed traversals (SoC fractions; relative: |pred - true| / true)."""
-    pred = np.frombuffer(pairs[0], dtype=float) if len(pairs[0]) else np.zeros(0)
-    true = np.frombuffer(pairs[1], dtype=float) if len(pairs[1]) else np.zeros(0)
-    ok = np.isfinite(pred) & (true > 0)
-    if not ok.any():
-        return {"traversals": 0, "mean_abs_error_soc": None, "mean_abs_rel_error": None,
-                "mean_abs_rel_error_last_half": None, "total_soc": 0.0}
-    err = np.abs(pred[ok] - true[ok])
-    rel = err / true[ok]
-    return {"traversals": int(ok.sum()), "mean_abs_error_soc": float(err.mean()),
-            "mean_abs_rel_error": float(rel.mean()),
-            "mean_abs_rel_error_last_half": float(rel[len(rel) // 2:].mean()), "total_soc": float(true[ok].sum())}
+
+    def __init__(self) -> None:
+        self.n = 0
+        self.abs_sum = 0.0
+        self.true_sum = 0.0
+        self.rel = array("d")
+
+    def add(self, predicted: float, drawn: float) -> None:
+        """One traversal: the predicted and the drawn charge (SoC); ignored unless both are usable."""
+        if not (math.isfinite(predicted) and drawn > 0.0):
+            return
+        err = abs(predicted - drawn)
+        self.n += 1
+        self.abs_sum += err
+        self.true_sum += drawn
+        self.rel.append(err / drawn)
+
+    def summary(self) -> dict[str, Any]:
+        """``summary.json``'s ``energy`` block."""
+        if not self.n:
+            return {"traversals": 0, "mean_abs_error_soc": None, "mean_abs_rel_error": None,
+                    "mean_abs_rel_error_last_half": None, "total_soc": 0.0}
+        rel = np.frombuffer(self.rel, dtype=float)
+        return {"traversals": self.n, "mean_abs_error_soc": self.abs_sum / self.n,
+                "mean_abs_rel_error": float(rel.mean()), "mean_abs_rel_error_last_half": float(rel[self.n // 2:].mean()),
+                "total_soc": self.true_sum}
 
 
 def _charging_summary(coordinator: Coordinator) -> dict[str, Any]:

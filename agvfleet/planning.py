@@ -134,6 +134,10 @@ class CostModel:
         (and do not feed the condition factor, see the module docstring).
     factor_params : dict or None
         Parameters of each AGV's :class:`ConditionFactor` (``q``, ``r``, ``factor0``, ``p0``).
+    per_arc : bool
+        ``estimated`` only: learn an estimator per (AGV, arc) (default), or only each AGV's
+        condition factor -- a cost is then ``factor x reference`` on every arc, and the memory
+        stays per AGV rather than growing toward fleet x arcs as the AGVs cover the floor.
 
     Attributes
     ----------
@@ -155,12 +159,13 @@ class CostModel:
     def __init__(self, floor: ShopFloor, policy: str, estimator: str = "kf",
                  estimator_params: dict | None = None,
                  characterisation: dict[tuple[str, str], float] | None = None,
-                 factor_params: dict | None = None) -> None:
+                 factor_params: dict | None = None, per_arc: bool = True) -> None:
         if policy not in POLICIES:
             raise ValueError(f"policy={policy!r} is unknown (expected one of {', '.join(POLICIES)})")
         self.floor = floor
         self.policy = policy
         self.agv_dependent = policy == "estimated"
+        self.per_arc = bool(per_arc)
         g = floor.graph
         self.nodes: list[str] = list(g.nodes)
         self.node_index: dict[str, int] = {n: i for i, n in enumerate(self.nodes)}
@@ -283,6 +288,15 @@ class CostModel:
                 self._cond[agv_id] = ConditionFactor(**self.factor_params)
                 self._factor[agv_id] = max(self._cond[agv_id].factor, MIN_COST_FRACTION)
         f_now = self._factor[agv_id]
+        if not self.per_arc:  # the AGV's condition factor only: no estimator per arc (its memory
+            before = f_now * self._base_list[i]  # would grow to fleet x arcs)
+            if self._char_list[i]:
+                cond = self._cond[agv_id]
+                cond.update(observed_s, self._base_list[i])
+                f_now = self._factor[agv_id] = max(cond.factor, MIN_COST_FRACTION)
+                if f_now < self.fleet_min_factor:
+                    self.fleet_min_factor = f_now
+            return before
         entry = own.get(i)
         if entry is None:
             before = f_now * self._base_list[i]

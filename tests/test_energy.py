@@ -179,3 +179,29 @@ def test_same_seed_byte_identical_with_energy(tmp_path):
         FleetModel(s).run(progress=False).write(tmp_path / name, figures=False)
     for name in ("summary.json", "traversals.csv", "events.csv"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+
+
+def test_factor_only_energy_learns_the_agv_not_each_arc():
+    # under euclidean / static the L1 keeps one factor per AGV (memory per AGV, not per arc):
+    # a heavy arc raises every arc's belief by the same ratio; per arc, only that arc's
+    floor = ShopFloor.builtin("paper-map")
+    reference = {(u, v): 2.0 for u, v in floor.graph.edges}
+    heavy, other = ("P5", "P16"), ("P16", "P5")
+    beliefs = {}
+    for per_arc in (True, False):
+        model = EnergyModel(floor, reference, per_arc=per_arc)
+        model.register("AGV1", PAPER_ROBOT)
+        prior = model.arc_soc("AGV1", *heavy)
+        for k in range(6):
+            soc = 0.9 - 0.001 * k
+            model.observe("AGV1", *heavy, soc, soc - 2.0 * prior)  # it draws twice the prior
+        beliefs[per_arc] = (model.arc_soc("AGV1", *heavy) / prior, model.arc_soc("AGV1", *other) / prior)
+    heavy_ratio, other_ratio = beliefs[False]
+    assert heavy_ratio == pytest.approx(other_ratio) and heavy_ratio > 1.3
+    assert beliefs[True][0] > beliefs[True][1]  # per arc: the heavy arc learned more than the other
+
+
+def test_the_coordinator_learns_energy_per_arc_only_under_estimated():
+    for policy, per_arc in (("estimated", True), ("static", False), ("euclidean", False)):
+        model, _ = run(CORRIDOR, policy=policy)
+        assert model.coordinator.energy.costs.per_arc is per_arc
