@@ -52,6 +52,7 @@ import pandas as pd
 from agvfleet.estimators import create, error_summary, run_series
 from agvfleet.floor import ShopFloor
 from agvfleet.physics import Battery, Physics, Vehicle
+from experiments.report import require_files
 
 ARC = "516"
 METRICS = ("posterior_mae", "posterior_rmse", "ahead_mae", "ahead_rmse", "ahead_rel")
@@ -518,9 +519,7 @@ def _change_sentence(df: pd.DataFrame) -> str:
 def summary(out_dir: Path) -> dict:
     """The README section of Experiment I, read from the files :func:`run` wrote."""
     out_dir = Path(out_dir)
-    for name in FILES:
-        if not (out_dir / name).is_file():
-            raise FileNotFoundError(f"{out_dir / name} (run `agvfleet experiment estimators` first)")
+    require_files(out_dir, FILES, "estimators")
     df = pd.read_csv(out_dir / "exp1_errors.csv")
     methods = ["oracle"] + list(METHODS)
     headline = ("One-step-ahead and a-posteriori MAE (s), tuned, whole drain of arc 516:\n\n"

@@ -44,6 +44,7 @@ from agvfleet.records import TRAVERSAL_COLUMNS
 from agvfleet.tables import (BATTERY_LEVELS_PCT, COST_COLUMNS, TABLE1_COLUMNS,
                              compare_printed_table2, paper_table1, paper_table2, read_table1,
                              table2, write_table)
+from experiments.report import require_files
 
 ARCS = ("516", "245", "912")
 #: Traversals from full battery that make up the one-time ("static") characterisation.
@@ -374,9 +375,7 @@ FILES = {
 def summary(out_dir: Path) -> dict:
     """The README section of Experiment II, read from the files :func:`run` wrote."""
     out_dir = Path(out_dir)
-    for name in FILES:
-        if not (out_dir / name).is_file():
-            raise FileNotFoundError(f"{out_dir / name} (run `agvfleet experiment costs` first)")
+    require_files(out_dir, FILES, "costs")
     protocol = json.loads((out_dir / "table1_protocol.json").read_text())
     vs = pd.read_csv(out_dir / "table1_vs_paper.csv", dtype={"arc": str})
     cost = vs[vs["column"].isin(COST_COLUMNS)]

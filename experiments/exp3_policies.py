@@ -28,6 +28,7 @@ import pandas as pd
 
 from agvfleet.scenario import Scenario, parse_scenario
 from agvfleet.sweep import RunSpec, ci95, make_run, run_many
+from experiments.report import require_files
 
 TITLE = "Experiment III - dispatching on estimated vs Euclidean costs"
 
@@ -300,9 +301,7 @@ def _figure(out_dir: Path, table: pd.DataFrame) -> None:
 def summary(out_dir: Path) -> dict:
     """The README section of Experiment III, read from the files :func:`run` wrote."""
     out_dir = Path(out_dir)
-    for name in FILES:
-        if not (out_dir / name).is_file():
-            raise FileNotFoundError(f"{out_dir / name} (run `agvfleet experiment policies` first)")
+    require_files(out_dir, FILES, "policies")
     paired = pd.read_csv(out_dir / "exp3_paired.csv", keep_default_na=False)
     table = pd.read_csv(out_dir / "exp3_policies.csv", keep_default_na=False)
     reps = int(table.replications.min())

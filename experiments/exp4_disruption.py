@@ -35,6 +35,7 @@ import pandas as pd
 from agvfleet.model import FleetModel
 from agvfleet.scenario import parse_scenario
 from agvfleet.sweep import ci95
+from experiments.report import require_files
 
 TITLE = "Experiment IV - disruption: slow zone, closure and breakdown mid-shift"
 
@@ -433,9 +434,7 @@ def _figure(out_dir: Path, bins: pd.DataFrame, floors: list[str]) -> None:
 def summary(out_dir: Path) -> dict:
     """The README section of Experiment IV, read from the files :func:`run` wrote."""
     out_dir = Path(out_dir)
-    for name in FILES:
-        if not (out_dir / name).is_file():
-            raise FileNotFoundError(f"{out_dir / name} (run `agvfleet experiment disruption` first)")
+    require_files(out_dir, FILES, "disruption")
     paired = pd.read_csv(out_dir / "exp4_paired.csv", keep_default_na=False)
     recovery = pd.read_csv(out_dir / "exp4_recovery.csv", keep_default_na=False)
     recovery["recovered"] = recovery.recovered.astype(str) == "True"

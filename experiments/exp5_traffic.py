@@ -31,6 +31,7 @@ import pandas as pd
 
 from agvfleet.scenario import load_builtin
 from agvfleet.sweep import ci95, make_run, run_many
+from experiments.report import require_files
 
 TITLE = "Experiment V - traffic at scale: PIBT against the reservation rule"
 RULES = ("pibt", "reserve")
@@ -236,9 +237,7 @@ def _figure(out_dir: Path, table: pd.DataFrame) -> None:
 def summary(out_dir: Path) -> dict:
     """The README section of Experiment V, read from the files :func:`run` wrote."""
     out_dir = Path(out_dir)
-    for name in FILES:
-        if not (out_dir / name).is_file():
-            raise FileNotFoundError(f"{out_dir / name} (run `agvfleet experiment traffic` first)")
+    require_files(out_dir, FILES, "traffic")
     runs = pd.read_csv(out_dir / "exp5_traffic.csv")
     table = _table(runs)
     biggest = int(runs.agvs.max())

@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from agvfleet.sweep import make_run, run_many
+from experiments.report import require_files
 
 TITLE = "Experiment VI - range-aware dispatch: halts per 1,000 tasks with and without it"
 POLICIES = ("euclidean", "static", "estimated")
@@ -134,9 +135,7 @@ def _write_md(out_dir: Path, runs: pd.DataFrame, until_s: float) -> None:
 def summary(out_dir: Path) -> dict:
     """The README section of Experiment VI, read from the files :func:`run` wrote."""
     out_dir = Path(out_dir)
-    for name in FILES:
-        if not (out_dir / name).is_file():
-            raise FileNotFoundError(f"{out_dir / name} (run `agvfleet experiment energy` first)")
+    require_files(out_dir, FILES, "energy")
     runs = pd.read_csv(out_dir / "exp_energy.csv")
     table = summarise(runs)
     aware, blind = table[table.range_aware], table[~table.range_aware]

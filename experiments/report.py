@@ -40,7 +40,7 @@ import importlib
 import subprocess
 from pathlib import Path, PurePosixPath
 from types import ModuleType
-from typing import Any, Sequence
+from typing import Any, Iterable, Sequence
 
 REQUIRED_KEYS = ("title", "files", "headline_md", "figures")
 OPTIONAL_KEYS = ("command", "order")
@@ -89,6 +89,14 @@ def validate_section(section: Any, out_dir: Path, index: int = 0) -> dict:
     if "command" in section and not isinstance(section["command"], str):
         raise ValueError(f"{where}.command: must be a string, got {section['command']!r}")
     return section
+
+
+def require_files(out_dir: Path, files: Iterable[str], experiment: str) -> None:
+    """Raise ``FileNotFoundError`` (which :func:`collect_sections` can skip) unless every file
+    of ``files`` is in ``out_dir``: a summary reads only what ``agvfleet experiment NAME`` wrote."""
+    for name in files:
+        if not (Path(out_dir) / name).is_file():
+            raise FileNotFoundError(f"{Path(out_dir) / name} (run `agvfleet experiment {experiment}` first)")
 
 
 def collect_sections(out_dir: Path, modules: Sequence[ModuleType | str], *, skip_missing: bool = False) -> list[dict]:
