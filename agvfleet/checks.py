@@ -1,0 +1,48 @@
+"""Value checks shared by the validators and the decisions.
+
+What counts as a number in a scenario, floor or sweep file: ``True`` and ``False`` never do. YAML and JSON give ``bool`` for ``yes``/``true``, and Python's ``bool`` is an ``int``; every
+validator asks these two questions instead of spelling out ``isinstance(x, bool)`` each time.
+
+>>> is_number(2.5), is_number(3), is_number(True), is_number("2")
+(True, True, False, False)
+>>> is_whole(3), is_whole(3.0), is_whole(False)
+(True, False, False)
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = ["is_number", "is_finite_number", "is_whole", "within_rounding"]
+
+_REAL = (int, float, np.integer, np.floating)
+
+
+def is_number(value: Any) -> bool:
+    """``value`` is an int or float (Python or numpy), and not a bool."""
+    return isinstance(value, _REAL) and not isinstance(value, (bool, np.bool_))
+
+
+def is_finite_number(value: Any) -> bool:
+    """``value`` is a number (see :func:`is_number`) and neither infinite nor NaN."""
+    return is_number(value) and math.isfinite(value)
+
+
+def is_whole(value: Any) -> bool:
+    """``value`` is an int (Python or numpy), and not a bool."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def within_rounding(value: float, bound: float) -> bool:
+    """``value <= bound`` up to floating-point rounding (relative 1e-9 plus absolute 1e-9).
+
+    The planner's bounds and the exact costs are sums of the same terms taken in different
+    orders; this is the one tolerance the decisions use when they compare them.
+
+    >>> within_rounding(1.0 + 1e-12, 1.0), within_rounding(1.001, 1.0)
+    (True, False)
+    """
+    return value <= bound * (1.0 + 1e-9) + 1e-9
