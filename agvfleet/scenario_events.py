@@ -1,7 +1,7 @@
 """The scenario's ``events:`` list and ``faults:`` mapping: schema and checks against the floor.
 
 Kinds and their fields are in :mod:`agvfleet.events`. Every problem is a
-:class:`agvfleet.scenario.ScenarioError` naming the entry and its field, e.g.
+:class:`agvfleet.scenario_config.ScenarioError` naming the entry and its field, e.g.
 ``events[2].until: must be > at (900.0), got 600``.
 
 >>> from agvfleet.scenario import parse_scenario
@@ -12,7 +12,7 @@ Kinds and their fields are in :mod:`agvfleet.events`. Every problem is a
 >>> parse_scenario({**base, "events": [{"kind": "close", "at": 10, "until": 5, "arcs": [["P24", "J1"]]}]}, "x.yaml")
 Traceback (most recent call last):
 ...
-agvfleet.scenario.ScenarioError: x.yaml: events[0].until: must be > at (10.0), got 5.0
+agvfleet.scenario_config.ScenarioError: x.yaml: events[0].until: must be > at (10.0), got 5.0
 """
 
 from __future__ import annotations
@@ -24,7 +24,8 @@ from pydantic import Field
 
 from agvfleet.events import EVENT_KINDS, EventSpec, FaultSpec
 from agvfleet.floor import ShopFloor, show_value
-from agvfleet.scenario import MAX_TIME_S, Id, ScenarioError, _Model, _plain, _validate
+from agvfleet.scenario_config import MAX_TIME_S, ScenarioError, plain
+from agvfleet.scenario_schema import Id, StrictModel, validate
 
 __all__ = ["parse_events", "parse_faults"]
 
@@ -33,7 +34,7 @@ Arc = Annotated[list[Id], Field(min_length=2, max_length=2)]
 Pair = Annotated[list[float], Field(min_length=2, max_length=2)]
 
 
-class _SlowModel(_Model):
+class _SlowModel(StrictModel):
     kind: Literal["slow"]
     at: float = Field(ge=0.0, le=MAX_TIME_S)
     until: float = Field(gt=0.0, le=MAX_TIME_S)
@@ -43,7 +44,7 @@ class _SlowModel(_Model):
     factor: float | None = Field(None, gt=1.0, le=1000.0)
 
 
-class _SurfaceModel(_Model):
+class _SurfaceModel(StrictModel):
     kind: Literal["surface"]
     at: float = Field(ge=0.0, le=MAX_TIME_S)
     arcs: list[Arc] | None = None
@@ -51,33 +52,33 @@ class _SurfaceModel(_Model):
     surface: float = Field(gt=0.0, le=100.0)
 
 
-class _CloseModel(_Model):
+class _CloseModel(StrictModel):
     kind: Literal["close"]
     at: float = Field(ge=0.0, le=MAX_TIME_S)
     until: float = Field(gt=0.0, le=MAX_TIME_S)
     arcs: list[Arc] = Field(min_length=1)
 
 
-class _BreakdownModel(_Model):
+class _BreakdownModel(StrictModel):
     kind: Literal["breakdown"]
     at: float = Field(ge=0.0, le=MAX_TIME_S)
     agv: Id
     repair_s: float = Field(gt=0.0, le=MAX_TIME_S)
 
 
-class _ChargerOutModel(_Model):
+class _ChargerOutModel(StrictModel):
     kind: Literal["charger_out"]
     at: float = Field(ge=0.0, le=MAX_TIME_S)
     until: float = Field(gt=0.0, le=MAX_TIME_S)
     charger: Id
 
 
-class _FaultsModel(_Model):
+class _FaultsModel(StrictModel):
     mtbf_h: float = Field(gt=0.0, le=1e6)
     mttr_s: float = Field(gt=0.0, le=MAX_TIME_S)
 
 
-class _BoxModel(_Model):
+class _BoxModel(StrictModel):
     x: Pair
     y: Pair
 
@@ -103,8 +104,8 @@ def parse_events(raw: Any, floor: ShopFloor, vehicle_ids: list[str], traffic: st
         if kind not in _MODELS:
             raise ScenarioError(source, f"{where}.kind",
                                 f"must be one of {', '.join(EVENT_KINDS)}, got {show_value(kind)}")
-        m = _validate(_MODELS[kind], entry, source, where)
-        out.append(_check(m, floor, vehicle_ids, traffic, source, where, _plain(entry)))
+        m = validate(_MODELS[kind], entry, source, where)
+        out.append(_check(m, floor, vehicle_ids, traffic, source, where, plain(entry)))
     return tuple(out)
 
 
@@ -114,7 +115,7 @@ def parse_faults(raw: Any, traffic: str, source: str) -> FaultSpec | None:
         return None
     if not isinstance(raw, dict):
         raise ScenarioError(source, "faults", f"must be a mapping {{mtbf_h, mttr_s}}, got {show_value(raw)}")
-    m = _validate(_FaultsModel, raw, source, "faults")
+    m = validate(_FaultsModel, raw, source, "faults")
     _need_pibt(traffic, source, "faults", "random breakdowns")
     return FaultSpec(float(m.mtbf_h), float(m.mttr_s))
 
@@ -177,7 +178,7 @@ def _region(region: str | dict, floor: ShopFloor, source: str, where: str) -> tu
             raise ScenarioError(source, f"{where}.region", f"no arc has region {region!r} (regions: "
                                                            f"{', '.join(names) or 'none'})")
         return arcs
-    box = _validate(_BoxModel, region, source, f"{where}.region")
+    box = validate(_BoxModel, region, source, f"{where}.region")
     (x0, x1), (y0, y1) = box.x, box.y
     if x0 > x1 or y0 > y1:
         raise ScenarioError(source, f"{where}.region", "a box needs x: [min, max] and y: [min, max] with min <= max")

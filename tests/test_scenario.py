@@ -2,19 +2,20 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
-import sys
 from pathlib import Path
 
 import networkx as nx
 import numpy as np
 import pytest
 
-from agvfleet import scenario as sc
+from agvfleet.physics import DEFAULT_PAYLOAD
 from agvfleet.scenario import (
     POLICIES, CoordinatorConfig, Scenario, ScenarioError, TaskSpec, VehicleSpec,
     builtin_names, builtin_yaml, load_builtin, load_scenario, parse_scenario,
 )
+from agvfleet.scenario_parse import _reachable
 
 BAD_DIR = Path(__file__).parent / "bad_scenarios"
 BAD_FILES = sorted(BAD_DIR.glob("*.yaml"))
@@ -152,7 +153,7 @@ def test_round_trip_keeps_a_tasks_load():
                           {"id": "T3", "pickup": "P5", "dropoff": "P16"}])
     s = parse_scenario(data, "mem")
     back = parse_scenario(s.to_dict(), "mem")
-    assert [t.load for t in back.task_list] == [0.0, 1.0, sc.DEFAULT_PAYLOAD]
+    assert [t.load for t in back.task_list] == [0.0, 1.0, DEFAULT_PAYLOAD]
     assert back.to_dict() == s.to_dict()
 
 
@@ -332,7 +333,7 @@ def test_unreachable_dropoff_check():
     # Floor validation already makes ports mutually reachable; the task check stays as
     # a second line of defence and must itself be right.
     g = nx.DiGraph([("A", "B"), ("B", "C")])
-    assert sc._reachable(g, "A", "C") and not sc._reachable(g, "C", "A")
+    assert _reachable(g, "A", "C") and not _reachable(g, "C", "A")
 
 
 def test_agv_that_cannot_reach_a_port_is_rejected():
@@ -377,13 +378,30 @@ def test_exponent_numbers_are_numbers(tmp_path):
     assert load_scenario(path).until_s == 1000.0
 
 
-def test_estimator_names_fall_back_when_the_package_is_missing(monkeypatch):
-    monkeypatch.setitem(sys.modules, "agvfleet.estimators", None)  # makes the import fail
-    assert sc._estimator_names() == list(sc.FALLBACK_ESTIMATORS)
-    parse_scenario(minimal(coordinator={"estimator": "kf-trend"}), "mem")
+def test_estimator_names_are_the_registry():
+    from agvfleet.estimators import names
+
+    for name in names():
+        assert parse_scenario(minimal(coordinator={"estimator": name}), "mem").coordinator.estimator == name
     with pytest.raises(ScenarioError) as info:
         parse_scenario(minimal(coordinator={"estimator": "kalman"}), "mem")
-    assert info.value.field == "coordinator.estimator" and "rls-vff" in info.value.message
+    assert info.value.field == "coordinator.estimator"
+    assert info.value.message == f"unknown estimator 'kalman' (expected one of {', '.join(names())})"
+
+
+def test_a_file_without_coordinator_gets_coordinator_config_defaults():
+    # the schema's defaults are read from CoordinatorConfig: the two cannot drift apart
+    assert parse_scenario(minimal(), "mem").coordinator == CoordinatorConfig()
+    written = parse_scenario(minimal(coordinator=dataclasses.asdict(CoordinatorConfig())), "mem")
+    assert written.coordinator == CoordinatorConfig()
+
+
+def test_fleet_and_task_defaults_are_the_records_defaults():
+    s = parse_scenario(minimal(tasks=[{"id": "T1", "pickup": "P5", "dropoff": "P16"}]), "mem")
+    assert s.vehicles(rng()) == [VehicleSpec(id="A1", at="J1")]
+    assert s.tasks(rng()) == [TaskSpec(id="T1", pickup="P5", dropoff="P16")]
+    generated = parse_scenario(minimal(fleet={"count": 2}), "mem").vehicles(rng())
+    assert [(v.soc, v.tyre_wear) for v in generated] == [(VehicleSpec("x", "y").soc, VehicleSpec("x", "y").tyre_wear)] * 2
 
 
 def test_policies_constant():

@@ -35,7 +35,7 @@ Example
 >>> parse_sweep({"base": "paper-fig", "grid": {"coordinator.polcy": ["static"]}}, "demo.yaml")
 Traceback (most recent call last):
 ...
-agvfleet.scenario.ScenarioError: demo.yaml: grid.coordinator.polcy: no such field in a scenario: unknown field 'polcy' (did you mean 'policy'? ...)
+agvfleet.scenario_config.ScenarioError: demo.yaml: grid.coordinator.polcy: no such field in a scenario: unknown field 'polcy' (did you mean 'policy'? ...)
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ from agvfleet import __version__, yamlio
 from agvfleet.floor import show_value
 from agvfleet.scenario import (Scenario, ScenarioError, builtin_names, load_builtin, load_scenario,
                                parse_scenario)
-from agvfleet.scenario import _from_pydantic, _Model  # the scenario file's rules
+from agvfleet.scenario_schema import StrictModel, error_from_pydantic  # the scenario file's rules
 
 __all__ = ["RunSpec", "Sweep", "load_sweep", "parse_sweep", "make_sweep", "make_run", "replication_seeds",
            "run_id", "apply_override"]
@@ -70,7 +70,7 @@ RESERVED_KEYS = ("seed",)
 _SEGMENT = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
 
 
-class _SweepModel(_Model):
+class _SweepModel(StrictModel):
     base: str = Field(min_length=1)
     grid: dict[Any, Any] = {}  # keys and values are checked by _grid (a key must be a dotted path)
     replications: int = Field(1, ge=1, le=MAX_RUNS)
@@ -347,7 +347,7 @@ def parse_sweep(data: object, source: str, folder: str | os.PathLike = ".") -> S
     try:
         top = _SweepModel.model_validate(data)
     except ValidationError as err:
-        raise _from_pydantic(err, source, _SweepModel) from None
+        raise error_from_pydantic(err, source, _SweepModel) from None
     base = _base(top.base, Path(folder), source)
     return make_sweep(base, top.grid, top.replications, top.seed, source)
 
