@@ -1,4 +1,4 @@
-"""The ``agvfleet`` command (DESIGN.md §4).
+"""The ``agvfleet`` command (docs/contracts.md §1).
 
     agvfleet run SCENARIO.yaml [--out DIR] [--seed N] [--until SECONDS]
                                [--policy euclidean|static|estimated] [--estimator NAME]
@@ -53,7 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     run = sub.add_parser("run", help="run a scenario file and write summary.json and the csv files")
-    run.add_argument("scenario", help="scenario YAML file (DESIGN.md §5)")
+    run.add_argument("scenario", help="scenario YAML file (docs/contracts.md §2)")
     run.add_argument("--out", help="output folder (default results/runs/<scenario name>)")
     run.add_argument("--seed", type=_nonneg_int, help="random seed (overrides the file)")
     run.add_argument("--until", type=_positive_float, help="simulated seconds to run (overrides the file)")

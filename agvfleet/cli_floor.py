@@ -1,4 +1,4 @@
-"""``agvfleet floor import | info | draw``: bring your own floor (DESIGN.md §8).
+"""``agvfleet floor import | info | draw``: bring your own floor (docs/contracts.md §3).
 
     agvfleet floor import FILE [--format rmf|opentcs|movingai] [options] --out floor.yaml
     agvfleet floor info FILE [--format ...] [options] [--json]

@@ -41,6 +41,7 @@ from __future__ import annotations
 import json
 import math
 import re
+from operator import itemgetter
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -50,15 +51,15 @@ import yaml
 
 from agvfleet import yamlio
 from agvfleet.bulk import arcs_of, gc_paused
+from agvfleet.checks import is_finite_number, is_whole
+from agvfleet.safefile import MAX_FLOOR_BYTES, read_regular
 
 NODE_KINDS = ("port", "junction", "charger")
 
 #: Floor friction factor of the paper-map regions (calibrated in physics.py).
 PAPER_MAP_SURFACES = {"rough": 1.073, "worn": 1.175, "smooth": 0.951, "plain": 1.0}
 
-
-#: The largest floor built (nodes): a grid layout, or a scenario's ``floor.nodes``, beyond
-#: it is refused from the text, before anything is built.
+#: The largest floor built (nodes): a bigger grid layout or ``floor.nodes`` is refused from the text.
 MAX_NODES = 1_000_000
 
 
@@ -105,11 +106,6 @@ class ShopFloor:
         """(x, y) of a node in cm."""
         d = self.graph.nodes[node]
         return (d["x"], d["y"])
-
-    def euclidean_cm(self, a: str, b: str) -> float:
-        """Straight-line distance between two nodes in cm."""
-        (xa, ya), (xb, yb) = self.position(a), self.position(b)
-        return math.hypot(xb - xa, yb - ya)
 
     def arc_length_cm(self, u: str, v: str) -> float:
         return self.graph.edges[u, v]["length"]
@@ -207,7 +203,7 @@ class ShopFloor:
     @classmethod
     @gc_paused
     def from_spec(cls, spec: dict[str, Any], name: str | None = None) -> "ShopFloor":
-        """Build a floor from the ``floor:`` mapping of a scenario file (DESIGN.md §5).
+        """Build a floor from the ``floor:`` mapping of a scenario file (docs/contracts.md §2.2).
 
         ``layout`` (optional) starts from a built-in; ``nodes`` add to it and ``arcs``
         add to it or override its arcs.
@@ -245,7 +241,7 @@ class ShopFloor:
             for axis in ("x", "y"):
                 if axis not in node:
                     raise FloorError(f"{field}.{axis}", "missing")
-                if isinstance(node[axis], bool) or not _finite(node[axis]):
+                if not _finite(node[axis]):
                     raise FloorError(f"{field}.{axis}", f"must be a finite number, got {show_value(node[axis])}")
             kind = node.get("kind", "junction")
             if kind not in NODE_KINDS:
@@ -314,12 +310,9 @@ class ShopFloor:
         path = Path(path)
         suffix = path.suffix.lower()
         if suffix == ".graphml":
-            g = self.graph.copy()
-            for _, _, d in g.edges(data=True):
-                for key in ("region", "name"):
-                    if d.get(key) is None:
-                        d.pop(key, None)
-            nx.write_graphml(g, path)
+            from agvfleet.graphml import write_graphml
+
+            write_graphml(self.graph, path)
         elif suffix == ".json":
             path.write_text(json.dumps(self.to_spec(), indent=1) + "\n")
         elif suffix in (".yaml", ".yml"):
@@ -338,8 +331,6 @@ class ShopFloor:
         """
         path = Path(path)
         suffix = path.suffix.lower()
-        from agvfleet.safefile import MAX_FLOOR_BYTES, read_regular
-
         try:  # a regular file only: a FIFO or a device is refused at once
             raw = read_regular(path, MAX_FLOOR_BYTES)
         except FileNotFoundError:
@@ -391,8 +382,6 @@ def _arc_out(g: nx.DiGraph, u: Any, v: Any, d: dict, two_way: bool) -> dict[str,
 def _values_ok(g: nx.DiGraph) -> bool:
     """True when every kind is known and every coordinate, length and surface is a plain
     finite float (> 0 for lengths and surfaces): the common case, checked in bulk."""
-    from operator import itemgetter
-
     attrs = [d for _, d in g.nodes.data()]
     arcs = [d for _, nbrs in g.adjacency() for d in nbrs.values()]
     try:
@@ -447,14 +436,14 @@ def _reach_and_back(g: nx.DiGraph, node: Any) -> tuple[set, set]:
 
 def _finite(value: Any) -> bool:
     try:
-        return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+        return is_finite_number(value)
     except OverflowError:  # an int beyond float range
         return False
 
 
 def _is_id(value: Any) -> bool:
     """Node ids are text; YAML reads ``7`` as an int, so ints pass too (not bools, floats, lists)."""
-    return isinstance(value, str) or (isinstance(value, int) and not isinstance(value, bool))
+    return isinstance(value, str) or is_whole(value)
 
 
 def show_value(value: Any) -> str:
@@ -483,10 +472,10 @@ def _add_arc_spec(g: nx.DiGraph, arc: Any, field: str) -> None:
         length = math.hypot(xb - xa, yb - ya)
         if length <= 0:
             raise FloorError(f"{field}.length", f"nodes {u} and {v} coincide, give a length")
-    elif isinstance(length, bool) or not _finite(length) or length <= 0:
+    elif not _finite(length) or length <= 0:
         raise FloorError(f"{field}.length", f"must be a positive number of cm, got {show_value(length)}")
     surface = arc.get("surface", 1.0)
-    if isinstance(surface, bool) or not _finite(surface) or surface <= 0:
+    if not _finite(surface) or surface <= 0:
         raise FloorError(f"{field}.surface", f"must be a positive friction factor, got {show_value(surface)}")
     oneway = arc.get("oneway", False)
     if not isinstance(oneway, bool):

@@ -27,7 +27,7 @@ import networkx as nx
 
 from agvfleet.floor import NODE_KINDS, FloorError, _add_arc_spec, show_value
 
-__all__ = ["graph_from_graphml"]
+__all__ = ["graph_from_graphml", "write_graphml"]
 
 
 def graph_from_graphml(raw: bytes) -> nx.DiGraph:
@@ -61,6 +61,16 @@ def graph_from_graphml(raw: bytes) -> nx.DiGraph:
                 arc[key] = str(d[key])
         _add_arc_spec(out, arc, f"arcs[{u}->{v}]")
     return out
+
+
+def write_graphml(graph: nx.DiGraph, path) -> None:
+    """Write a floor graph as GraphML (an arc's ``region`` and ``name`` only where it has one)."""
+    g = graph.copy()
+    for _, _, d in g.edges(data=True):
+        for key in ("region", "name"):
+            if d.get(key) is None:
+                d.pop(key, None)
+    nx.write_graphml(g, path)
 
 
 def _graphml_number(d: dict, key: str, field: str) -> float:

@@ -1,4 +1,4 @@
-"""What a run writes: event records -> pandas frames -> the output files (DESIGN.md §4).
+"""What a run writes: event records -> pandas frames -> the output files (docs/contracts.md §4).
 
 Records are appended as plain tuples during the run (cheap in the per-event path)
 and turned into DataFrames once at the end. Floats are written with a fixed format

@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from agvfleet.checks import is_whole
 from agvfleet.drawing import FloorImage, floor_image, soc_colours
 from agvfleet.records import RunResult
 
@@ -362,7 +363,7 @@ def replay(run_dir: str | Path, out: str | Path | None = None, *, speed: float |
     kind = path.suffix.lower()
     if kind not in (".gif", ".html", ".png"):
         raise ReplayError(f"--out: {path}: write .gif, .html or .png")
-    if not isinstance(fps, int) or isinstance(fps, bool) or not 1 <= fps <= 60:
+    if not is_whole(fps) or not 1 <= fps <= 60:
         raise ReplayError(f"--fps: must be a whole number from 1 to 60, got {fps!r}")
     end_s = float(run.summary.get("sim_time_s") or 0.0)
     if end_s <= 0:

@@ -47,7 +47,7 @@ FORMATS = ("csv", "parquet")
 #: Rows held in memory per table before they are written (a Parquet row group); the
 #: environment variable ``AGVFLEET_CHUNK_ROWS`` overrides it.
 CHUNK_ROWS = 20_000
-#: Table name -> its columns (DESIGN.md §4 and README).
+#: Table name -> its columns (docs/contracts.md §4 and README).
 TABLES: dict[str, list[str]] = {"tasks": TASK_COLUMNS, "assignments": ASSIGNMENT_COLUMNS,
                                 "traversals": TRAVERSAL_COLUMNS, "events": EVENT_COLUMNS}
 _BOOL_COLUMNS = {"completed"}

@@ -52,10 +52,10 @@ True
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields, replace
-
 from typing import TYPE_CHECKING
+
+from agvfleet.checks import is_finite_number
 
 if TYPE_CHECKING:  # pragma: no cover - the L1 reads datasheets, never the physics (imported lazily)
     from agvfleet.physics import Battery, Physics, PhysicsParams
@@ -100,7 +100,7 @@ class VehicleType:
             if f.name == "name":
                 continue
             value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            if not is_finite_number(value):
                 raise ValueError(f"{f.name}: must be a finite number, got {value!r}")
             if value <= 0 and f.name != "payload_kg":
                 raise ValueError(f"{f.name}: must be > 0, got {value!r}")

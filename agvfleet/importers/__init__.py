@@ -34,7 +34,6 @@ agvfleet.importers._build.FloorFileError: .../tiny.map: level: not an option of 
 
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
 from typing import Any
@@ -42,6 +41,7 @@ from typing import Any
 from agvfleet import yamlio
 from agvfleet.safefile import MAX_FLOOR_BYTES
 from agvfleet.bulk import gc_paused
+from agvfleet.checks import is_finite_number, is_whole
 from agvfleet.floor import FloorError, ShopFloor, show_value
 from agvfleet.importers._build import FloorFileError
 
@@ -169,7 +169,7 @@ def _option_value(key: str, kind: str, value: Any, source: str) -> Any:
     def bad(expected: str) -> FloorFileError:
         return FloorFileError(source, key, f"must be {expected}, got {show_value(value)}", option=True)
 
-    is_int = isinstance(value, int) and not isinstance(value, bool)
+    is_int = is_whole(value)
     if kind == "name":
         if isinstance(value, str) and value or is_int:
             return str(value)
@@ -183,15 +183,14 @@ def _option_value(key: str, kind: str, value: Any, source: str) -> Any:
             return value
         raise bad("true or false")
     if kind == "cm":
-        if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and 0 < value <= 1e6:
+        if is_finite_number(value) and 0 < value <= 1e6:
             return float(value)
         raise bad("a number of cm > 0 (at most 1e6)")
     if kind == "names_or_count" and is_int:
         if 0 <= value <= 1_000_000:
             return value
         raise bad("a count >= 0 or a list of node ids")
-    if isinstance(value, (list, tuple)) and all(isinstance(v, str) and v or isinstance(v, int) and not isinstance(v, bool)
-                                                for v in value):
+    if isinstance(value, (list, tuple)) and all(isinstance(v, str) and v or is_whole(v) for v in value):
         return [str(v) for v in value]
     raise bad("a list of node ids" + (" or a count" if kind == "names_or_count" else ""))
 

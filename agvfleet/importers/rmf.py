@@ -41,6 +41,7 @@ import math
 from pathlib import Path
 from typing import Any, Sequence
 
+from agvfleet.checks import is_finite_number, is_number, is_whole
 from agvfleet.floor import ShopFloor, show_value
 from agvfleet.importers._build import FloorFileError, RawFloor, finish, stable_ids
 
@@ -140,7 +141,7 @@ def _list(level: Any, key: str, source: str, name: str) -> list:
 
 
 def _is_index(x: Any) -> bool:
-    return isinstance(x, int) and not isinstance(x, bool)
+    return is_whole(x)
 
 
 def _choose(lanes: dict[str, list], level: str | None, graph: int | None, source: str) -> tuple[str, int]:
@@ -170,7 +171,7 @@ def _vertices(level: dict, source: str, name: str, nav: bool) -> list[tuple[floa
         if not isinstance(v, list) or len(v) < (3 if nav else 4):
             raise FloorFileError(source, where, f"a vertex is {shape}, got {show_value(v)}")
         x, y = v[0], v[1]
-        if not all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in (x, y)):
+        if not all(is_finite_number(c) for c in (x, y)):
             raise FloorFileError(source, where, f"x and y must be finite numbers, got {show_value(v[:2])}")
         raw_params = v[2] if nav else (v[4] if len(v) > 4 else {})
         params = {str(key): _param(raw_params, key) for key in raw_params} if isinstance(raw_params, dict) else {}
@@ -223,8 +224,7 @@ def _fiducials(level: Any, source: str, name: str) -> list[tuple[float, float, A
     """(x, -y, name) of a level's fiducials (pixels, y flipped as the vertices)."""
     out = []
     for k, f in enumerate(_list(level, "fiducials", source, name)):
-        ok = isinstance(f, list) and len(f) >= 3 and all(
-            isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in f[:2])
+        ok = isinstance(f, list) and len(f) >= 3 and all(is_finite_number(c) for c in f[:2])
         if not ok:
             raise FloorFileError(source, f"levels.{name}.fiducials[{k}]", f"a fiducial is [x, y, name], got {show_value(f)}")
         out.append((float(f[0]), -float(f[1]), f[2]))
@@ -279,7 +279,7 @@ def _scale(level: dict, vertices: list, source: str, name: str) -> float:
         (xa, ya), (xb, yb) = vertices[m[0]][:2], vertices[m[1]][:2]
         dx, dy = xa - xb, ya - yb
         pixels = math.sqrt(dx * dx + dy * dy)
-        if isinstance(distance, bool) or not isinstance(distance, (int, float)) or not distance > 0 or not pixels > 0:
+        if not is_number(distance) or not distance > 0 or not pixels > 0:
             raise FloorFileError(source, where, f"needs a distance > 0 between two distinct vertices, got {show_value(m)}")
         ratios.append(distance / pixels)
     if not ratios:

@@ -36,6 +36,7 @@ import time
 from typing import Any, Callable, Iterator, Sequence
 
 from agvfleet import __version__
+from agvfleet.checks import is_whole
 from agvfleet.sweep.spec import RunSpec
 
 __all__ = ["run_task", "summary_scalars", "execute", "failed_outcome", "default_workers", "SweepError"]
@@ -122,7 +123,7 @@ def execute(runs: Sequence[RunSpec], scheduler: Any = None, workers: int | None 
     ``workers``: the embedded cluster's size (default one per core); 0 means serial.
     """
     on_result = on_result or (lambda spec, outcome: None)
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 0):
+    if workers is not None and (not is_whole(workers) or workers < 0):
         raise SweepError(f"workers must be a whole number >= 0, got {workers!r}")
     if scheduler == "serial" or (workers == 0 and scheduler is None):
         return _serial(runs, on_result)

@@ -54,6 +54,7 @@ import yaml
 from pydantic import Field, ValidationError
 
 from agvfleet import __version__, yamlio
+from agvfleet.checks import is_whole
 from agvfleet.floor import show_value
 from agvfleet.scenario import (Scenario, ScenarioError, builtin_names, load_builtin, load_scenario,
                                parse_scenario)
@@ -300,10 +301,10 @@ def make_sweep(base: Scenario, grid: dict[str, list[Any]] | None = None, replica
     (6, ['fleet[0].soc'])
     """
     grid = _grid(dict(grid or {}), source)
-    if isinstance(replications, bool) or not isinstance(replications, int) or not 1 <= replications <= MAX_RUNS:
+    if not is_whole(replications) or not 1 <= replications <= MAX_RUNS:
         raise ScenarioError(source, "replications", f"must be a whole number from 1 to {MAX_RUNS}, got "
                             f"{show_value(replications)}")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+    if not is_whole(seed) or seed < 0:
         raise ScenarioError(source, "seed", f"must be a whole number >= 0, got {show_value(seed)}")
     cells = int(np.prod([len(v) for v in grid.values()]))
     if cells * replications > MAX_RUNS:

@@ -36,6 +36,7 @@ from typing import Any, Sequence
 import numpy as np
 import pandas as pd
 
+from agvfleet.checks import is_number
 from agvfleet.sweep.spec import RunSpec
 
 __all__ = ["METRICS", "RunStore", "ci95", "rows", "runs_frame", "aggregate", "write_tables"]
@@ -135,7 +136,7 @@ def _column(values: list[Any]) -> Any:
         return pd.array(values, dtype=object)
     if all(isinstance(v, bool) for v in present):
         return pd.array(values, dtype="boolean")
-    numbers = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in present)
+    numbers = all(is_number(v) for v in present)
     if numbers and all(isinstance(v, int) for v in present):
         return pd.array(values, dtype="Int64")
     if numbers:
