@@ -21,12 +21,11 @@ import os
 import re
 from typing import Any
 
-import networkx as nx
-
 from agvfleet.checks import is_whole
 from agvfleet.estimators import create as create_estimator
 from agvfleet.estimators import names as estimator_names
 from agvfleet.floor import MAX_NODES, FloorError, ShopFloor, show_value
+from agvfleet.importers import FloorFileError, load_floor_spec
 from agvfleet.scenario_config import (MAX_GENERATED_TASKS, CoordinatorConfig, FleetGenerator, ScenarioError,
                                       TaskGenerator, TaskSpec, VehicleSpec, natural_key, plain)
 from agvfleet.scenario_schema import (_TASK_LIST, _VEHICLE_LIST, _CoordinatorModel, _FleetGeneratorModel,
@@ -89,8 +88,6 @@ def _check_sizes(floor: dict[str, Any], fleet: Any, source: str) -> None:
 def _floor_file(spec: dict[str, Any], source: str, base_dir: str | os.PathLike | None) -> tuple[ShopFloor, dict]:
     """``floor: {file, format, <options>}``: the imported floor, and the spec with the file's
     absolute path (so that ``to_yaml`` reads back wherever it is written)."""
-    from agvfleet.importers import FloorFileError, load_floor_spec
-
     others = sorted(set(spec) & {"layout", "nodes", "arcs"})
     if others:
         raise ScenarioError(source, f"floor.{others[0]}", "a floor from a file cannot also have layout, nodes or arcs")
@@ -114,8 +111,6 @@ def parse_vehicle_types(raw: dict, source: str) -> dict[str, VehicleType]:
         except ValueError as err:
             field_name, _, message = str(err).partition(": ")
             raise ScenarioError(source, f"vehicles.{name}.{field_name}", message) from None
-        except TypeError as err:  # pragma: no cover - the schema forbids unknown keys
-            raise ScenarioError(source, f"vehicles.{name}", str(err)) from None
     return out
 
 
@@ -153,7 +148,7 @@ def parse_fleet(raw: Any, floor: ShopFloor, source: str,
                 raise ScenarioError(source, f"fleet[{i}].at",
                                     f"node {v.at!r} already holds {seen_nodes[v.at]} (a node holds one AGV)")
             seen_nodes[v.at] = v.id
-            _check_start(can_start, floor, v.at, f"fleet[{i}].at", source)
+            _check_start(can_start, v.at, f"fleet[{i}].at", source)
             kind = _check_type(v.type, types_known, f"fleet[{i}].type", source)
             out.append(VehicleSpec(id=v.id, at=v.at, soc=float(v.soc), tyre_wear=float(v.tyre_wear), type=kind))
         return tuple(out)
@@ -168,7 +163,7 @@ def parse_fleet(raw: Any, floor: ShopFloor, source: str,
                 if node in seen:
                     raise ScenarioError(source, f"fleet.at[{i}]", f"node {node!r} listed twice (a node holds one AGV)")
                 seen.add(node)
-                _check_start(can_start, floor, node, f"fleet.at[{i}]", source)
+                _check_start(can_start, node, f"fleet.at[{i}]", source)
             if len(gen.at) < gen.count:
                 raise ScenarioError(source, "fleet.at", f"{len(gen.at)} start nodes for {gen.count} AGVs (a node holds one AGV)")
         else:
@@ -197,7 +192,7 @@ def parking_and_ports(floor: ShopFloor) -> tuple[list[str], list[str]]:
     return parking, [p for p in floor.ports if p in can_start]
 
 
-def _check_start(can_start: set[str], floor: ShopFloor, node: str, field_name: str, source: str) -> None:
+def _check_start(can_start: set[str], node: str, field_name: str, source: str) -> None:
     if node not in can_start:
         raise ScenarioError(source, field_name, f"an AGV at {node!r} could never reach a port")
 
@@ -259,22 +254,10 @@ def _check_tasks(tasks: list[TaskSpec], generator: TaskGenerator | None, prefix:
             kind = g.nodes[node]["kind"]
             if kind != "port":
                 raise ScenarioError(source, f"{here}.{end}", f"{node!r} is a {kind}, a {end} must be a port")
-        if t.pickup == t.dropoff:
+        if t.pickup == t.dropoff:  # (a dropoff is reachable: the floor's ports reach each other)
             raise ScenarioError(source, f"{here}.dropoff", f"same as the pickup {t.pickup!r}")
-        if not _reachable(g, t.pickup, t.dropoff):
-            raise ScenarioError(source, f"{here}.dropoff", f"{t.dropoff!r} cannot be reached from the pickup {t.pickup!r}")
         if t.agv is not None and t.agv not in vehicle_ids:
             raise ScenarioError(source, f"{here}.agv", f"pinned to unknown AGV {t.agv!r} (the fleet has {_id_list(vehicle_ids)})")
-
-
-def _reachable(graph: nx.DiGraph, pickup: str, dropoff: str) -> bool:
-    """True when ``dropoff`` can be reached from ``pickup`` on the directed floor graph.
-
-    >>> g = nx.DiGraph([("A", "B")])
-    >>> _reachable(g, "A", "B"), _reachable(g, "B", "A")
-    (True, False)
-    """
-    return nx.has_path(graph, pickup, dropoff)
 
 
 def _id_list(ids: set[str]) -> str:

@@ -25,6 +25,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, TypeAdapter,
 
 from agvfleet.checks import is_number, is_whole
 from agvfleet.floor import show_value
+from agvfleet.importers import FORMATS as FLOOR_FORMATS
 from agvfleet.scenario_config import (MAX_TIME_S, CoordinatorConfig, ScenarioError, TaskSpec, VehicleSpec,
                                       default_of)
 from agvfleet.traffic import TRAFFIC_RULES
@@ -138,7 +139,7 @@ class _FloorModel(StrictModel):
     nodes: list[dict[str, Any]] | None = None
     arcs: list[dict[str, Any]] | None = None
     file: str | None = None
-    format: Literal["rmf", "opentcs", "movingai", "agvfleet"] | None = None
+    format: Literal[FLOOR_FORMATS] | None = None
     level: Id | None = None
     graph: int | None = Field(None, ge=0)
     cell_cm: float | None = Field(None, gt=0.0, le=1e6)
@@ -159,7 +160,7 @@ class _CoordinatorModel(StrictModel):
     batch: bool = _COORDINATOR.batch
     load_s: float = Field(_COORDINATOR.load_s, ge=0.0, le=MAX_TIME_S)
     unload_s: float = Field(_COORDINATOR.unload_s, ge=0.0, le=MAX_TIME_S)
-    traffic: Literal["pibt", "reserve"] = _COORDINATOR.traffic
+    traffic: Literal[TRAFFIC_RULES] = _COORDINATOR.traffic
     range_aware: bool = _COORDINATOR.range_aware
     reserve_soc: float = Field(_COORDINATOR.reserve_soc, ge=0.0, lt=1.0)
     charge_to: float = Field(_COORDINATOR.charge_to, gt=0.0, le=1.0)
@@ -179,8 +180,6 @@ class _ScenarioModel(StrictModel):
     events: Any = None  # checked by agvfleet.scenario_events
     faults: Any = None
 
-
-assert TRAFFIC_RULES == typing.get_args(_CoordinatorModel.model_fields["traffic"].annotation)
 
 _VEHICLE_LIST = list[_VehicleModel]
 _TASK_LIST = list[_TaskModel]

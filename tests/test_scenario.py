@@ -15,7 +15,6 @@ from agvfleet.scenario import (
     POLICIES, CoordinatorConfig, Scenario, ScenarioError, TaskSpec, VehicleSpec,
     builtin_names, builtin_yaml, load_builtin, load_scenario, parse_scenario,
 )
-from agvfleet.scenario_parse import _reachable
 
 BAD_DIR = Path(__file__).parent / "bad_scenarios"
 BAD_FILES = sorted(BAD_DIR.glob("*.yaml"))
@@ -329,11 +328,15 @@ def test_parse_scenario_rejects_non_mappings():
         assert info.value.field == field
 
 
-def test_unreachable_dropoff_check():
-    # Floor validation already makes ports mutually reachable; the task check stays as
-    # a second line of defence and must itself be right.
-    g = nx.DiGraph([("A", "B"), ("B", "C")])
-    assert _reachable(g, "A", "C") and not _reachable(g, "C", "A")
+def test_a_dropoff_the_pickup_cannot_reach_is_refused_with_the_floor():
+    # ports reach each other on every valid floor, so no task can name an unreachable dropoff
+    data = {"name": "t", "floor": {"nodes": [{"id": "A", "x": 0, "y": 0, "kind": "port"},
+                                             {"id": "B", "x": 30, "y": 0, "kind": "port"}],
+                                   "arcs": [{"from": "A", "to": "B", "oneway": True}]},
+            "fleet": [{"id": "V", "at": "A"}], "tasks": [{"id": "T1", "pickup": "B", "dropoff": "A"}]}
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(data, "mem")
+    assert info.value.field == "floor.nodes[B]" and "cannot reach each other" in info.value.message
 
 
 def test_agv_that_cannot_reach_a_port_is_rejected():
