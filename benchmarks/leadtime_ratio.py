@@ -6,10 +6,11 @@ openTCS loop) with a few paper robots each, a battery-mixed fleet (SoC drawn in
 under both policies. Prints per floor and over all layout-seeds the geometric mean of
 lead(estimated) / lead(euclidean) with its 95 % interval (Student t on the log ratios).
 
-    python benchmarks/leadtime_ratio.py [--seeds 10] [--until 3600] [--bimodal]
+    python benchmarks/leadtime_ratio.py [--seeds 10] [--until 3600] [--rate 25] [--bimodal]
                                         [--coordinator '{"confidence_z": 2}']
 
-``--bimodal``: half the fleet in the knee of the battery curve (SoC 0.04-0.08, no
+``--rate``: tasks per AGV-hour (default 25, beyond what these fleets serve: queues grow all
+hour and the lead time is mostly queueing; 10 leaves them busy but keeping up). ``--bimodal``: half the fleet in the knee of the battery curve (SoC 0.04-0.08, no
 charging), half full -- costs that really differ. ``--coordinator``: more coordinator keys
 (JSON) for both policies, e.g. the confidence-aware re-assignment.
 """
@@ -31,7 +32,7 @@ FLOORS = {"office.building.yaml": 4, "hotel.building.yaml": 3, "battle_royale.bu
 
 
 def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal: bool,
-         extra: dict | None = None) -> float:
+         extra: dict | None = None, rate_per_agv_h: float = 25.0) -> float:
     """The mean lead time (s) of one run: ``floor`` with ``agvs`` paper robots under ``policy``."""
     rng = np.random.default_rng(seed)
     if bimodal:
@@ -40,7 +41,7 @@ def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal:
         socs = [float(x) for x in rng.uniform(0.15, 1.0, size=agvs)]
     data = {"name": "lead", "seed": seed, "until": until_s, "floor": {"file": floor},
             "fleet": {"count": agvs, "soc": [0.5, 0.5]},
-            "tasks": {"generator": {"rate_per_hour": 25.0 * agvs, "until": until_s}},
+            "tasks": {"generator": {"rate_per_hour": rate_per_agv_h * agvs, "until": until_s}},
             "coordinator": {"policy": policy, "charge_below": 0.0 if bimodal else 0.1, **(extra or {})}}
     s = parse_scenario(data, "lead.yaml")
     starts = [v.at for v in s.vehicles(np.random.default_rng(seed + 1))]
@@ -61,6 +62,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--until", type=float, default=3600.0, help="simulated s per run")
     parser.add_argument("--bimodal", action="store_true")
+    parser.add_argument("--rate", type=float, default=25.0, help="tasks per AGV-hour (default 25)")
     parser.add_argument("--coordinator", type=json.loads, default={}, help="more coordinator keys, JSON")
     args = parser.parse_args(argv)
     seeds, until_s, bimodal, extra = args.seeds, args.until, args.bimodal, args.coordinator
@@ -69,8 +71,8 @@ def main(argv: list[str] | None = None) -> None:
         ratios = []
         for k in range(seeds):
             seed = 1000 + k
-            e = lead(floor, agvs, seed, "estimated", until_s, bimodal, extra)
-            u = lead(floor, agvs, seed, "euclidean", until_s, bimodal, extra)
+            e = lead(floor, agvs, seed, "estimated", until_s, bimodal, extra, args.rate)
+            u = lead(floor, agvs, seed, "euclidean", until_s, bimodal, extra, args.rate)
             if math.isfinite(e) and math.isfinite(u) and u > 0:
                 ratios.append(e / u)
         every += ratios
