@@ -10,8 +10,9 @@ lead(estimated) / lead(euclidean) with its 95 % interval (Student t on the log r
                                         [--coordinator '{"confidence_z": 2}']
 
 ``--rate``: tasks per AGV-hour (default 25, beyond what these fleets serve: queues grow all
-hour and the lead time is mostly queueing; 10 leaves them busy but keeping up). ``--bimodal``: half the fleet in the knee of the battery curve (SoC 0.04-0.08, no
-charging), half full -- costs that really differ. ``--coordinator``: more coordinator keys
+hour and the lead time is mostly queueing; 10 leaves them busy but keeping up).
+``--bimodal``: half the fleet in the knee of the battery curve (SoC 0.04-0.08, no charging),
+half full -- costs that really differ. ``--coordinator``: more coordinator keys
 (JSON) for both policies, e.g. the confidence-aware re-assignment.
 """
 
