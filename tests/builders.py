@@ -6,6 +6,8 @@ runs it with :class:`agvfleet.model.FleetModel` and reads the run's output frame
 * :func:`node`, :func:`arcs`, :func:`line_floor` -- floor data (``nodes`` / ``arcs`` entries);
 * :func:`scenario` -- a parsed :class:`agvfleet.scenario.Scenario` from floor, fleet, tasks
   and coordinator keys;
+* :func:`parsed` -- scenario data (a dict as a scenario file holds) parsed, with coordinator
+  keys put in;
 * :func:`run` -- a finished run: ``(model, result)``;
 * :func:`rows`, :func:`task`, :func:`tagged` -- one task's assignment rows, its task row, the
   traversals an AGV drove for it.
@@ -24,7 +26,7 @@ from agvfleet.model import FleetModel
 from agvfleet.records import RunResult
 from agvfleet.scenario import Scenario, parse_scenario
 
-__all__ = ["node", "arcs", "line_floor", "scenario", "run", "rows", "task", "tagged"]
+__all__ = ["node", "arcs", "line_floor", "scenario", "parsed", "run", "rows", "task", "tagged"]
 
 
 def node(node_id: str, x: float, y: float, kind: str = "junction") -> dict[str, Any]:
@@ -56,6 +58,14 @@ def scenario(name: str, nodes: list[dict], arc_list: list[dict], fleet: list[dic
     if events:
         data["events"] = events
     return parse_scenario(data, f"{name}.test")
+
+
+def parsed(data: dict[str, Any], source: str = "test.yaml", **coordinator: Any) -> Scenario:
+    """``data`` parsed as the scenario file ``source``, with ``coordinator`` keys put into (or
+    over) its ``coordinator`` mapping."""
+    if coordinator:
+        data = dict(data, coordinator={**data.get("coordinator", {}), **coordinator})
+    return parse_scenario(data, source)
 
 
 def run(scenario_: Scenario, **overrides: Any) -> tuple[FleetModel, RunResult]:

@@ -2,6 +2,9 @@
 
 Tests that use it are marked ``xdist_group("dask-cluster")``; ``make test`` runs pytest-xdist
 with ``--dist loadgroup``, so they run on one xdist worker and share one cluster.
+
+The floor, scenario and run builders shared by the test modules are plain functions in
+``tests/builders.py`` (``from builders import ...``), beside ``tests/fleet_checks.py``.
 """
 
 from __future__ import annotations

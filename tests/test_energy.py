@@ -9,11 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from builders import parsed, run
 from agvfleet.energy import EnergyModel
 from agvfleet.floor import ShopFloor
 from agvfleet.model import FleetModel
 from agvfleet.physics import Physics, Vehicle
-from agvfleet.scenario import load_scenario, parse_scenario
+from agvfleet.scenario import load_scenario
 from agvfleet.vehicles import PAPER_ROBOT
 
 REPRO = Path(__file__).parent / "data" / "repro" / "range-blind-dispatch.yaml"  # a copy of ../shared/data/repro/
@@ -30,18 +31,12 @@ CORRIDOR = {
 }
 
 
-def run(data, **coord):
-    data = dict(data, coordinator={**data.get("coordinator", {}), **coord})
-    model = FleetModel(parse_scenario(data, "test.yaml"))
-    return model, model.run(progress=False)
-
-
 def scenario_file_or_copy():
     return load_scenario(REPRO)
 
 
 def test_range_blind_dispatch_completes_after_charging():
-    result = FleetModel(scenario_file_or_copy()).run(progress=False)
+    _, result = run(scenario_file_or_copy())
     tasks, events = result.tasks, result.events
     assert list(tasks.status) == ["completed"]
     assert result.summary["halts"] == 0
@@ -51,7 +46,7 @@ def test_range_blind_dispatch_completes_after_charging():
 
 
 def test_without_range_awareness_the_agv_halts_and_the_task_is_back():
-    _, result = run(CORRIDOR, range_aware=False)
+    _, result = run(parsed(CORRIDOR, range_aware=False))
     assert result.summary["halts"] == 1
     halt = result.events[result.events.kind == "halt"].detail.iloc[0]
     assert "the L1 believed soc=" in halt
@@ -69,24 +64,24 @@ def two_agvs(low_soc: float):
 
 
 def test_an_agv_below_the_reserve_is_never_assigned():
-    model, result = run(two_agvs(0.35))
+    model, result = run(parsed(two_agvs(0.35)))
     first = result.assignments.iloc[0]
     assert first.agv_id == "FULL"
     assert "LOW" not in set(result.assignments.agv_id)
     assert result.summary["halts"] == 0 and list(result.tasks.status) == ["completed"]
     # without the check the nearer, low AGV takes it
-    _, blind = run(two_agvs(0.35), range_aware=False)
+    _, blind = run(parsed(two_agvs(0.35), range_aware=False))
     assert blind.assignments.iloc[0].agv_id == "LOW"
 
 
 def test_an_agv_whose_task_fits_is_assigned():
-    model, result = run(two_agvs(0.9))
+    model, result = run(parsed(two_agvs(0.9)))
     assert result.assignments.iloc[0].agv_id == "LOW"
     assert (result.events.kind == "range").sum() == 0
 
 
 def test_the_range_check_uses_the_reserve_and_a_charger_after_the_dropoff():
-    model = FleetModel(parse_scenario(two_agvs(0.9), "t.yaml"))
+    model = FleetModel(parsed(two_agvs(0.9), "t.yaml"))
     c = model.coordinator
     low = c.reports["LOW"]
     need = c.range.need_soc(low, "P1", "P2")
@@ -134,7 +129,7 @@ def test_energy_estimate_within_10_percent_after_a_handful_of_traversals():
 
 
 def test_run_summary_reports_the_energy_error():
-    _, result = run(two_agvs(0.9))
+    _, result = run(parsed(two_agvs(0.9)))
     energy = result.summary["energy"]
     assert energy["traversals"] == result.summary["traversals"] > 5
     assert energy["mean_abs_rel_error_last_half"] < 0.10
@@ -148,9 +143,8 @@ def test_a_charger_queue_serves_in_order():
             "fleet": [{"id": "A1", "at": "J1", "soc": 0.15}, {"id": "A2", "at": "J2", "soc": 0.12},
                       {"id": "A3", "at": "J3", "soc": 0.1}, {"id": "A4", "at": "P5", "soc": 0.18}],
             "tasks": [], "coordinator": {"charge_below": 0.2}}
-    model = FleetModel(parse_scenario(data, "q.yaml"))
+    model, result = run(parsed(data, "q.yaml"))
     assert len(model.floor.chargers) == 1
-    result = model.run(progress=False)
     ev = result.events
     queued = [d.split()[0] for d in ev[ev.kind == "charge_queue"].detail]
     started = list(ev[ev.kind == "charge_start"].agv_id)
@@ -167,14 +161,14 @@ def test_an_agv_that_cannot_reach_a_charger_is_not_sent():
     data["fleet"] = [{"id": "FAR", "at": "J7", "soc": 0.01}]
     data["tasks"] = []
     data["until"] = 100
-    _, result = run(data)
+    _, result = run(parsed(data))
     ev = result.events
     assert (ev.kind == "stranded").sum() == 1
     assert result.summary["traversals"] == 0 and result.summary["halts"] == 0
 
 
 def test_same_seed_byte_identical_with_energy(tmp_path):
-    s = parse_scenario(two_agvs(0.35), "t.yaml")
+    s = parsed(two_agvs(0.35), "t.yaml")
     for name in ("a", "b"):
         FleetModel(s).run(progress=False).write(tmp_path / name, figures=False)
     for name in ("summary.json", "traversals.csv", "events.csv"):
@@ -203,5 +197,5 @@ def test_factor_only_energy_learns_the_agv_not_each_arc():
 
 def test_the_coordinator_learns_energy_per_arc_only_under_estimated():
     for policy, per_arc in (("estimated", True), ("static", False), ("euclidean", False)):
-        model, _ = run(CORRIDOR, policy=policy)
+        model, _ = run(parsed(CORRIDOR, policy=policy))
         assert model.coordinator.energy.costs.per_arc is per_arc

@@ -4,6 +4,7 @@ installs both. ``AGVFLEET_SCREENSHOT=path`` also keeps the page's screenshot the
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import shutil
 import signal
@@ -21,16 +22,20 @@ ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-f
 LOCAL = ("http://127.0.0.1", "ws://127.0.0.1", "data:", "blob:", "file:", "about:")
 
 
-def _why_not() -> str | None:
+def _missing(module: str) -> bool:
+    """True when ``module`` cannot be imported (found without importing it)."""
     try:
-        import playwright.sync_api  # noqa: F401
-    except ImportError:
+        return importlib.util.find_spec(module) is None
+    except ImportError:  # its parent package is missing
+        return True
+
+
+def _why_not() -> str | None:
+    if _missing("playwright.sync_api"):
         return "no browser test: playwright is not installed (pip install -e '.[test]'; .ci/run installs it)"
     if not os.access(CHROMIUM, os.X_OK):
         return f"no browser test: no Chromium at {CHROMIUM} (apt-get install chromium; .ci/run installs it as root)"
-    try:
-        import solara  # noqa: F401
-    except ImportError:
+    if _missing("solara"):
         return "no browser test: Solara is not installed (pip install -e '.[viz]')"
     return None
 
