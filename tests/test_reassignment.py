@@ -40,10 +40,9 @@ def factors_reported(model, result, agv_id: str, task_id: str) -> list[tuple[flo
     is its characterisation times the factor (the ``predicted_s`` column)."""
     drives = tagged(result, agv_id, task_id).sort_values("end_s")
     ref = model.characterisation
-    out = []
-    for before, after in zip(drives.itertuples(index=False), list(drives.itertuples(index=False))[1:]):
-        out.append((before.end_s, after.predicted_s / ref[(after._3, after.to)]))
-    return out
+    ends, tails, heads = drives.end_s.tolist(), drives["from"].tolist(), drives.to.tolist()
+    predicted = drives.predicted_s.tolist()
+    return [(ends[k], predicted[k + 1] / ref[tails[k + 1], heads[k + 1]]) for k in range(len(ends) - 1)]
 
 
 # ============================================================ the paper's AGV#6 / AGV#7
