@@ -37,12 +37,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from agvfleet.domain import Report
+from agvfleet.domain import AgvState, Report
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.coordinator import Coordinator
 
-__all__ = ["RangeGuard", "CHARGE_FIRST_TOPUP"]
+__all__ = ["RangeGuard", "ChargerDispatch", "CHARGE_FIRST_TOPUP"]
+
+IDLE = AgvState.IDLE
 
 #: An AGV sent to charge first (a failed range check) charges to the charge the task needs
 #: plus the reserve plus this much (at most ``charge_to``): a detour, not a full charge.
@@ -119,13 +121,14 @@ class RangeGuard:
         if len(self._failed) > 100_000:  # bounded: old entries only save a search
             self._failed.clear()
         chargeable = need <= self.config.charge_to - reserve and agv.soc < self.config.charge_to - 1e-9
+        chargers = self.c.chargers
         if chargeable:
             # a charge-first detour: enough for this task and a margin, not a full charge
             target = min(self.config.charge_to, need + reserve + CHARGE_FIRST_TOPUP)
-            self.c.charge_target[agv.agv_id] = max(self.c.charge_target.get(agv.agv_id, 0.0), target)
-        if chargeable and agv.agv_id not in self.c.charge_first:
-            self.c.charge_first.add(agv.agv_id)
-            self.c.to_wake.add(agv.agv_id)  # woken once, to ask for a charger
+            chargers.charge_target[agv.agv_id] = max(chargers.charge_target.get(agv.agv_id, 0.0), target)
+        if chargeable and agv.agv_id not in chargers.charge_first:
+            chargers.charge_first.add(agv.agv_id)
+            chargers.to_wake.add(agv.agv_id)  # woken once, to ask for a charger
         self.c.model.record_event("range", None, agv.node,
                                   f"{agv.agv_id} passed over for {task_id}: soc {agv.soc:.4f} - need {need:.4f} "
                                   f"< reserve {reserve:.2f}" + ("; charges first" if chargeable else ""))
@@ -136,3 +139,156 @@ class RangeGuard:
         if not self.enabled or agv.node is None:
             return True
         return agv.soc >= self.to_charger_soc(agv.agv_id, agv.node)
+
+
+class ChargerDispatch:
+    """Who charges where: the chargers' reservations and their first-come first-served queue
+    (the rules in the module docstring), for one coordinator.
+
+    Attributes
+    ----------
+    holder, of : dict
+        charger -> the AGV it is reserved for, and AGV -> its reserved charger.
+    waiters : dict[agv_id, Report]
+        The AGVs queued for a charger, in arrival order.
+    charge_first : set
+        AGVs that failed a range check a charge would fix; ``to_wake``: those marked since
+        the last dispatch (woken once); ``charge_target``: the SoC their detour stops at.
+    sessions : list[(agv, charger, queue wait s, reserved at s)]
+        Every reservation; ``queue_wait_s``: per AGV, how long it queued for its last one.
+    stranded : int
+        AGVs not sent to a charger they could not reach (``stranded`` events).
+    """
+
+    def __init__(self, coordinator: "Coordinator") -> None:
+        self.c = coordinator
+        self.charge_first: set[str] = set()
+        self.to_wake: set[str] = set()
+        self.charge_target: dict[str, float] = {}
+        self._queued_s: dict[str, float] = {}  # agv -> when it joined the charger queue
+        self.sessions: list[tuple[str, str, float, float]] = []
+        self.queue_wait_s: dict[str, float] = {}
+        self.stranded = 0
+        self.holder: dict[str, str] = {}
+        self.of: dict[str, str] = {}
+        self.waiters: dict[str, Report] = {}
+
+    def took_task(self, agv_id: str) -> None:
+        """An AGV queued to charge first took a task that fits meanwhile: it charges no more."""
+        if agv_id in self.charge_first:
+            self.charge_first.discard(agv_id)
+            self.charge_target.pop(agv_id, None)
+            self.waiters.pop(agv_id, None)
+            self._queued_s.pop(agv_id, None)
+
+    def needs_charge(self, agv: Report) -> bool:
+        """Below ``charge_below`` by the AGV's last report (the L1 does not read batteries), or
+        it failed a range check that a charge would fix."""
+        return self.c.has_chargers and (agv.soc < self.c.config.charge_below or (
+            agv.agv_id in self.charge_first and agv.agv_id not in self.waiters))
+
+    def go_charge(self, r: Report) -> bool:
+        """Send ``r`` to a charger (True), or queue it for one; an AGV that cannot reach any
+        charger on its predicted charge is not sent (``stranded``)."""
+        if not self.c.range.can_reach_charger(r):
+            if r.agv_id not in self._queued_s:
+                self._queued_s[r.agv_id] = math.inf  # noted once
+                self.stranded += 1
+                self.c.model.record_event("stranded", None, r.node,
+                                          f"{r.agv_id}: soc {r.soc:.4f} cannot reach a charger; not sent")
+            return False
+        charger = self.reserve(r)
+        if charger is not None:
+            target = self.charge_target.pop(r.agv_id, None)
+            stop_at = target if target is not None and r.soc >= self.c.config.charge_below else self.c.config.charge_to
+            self.c.links[r.agv_id].send_to_charger(charger, stop_at)
+            return True
+        self.c.links[r.agv_id].wait_for_charger()
+        return False
+
+    def charge_when_idle(self, agv: Report) -> bool:
+        """After ``dispatch`` left ``agv`` without a task: charge first (a failed range check),
+        or opportunity charging below ``idle_charge_below`` when a charger is free and no
+        task waits. True when it was sent to a charger."""
+        if not self.c.has_chargers or agv.node is None or agv.agv_id in self.of:
+            return False
+        cfg = self.c.config
+        opportunity = (agv.soc < cfg.idle_charge_below and cfg.idle_charge_below > cfg.charge_below
+                       and not self.c.pending and len(self.holder) < len(self.c.model.floor.chargers)
+                       and not self.waiters)
+        if agv.agv_id not in self.charge_first and not opportunity:
+            return False
+        if self.go_charge(agv):
+            self.c.idle.pop(agv.agv_id, None)
+            return True
+        if agv.agv_id not in self.charge_first:  # opportunity only: no queueing for it
+            self.waiters.pop(agv.agv_id, None)
+            self._queued_s.pop(agv.agv_id, None)
+        return False
+
+    def reserve(self, agv: Report) -> str | None:
+        """The nearest free charger for ``agv`` (reserved), or None (then it waits for one, in
+        a first-come first-served queue: a free charger goes to the AGVs queued before it)."""
+        held = self.of.get(agv.agv_id)
+        if held is not None:
+            return held
+        usable = self.c.refusals.charger_usable
+        free = [c for c in self.c.model.floor.chargers if c not in self.holder and usable(c)]
+        if self.waiters and agv.agv_id != next(iter(self.waiters)):
+            queue = list(self.waiters)
+            ahead = queue.index(agv.agv_id) if agv.agv_id in self.waiters else len(queue)
+            if ahead >= len(free):  # the free chargers go to those ahead in the queue
+                free = []
+        best, best_cost = None, math.inf
+        holder_id = self.c.model.traffic_rule.holder_id
+        for charger in free:
+            holder = holder_id(charger)
+            if holder is not None and holder != agv.agv_id and self.c.reports[holder].state != IDLE:
+                continue
+            try:
+                cost, nodes = self.c.planner.path(agv.agv_id, agv.node, charger)
+            except ValueError:
+                continue
+            if self.c.range.enabled and self.c.energy.path_soc(agv.agv_id, nodes) > \
+                    agv.soc - 0.5 * min(self.c.config.reserve_soc, agv.soc):
+                continue  # range-aware: not a free charger it might not reach (it queues for a nearer one)
+            if cost < best_cost:
+                best, best_cost = charger, cost
+        now = self.c.model.env.now
+        if best is None:
+            if agv.agv_id not in self.waiters:
+                self._queued_s[agv.agv_id] = now
+                self.c.model.record_event("charge_queue", None, agv.node,
+                                          f"{agv.agv_id} waits for a charger ({len(self.waiters)} ahead)")
+            self.waiters[agv.agv_id] = agv
+            return None
+        self.waiters.pop(agv.agv_id, None)
+        since = self._queued_s.pop(agv.agv_id, now)
+        waited = now - since if math.isfinite(since) else 0.0
+        self.sessions.append((agv.agv_id, best, waited, now))
+        self.queue_wait_s[agv.agv_id] = waited
+        self.c.idle.pop(agv.agv_id, None)
+        self.holder[best] = agv.agv_id
+        self.of[agv.agv_id] = best
+        return best
+
+    def release(self, agv_id: str) -> None:
+        """The AGV is done with (or never reached) its charger: the waiters look again."""
+        charger = self.of.pop(agv_id, None)
+        if charger is not None:
+            self.holder.pop(charger, None)
+        for waiter in list(self.waiters):
+            self.c.links[waiter].wake("charger")  # each looks again; the head of the queue wins
+
+    def chargers_back(self) -> None:
+        """A charger is believed usable again: AGVs waiting for one look again."""
+        for waiter in list(self.waiters):
+            self.c.links[waiter].wake("charger")
+
+    def wake_charge_first(self) -> None:
+        """Idle AGVs that failed a range check a charge would fix: wake them (each asks for a
+        charger on its next round; the one reporting now is sent by ``agv_idle``)."""
+        woken, self.to_wake = sorted(self.to_wake), set()
+        for agv_id in woken:
+            if agv_id in self.c.idle and agv_id not in self.c.assigned and agv_id not in self.of:
+                self.c.links[agv_id].wake("charge")

@@ -3,7 +3,7 @@
 The L1 controller never sees the physics' energy: after every arc an AGV reports the SoC
 its gauge read before and after (:class:`agvfleet.domain.Report` ``soc_start`` and
 ``soc``). :class:`EnergyModel` learns from those steps with the same machinery as the
-traversal times -- a :class:`agvfleet.planning.CostModel` under the ``estimated`` policy:
+traversal times -- a :class:`agvfleet.costs.CostModel` under the ``estimated`` policy:
 one estimator per (AGV, arc) for the arcs an AGV has driven, and for the others the arc's
 reference energy times the AGV's learned *energy condition factor* (a
 :class:`~agvfleet.estimators.condition.ConditionFactor` on ln(observed / reference)).
@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from agvfleet.estimators import names as estimator_names
-from agvfleet.planning import CostModel
+from agvfleet.costs import CostModel
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.floor import ShopFloor

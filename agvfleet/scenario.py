@@ -70,7 +70,7 @@ __all__ = [
     "load_scenario", "parse_scenario", "builtin_names", "builtin_yaml", "load_builtin",
 ]
 
-POLICIES = ("euclidean", "static", "estimated")
+from agvfleet.policies import POLICIES  # noqa: E402 (the one definition; the Literal below is checked against it)
 
 #: Estimator names accepted while ``agvfleet.estimators`` cannot be imported.
 FALLBACK_ESTIMATORS = ("lsmw", "rls", "rls-vff", "kf", "kf-trend", "euclidean", "static")

@@ -21,7 +21,8 @@ import time
 import numpy as np
 
 from agvfleet.floor import ShopFloor, heuristic_time_s
-from agvfleet.planning import Candidate, CostModel, Planner
+from agvfleet.assignment import Candidate, Planner
+from agvfleet.costs import CostModel
 
 
 def build(policy: str, rng: np.random.Generator, n_agvs: int = 1000, reports_per_agv: int = 40):
@@ -101,7 +102,8 @@ def live_decisions(agvs: int = 1000, side: int = 50, until_s: float = 120.0) -> 
     Times every assignment (the candidate search near the pickup + ``choose``) and every
     re-check (the current AGV's cost + candidates + ``choose`` + the re-assignment rule).
     """
-    from agvfleet import coordinator as agents
+    from agvfleet.candidates import IdleCandidates
+    from agvfleet.reassignment import Reassigner
     from agvfleet.model import FleetModel
     from agvfleet.scenario import parse_scenario
 
@@ -111,7 +113,7 @@ def live_decisions(agvs: int = 1000, side: int = 50, until_s: float = 120.0) -> 
         "tasks": {"generator": {"rate_per_hour": agvs * 30.0, "until": until_s}},
         "coordinator": {"policy": "estimated", "estimator": "kf", "charge_below": 0.0}}, source="<live>")
     assign_ms, recheck_ms = [], []
-    near, choose, recheck = agents.Coordinator._candidates_near, Planner.choose, agents.Coordinator._recheck
+    near, choose, recheck = IdleCandidates.near, Planner.choose, Reassigner.recheck
     state = {"t0": None, "in_recheck": False}
 
     def timed_near(self, task):
@@ -135,12 +137,12 @@ def live_decisions(agvs: int = 1000, side: int = 50, until_s: float = 120.0) -> 
             recheck_ms.append((time.perf_counter() - t0) * 1e3)
             state["in_recheck"] = False
 
-    agents.Coordinator._candidates_near, Planner.choose = timed_near, timed_choose
-    agents.Coordinator._recheck = timed_recheck
+    IdleCandidates.near, Planner.choose = timed_near, timed_choose
+    Reassigner.recheck = timed_recheck
     try:
         FleetModel(scenario).run(progress=False)
     finally:
-        agents.Coordinator._candidates_near, Planner.choose, agents.Coordinator._recheck = near, choose, recheck
+        IdleCandidates.near, Planner.choose, Reassigner.recheck = near, choose, recheck
     out = {}
     for name, values in (("assignment", assign_ms), ("re-check", recheck_ms)):
         if values:

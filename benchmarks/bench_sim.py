@@ -27,10 +27,10 @@ from agvfleet.scenario import parse_scenario
 #: fleet size -> (grid side, simulated seconds): one AGV per ten nodes on every floor
 SIZES = {10: (10, 1800.0), 100: (32, 600.0), 1000: (100, 300.0)}
 #: the coordinator's decision entry points (per task, not per traversal), timed apart
-DECISIONS = ("dispatch", "agv_idle", "_recheck", "plan", "reserve_charger", "agv_halted")
+DECISIONS = ("dispatch", "agv_idle", "plan", "agv_halted")
 #: the work every traversal does whatever the traffic: drive the arc, estimate, hold/free
 #: nodes, record it (timed in a second run, so that its clock does not slow the first)
-PER_TRAVERSAL = (("agvfleet.physics", "Physics", "drive"), ("agvfleet.planning", "CostModel", "observe"),
+PER_TRAVERSAL = (("agvfleet.physics", "Physics", "drive"), ("agvfleet.costs", "CostModel", "observe"),
                  ("agvfleet.traffic", "Traffic", "acquire"), ("agvfleet.traffic", "Traffic", "release"),
                  ("agvfleet.model", "FleetModel", "record_traversal"))
 

@@ -1,7 +1,7 @@
 """What the take-over slack buys: mean lead time and re-assignments for several slacks.
 
 An AGV turning idle re-checks the tasks whose holder it might beat by the margin, with
-``agents.TAKEOVER_SLACK`` of slack on the holder's believed remaining time. A wider slack
+``agvfleet.reassignment.TAKEOVER_SLACK`` of slack on the holder's believed remaining time. A wider slack
 checks more pairs (most do not switch); this measures whether the switches it finds pay.
 Grid floors at two utilisations and three seeds, and the built-in scenarios.
 
@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from agvfleet import coordinator as agents
+from agvfleet import reassignment
 from agvfleet.model import FleetModel
 from agvfleet.scenario import load_builtin, parse_scenario
 
@@ -42,11 +42,11 @@ def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("slacks", nargs="*", type=float, default=[1.5, 1.2, 1.0])
     args = parser.parse_args(argv)
-    saved = agents.TAKEOVER_SLACK
+    saved = reassignment.TAKEOVER_SLACK
     table: dict[str, dict[float, tuple]] = {}
     try:
         for slack in args.slacks:
-            agents.TAKEOVER_SLACK = slack
+            reassignment.TAKEOVER_SLACK = slack
             for name, make in cases():
                 start = time.perf_counter()
                 result = FleetModel(make()).run(progress=False)
@@ -55,7 +55,7 @@ def main(argv=None) -> dict:
                 lead = float((done.dropoff_s - done.release_s).mean()) if len(done) else float("nan")
                 table.setdefault(name, {})[slack] = (len(done), lead, result.summary["reassignments"], wall)
     finally:
-        agents.TAKEOVER_SLACK = saved
+        reassignment.TAKEOVER_SLACK = saved
     print("completed tasks / mean lead time (s) / re-assignments / wall (s), per slack")
     print(f"{'case':36s}" + "".join(f"{'slack ' + format(s, 'g'):>28s}" for s in args.slacks))
     for name, row in table.items():

@@ -78,7 +78,7 @@ def test_bench_sweep_times_serial_sweeps_and_direct_runs(capsys):
 
 def test_takeover_slack_study_runs_and_restores_the_slack(monkeypatch, capsys):
     bench = _load("takeover_slack")
-    from agvfleet import coordinator as agents
+    from agvfleet import reassignment as agents
 
     monkeypatch.setattr(bench, "cases", lambda: [("tiny", lambda: bench.grid_scenario(6, 6, 600.0, 30.0, 1))])
     before = agents.TAKEOVER_SLACK

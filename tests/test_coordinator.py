@@ -364,7 +364,7 @@ def check_no_task_lost_or_served_twice(model: FleetModel, res) -> int:
     if (tasks.status == "open").any():
         assert model.until_s is not None and model.env.now == pytest.approx(model.until_s)
     returned = events[events.kind == "task_returned"].detail.value_counts().to_dict()
-    max_switches = model.coordinator.reassign_state.max_switches
+    max_switches = model.coordinator.reassign.state.max_switches
     n_reassign = 0
     for t in tasks.itertuples(index=False):
         rows = _rows(res, t.task_id)
@@ -559,27 +559,26 @@ def test_local_candidate_searches_decide_as_the_whole_idle_fleet_would(monkeypat
     """Dispatch and report-triggered re-checks ask only the idle AGVs a bounded search
     from the pickup finds (nearest first on the pickup's tree, or, without one, a widening
     radius); asking every available idle AGV gives byte-identical records."""
-    from agvfleet import coordinator as agents
-    from agvfleet.planning import Candidate, Planner
+    from agvfleet.assignment import Planner
+    from agvfleet.candidates import IdleCandidates
 
-    if not trees:
+    if not trees:  # the planner keeps no ranked tree: candidates are found in a widening radius
         monkeypatch.setattr(Planner, "nodes_by_base_time_to", lambda self, node: None)
 
     left_out = []
-    local = agents.Coordinator._candidates_near
+    local = IdleCandidates.near
 
     def spy(self, task):
         found = local(self, task)
-        left_out.append(sum(self.available(a) for a in self.idle.values()) - len(found))
+        left_out.append(len(self.all_available()) - len(found))
         return found
 
-    monkeypatch.setattr(agents.Coordinator, "_candidates_near", spy)
+    monkeypatch.setattr(IdleCandidates, "near", spy)
     scenario = _busy_grid(agvs=agvs, side=side, until=until, per_agv_hour=per_agv_hour)
     _, res = _run(scenario)
     if agvs > 12:
         assert max(left_out) > 0   # the search did leave available AGVs out
-    monkeypatch.setattr(agents.Coordinator, "_candidates_near", lambda self, task: [
-        Candidate(a.agv_id, a.node) for a in self.idle.values() if self.available(a)])
+    monkeypatch.setattr(IdleCandidates, "near", lambda self, task: self.all_available())
     _, every = _run(scenario)
     for frame in ("tasks", "assignments", "traversals"):
         pd.testing.assert_frame_equal(getattr(res, frame), getattr(every, frame))
@@ -596,7 +595,7 @@ def test_candidates_near_finds_the_best_by_estimate():
     every = {a.agv_id: a for a in coord.idle.values() if coord.available(a)}
     smaller = 0
     for task in model.tasks[:20]:
-        near = {c.agv_id for c in coord._candidates_near(task)}
+        near = {c.agv_id for c in coord.candidates.near(task)}
         assert near <= set(every) and len(near) >= want
         smaller += len(near) < len(every)
         to_pickup = planner.base_to(task.pickup)
@@ -605,3 +604,22 @@ def test_candidates_near_finds_the_best_by_estimate():
                      for a, agv in every.items())
         assert {a for _, a in est[:want]} <= near
     assert smaller > 0   # the local search, not the whole-set fallback, was tested
+
+
+# ------------------------------------------------------------- take-over slack
+def test_one_takeover_slack_sets_both_the_radius_and_the_bound_of_a_take_over(monkeypatch):
+    """``reassignment.TAKEOVER_SLACK`` is read by the take-over rule at run time, for its search
+    radius and its bound alike: with no slack an idle AGV finds no task to take over (and
+    none moves that way), with the default it re-checks some and takes some over."""
+    from agvfleet import reassignment
+
+    scenario = _busy_grid(agvs=12, side=8, until=600, per_agv_hour=25.0)
+    model, res = _run(scenario)
+    checks, switched = model.coordinator.reassign.takeover_checks, res.summary["reassignments"]
+    assert checks > 0 and switched > 0
+    monkeypatch.setattr(reassignment, "TAKEOVER_SLACK", 0.0)
+    model0, res0 = _run(scenario)
+    assert model0.coordinator.reassign.takeover_checks == 0
+    monkeypatch.setattr(reassignment, "TAKEOVER_SLACK", 3.0)
+    model3, _ = _run(scenario)
+    assert model3.coordinator.reassign.takeover_checks != checks  # a wider slack looks at other pairs

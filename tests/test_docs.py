@@ -22,7 +22,7 @@ def test_docstring_examples(name):
 
 def test_the_public_modules_do_have_examples():
     finder = doctest.DocTestFinder()
-    examples = sum(len(t.examples) for n in ("agvfleet.planning", "agvfleet.physics", "agvfleet.floor",
+    examples = sum(len(t.examples) for n in ("agvfleet.costs", "agvfleet.routing", "agvfleet.assignment", "agvfleet.physics", "agvfleet.floor",
                                               "agvfleet.traffic")
                    for t in finder.find(importlib.import_module(n)))
     assert examples >= 20

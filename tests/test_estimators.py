@@ -519,7 +519,7 @@ def test_kf_cusum_rarely_alarms_on_a_stationary_series():
 
 def test_kf_cusum_as_the_coordinators_estimator():
     from agvfleet.floor import ShopFloor
-    from agvfleet.planning import CostModel
+    from agvfleet.costs import CostModel
 
     floor = ShopFloor.builtin("grid:3x3")
     char = {(u, v): 2.0 for u, v in floor.graph.edges}

@@ -267,7 +267,7 @@ def test_the_controller_never_imports_the_events_truth():
     import subprocess
     import sys
 
-    code = ("import sys; import agvfleet.coordinator, agvfleet.closures, agvfleet.planning, agvfleet.traffic.pibt, "
+    code = ("import sys; import agvfleet.coordinator, agvfleet.closures, agvfleet.costs, agvfleet.traffic.pibt, "
             "agvfleet.traffic.joint, agvfleet.traffic.fields, agvfleet.domain; "
             "bad = sorted(m for m in sys.modules if m in ('agvfleet.physics', 'agvfleet.events')); "
             "print(bad); sys.exit(bool(bad))")

@@ -268,7 +268,7 @@ def test_on_random_one_way_floors_lifts_are_rare_and_every_stall_is_bounded():
 def test_the_controller_never_imports_the_physics():
     """The L1 controller (coordinator, planning, traffic rules, fields, estimators) knows only
     what the AGVs report: importing it must not import :mod:`agvfleet.physics`."""
-    code = ("import sys; import agvfleet.coordinator, agvfleet.planning, agvfleet.traffic.pibt, "
+    code = ("import sys; import agvfleet.coordinator, agvfleet.costs, agvfleet.routing, agvfleet.traffic.pibt, "
             "agvfleet.traffic.reserve, agvfleet.traffic.fields, agvfleet.domain, agvfleet.estimators; "
             "bad = sorted(m for m in sys.modules if m == 'agvfleet.physics'); print(bad); sys.exit(bool(bad))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

@@ -1,4 +1,5 @@
-"""Tests of agvfleet.planning: cost policies, paths, choice, batch assignment, re-assignment."""
+"""Tests of the L1's decisions: cost policies (costs), paths (routing), choice and batch
+assignment (assignment), re-assignment, and the planner's cache type."""
 
 from __future__ import annotations
 
@@ -11,8 +12,11 @@ import pytest
 
 from agvfleet.estimators import ConditionFactor, create
 from agvfleet.floor import ShopFloor, heuristic_time_s
-from agvfleet.planning import (POLICIES, Candidate, CostModel, Decision, Planner, ReassignState,
-                               reassign_choice)
+from agvfleet.assignment import Candidate, Decision, Planner
+from agvfleet.cache import FifoCache
+from agvfleet.costs import CostModel
+from agvfleet.policies import POLICIES
+from agvfleet.reassignment import MAX_SWITCHES, ReassignState, reassign_choice
 
 
 def characterise(floor: ShopFloor, rng: np.random.Generator, skip: int = 0) -> dict:
@@ -198,14 +202,12 @@ def test_search_is_exact_with_agvs_faster_than_their_factor_on_some_arcs():
     assert costs.lower_ratio("B") < costs.factor("B")
     planner = Planner(floor, costs)
     nodes = list(floor.graph.nodes)
-    index = planner.node_index
     for agv in ("A", "B", "C"):
         g = _nx_weights(costs, floor, agv)
         for _ in range(40):
             s, t = (nodes[i] for i in rng.choice(len(nodes), 2, replace=False))
-            cost, path = planner._search(agv, index[s], index[t])
+            cost, names = planner.path(agv, s, t)
             assert cost == pytest.approx(nx.dijkstra_path_length(g, s, t, weight="w"), rel=1e-12)
-            names = [nodes[k] for k in path]
             assert names[0] == s and names[-1] == t
             assert sum(g.edges[a, b]["w"] for a, b in zip(names, names[1:])) == pytest.approx(cost, rel=1e-12)
 
@@ -241,12 +243,12 @@ def test_avoiding_paths_are_exact(layout):
 
 
 def _count_dijkstra(monkeypatch) -> list:
-    """Every scipy Dijkstra call the planner makes from now on appends to the returned list."""
-    from agvfleet import planning
+    """Every scipy Dijkstra call the router makes from now on appends to the returned list."""
+    from agvfleet import routing
 
     calls = []
-    real = planning.dijkstra
-    monkeypatch.setattr(planning, "dijkstra", lambda *a, **k: calls.append(1) or real(*a, **k))
+    real = routing.dijkstra
+    monkeypatch.setattr(routing, "dijkstra", lambda *a, **k: calls.append(1) or real(*a, **k))
     return calls
 
 
@@ -263,7 +265,7 @@ def test_base_route_answers_without_a_search_until_own_estimates_touch_it(monkey
     planner = Planner(floor, costs)
     s, t = "J0_0", "J9_9"
     costs.observe("A", "J9_0", "J9_1", 5.0)  # an own estimate far from the route
-    planner._to_target(planner.node_index[t])
+    planner.base_to(t)  # the base tree toward t is kept from here on
     calls = _count_dijkstra(monkeypatch)
     cost, route = planner.path("A", s, t)
     assert calls == []
@@ -289,9 +291,9 @@ def test_a_fast_own_arc_far_off_the_route_does_not_force_a_search(monkeypatch):
         for _ in range(3):
             costs.observe("A", u, v, costs.arc_cost_s("A", u, v))
     s, t = "J0_0", "J0_6"  # along one edge of the floor
-    planner._to_target(planner.node_index[t])
+    planner.base_to(t)  # the base tree toward t is kept from here on
     costs.observe("A", "J10_11", "J10_10", 0.3 * costs.arc_cost_s("A", "J10_11", "J10_10"))  # far, fast
-    assert planner._potential_ratio("A", planner.node_index[t]) < costs.factor("A")  # it binds the plain one
+    assert costs.lower_ratio("A") < costs.factor("A")  # faster than its factor says: it binds a plain potential
     calls = _count_dijkstra(monkeypatch)
     cost, _ = planner.path("A", s, t)
     assert calls == []
@@ -324,7 +326,7 @@ def test_cached_legs_follow_every_change_of_belief():
             for s, t in pairs:
                 assert planner.path(a, s, t)[0] == pytest.approx(nx.dijkstra_path_length(g, s, t, weight="w"),
                                                                  rel=1e-12)
-    assert planner._leg_cache  # the searches above did go through the cache
+    assert planner.legs.hits > 0 and len(planner.legs) > 0  # the searches above did go through the cache
 
 
 def test_lower_bounds_hold_through_reports_and_resets():
@@ -446,15 +448,24 @@ def test_choose_and_base_to_are_the_same_with_or_without_cached_trees():
     for trial in range(30):
         floor, costs, cands, pickup, dropoff = _random_case(rng, POLICIES[trial % 3])
         cached, searching = Planner(floor, costs), Planner(floor, costs)
-        searching._target_cap = 0
+        searching.target_trees.capacity = 0
         for beat in (math.inf, float(rng.uniform(10.0, 60.0))):
             assert cached.choose(pickup, dropoff, cands, 5.0, 4.0, beat_s=beat) == \
                 searching.choose(pickup, dropoff, cands, 5.0, 4.0, beat_s=beat)
         limit = float(rng.uniform(0.0, 30.0))
-        reference = dijkstra(cached._rev, directed=True, indices=cached.node_index[pickup], limit=limit)
+        reference = dijkstra(_base_matrix(costs).T.tocsr(), directed=True, indices=costs.node_index[pickup],
+                             limit=limit)
         for planner in (cached, searching):
             assert np.array_equal(planner.base_to(pickup, limit_s=limit), reference)
-        assert searching._to_targets == {} and pickup in {costs.nodes[j] for j in cached._to_targets}
+        assert len(searching.target_trees) == 0 and costs.node_index[pickup] in cached.target_trees
+
+
+def _base_matrix(costs: CostModel):
+    """The base-cost graph as a scipy matrix, built here from the cost model's public arrays."""
+    from scipy.sparse import csr_matrix
+
+    n = len(costs.nodes)
+    return csr_matrix((costs.base_s, (costs.tail_idx, costs.head_idx)), shape=(n, n))
 
 
 def test_base_times_from_match_a_search_with_or_without_kept_trees():
@@ -463,10 +474,10 @@ def test_base_times_from_match_a_search_with_or_without_kept_trees():
     floor = ShopFloor.builtin("grid:6x6")
     costs = CostModel(floor, "static", characterisation=characterise(floor, np.random.default_rng(1)))
     kept, full = Planner(floor, costs), Planner(floor, costs)
-    full._target_cap = 0
+    full.target_trees.capacity = 0
     nodes = list(floor.graph.nodes)
     for src in nodes[::7]:
-        reference = dijkstra(kept._fwd, directed=True, indices=kept.node_index[src])
+        reference = dijkstra(_base_matrix(costs), directed=True, indices=kept.node_index[src])
         want = [float(reference[kept.node_index[d]]) for d in nodes]
         assert kept.base_times_from(src, nodes) == pytest.approx(want, rel=1e-12)  # summed the other way
         assert full.base_times_from(src, nodes) == pytest.approx(want, rel=1e-12)
@@ -567,8 +578,8 @@ def test_assign_batch_edge_cases():
 
 
 # ----------------------------------------------------------------- reassign
-def _call(state, cur, best, margin=0.10, loaded=False, pinned=False, now=10.0, task="T1", commit=True):
-    return reassign_choice(task, cur, best, margin, state, loaded=loaded, pinned=pinned, now_s=now, commit=commit)
+def _call(state, cur, best, margin=0.10, loaded=False, pinned=False, task="T1"):
+    return reassign_choice(task, cur, best, margin, state, loaded=loaded, pinned=pinned)
 
 
 def test_reassign_margin():
@@ -595,40 +606,38 @@ def test_reassign_never_loaded_or_pinned():
 
 
 def test_reassign_no_ping_pong_and_limits():
-    st = ReassignState(max_switches=2)
-    assert _call(st, ("A", 100.0), Decision("B", 50.0, None, None), now=1.0) == "B"
+    st = ReassignState()
+    assert _call(st, ("A", 100.0), Decision("B", 50.0, None, None)) == "B"
     # B -> A refused, however much better A looks now
-    assert _call(st, ("B", 50.0), Decision("A", 1.0, None, None), now=2.0) is None
+    assert _call(st, ("B", 50.0), Decision("A", 1.0, None, None)) is None
     # ... but the runner-up C, never a holder, may take it
-    assert _call(st, ("B", 50.0), Decision("A", 1.0, "C", 20.0), now=3.0) == "C"
-    assert st.history("T1") == ("A", "B", "C")
-    # max_switches reached: even a fresh, far better D is refused
-    assert _call(st, ("C", 20.0), Decision("D", 1.0, None, None), now=4.0) is None
-    # hold-down timer
-    st2 = ReassignState(min_hold_s=30.0)
-    assert _call(st2, ("A", 100.0), Decision("B", 50.0, None, None), now=0.0) == "B"
-    assert _call(st2, ("B", 50.0), Decision("C", 10.0, None, None), now=29.0) is None
-    assert _call(st2, ("B", 50.0), Decision("C", 10.0, None, None), now=30.0) == "C"
+    assert _call(st, ("B", 50.0), Decision("A", 1.0, "C", 20.0)) == "C"
+    assert st.history("T1") == ("A", "B", "C") and st.switches["T1"] == MAX_SWITCHES == 2
+    # the switch cap reached: even a fresh, far better D is refused
+    assert _call(st, ("C", 20.0), Decision("D", 1.0, None, None)) is None
     # tasks are independent
     assert _call(st, ("A", 100.0), Decision("B", 50.0, None, None), task="T2") == "B"
 
 
-def test_reassign_commit_and_determinism():
+def test_reassign_records_the_switch_and_is_deterministic():
     st = ReassignState()
-    assert _call(st, ("A", 100.0), Decision("B", 50.0, None, None), commit=False) == "B"
-    assert st.history("T1") == ("A",) and st.switches["T1"] == 0
-    st.record_switch("T1", "B", 10.0)
+    assert _call(st, ("A", 100.0), Decision("B", 50.0, None, None)) == "B"
+    assert st.history("T1") == ("A", "B") and st.switches["T1"] == 1
     assert _call(st, ("B", 50.0), Decision("A", 1.0, None, None)) is None
+    # a task back from a halted AGV and assigned again: the new holder joins, no switch counted
+    st.record_reassign("T1", "C")
+    st.record_reassign("T1", "C")
+    assert st.history("T1") == ("A", "B", "C") and st.switches["T1"] == 1
+    st.record_reassign("T9", "C")  # never noted: nothing to join
+    assert st.history("T9") == ()
 
     def run():
         s = ReassignState()
         seq = [(("A", 100.0), Decision("B", 80.0, "C", 85.0)), (("B", 80.0), Decision("A", 10.0, "C", 60.0)),
                (("C", 60.0), Decision("B", 1.0, "D", 1.0)), (("C", 60.0), Decision("E", 1.0, None, None))]
-        return [_call(s, cur, best, now=float(k)) for k, (cur, best) in enumerate(seq)]
+        return [_call(s, cur, best) for cur, best in seq]
 
     assert run() == run() == ["B", "C", None, None]
-    with pytest.raises(ValueError, match="max_switches"):
-        ReassignState(max_switches=-1)
 
 
 def test_choose_refinement_overrules_estimate():
@@ -755,3 +764,39 @@ def test_bad_query_arguments_are_value_errors_naming_them():
         for factor in (-1.0, 0.0, math.inf, True):
             with pytest.raises(ValueError, match="factor="):
                 planner.costs.reset_condition("A", factor)
+
+
+# -------------------------------------------------------------------- cache
+def test_fifo_cache_is_bounded_evicts_oldest_inserted_first_and_keys_on_version():
+    cache = FifoCache(3)
+    for k in "abc":
+        cache.put(k, k.upper(), version=0)
+    assert cache.get("a", version=0) == "A"  # a read does not refresh an entry's place
+    cache.put("b", "B2", version=1)  # overwriting keeps the oldest-first order
+    cache.put("d", "D", version=0)
+    assert len(cache) == 3 and cache.full and "a" not in cache and "b" in cache
+    assert cache.get("b", version=0) is None and cache.get("b", version=1) == "B2"  # another version: a miss
+    cache.put("e", "E")
+    assert "b" not in cache and "c" in cache and cache.get("e") == "E"
+    assert (cache.hits, cache.misses) == (3, 1)
+    cache.capacity = 1
+    cache.put("f", "F")
+    assert len(cache) == 1 and cache.get("f") == "F"
+    cache.capacity = 0
+    cache.put("g", "G")
+    assert len(cache) == 0 and cache.get("g") is None
+
+
+def test_planner_keeps_legs_per_belief_version():
+    """A leg is searched once per belief version: asked again it is a hit, after a report a miss."""
+    floor = ShopFloor.builtin("grid:6x6")
+    rng = np.random.default_rng(3)
+    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    planner = Planner(floor, costs)
+    planner.path("A", "J0_0", "J5_5")
+    hits, misses = planner.legs.hits, planner.legs.misses
+    planner.path("A", "J0_0", "J5_5")
+    assert (planner.legs.hits, planner.legs.misses) == (hits + 1, misses)
+    costs.observe("A", "J0_0", "J0_1", 3.0)
+    planner.path("A", "J0_0", "J5_5")
+    assert planner.legs.misses == misses + 1 and len(planner.legs) == 1

@@ -1,7 +1,7 @@
 """Cost-to-go fields: every node's believed time to a goal node, for the traffic rule.
 
 A field is one reversed Dijkstra from the goal on the coordinator's *traffic costs*
-(:attr:`agvfleet.planning.CostModel.traffic_s`: the policy's reference cost of each
+(:attr:`agvfleet.costs.CostModel.traffic_s`: the policy's reference cost of each
 arc -- heuristic, characterisation -- scaled, under ``estimated``, by what the fleet
 has learned of that arc). "Closest to the goal" in PIBT is the lowest
 ``arc cost + field[next node]``, so learned costs steer traffic, not only assignment.
@@ -15,7 +15,7 @@ closed, or open again (``closure_version``).
 Example
 -------
 >>> from agvfleet.floor import ShopFloor
->>> from agvfleet.planning import CostModel
+>>> from agvfleet.costs import CostModel
 >>> floor = ShopFloor.builtin("grid:1x3")
 >>> fields = DistanceFields(CostModel(floor, "euclidean"))
 >>> [round(t, 3) for t in fields.to_goal(fields.index["J0_2"], now_s=0.0)]

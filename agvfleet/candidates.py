@@ -1,0 +1,172 @@
+"""Which idle AGVs a decision looks at: the candidates near a task's pickup.
+
+:meth:`IdleCandidates.near` finds the idle AGVs among which
+:meth:`agvfleet.assignment.Planner.choose` decides as it would among all of them, by a
+walk out from the pickup over the nodes where an idle AGV may stand, so a decision costs
+the same in a fleet of 10 or of 1,000. It keeps, per node, a mark "an idle AGV may stand
+here" and a lazy min-heap of the idle AGVs' condition factors (the lowest bounds what an
+AGV outside a search radius could offer).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from agvfleet.assignment import Candidate
+from agvfleet.checks import within_rounding
+from agvfleet.domain import AgvState, Report, Task
+
+if TYPE_CHECKING:  # pragma: no cover
+    from agvfleet.coordinator import Coordinator
+
+__all__ = ["IdleCandidates"]
+
+IDLE = AgvState.IDLE
+
+
+class IdleCandidates:
+    """The idle AGVs of one coordinator as candidates for a task (its planner, costs, idle set)."""
+
+    def __init__(self, coordinator: "Coordinator") -> None:
+        self.c = coordinator
+        # node position -> an idle AGV may stand there: set whenever one arrives or turns idle,
+        # cleared lazily when a look finds none, so that candidates are found by a search near
+        # the pickup without going through the idle set
+        self._mark = np.zeros(len(coordinator.planner.node_index), dtype=bool)
+        # a lazy min-heap of (condition factor, push, agv_id) of idle AGVs: the lowest factor
+        # among them bounds what an idle AGV outside a search radius could offer
+        self._factors: list[tuple[float, int, str]] = []
+        self._pushed: dict[str, float] = {}  # agv -> the factor of its entry in the heap
+        self._pushes = 0
+
+    def mark(self, node: str) -> None:
+        """An idle AGV may stand on ``node`` now (it arrived there, or turned idle there)."""
+        self._mark[self.c.planner.node_index[node]] = True
+
+    def near(self, task: Task) -> list[Candidate]:
+        """The idle AGVs among which ``Planner.choose`` finds the same decision as among all.
+
+        ``choose`` re-costs exactly the ``k`` best by estimate (factor x base time to the
+        pickup + the leg), so only those, and any tied with the k-th, are needed. The
+        nodes are gone through nearest first (the pickup's cached base tree, sorted);
+        only nodes where an idle AGV may stand (``mark``) are looked at, and the
+        walk stops at the first node from which no AGV could beat the k-th best (it would
+        need at least the idle AGVs' lowest factor x (its time + leg)). A small idle set is
+        taken whole (same answer).
+        """
+        want = max(self.c.planner.refine, 2)
+        if len(self.c.idle) <= 4 * want:
+            return self.all_available()
+        if task.leg_base_s is None:
+            task.leg_base_s = self.c.planner.base_leg(task.pickup, task.dropoff)
+        ranked = self.c.planner.nodes_by_base_time_to(task.pickup)
+        if ranked is None:  # the tree cache is full of other targets
+            return self._within_radius(task, want)
+        order, times = ranked
+        leg = task.leg_base_s
+        f_min = self._min_factor()
+        mark = self._mark
+        factor = self.c.costs.factor
+        best: list[float] = []  # the want lowest estimates so far, negated (a max-heap)
+        found: list[tuple[float, Report]] = []
+
+        def beyond(time_s: float) -> bool:  # nobody from here on can tie the k-th best, let alone beat it
+            return len(best) == want and not within_rounding(f_min * (time_s + leg), -best[0])
+
+        pos, chunk, done = 0, 64, False
+        while pos < len(order) and not done and not beyond(float(times[pos])):
+            block = order[pos:pos + chunk]
+            hits = np.flatnonzero(mark[block])
+            for h, time_s in zip(hits.tolist(), times[pos + hits].tolist()):
+                if beyond(time_s):
+                    done = True
+                    break
+                agv = self._available_at(int(block[h]))
+                if agv is None:
+                    continue
+                estimate = factor(agv.agv_id) * (time_s + leg)
+                found.append((estimate, agv))
+                if len(best) < want:
+                    heapq.heappush(best, -estimate)
+                elif estimate < -best[0]:
+                    heapq.heapreplace(best, -estimate)
+            pos += chunk
+            chunk *= 2
+        if len(best) < want:
+            return [Candidate(a.agv_id, a.node) for _, a in found]
+        kth = -best[0]  # with those within rounding of it: choose() breaks ties
+        return [Candidate(a.agv_id, a.node) for e, a in found if within_rounding(e, kth)]
+
+    def _available_at(self, k: int) -> Report | None:
+        """The available idle AGV standing on node position ``k`` (marked), if any; the mark
+        is cleared when no idle AGV stands there any more."""
+        name = self.c.planner.costs.nodes[k]
+        agv = self.c.idle.get(self.c.model.traffic_rule.holder_id(name))
+        if agv is None or agv.node != name:
+            self._mark[k] = False
+            return None
+        return agv if self.c.available(agv) else None
+
+    def _within_radius(self, task: Task, want: int) -> list[Candidate]:
+        """``near`` without a cached tree: a reversed base search from the pickup
+        that widens until the k-th best found beats what any AGV outside could reach."""
+        leg = task.leg_base_s
+        f_min = self._min_factor()
+        radius = self.c.planner.reach_s
+        index, mark = self.c.planner.node_index, self._mark
+        while math.isfinite(radius):
+            reach = self.c.planner.base_to(task.pickup, limit_s=radius)
+            reached = np.flatnonzero(np.isfinite(reach))
+            marked = reached[mark[reached]]
+            if len(marked) >= len(self.c.idle):
+                break
+            found = []
+            for k in marked.tolist():
+                agv = self._available_at(k)
+                if agv is not None:
+                    found.append(agv)
+            if len(found) >= want:
+                kth = heapq.nsmallest(want, (self.c.costs.factor(a.agv_id) * (reach[index[a.node]] + leg)
+                                             for a in found))[-1]
+                if kth < f_min * (radius + leg):
+                    return [Candidate(a.agv_id, a.node) for a in found]
+                # a wider search can only lower the k-th best: this radius is enough
+                radius = max(radius, (kth / f_min - leg) * (1.0 + 1e-9) + 1e-9)
+            else:
+                radius = radius * 4.0 if radius < 1e7 else math.inf
+        return self.all_available()
+
+    def note_factor(self, agv_id: str) -> None:
+        """Enter an idle AGV's factor in the heap (on turning idle, and on each of its reports)."""
+        factor = self.c.costs.factor(agv_id)
+        if self._pushed.get(agv_id) != factor:
+            self._pushed[agv_id] = factor
+            self._pushes += 1
+            heapq.heappush(self._factors, (factor, self._pushes, agv_id))
+
+    def _min_factor(self) -> float:
+        """The lowest condition factor among the idle AGVs (stale heap entries dropped)."""
+        heap = self._factors
+        while heap:
+            factor, _, agv_id = heap[0]
+            if agv_id in self.c.idle and self.c.costs.factor(agv_id) == factor:
+                return factor
+            heapq.heappop(heap)
+            if self._pushed.get(agv_id) == factor:
+                del self._pushed[agv_id]
+                if agv_id in self.c.idle:  # its factor moved without a report: enter the new one
+                    self.note_factor(agv_id)
+        return self.c.costs.fleet_min_factor
+
+    def all_available(self) -> list[Candidate]:
+        """Every available idle AGV as a candidate (``available`` inlined: this runs per decision)."""
+        charging, below = self.c.has_chargers, self.c.config.charge_below
+        assigned = self.c.assigned
+        first, waiters = self.c.chargers.charge_first, self.c.chargers.waiters
+        return [Candidate(a.agv_id, a.node) for a in self.c.idle.values()
+                if a.state == IDLE and a.agv_id not in assigned
+                and not (charging and (a.soc < below or (a.agv_id in first and a.agv_id not in waiters)))]

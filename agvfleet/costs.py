@@ -1,0 +1,530 @@
+"""What the L1 controller believes each arc costs each AGV: the cost policies and their beliefs.
+
+Nothing here knows the true cost of an arc. A :class:`CostModel` believes what its
+policy lets it believe from the AGVs' reports (L0.1 -> L1); the planner
+(:mod:`agvfleet.routing`, :mod:`agvfleet.assignment`) plans paths and picks AGVs on those
+beliefs.
+
+Cost policies (``POLICIES``)
+----------------------------
+``euclidean``
+    ``floor.heuristic_time_s(length)`` for every arc and AGV, whatever is observed.
+``static``
+    The one-time characterisation (a reference AGV at full battery, measured in a
+    commissioning run), the same for every AGV, never changed by reports.
+``estimated``
+    The on-line estimate per (AGV, arc): the estimator's prediction for arcs the AGV
+    has driven, corrected for staleness; for arcs it has not driven, the arc's
+    characterisation scaled by the AGV's learned *condition factor*.
+
+Condition factor
+    Per AGV, a scalar Kalman filter on the log-ratio ln(observed_s / characterisation_s)
+    over every characterised arc the AGV drives
+    (:class:`agvfleet.estimators.condition.ConditionFactor`), so a drained AGV's slowness
+    learned on arc A raises its cost on arc B. Arcs missing from the characterisation do
+    not feed it (their reference would be the surface-blind heuristic, which would bias
+    the ratio), but they still feed the AGV's own per-arc estimator.
+
+Staleness rule
+    An (AGV, arc) estimator's prediction reflects the AGV as it was when it last drove
+    that arc. Its cost is therefore ``prediction * factor_now / factor_at_last_update``,
+    where ``factor_at_last_update`` is the AGV's factor right after that update. A fresh
+    estimate (factor unchanged since) is used as is; one learned 100 reports ago, before
+    the battery sagged, is scaled by how much the AGV has slowed since. Resetting the
+    factor after a charge (:meth:`CostModel.reset_condition`) rescales every old
+    estimate of that AGV at once.
+
+Traffic costs
+    What the fleet as a whole has learned of each arc, for the traffic rule's
+    cost-to-go (``traffic_s``): the reference cost scaled by the arc's *condition*,
+    an exponentially weighted mean (gain ``ARC_GAIN``) of ln(observed_s / (reference x
+    the reporting AGV's factor)) over every report on that arc -- so a slow zone learned
+    from one AGV's report steers every AGV around it, while an AGV's own slowness (its
+    factor) does not. ``traffic_s`` moves only when an arc's condition has moved by more
+    than ``ARC_REFRESH`` since it last did (``traffic_version`` counts those moves), so
+    distance fields built on it stay valid for many reports. Under ``euclidean`` and
+    ``static`` it is the reference cost, fixed.
+
+Example
+-------
+>>> from agvfleet.floor import ShopFloor
+>>> floor = ShopFloor.builtin("paper-map")
+>>> ch = {(u, v): 2.0 for u, v in floor.graph.edges}
+>>> costs = CostModel(floor, "estimated", characterisation=ch)
+>>> costs.observe("AGV1", "P5", "P16", 2.6)      # the prediction before this report
+2.0
+>>> round(costs.arc_cost_s("AGV1", "P24", "P5"), 2) > 2.0   # slowness transfers to an unseen arc
+True
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .checks import is_number
+from .estimators import create as create_estimator
+from .estimators import names as estimator_names
+from .estimators._base import fresh_copies
+from .estimators.condition import ConditionFactor
+from .floor import ShopFloor, heuristic_time_s
+from .policies import POLICIES
+
+#: An estimate, and an AGV's condition factor, is never believed below this fraction of the reference
+#: (shortest-path searches need positive weights; no AGV is 10x faster than the reference).
+MIN_COST_FRACTION = 0.1
+#: Gain of an arc's fleet-level condition (traffic costs) per report on it.
+ARC_GAIN = 0.2
+#: An arc's traffic cost moves when its condition has moved by more than this fraction.
+ARC_REFRESH = 0.25
+
+__all__ = ["POLICIES", "MIN_COST_FRACTION", "ARC_GAIN", "ARC_REFRESH", "ArcEstimate", "ArcCosts", "CostModel"]
+
+
+def check_seconds(name: str, value: Any) -> float:
+    """A finite, non-negative duration in s, or ValueError naming it."""
+    if not is_number(value) or not math.isfinite(value) or value < 0:
+        raise ValueError(f"{name}={value!r} must be a finite number of seconds >= 0")
+    return float(value)
+
+
+@dataclass(slots=True)
+class ArcEstimate:
+    """One AGV's own estimate of one arc (the staleness rule in the module docstring).
+
+    ``estimator`` learns the arc's time; ``prediction_s`` is its prediction after the last
+    update (s, floored at ``MIN_COST_FRACTION`` of the reference); ``factor_at_update`` the
+    AGV's condition factor right after that update; ``slot`` the estimate's position in the
+    AGV's :class:`_OwnArcs` arrays. Its cost now is ``prediction_s * factor_now / factor_at_update``.
+    """
+
+    estimator: Any
+    prediction_s: float
+    factor_at_update: float
+    slot: int
+
+
+class ArcCosts:
+    """The floor's arcs, their reference cost (s) under a policy, and the fleet-level traffic costs.
+
+    What every AGV shares: the base costs and what the fleet as a whole has learned of each
+    arc (module docstring, "Traffic costs"). :class:`CostModel` adds the per-AGV beliefs.
+
+    Attributes
+    ----------
+    nodes : list[str]
+        Node ids, in the floor's order; ``node_index`` maps id -> position.
+    arcs : list[(u, v)]
+        Arcs sorted by (tail position, head position); ``arc_index`` maps (u, v) -> position.
+    tail_idx, head_idx : numpy int arrays
+        Node positions of each arc's ends.
+    base_s : numpy float array
+        The AGV-independent reference cost of each arc (s): heuristic for ``euclidean``,
+        the characterisation (or heuristic fallback) otherwise. Fixed for the run.
+    characterised : numpy bool array
+        Which arcs have a characterisation.
+    traffic_s : numpy float array
+        Each arc's traffic cost (s); inf while the arc is believed closed.
+    """
+
+    def __init__(self, floor: ShopFloor, policy: str,
+                 characterisation: dict[tuple[str, str], float] | None) -> None:
+        if policy not in POLICIES:
+            raise ValueError(f"policy={policy!r} is unknown (expected one of {', '.join(POLICIES)})")
+        self.floor = floor
+        self.policy = policy
+        g = floor.graph
+        self.nodes: list[str] = list(g.nodes)
+        self.node_index: dict[str, int] = {n: i for i, n in enumerate(self.nodes)}
+        ni = self.node_index
+        self.arcs: list[tuple[str, str]] = sorted(g.edges, key=lambda e: (ni[e[0]], ni[e[1]]))
+        self.arc_index: dict[tuple[str, str], int] = {a: i for i, a in enumerate(self.arcs)}
+        self.tail_idx = np.array([ni[u] for u, _ in self.arcs], dtype=np.int32)
+        self.head_idx = np.array([ni[v] for _, v in self.arcs], dtype=np.int32)
+        self.heuristic_s = np.array([heuristic_time_s(g.edges[a]["length"]) for a in self.arcs])
+        self.base_s = self._reference_costs(characterisation)
+        self.base_s.flags.writeable = False
+        base = self.base_s
+        self.traffic_s = base.copy()
+        self.traffic_version = 0
+        #: arcs the L1 believes closed (an AGV refused them): their traffic cost is inf meanwhile
+        self.closed_arcs: set[int] = set()
+        self.closure_version = 0  # counts closures and re-openings (fields are rebuilt at once)
+        self._arc_log = [0.0] * len(base)  # the condition now, as a log-ratio
+        self._arc_log_used = [0.0] * len(base)  # ... as traffic_s has it
+        self._log_refresh = math.log1p(ARC_REFRESH)
+        self._base_list = base.tolist()  # python floats: cheaper than numpy scalars per report
+        self._char_list = self.characterised.tolist()
+
+    def _reference_costs(self, characterisation: dict[tuple[str, str], float] | None) -> np.ndarray:
+        """Each arc's reference cost (s) under the policy; sets ``characterised``."""
+        policy = self.policy
+        if policy != "euclidean" and characterisation is None:
+            raise ValueError(f"characterisation is required for policy {policy!r} "
+                             "(a dict (u, v) -> measured traversal time, s)")
+        self.characterised = np.zeros(len(self.arcs), dtype=bool)
+        base = self.heuristic_s.copy()
+        if policy != "euclidean":
+            for arc, t in characterisation.items():  # type: ignore[union-attr]
+                i = self.arc_index.get(tuple(arc))  # type: ignore[arg-type]
+                if i is None:
+                    raise ValueError(f"characterisation[{arc!r}]: no such arc on floor {self.floor.name!r}")
+                if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) or t <= 0:
+                    raise ValueError(f"characterisation[{arc!r}]={t!r} must be a finite time > 0 s")
+                base[i] = float(t)
+                self.characterised[i] = True
+        return base
+
+    def _arc(self, u: str, v: str) -> int:
+        try:
+            return self.arc_index[(u, v)]
+        except (KeyError, TypeError):  # TypeError: an unhashable node id
+            raise ValueError(f"arc ({u!r}, {v!r}) is not on floor {self.floor.name!r}") from None
+
+    def _learn_arc(self, i: int, log_ratio: float) -> None:
+        """One report's ln(observed / (reference x the AGV's factor)) on arc ``i``."""
+        log = self._arc_log[i]
+        log += ARC_GAIN * (min(max(log_ratio, -50.0), 50.0) - log)
+        self._arc_log[i] = log
+        if abs(log - self._arc_log_used[i]) > self._log_refresh and i not in self.closed_arcs:
+            self._arc_log_used[i] = log
+            self.traffic_s[i] = self._base_list[i] * max(math.exp(log), MIN_COST_FRACTION)
+            self.traffic_version += 1
+
+    def close_arc(self, u: str, v: str) -> None:
+        """Believe ``u -> v`` closed (an AGV refused it): no traffic field leads over it."""
+        i = self._arc(u, v)
+        if i not in self.closed_arcs:
+            self.closed_arcs.add(i)
+            self.traffic_s[i] = math.inf
+            self.traffic_version += 1
+            self.closure_version += 1
+
+    def reopen_arc(self, u: str, v: str) -> None:
+        """Believe ``u -> v`` passable again (time to try it): its traffic cost as learned before."""
+        i = self._arc(u, v)
+        if i in self.closed_arcs:
+            self.closed_arcs.discard(i)
+            self.traffic_s[i] = self._base_list[i] * max(math.exp(self._arc_log_used[i]), MIN_COST_FRACTION)
+            self.traffic_version += 1
+            self.closure_version += 1
+
+
+class CostModel(ArcCosts):
+    """What the L1 controller believes each arc costs each AGV, in seconds, under one policy.
+
+    Parameters
+    ----------
+    floor : ShopFloor
+        The floor whose arcs are costed.
+    policy : str
+        One of ``POLICIES``: ``euclidean``, ``static`` or ``estimated`` (module docstring).
+    estimator : str
+        Name for ``agvfleet.estimators.create`` of the per-(AGV, arc) estimator
+        (``estimated`` policy only), default ``kf``.
+    estimator_params : dict or None
+        Keyword parameters of that estimator.
+    characterisation : dict[(u, v), float] or None
+        One-time measured traversal time per arc (s), at full battery, by a reference AGV
+        (noisy measurements, not the truth). Required for ``static`` and ``estimated``.
+        Arcs missing from it fall back to ``heuristic_time_s(length)`` as their reference
+        (and do not feed the condition factor, see the module docstring).
+    factor_params : dict or None
+        Parameters of each AGV's :class:`ConditionFactor` (``q``, ``r``, ``factor0``, ``p0``).
+    per_arc : bool
+        ``estimated`` only: learn an estimator per (AGV, arc) (default), or only each AGV's
+        condition factor -- a cost is then ``factor x reference`` on every arc, and the memory
+        stays per AGV rather than growing toward fleet x arcs as the AGVs cover the floor.
+
+    The floor's arcs and reference costs are :class:`ArcCosts`'s attributes; ``agv_dependent``
+    is True when costs differ per AGV (the ``estimated`` policy).
+    """
+
+    def __init__(self, floor: ShopFloor, policy: str, estimator: str = "kf",
+                 estimator_params: dict | None = None,
+                 characterisation: dict[tuple[str, str], float] | None = None,
+                 factor_params: dict | None = None, per_arc: bool = True) -> None:
+        super().__init__(floor, policy, characterisation)
+        self.agv_dependent = policy == "estimated"
+        self.per_arc = bool(per_arc)
+        self.estimator = estimator
+        self.estimator_params = dict(estimator_params or {})
+        self.factor_params = dict(factor_params or {})
+        self._needs_length = False
+        self._needs_soc = False
+        if self.agv_dependent:
+            self._prepare_estimators()
+        # agv -> ConditionFactor, and its factor as a float (read by every cost query)
+        self._cond: dict[str, ConditionFactor] = {}
+        self._factor: dict[str, float] = {}
+        # agv -> {arc position: its ArcEstimate}
+        self._own: dict[str, dict[int, ArcEstimate]] = {}
+        # agv -> the same as arrays (arc positions, prediction_s / factor_at_update), so that
+        # a whole weight vector is built with one numpy scatter however many arcs the AGV knows
+        self._own_arrays: dict[str, _OwnArcs] = {}
+        self.n_reports = 0
+        # agv -> how many times its beliefs changed (reports, resets): planners cache an AGV's
+        # searches under this number and redo them only when it moves
+        self._version: dict[str, int] = {}
+        self._lower: dict[str, tuple[int, float]] = {}  # agv -> (version, lower_ratio)
+        #: the lowest condition factor any AGV ever had (1.0 = no report yet): a bound below
+        #: every AGV's factor, kept in O(1) per report, so that a search radius for
+        #: candidates can be set without looking at the fleet
+        self.fleet_min_factor = 1.0
+
+    def _prepare_estimators(self) -> None:
+        """Check the estimator and factor parameters once; later estimators are copies."""
+        estimator = self.estimator
+        if estimator not in estimator_names():
+            raise ValueError(f"estimator={estimator!r} is unknown "
+                             f"(expected one of {', '.join(estimator_names())})")
+        # fail fast on bad parameters; later estimators are copies of this pristine one
+        # (create() inspects the signature each call, too slow for the first report of every arc)
+        prototype = create_estimator(estimator, **self.estimator_params)
+        self._estimator_cls = type(prototype)
+        self._needs_soc = bool(getattr(prototype, "uses_soc", False))
+        self._new_estimator = fresh_copies(prototype)
+        # arc-aware estimators (the ``euclidean`` baseline) get each arc's own length
+        self._needs_length = ("length_cm" in inspect.signature(self._estimator_cls).parameters
+                              and "length_cm" not in self.estimator_params)
+        try:
+            ConditionFactor(**self.factor_params)
+        except TypeError as exc:  # an unknown keyword
+            raise ValueError(f"factor_params={self.factor_params!r}: {exc}") from None
+
+    # ------------------------------------------------------------------ reports
+    def observe(self, agv_id: str, u: str, v: str, observed_s: float, soc: float | None = None) -> float:
+        """Ingest one AGV report: it drove ``u -> v`` in ``observed_s`` seconds (``soc`` at start).
+
+        Returns the cost this policy predicted for that traversal *before* the report
+        (for ``traversals.csv`` ``predicted_s``). Under ``estimated`` the report feeds the
+        (AGV, arc) estimator (created on first use) and, for characterised arcs, the
+        AGV's condition factor; the other policies ignore it. Report completed traversals
+        only: a halted AGV's partial time is not a traversal time of the arc.
+        O(1): no loop over the fleet or the floor.
+        """
+        i = self._arc(u, v)
+        given = observed_s
+        if type(observed_s) is not float:  # the usual case, checked fast; then numpy's, not bools
+            try:
+                observed_s = float(observed_s) if is_number(observed_s) else math.nan
+            except OverflowError:  # an int beyond float range
+                observed_s = math.nan
+        if not 0.0 < observed_s < math.inf:
+            raise ValueError(f"observed_s={given!r} must be a finite traversal time > 0 s "
+                             f"(AGV {agv_id!r}, arc {u}->{v})")
+        if soc is None and self._needs_soc:
+            raise ValueError(f"soc=None: estimator {self.estimator!r} needs the state of charge "
+                             f"reported with each traversal (AGV {agv_id!r}, arc {u}->{v})")
+        self.n_reports += 1
+        if not self.agv_dependent:
+            return self._base_list[i]
+        self._version[agv_id] = self._version.get(agv_id, 0) + 1
+        own = self._own.get(agv_id)
+        if own is None:
+            own = self._own[agv_id] = {}
+            self._own_arrays[agv_id] = _OwnArcs()
+            if agv_id not in self._cond:
+                self._cond[agv_id] = ConditionFactor(**self.factor_params)
+                self._factor[agv_id] = max(self._cond[agv_id].factor, MIN_COST_FRACTION)
+        if not self.per_arc:  # the AGV's condition factor only: no estimator per arc (its memory
+            return self._observe_factor_only(agv_id, i, observed_s)  # would grow to fleet x arcs)
+        return self._observe_own_arc(agv_id, own, i, u, v, observed_s, soc)
+
+    def _observe_factor_only(self, agv_id: str, i: int, observed_s: float) -> float:
+        """``observe`` without per-arc estimators: only the AGV's condition factor learns."""
+        f_now = self._factor[agv_id]
+        before = f_now * self._base_list[i]
+        if self._char_list[i]:
+            cond = self._cond[agv_id]
+            cond.update(observed_s, self._base_list[i])
+            f_now = self._factor[agv_id] = max(cond.factor, MIN_COST_FRACTION)
+            if f_now < self.fleet_min_factor:
+                self.fleet_min_factor = f_now
+        return before
+
+    def _observe_own_arc(self, agv_id: str, own: dict[int, ArcEstimate], i: int, u: str, v: str,
+                         observed_s: float, soc: float | None) -> float:
+        """``observe`` with per-arc estimators: the (AGV, arc) estimate, the factor and the arc learn."""
+        f_now = self._factor[agv_id]
+        entry = own.get(i)
+        if entry is None:
+            before = f_now * self._base_list[i]
+            if self._needs_length:
+                est = self._estimator_cls(**self.estimator_params, length_cm=self.floor.graph.edges[u, v]["length"])
+            else:
+                est = self._new_estimator()
+        else:
+            est = entry.estimator
+            before = entry.prediction_s * f_now / entry.factor_at_update
+        if self._needs_soc:
+            est.update(observed_s, soc=soc)
+        else:
+            est.update(observed_s)
+        # predict() is side-effect free: cached once per update so cost queries stay cheap
+        # (a battery-aware estimator then assumes the same SoC step as last time). Floored at
+        # MIN_COST_FRACTION of the reference: searches need positive weights, and a trend
+        # extrapolation can dive.
+        pred = est.predict()
+        if not pred == pred:
+            raise ValueError(f"estimator {self.estimator!r} predicted {pred!r} for AGV {agv_id!r}, arc {u}->{v}")
+        pred = max(pred, MIN_COST_FRACTION * self._base_list[i])
+        if self._char_list[i]:
+            self._learn_arc(i, math.log(observed_s) - math.log(f_now * self._base_list[i]))
+            cond = self._cond[agv_id]
+            cond.update(observed_s, self._base_list[i])
+            f_now = self._factor[agv_id] = max(cond.factor, MIN_COST_FRACTION)
+        if entry is None:
+            entry = own[i] = ArcEstimate(est, pred, f_now, self._own_arrays[agv_id].add(i))
+        else:
+            entry.prediction_s = pred
+            entry.factor_at_update = f_now
+        self._own_arrays[agv_id].ratio[entry.slot] = pred / f_now
+        if f_now < self.fleet_min_factor:
+            self.fleet_min_factor = f_now
+        return before
+
+    def reset_condition(self, agv_id: str, factor: float = 1.0) -> None:
+        """Restart an AGV's condition factor at ``factor`` (e.g. after a full charge).
+
+        Its own per-arc estimates are kept; by the staleness rule they are rescaled by
+        ``factor / factor_at_update`` until the AGV drives those arcs again.
+        """
+        if not is_number(factor) or not 0.0 < factor < math.inf:
+            raise ValueError(f"factor={factor!r} must be a finite number > 0")
+        if self.agv_dependent:
+            self._version[agv_id] = self._version.get(agv_id, 0) + 1
+            params = dict(self.factor_params, factor0=factor)
+            self._cond[agv_id] = ConditionFactor(**params)
+            self._factor[agv_id] = max(self._cond[agv_id].factor, MIN_COST_FRACTION)
+            self.fleet_min_factor = min(self.fleet_min_factor, self._factor[agv_id])
+
+    # ------------------------------------------------------------------ beliefs
+    def belief_version(self, agv_id: str) -> int:
+        """A number that changes whenever any believed arc cost of this AGV may have changed
+        (0 before its first report, and always 0 for the AGV-independent policies)."""
+        return self._version.get(agv_id, 0)
+
+    def factor(self, agv_id: str) -> float:
+        """The AGV's learned condition factor (1.0 for euclidean/static and before any report)."""
+        return self._factor.get(agv_id, 1.0)
+
+    def factor_log_var(self, agv_id: str) -> float:
+        """The variance of the log of the AGV's condition factor (0 for euclidean/static; the
+        filter's prior variance before any report): how far its costs may be off, as a log-ratio."""
+        if not self.agv_dependent:
+            return 0.0
+        cond = self._cond.get(agv_id)
+        return cond.P if cond is not None else ConditionFactor(**self.factor_params).P
+
+    def arc_cost_s(self, agv_id: str, u: str, v: str) -> float:
+        """The believed traversal time of ``u -> v`` for this AGV now, s."""
+        i = self._arc(u, v)
+        if not self.agv_dependent:
+            return self._base_list[i]
+        f_now = self._factor.get(agv_id, 1.0)
+        own = self._own.get(agv_id)
+        if own is not None:
+            entry = own.get(i)
+            if entry is not None:
+                return entry.prediction_s * f_now / entry.factor_at_update
+        return f_now * self._base_list[i]
+
+    def n_own_arcs(self, agv_id: str) -> int:
+        """How many arcs this AGV has its own estimate of."""
+        own = self._own_arrays.get(agv_id)
+        return own.n if own is not None else 0
+
+    def own_arcs(self, agv_id: str) -> tuple[np.ndarray, np.ndarray]:
+        """The arcs this AGV has its own estimate of: their positions (in ``arcs``; a read-only
+        view) and believed costs now (s), as ``agv_weights`` has them."""
+        own = self._own_arrays.get(agv_id)
+        if own is None or not own.n:
+            return _NO_ARCS, _NO_COSTS
+        return own.idx[:own.n], own.ratio[:own.n] * self._factor.get(agv_id, 1.0)
+
+    def has_own_estimates(self, agv_id: str) -> bool:
+        """True when some arc cost of this AGV comes from its own estimator (not factor x base)."""
+        return bool(self._own.get(agv_id))
+
+    def agv_weights(self, agv_id: str, out: np.ndarray | None = None) -> np.ndarray:
+        """Every arc's believed cost for this AGV (s), in ``arcs`` order; written into ``out`` if given."""
+        if out is None:
+            out = np.empty(len(self.arcs))
+        if not self.agv_dependent:
+            out[:] = self.base_s
+            return out
+        f_now = self._factor.get(agv_id, 1.0)
+        np.multiply(self.base_s, f_now, out=out)
+        own = self._own_arrays.get(agv_id)
+        if own is not None and own.n:
+            out[own.idx[:own.n]] = own.ratio[:own.n] * f_now
+        return out
+
+    def path_cost_s(self, agv_id: str, arcs: np.ndarray) -> float:
+        """The believed cost (s) of driving ``arcs`` (positions in ``arcs``, in order) for this
+        AGV: the sum of what ``agv_weights`` holds for them, without building it (O(path))."""
+        if not self.agv_dependent:
+            believed = self.base_s[arcs]
+        else:
+            f_now = self._factor.get(agv_id, 1.0)
+            believed = self.base_s[arcs] * f_now
+            own = self._own.get(agv_id)
+            if own:
+                ratio = self._own_arrays[agv_id].ratio
+                for k, arc in enumerate(arcs.tolist()):
+                    entry = own.get(arc)
+                    if entry is not None:
+                        believed[k] = ratio[entry.slot] * f_now
+        total = 0.0
+        for c in believed.tolist():  # in order, as a search adds them up
+            total += c
+        return total
+
+    def lower_ratio(self, agv_id: str) -> float:
+        """A number rho with believed cost >= rho x base cost on every arc, for this AGV."""
+        if not self.agv_dependent:
+            return 1.0
+        version = self._version.get(agv_id, 0)
+        hit = self._lower.get(agv_id)
+        if hit is not None and hit[0] == version:
+            return hit[1]
+        f_now = self._factor.get(agv_id, 1.0)
+        own = self._own_arrays.get(agv_id)
+        if own is None or not own.n:
+            rho = f_now
+        else:
+            rho = f_now * min(1.0, float(np.min(own.ratio[:own.n] / self.base_s[own.idx[:own.n]])))
+        self._lower[agv_id] = (version, rho)
+        return rho
+
+    def __repr__(self) -> str:
+        return (f"CostModel({self.policy!r}, floor={self.floor.name!r}, estimator={self.estimator!r}, "
+                f"agvs={len(self._own)}, reports={self.n_reports})")
+
+
+_NO_ARCS = np.empty(0, dtype=np.int64)
+_NO_COSTS = np.empty(0)
+
+
+class _OwnArcs:
+    """Growable arrays of one AGV's own-estimate arcs: positions and prediction / factor then."""
+
+    __slots__ = ("idx", "ratio", "n")
+
+    def __init__(self) -> None:
+        self.idx = np.empty(16, dtype=np.int64)
+        self.ratio = np.empty(16)
+        self.n = 0
+
+    def add(self, arc: int) -> int:
+        if self.n == len(self.idx):
+            self.idx = np.concatenate([self.idx, np.empty_like(self.idx)])
+            self.ratio = np.concatenate([self.ratio, np.empty_like(self.ratio)])
+        self.idx[self.n] = arc
+        self.n += 1
+        return self.n - 1

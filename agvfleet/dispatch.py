@@ -1,0 +1,110 @@
+"""Dispatch: which idle AGV gets a pending task, range-checked (the coordinator's assignment).
+
+Pinned tasks go to their AGV when it is idle and in range; the others one at a time, oldest
+first, each to its best candidate near the pickup (:mod:`agvfleet.candidates`,
+:meth:`agvfleet.assignment.Planner.choose`), or jointly in a batch
+(:meth:`agvfleet.assignment.Planner.assign_batch`, ``coordinator.batch``). An AGV whose
+range does not fit a task is passed over for it (:class:`agvfleet.charging.RangeGuard`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from agvfleet.assignment import Candidate, Decision
+from agvfleet.domain import AgvState, Task
+
+if TYPE_CHECKING:  # pragma: no cover
+    from agvfleet.coordinator import Coordinator
+
+__all__ = ["Dispatcher", "RANGE_FAILED_TASKS"]
+
+HALTED = AgvState.HALTED
+
+#: A dispatch stops after this many tasks whose only candidates failed the range check (they
+#: wait for an AGV with more charge, or a charged one): a long backlog is not gone through
+#: for every AGV that turns idle low.
+RANGE_FAILED_TASKS = 8
+
+
+class Dispatcher:
+    """The dispatch rules of one coordinator: each returns the tasks it assigned."""
+
+    def __init__(self, coordinator: "Coordinator") -> None:
+        self.c = coordinator
+
+    def pinned(self, pending: list[Task]) -> set[Task]:
+        """Pinned tasks to their AGV when it is idle and in range (failed ones leave ``pending``
+        by ``withdraw``); returns those assigned."""
+        c = self.c
+        gone = set()
+        for task in list(pending):  # a copy: a failed task leaves the list
+            if task.pinned_agv is None:
+                continue
+            agv = c.reports[task.pinned_agv]
+            if agv.state == HALTED:
+                c.model.fail_task(task, f"pinned AGV {agv.agv_id} halted")
+            elif agv.agv_id in c.idle and c.available(agv) and \
+                    c.range.fits(agv, task.pickup, task.dropoff, task.task_id):
+                cost = c.planner.completion_s(agv.agv_id, agv.node, task.pickup, task.dropoff, 0.0,
+                                              c.config.load_s, c.config.unload_s)
+                c.assign(task, agv, Decision(agv.agv_id, cost, None, None), "assign", None)
+                gone.add(task)
+        return gone
+
+    def each(self, pending: list[Task]) -> set[Task]:
+        """Unpinned tasks one at a time, oldest first, each to its best idle AGV in range."""
+        c = self.c
+        gone, out_of_range = set(), 0
+        for task in pending:
+            if task.pinned_agv is not None:
+                continue
+            candidates = c.candidates.near(task)
+            if not candidates:  # no idle AGV is available: the rest waits too
+                break
+            decision = self._choose_in_range(task, candidates)
+            if decision.agv_id is None:  # no idle AGV can reach this pickup (yet), or in range
+                if decision.runner_up_agv_id == "range":
+                    out_of_range += 1
+                    if out_of_range >= RANGE_FAILED_TASKS:
+                        break
+                continue
+            c.assign(task, c.reports[decision.agv_id], decision, "assign", None)
+            gone.add(task)
+        return gone
+
+    def _choose_in_range(self, task: Task, candidates: list[Candidate]) -> Decision:
+        """``Planner.choose`` among the candidates whose range fits the task (the best is
+        checked; one that does not fit is passed over, and charges first when that helps)."""
+        c = self.c
+        cands = list(candidates)
+        failed: set[str] = set()
+        while True:
+            decision = c.planner.choose(task.pickup, task.dropoff, cands, c.config.load_s, c.config.unload_s)
+            if decision.agv_id is None or c.range.fits(c.reports[decision.agv_id], task.pickup, task.dropoff,
+                                                        task.task_id):
+                return decision
+            failed.add(decision.agv_id)
+            # a local candidate set (``candidates.near``) holds the best few only: go on among all
+            cands = [cand for cand in c.candidates.all_available() if cand.agv_id not in failed]
+            if not cands:
+                return Decision(None, math.inf, "range", None)  # every candidate out of range
+
+    def batch(self, unpinned: list[Task]) -> set[Task]:
+        """Assign ``unpinned`` jointly over the available idle AGVs; returns those assigned."""
+        c = self.c
+        candidates = c.candidates.all_available()
+        if not unpinned or not candidates:
+            return set()
+        pairs = c.planner.assign_batch([(t.task_id, t.pickup, t.dropoff) for t in unpinned], candidates,
+                                       c.config.load_s, c.config.unload_s)
+        by_id = {t.task_id: t for t in unpinned}
+        assigned = set()
+        for task_id, decision in pairs:
+            if decision.agv_id is not None and c.range.fits(c.reports[decision.agv_id], by_id[task_id].pickup,
+                                                            by_id[task_id].dropoff, task_id):
+                task = by_id[task_id]
+                c.assign(task, c.reports[decision.agv_id], decision, "assign", None)
+                assigned.add(task)
+        return assigned
