@@ -177,16 +177,26 @@ def test_path_matches_networkx(layout):
     rng = np.random.default_rng(4)
     costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
     drive_randomly(costs, floor, ["A", "B"], rng, n=60)   # random per-AGV weights: no ties
-    planner = Planner(floor, costs)
+    _check_paths_against_networkx(Planner(floor, costs), costs, floor, rng, 15, same_path=True)
+
+
+def _check_paths_against_networkx(planner: Planner, costs: CostModel, floor: ShopFloor, rng: np.random.Generator,
+                                  n: int, same_path: bool) -> None:
+    """``n`` random paths per AGV A, B, C cost what networkx finds; with ``same_path`` they are
+    its paths too (no ties), else paths from s to t that cost what the planner says."""
     nodes = list(floor.graph.nodes)
     for agv in ("A", "B", "C"):
         g = _nx_weights(costs, floor, agv)
-        for _ in range(15):
+        for _ in range(n):
             s, t = (nodes[i] for i in rng.choice(len(nodes), 2, replace=False))
             cost, path = planner.path(agv, s, t)
             ref_len, ref_path = nx.single_source_dijkstra(g, s, t, weight="w")
             assert cost == pytest.approx(ref_len, rel=1e-12)
-            assert path == ref_path
+            if same_path:
+                assert path == ref_path
+            else:
+                assert path[0] == s and path[-1] == t
+                assert sum(g.edges[a, b]["w"] for a, b in zip(path, path[1:])) == pytest.approx(cost, rel=1e-12)
 
 
 def test_search_is_exact_with_agvs_faster_than_their_factor_on_some_arcs():
@@ -200,16 +210,7 @@ def test_search_is_exact_with_agvs_faster_than_their_factor_on_some_arcs():
         u, v = arcs[rng.integers(len(arcs))]
         costs.observe("B", u, v, 0.3 * heuristic_time_s(floor.arc_length_cm(u, v)))
     assert costs.lower_ratio("B") < costs.factor("B")
-    planner = Planner(floor, costs)
-    nodes = list(floor.graph.nodes)
-    for agv in ("A", "B", "C"):
-        g = _nx_weights(costs, floor, agv)
-        for _ in range(40):
-            s, t = (nodes[i] for i in rng.choice(len(nodes), 2, replace=False))
-            cost, names = planner.path(agv, s, t)
-            assert cost == pytest.approx(nx.dijkstra_path_length(g, s, t, weight="w"), rel=1e-12)
-            assert names[0] == s and names[-1] == t
-            assert sum(g.edges[a, b]["w"] for a, b in zip(names, names[1:])) == pytest.approx(cost, rel=1e-12)
+    _check_paths_against_networkx(Planner(floor, costs), costs, floor, rng, 40, same_path=False)
 
 
 @pytest.mark.parametrize("layout", ["grid:14x14", "paper-map"])
