@@ -75,7 +75,7 @@ __all__ = [
     "load_scenario", "parse_scenario", "builtin_names", "builtin_yaml", "load_builtin",
 ]
 
-POLICIES = ("euclidean", "static", "estimated")
+from agvfleet.policies import POLICIES  # noqa: E402 (the one definition; the Literal below is checked against it)
 
 assert POLICIES == typing.get_args(_CoordinatorModel.model_fields["policy"].annotation)
 
