@@ -73,12 +73,14 @@ class ReassignState:
             self.holders[task_id] = [agv_id]
             self.switches[task_id] = 0
 
-    def record_reassign(self, task_id: str, agv_id: str) -> None:
-        """A task back from a halted AGV went to ``agv_id``: it joins the holders (never handed
-        back there), without counting as a switch. No-op for a task never noted."""
-        holders = self.holders.get(task_id)
-        if holders is not None and holders[-1] != agv_id:
+    def record_holder(self, task_id: str, agv_id: str) -> None:
+        """``agv_id`` got the task by an assignment -- its first, or a later one after a halted or
+        broken AGV gave it back: it joins the holders (so the task is never handed back to an
+        earlier one), without counting as a switch."""
+        holders = self.holders.setdefault(task_id, [])
+        if not holders or holders[-1] != agv_id:
             holders.append(agv_id)
+        self.switches.setdefault(task_id, 0)
 
     def record_switch(self, task_id: str, to_agv: str) -> None:
         """Note that the task moved to ``to_agv`` (reassign_choice does it when it picks one)."""
@@ -172,7 +174,7 @@ class Reassigner:
             self._pushes += 1
             heapq.heappush(self._unloaded_ends, (-(task.cost_s + now), self._pushes, task))
             if kind == "assign":
-                self.state.record_reassign(task.task_id, agv_id)
+                self.state.record_holder(task.task_id, agv_id)
         self._factor_at_check[agv_id] = self.c.costs.factor(agv_id)
 
     def drop(self, task: Task) -> None:

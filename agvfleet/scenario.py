@@ -49,7 +49,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import typing
 from dataclasses import dataclass, field
 from importlib import resources
 from typing import Any
@@ -66,7 +65,7 @@ from agvfleet.scenario_config import (MAX_TIME_S, CoordinatorConfig, FleetGenera
 from agvfleet.scenario_events import parse_events, parse_faults
 from agvfleet.scenario_parse import (check_estimator, parking_and_ports, parse_coordinator, parse_fleet, parse_floor,
                                      parse_tasks, parse_vehicle_types)
-from agvfleet.scenario_schema import _CoordinatorModel, _ScenarioModel, validate
+from agvfleet.scenario_schema import _ScenarioModel, validate
 from agvfleet.traffic import TRAFFIC_RULES
 from agvfleet.vehicles import BUILTIN_TYPES, DEFAULT_TYPE, VehicleType
 
@@ -75,9 +74,7 @@ __all__ = [
     "load_scenario", "parse_scenario", "builtin_names", "builtin_yaml", "load_builtin",
 ]
 
-from agvfleet.policies import POLICIES  # noqa: E402 (the one definition; the Literal below is checked against it)
-
-assert POLICIES == typing.get_args(_CoordinatorModel.model_fields["policy"].annotation)
+from agvfleet.policies import POLICIES  # noqa: E402 (the one definition; the schema's Literal is built from it)
 
 # ================================================================== scenario
 @dataclass

@@ -28,6 +28,7 @@ from agvfleet.floor import show_value
 from agvfleet.importers import FORMATS as FLOOR_FORMATS
 from agvfleet.scenario_config import (MAX_TIME_S, CoordinatorConfig, ScenarioError, TaskSpec, VehicleSpec,
                                       default_of)
+from agvfleet.policies import POLICIES
 from agvfleet.traffic import TRAFFIC_RULES
 
 __all__ = ["Id", "StrictModel", "validate", "error_from_pydantic"]
@@ -151,7 +152,7 @@ class _FloorModel(StrictModel):
 class _CoordinatorModel(StrictModel):
     """``coordinator:``; the defaults are :class:`CoordinatorConfig`'s (a test holds that every field is here)."""
 
-    policy: Literal["euclidean", "static", "estimated"] = _COORDINATOR.policy
+    policy: Literal[POLICIES] = _COORDINATOR.policy
     estimator: str = _COORDINATOR.estimator
     estimator_params: dict[str, Any] = _COORDINATOR.estimator_params
     reassign_margin: float = Field(_COORDINATOR.reassign_margin, ge=0.0)

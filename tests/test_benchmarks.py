@@ -78,12 +78,12 @@ def test_bench_sweep_times_serial_sweeps_and_direct_runs(capsys):
 
 def test_takeover_slack_study_runs_and_restores_the_slack(monkeypatch, capsys):
     bench = _load("takeover_slack")
-    from agvfleet import reassignment as agents
+    from agvfleet import reassignment
 
     monkeypatch.setattr(bench, "cases", lambda: [("tiny", lambda: bench.grid_scenario(6, 6, 600.0, 30.0, 1))])
-    before = agents.TAKEOVER_SLACK
+    before = reassignment.TAKEOVER_SLACK
     table = bench.main(["1.5", "1.0"])
-    assert agents.TAKEOVER_SLACK == before
+    assert reassignment.TAKEOVER_SLACK == before
     assert set(table["tiny"]) == {1.5, 1.0}
     assert all(done > 0 for done, *_ in table["tiny"].values())
     assert "tiny" in capsys.readouterr().out

@@ -47,10 +47,6 @@ def paper_map():
 
 
 # ---------------------------------------------------------------- CostModel
-def test_policies_tuple():
-    assert POLICIES == ("euclidean", "static", "estimated")
-
-
 def test_bad_input_named(paper_map):
     rng = np.random.default_rng(0)
     ch = characterise(paper_map, rng)
@@ -626,11 +622,11 @@ def test_reassign_records_the_switch_and_is_deterministic():
     assert st.history("T1") == ("A", "B") and st.switches["T1"] == 1
     assert _call(st, ("B", 50.0), Decision("A", 1.0, None, None)) is None
     # a task back from a halted AGV and assigned again: the new holder joins, no switch counted
-    st.record_reassign("T1", "C")
-    st.record_reassign("T1", "C")
+    st.record_holder("T1", "C")
+    st.record_holder("T1", "C")
     assert st.history("T1") == ("A", "B", "C") and st.switches["T1"] == 1
-    st.record_reassign("T9", "C")  # never noted: nothing to join
-    assert st.history("T9") == ()
+    st.record_holder("T9", "C")  # a task assigned before any re-check: noted all the same
+    assert st.history("T9") == ("C",) and st.switches["T9"] == 0
 
     def run():
         s = ReassignState()

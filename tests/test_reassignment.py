@@ -21,12 +21,12 @@ from functools import lru_cache
 import pytest
 
 from builders import arcs, node, rows, run, scenario, tagged, task
-from agvfleet.coordinator import RECHECK_EVERY_S, TAKEOVER_CHECKS  # agvfleet.reassignment after the split
+from agvfleet.reassignment import MAX_SWITCHES, RECHECK_EVERY_S, TAKEOVER_CHECKS
 from agvfleet.scenario import load_builtin, parse_scenario
 
 #: At most this many re-assignments per task (``ReassignState.max_switches``; ``MAX_SWITCHES``
 #: of the re-assignment module after the split: import it from there then).
-SWITCH_CAP = 2
+SWITCH_CAP = MAX_SWITCHES
 
 
 def chain(ids: list[str]) -> list[dict]:
@@ -366,12 +366,10 @@ def test_a_task_returned_by_a_broken_agv_is_not_handed_back_once_it_was_checked(
     check_returned_task_stays_away(res)
 
 
-@pytest.mark.xfail(strict=True, reason="bug: a task never re-checked before its AGV broke down is not noted "
-                   "in ReassignState.holders, so the repaired AGV takes it back (coordinator._assign only "
-                   "appends to holders that exist)")
 def test_a_task_returned_by_a_broken_agv_is_never_handed_back_to_it():
-    """The same without a re-check before the breakdown: B, repaired, takes T back from N by a
-    ``reassign`` row -- the rule "never handed back" broken (B held T before)."""
+    """The same without a re-check before the breakdown. Before the fix (issue 14) the task had
+    no holders entry until its first re-check, so B, repaired, took T back from N by a
+    ``reassign`` row; every assignment now notes its holder."""
     _, res = run(breakdown_return(slow_first_arc=False))
     check_returned_task_stays_away(res)
 

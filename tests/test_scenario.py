@@ -407,5 +407,10 @@ def test_fleet_and_task_defaults_are_the_records_defaults():
     assert [(v.soc, v.tyre_wear) for v in generated] == [(VehicleSpec("x", "y").soc, VehicleSpec("x", "y").tyre_wear)] * 2
 
 
-def test_policies_constant():
-    assert POLICIES == ("euclidean", "static", "estimated")
+def test_every_policy_is_accepted_and_an_unknown_one_is_named():
+    # the schema's Literal is built from POLICIES: a policy added there is a valid scenario value
+    for policy in POLICIES:
+        assert parse_scenario(minimal(coordinator={"policy": policy}), "mem").coordinator.policy == policy
+    with pytest.raises(ScenarioError) as err:
+        parse_scenario(minimal(coordinator={"policy": "oracle"}), "mem")
+    assert "coordinator.policy" in str(err.value) and all(p in str(err.value) for p in POLICIES)
