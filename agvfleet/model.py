@@ -18,20 +18,19 @@ from __future__ import annotations
 import math
 import os
 import sys
-from array import array
-from typing import Any
 
 import mesa
 import numpy as np
 
 from agvfleet.agents import AGV, Port
 from agvfleet.bulk import arcs_of, gc_paused
+from agvfleet.checks import is_number
 from agvfleet.coordinator import Coordinator
 from agvfleet.domain import Task, TaskStatus
 from agvfleet.floor import ShopFloor
 from agvfleet.physics import Physics, StandardNormals, reference_drives_s
-from agvfleet.records import (ASSIGNMENT_COLUMNS, EVENT_COLUMNS, TASK_COLUMNS, TRAVERSAL_COLUMNS, RunRecords,
-                              RunResult, frame)
+from agvfleet.records import (AssignmentRow, EventRow, Records, RunRecords, RunResult, TaskRow, TraversalRow,
+                              run_summary)
 from agvfleet.scenario import Scenario
 from agvfleet.stopping import StopFlag, StoppableEnvironment
 from agvfleet.streaming import RecordStream
@@ -92,8 +91,7 @@ class FleetModel(mesa.Model):
                  physics: Physics | None = None, collect_agents: bool = False,
                  stream_to: str | os.PathLike | None = None, record_format: str = "csv",
                  stop: StopFlag | None = None):
-        if isinstance(step_s, bool) or not isinstance(step_s, (int, float, np.integer, np.floating)) \
-                or not 0.0 < float(step_s) < math.inf:
+        if not is_number(step_s) or not 0.0 < float(step_s) < math.inf:
             raise ValueError(f"step_s={step_s!r} must be a number of seconds > 0")
         scenario = scenario.with_overrides(seed=seed, until_s=until_s, policy=policy, estimator=estimator,
                                            traffic=traffic)
@@ -106,13 +104,10 @@ class FleetModel(mesa.Model):
         self.env = StoppableEnvironment(stop)
         self.physics = physics or Physics()
         self._physics_by_type: dict[str, Physics] = {}
-        # the L1's energy error per completed traversal: running sums, and the relative errors
-        # packed (8 B a traversal, for the second half's mean), so a streamed run stays flat
-        self.energy_errors = EnergyErrors()
         # the drive noise: the model's own draws, fetched in blocks (drawn lazily, so the
         # set-up draws below keep their places in the stream)
         self.noise = StandardNormals(self.rng)
-        self.records = RunRecords() if stream_to is None else RecordStream(stream_to, record_format)
+        self.records: Records = RunRecords() if stream_to is None else RecordStream(stream_to, record_format)
         self.floor_events = None  # the floor's changes (agvfleet.events), when the scenario has any
         self.arc_data = {(u, v): (d["length"], d["surface"]) for u, v, d in arcs_of(self.floor.graph)}
         commissioning_rng = self.rng.spawn(1)[0]
@@ -142,16 +137,7 @@ class FleetModel(mesa.Model):
             horizon = self.until_s if self.until_s is not None else self.last_release_s + HORIZON_AFTER_LAST_RELEASE_S
             self.floor_events = start_events(self, scenario.events, scenario.faults, horizon)
         self.env.process(self._releaser())
-        self.datacollector = mesa.DataCollector(
-            model_reporters={
-                "time_s": lambda m: m.env.now,
-                "completed": lambda m: m.completed_tasks,
-                "pending": lambda m: len(m.coordinator.pending),
-                "idle_agvs": lambda m: len(m.coordinator.idle),
-                "mean_soc": lambda m: math.fsum(a.soc for a in m.agvs.values()) / len(m.agvs) if m.agvs else math.nan,
-            },
-            agenttype_reporters={AGV: {"soc": "soc", "state": "state"}} if collect_agents else None,
-        )
+        self.datacollector = _data_collector(collect_agents)
         self.datacollector.collect(self)
 
     def physics_for(self, vehicle_type: str) -> Physics:
@@ -234,13 +220,9 @@ class FleetModel(mesa.Model):
             if release_s > self.env.now:
                 yield self.env.timeout(release_s - self.env.now)
             while k < len(queue) and queue[k].release_s == release_s:
-                task = queue[k]
-                k += 1
                 self._released += 1
-                if task.pinned_agv is not None and task.pinned_agv not in self.agvs:
-                    self.fail_task(task, f"pinned to unknown AGV {task.pinned_agv}")
-                    continue
-                self.coordinator.release(task, dispatch=False)
+                self.coordinator.release(queue[k], dispatch=False)  # a pinned AGV is in the fleet (scenario check)
+                k += 1
             self.coordinator.dispatch()
             self.check_starvation(self.env.now)
 
@@ -272,35 +254,29 @@ class FleetModel(mesa.Model):
     # ------------------------------------------------------------ records
     def record_traversal(self, agv: AGV, u: str, v: str, start_s: float, drive, predicted_s: float,
                          wait_s: float, task: Task | None, completed: bool) -> None:
-        self.records.traversals.append((
+        self.records.traversals.append(TraversalRow(
             start_s - wait_s, self.env.now, agv.agv_id, u, v, drive.duration_s, predicted_s, drive.soc_start,
             drive.soc_end, wait_s, drive.level_start, task.task_id if task is not None else "", completed,
             # the L1's predicted charge of the arc, and the charge the physics drew (SoC)
-            energy_pred := self.coordinator.energy.last_prediction(agv.agv_id) if completed else math.nan,
-            energy_obs := drive.soc_start - drive.soc_end))
-        if completed and energy_obs > 0.0 and energy_pred == energy_pred:
-            self.energy_errors.add(energy_pred, energy_obs)  # kept here: records may be streamed
+            self.coordinator.energy.last_prediction(agv.agv_id) if completed else math.nan,
+            drive.soc_start - drive.soc_end))
 
     def record_assignment(self, now: float, task: Task, agv_id: str, previous: str | None, kind: str,
                           decision) -> None:
-        self.records.assignments.append((now, task.task_id, agv_id, previous or "", kind, self.config.policy,
-                                         decision.cost_s, decision.runner_up_agv_id or "",
-                                         decision.runner_up_cost_s if decision.runner_up_cost_s is not None
-                                         else math.nan))
+        self.records.assignments.append(AssignmentRow(
+            now, task.task_id, agv_id, previous or "", kind, self.config.policy, decision.cost_s,
+            decision.runner_up_agv_id or "",
+            decision.runner_up_cost_s if decision.runner_up_cost_s is not None else math.nan))
 
     def record_event(self, kind: str, agv: AGV | None, node: str, detail: str = "") -> None:
         if kind == "halt":
             self.halts += 1
-        self.records.events.append((self.env.now, kind, agv.agv_id if agv is not None else "", node, detail))
+        self.records.events.append(EventRow(self.env.now, kind, agv.agv_id if agv is not None else "", node, detail))
 
     # ------------------------------------------------------------ results
-    def _disruption_summary(self) -> dict[str, int]:
-        """Counts of what the floor's events did (only in runs with events)."""
-        count = self.records.count
-        return {"breakdowns": count("breakdown"), "arcs_refused": count("arc_refused"),
-                "chargers_out": count("charger_out")}
-
     def result(self) -> RunResult:
+        """End the run's bookkeeping (waits still going on, tasks not ended) and return the
+        summary and the tables (:func:`agvfleet.records.run_summary`)."""
         now = self.env.now
         for agv in self.agvs.values():  # waits still going on, or followed by no traversal
             agv.end_waits("until the end of the run")
@@ -313,70 +289,8 @@ class FleetModel(mesa.Model):
                 task.status = TaskStatus.OPEN
                 if task.release_s > now:
                     task.reason = "released after the end of the run"
-        task_rows = [(t.task_id, t.agv_id or "", t.release_s, _nan(t.assigned_s), _nan(t.pickup_s),
-                      _nan(t.dropoff_s), t.status, t.reason) for t in self.tasks]
-        completed = [t for t in self.tasks if t.status == TaskStatus.COMPLETED]
-        served: dict[str, list[str]] = {}  # AGV -> the tasks it delivered, in delivery order
-        for t in sorted(completed, key=lambda t: (t.dropoff_s, t.task_id)):
-            served.setdefault(t.agv_id, []).append(t.task_id)
-        lead = [t.dropoff_s - t.release_s for t in completed]
-        sim_time_s = now
-        stopped = self.env.stopped and not self.finished
-        cfg = self.config
-        start = {spec.id: spec for spec in self.vehicle_specs}  # where each AGV began (for replays)
-        summary: dict[str, Any] = {
-            "scenario": self.scenario.name,
-            "policy": cfg.policy,
-            "estimator": cfg.estimator,
-            "estimator_params": dict(cfg.estimator_params),
-            "seed": self.scenario.seed,
-            "sim_time_s": sim_time_s,
-            "complete": not stopped,  # False: stopped early (a signal) at sim_time_s
-            "stopped_at_s": sim_time_s if stopped else None,
-            "until_s": self.until_s,
-            "tasks": {
-                "total": len(self.tasks),
-                "completed": len(completed),
-                "failed": sum(t.status == "failed" for t in self.tasks),
-                "open": sum(t.status == "open" for t in self.tasks),
-            },
-            "throughput_per_h": len(completed) / (sim_time_s / 3600.0) if sim_time_s > 0 else 0.0,
-            "mean_lead_time_s": float(np.mean(lead)) if lead else None,
-            "wait_time_s": float(sum(a.wait_s for a in self.agvs.values())),
-            "conflicts": self.traffic.conflicts,
-            "deadlocks": len(self.traffic.deadlocks),
-            "lifts": self.records.count("lift"),
-            "watchdog": self.records.count("watchdog"),
-            "traffic": cfg.traffic,
-            "reassignments": self.coordinator.reassignments,
-            "traversals": self.records.completed_traversals(),
-            "halts": self.halts,
-            "range_aware": cfg.range_aware and bool(self.floor.chargers),
-            "energy": self.energy_errors.summary(),
-            "charging": _charging_summary(self.coordinator),
-            **(self._disruption_summary() if self.floor_events is not None else {}),
-            "agvs": {
-                a.agv_id: {"state": a.state, "soc": a.soc if a.on_arc is None else a.on_arc[3],
-                           "on_arc": None if a.on_arc is None else {"from": a.on_arc[0], "to": a.on_arc[1],
-                                                                    "start_s": a.on_arc[2]},
-                           "traversals": a.traversals, "wait_s": a.wait_s,
-                           "tasks_completed": served.get(a.agv_id, []),
-                           "start_node": start[a.agv_id].at, "start_soc": start[a.agv_id].soc}
-                for a in sorted(self.agvs.values(), key=lambda a: a.agv_id)
-            },
-        }
-        if isinstance(self.records, RecordStream):  # the rows are on disk
-            self.records.write_tasks(task_rows)
-            self.records.close()
-            return RunResult(summary=summary, floor=self.floor, files=self.records.files())
-        return RunResult(
-            summary=summary,
-            tasks=frame(task_rows, TASK_COLUMNS),
-            assignments=frame(self.records.assignments, ASSIGNMENT_COLUMNS),
-            traversals=frame(self.records.traversals, TRAVERSAL_COLUMNS),
-            events=frame(self.records.events, EVENT_COLUMNS),
-            floor=self.floor,
-        )
+        tasks = [TaskRow.of(t) for t in self.tasks]
+        return self.records.finish(tasks, run_summary(self, tasks), self.floor)
 
 
 def run_scenario(scenario: Scenario, out_dir=None, **overrides) -> RunResult:
@@ -393,49 +307,19 @@ def run_scenario(scenario: Scenario, out_dir=None, **overrides) -> RunResult:
     return result
 
 
-class EnergyErrors:
-    """The one-step-ahead error of the L1's energy predictions against the charge the physics
-    drew, over the completed traversals (SoC fractions; relative: |pred - true| / true)."""
-
-    def __init__(self) -> None:
-        self.n = 0
-        self.abs_sum = 0.0
-        self.true_sum = 0.0
-        self.rel = array("d")
-
-    def add(self, predicted: float, drawn: float) -> None:
-        """One traversal: the predicted and the drawn charge (SoC); ignored unless both are usable."""
-        if not (math.isfinite(predicted) and drawn > 0.0):
-            return
-        err = abs(predicted - drawn)
-        self.n += 1
-        self.abs_sum += err
-        self.true_sum += drawn
-        self.rel.append(err / drawn)
-
-    def summary(self) -> dict[str, Any]:
-        """``summary.json``'s ``energy`` block."""
-        if not self.n:
-            return {"traversals": 0, "mean_abs_error_soc": None, "mean_abs_rel_error": None,
-                    "mean_abs_rel_error_last_half": None, "total_soc": 0.0}
-        rel = np.frombuffer(self.rel, dtype=float)
-        return {"traversals": self.n, "mean_abs_error_soc": self.abs_sum / self.n,
-                "mean_abs_rel_error": float(rel.mean()), "mean_abs_rel_error_last_half": float(rel[self.n // 2:].mean()),
-                "total_soc": self.true_sum}
-
-
-def _charging_summary(coordinator: Coordinator) -> dict[str, Any]:
-    """Charger reservations and the queue waits before them."""
-    waits = [s[2] for s in coordinator.charge_sessions]
-    return {"sessions": len(waits), "queued": sum(1 for w in waits if w > 0),
-            "mean_queue_wait_s": float(np.mean(waits)) if waits else 0.0,
-            "max_queue_wait_s": float(max(waits)) if waits else 0.0,
-            "range_passed_over": coordinator.range.passed_over,
-            "stranded": coordinator.stranded}
-
-
-def _nan(value: float | None) -> float:
-    return math.nan if value is None else value
+def _data_collector(collect_agents: bool) -> mesa.DataCollector:
+    """What Mesa collects every step: the clock, completed and pending tasks, idle AGVs and the
+    mean SoC (with ``collect_agents`` also each AGV's SoC and state)."""
+    return mesa.DataCollector(
+        model_reporters={
+            "time_s": lambda m: m.env.now,
+            "completed": lambda m: m.completed_tasks,
+            "pending": lambda m: len(m.coordinator.pending),
+            "idle_agvs": lambda m: len(m.coordinator.idle),
+            "mean_soc": lambda m: math.fsum(a.soc for a in m.agvs.values()) / len(m.agvs) if m.agvs else math.nan,
+        },
+        agenttype_reporters={AGV: {"soc": "soc", "state": "state"}} if collect_agents else None,
+    )
 
 
 def _progress(total: float | None, enabled: bool | None):

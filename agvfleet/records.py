@@ -10,39 +10,262 @@ from __future__ import annotations
 import json
 import math
 import os
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
+import numpy as np
 import pandas as pd
 
-TASK_COLUMNS = ["task_id", "agv_id", "release_s", "assigned_s", "pickup_s", "dropoff_s", "status", "reason"]
-ASSIGNMENT_COLUMNS = ["time_s", "task_id", "agv_id", "previous_agv_id", "kind", "policy", "cost_s",
-                      "runner_up_agv_id", "runner_up_cost_s"]
-TRAVERSAL_COLUMNS = ["start_s", "end_s", "agv_id", "from", "to", "observed_s", "predicted_s", "soc_start",
-                     "soc_end", "wait_s", "level_start", "task_id", "completed", "energy_pred", "energy_obs"]
-#: Where ``completed`` is in a traversal row (the energy columns come after it).
-TRAVERSAL_COMPLETED = TRAVERSAL_COLUMNS.index("completed")
-EVENT_COLUMNS = ["time_s", "kind", "agv_id", "node", "detail"]
+from agvfleet.domain import Task, TaskStatus
+
+if TYPE_CHECKING:
+    from agvfleet.coordinator import Coordinator
+    from agvfleet.model import FleetModel
+
+class TaskRow(NamedTuple):
+    """One task at the end of the run: a row of ``tasks.csv`` (times in s, NaN where the task
+    never got that far; ``agv_id`` "" when it was never assigned)."""
+
+    task_id: str
+    agv_id: str
+    release_s: float
+    assigned_s: float
+    pickup_s: float
+    dropoff_s: float
+    status: str
+    reason: str
+
+    @classmethod
+    def of(cls, task: Task) -> "TaskRow":
+        """The row of ``task`` as it stands."""
+        return cls(task.task_id, task.agv_id or "", task.release_s, _nan(task.assigned_s), _nan(task.pickup_s),
+                   _nan(task.dropoff_s), task.status, task.reason)
+
+
+class AssignmentRow(NamedTuple):
+    """One (re-)assignment decision: a row of ``assignments.csv`` (times and costs in s;
+    ``""`` / NaN where there was no previous AGV or no runner-up)."""
+
+    time_s: float
+    task_id: str
+    agv_id: str
+    previous_agv_id: str
+    kind: str
+    policy: str
+    cost_s: float
+    runner_up_agv_id: str
+    runner_up_cost_s: float
+
+
+class TraversalRow(NamedTuple):
+    """One drive over one arc: a row of ``traversals.csv``. ``start_s`` is when the AGV began
+    waiting for the arc (``wait_s`` before it drove), ``observed_s`` the drive's time and
+    ``predicted_s`` the coordinator's prediction (s); charge states are SoC fractions, and
+    ``energy_pred`` / ``energy_obs`` the L1's predicted and the drawn charge (SoC). The field
+    ``from_`` is the column ``from`` (a Python keyword)."""
+
+    start_s: float
+    end_s: float
+    agv_id: str
+    from_: str
+    to: str
+    observed_s: float
+    predicted_s: float
+    soc_start: float
+    soc_end: float
+    wait_s: float
+    level_start: float
+    task_id: str
+    completed: bool
+    energy_pred: float
+    energy_obs: float
+
+
+class EventRow(NamedTuple):
+    """One thing that happened (a lift, a halt, a breakdown, ...): a row of ``events.csv``."""
+
+    time_s: float
+    kind: str
+    agv_id: str
+    node: str
+    detail: str
+
+
+def _columns(row_type: type) -> list[str]:
+    """The column names of a row type: its fields, ``from_`` written ``from``."""
+    return [name.rstrip("_") for name in row_type._fields]
+
+
+TASK_COLUMNS = _columns(TaskRow)
+ASSIGNMENT_COLUMNS = _columns(AssignmentRow)
+TRAVERSAL_COLUMNS = _columns(TraversalRow)
+EVENT_COLUMNS = _columns(EventRow)
 FLOAT_FORMAT = "%.6f"
+
+
+class EnergyErrors:
+    """The one-step-ahead error of the L1's energy predictions against the charge the physics
+    drew, over the completed traversals (SoC fractions; relative: |pred - true| / true).
+
+    Running sums and the relative errors packed (8 B a traversal, for the second half's
+    mean), so that a streamed run stays flat in memory."""
+
+    def __init__(self) -> None:
+        self.n = 0
+        self.abs_sum = 0.0
+        self.true_sum = 0.0
+        self.rel = array("d")
+
+    def add(self, row: TraversalRow) -> None:
+        """One traversal; counted when it was completed with a known prediction and drew charge."""
+        predicted, drawn = row.energy_pred, row.energy_obs
+        if not (row.completed and math.isfinite(predicted) and drawn > 0.0):
+            return
+        err = abs(predicted - drawn)
+        self.n += 1
+        self.abs_sum += err
+        self.true_sum += drawn
+        self.rel.append(err / drawn)
+
+    def summary(self) -> dict[str, Any]:
+        """``summary.json``'s ``energy`` block."""
+        if not self.n:
+            return {"traversals": 0, "mean_abs_error_soc": None, "mean_abs_rel_error": None,
+                    "mean_abs_rel_error_last_half": None, "total_soc": 0.0}
+        rel = np.frombuffer(self.rel, dtype=float)
+        return {"traversals": self.n, "mean_abs_error_soc": self.abs_sum / self.n,
+                "mean_abs_rel_error": float(rel.mean()), "mean_abs_rel_error_last_half": float(rel[self.n // 2:].mean()),
+                "total_soc": self.true_sum}
 
 
 @dataclass
 class RunRecords:
-    """Rows appended while a model runs; one list of tuples per output table (kept in memory:
+    """Rows appended while a model runs; one list of typed rows per output table (kept in memory:
     :class:`agvfleet.streaming.RecordStream` writes them to disk instead)."""
 
-    traversals: list[tuple] = field(default_factory=list)
-    assignments: list[tuple] = field(default_factory=list)
-    events: list[tuple] = field(default_factory=list)
+    traversals: list[TraversalRow] = field(default_factory=list)
+    assignments: list[AssignmentRow] = field(default_factory=list)
+    events: list[EventRow] = field(default_factory=list)
 
     def count(self, kind: str) -> int:
         """Events of ``kind``."""
-        return sum(1 for e in self.events if e[1] == kind)
+        return sum(1 for e in self.events if e.kind == kind)
 
     def completed_traversals(self) -> int:
         """Traversals that reached the arc's head."""
-        return sum(1 for r in self.traversals if r[TRAVERSAL_COMPLETED])
+        return sum(1 for r in self.traversals if r.completed)
+
+    def energy_errors(self) -> EnergyErrors:
+        """The L1's energy prediction errors over the traversals."""
+        errors = EnergyErrors()
+        for row in self.traversals:
+            errors.add(row)
+        return errors
+
+    def finish(self, tasks: list[TaskRow], summary: dict[str, Any], floor: Any = None) -> "RunResult":
+        """The run's result: ``summary`` and the four tables as frames."""
+        return RunResult(summary=summary, tasks=frame(tasks, TASK_COLUMNS),
+                         assignments=frame(self.assignments, ASSIGNMENT_COLUMNS),
+                         traversals=frame(self.traversals, TRAVERSAL_COLUMNS),
+                         events=frame(self.events, EVENT_COLUMNS), floor=floor)
+
+
+class Records(Protocol):
+    """Where a model puts its rows: :class:`RunRecords` (in memory) or
+    :class:`agvfleet.streaming.RecordStream` (written to files as the run goes)."""
+
+    def count(self, kind: str) -> int: ...
+
+    def completed_traversals(self) -> int: ...
+
+    def energy_errors(self) -> EnergyErrors: ...
+
+    def finish(self, tasks: list[TaskRow], summary: dict[str, Any], floor: Any = None) -> RunResult: ...
+
+
+# ---------------------------------------------------------------- the summary
+def run_summary(model: FleetModel, tasks: list[TaskRow]) -> dict[str, Any]:
+    """``summary.json`` of a finished run: what the tables say (the task counts and lead times
+    from the task rows, event and traversal counts and the energy errors from the records)
+    beside the run's settings and the fleet's state at the end."""
+    now = model.env.now
+    stopped = model.env.stopped and not model.finished
+    cfg = model.config
+    records = model.records
+    summary: dict[str, Any] = {
+        "scenario": model.scenario.name, "policy": cfg.policy, "estimator": cfg.estimator,
+        "estimator_params": dict(cfg.estimator_params), "seed": model.scenario.seed, "sim_time_s": now,
+        "complete": not stopped,  # False: stopped early (a signal) at sim_time_s
+        "stopped_at_s": now if stopped else None, "until_s": model.until_s,
+        **task_summary(tasks, now),
+        "wait_time_s": float(sum(a.wait_s for a in model.agvs.values())),
+        "conflicts": model.traffic.conflicts, "deadlocks": len(model.traffic.deadlocks),
+        "lifts": records.count("lift"), "watchdog": records.count("watchdog"), "traffic": cfg.traffic,
+        "reassignments": model.coordinator.reassignments, "traversals": records.completed_traversals(),
+        "halts": model.halts, "range_aware": cfg.range_aware and bool(model.floor.chargers),
+        "energy": records.energy_errors().summary(),
+        "charging": charging_summary(model.coordinator),
+        **(disruption_summary(records) if model.floor_events is not None else {}),
+    }
+    summary["agvs"] = fleet_summary(model, served_by_agv(tasks))
+    return summary
+
+
+def task_summary(tasks: list[TaskRow], sim_time_s: float) -> dict[str, Any]:
+    """The task counts, the throughput (completed per simulated hour) and the mean lead time
+    (release to drop-off, s; None when none completed) of the task rows."""
+    completed = [t for t in tasks if t.status == TaskStatus.COMPLETED]
+    lead = [t.dropoff_s - t.release_s for t in completed]
+    return {
+        "tasks": {"total": len(tasks), "completed": len(completed),
+                  "failed": sum(t.status == TaskStatus.FAILED for t in tasks),
+                  "open": sum(t.status == TaskStatus.OPEN for t in tasks)},
+        "throughput_per_h": len(completed) / (sim_time_s / 3600.0) if sim_time_s > 0 else 0.0,
+        "mean_lead_time_s": float(np.mean(lead)) if lead else None,
+    }
+
+
+def served_by_agv(tasks: list[TaskRow]) -> dict[str, list[str]]:
+    """AGV -> the tasks it delivered, in delivery order (drop-off time, then task id)."""
+    served: dict[str, list[str]] = {}
+    completed = [t for t in tasks if t.status == TaskStatus.COMPLETED]
+    for t in sorted(completed, key=lambda t: (t.dropoff_s, t.task_id)):
+        served.setdefault(t.agv_id, []).append(t.task_id)
+    return served
+
+
+def fleet_summary(model: FleetModel, served: dict[str, list[str]]) -> dict[str, dict[str, Any]]:
+    """Per AGV (by id): its state and charge at the end, the arc it is still on, its traversals,
+    waits and delivered tasks, and where it began (for replays)."""
+    start = {spec.id: spec for spec in model.vehicle_specs}
+    out = {}
+    for a in sorted(model.agvs.values(), key=lambda a: a.agv_id):
+        on_arc = a.on_arc  # (from, to, start_s, soc at its start, wait before it) or None
+        out[a.agv_id] = {"state": a.state, "soc": a.soc if on_arc is None else on_arc[3],
+                         "on_arc": None if on_arc is None else {"from": on_arc[0], "to": on_arc[1],
+                                                                "start_s": on_arc[2]},
+                         "traversals": a.traversals, "wait_s": a.wait_s,
+                         "tasks_completed": served.get(a.agv_id, []),
+                         "start_node": start[a.agv_id].at, "start_soc": start[a.agv_id].soc}
+    return out
+
+
+def charging_summary(coordinator: Coordinator) -> dict[str, Any]:
+    """Charger reservations and the queue waits before them (s)."""
+    waits = [s[2] for s in coordinator.charge_sessions]  # (agv, charger, queue wait s, reserved at s)
+    return {"sessions": len(waits), "queued": sum(1 for w in waits if w > 0),
+            "mean_queue_wait_s": float(np.mean(waits)) if waits else 0.0,
+            "max_queue_wait_s": float(max(waits)) if waits else 0.0,
+            "range_passed_over": coordinator.range.passed_over,
+            "stranded": coordinator.stranded}
+
+
+def disruption_summary(records: Records) -> dict[str, int]:
+    """Counts of what the floor's events did (only in runs with events)."""
+    return {"breakdowns": records.count("breakdown"), "arcs_refused": records.count("arc_refused"),
+            "chargers_out": records.count("charger_out")}
 
 
 TABLE_NAMES = ("tasks", "assignments", "traversals", "events")
@@ -188,3 +411,7 @@ def _clean(value: Any) -> Any:
     if hasattr(value, "item"):  # numpy scalars
         return _clean(value.item())
     return value
+
+
+def _nan(value: float | None) -> float:
+    return math.nan if value is None else value

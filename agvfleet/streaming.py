@@ -1,11 +1,11 @@
 """Records streamed to disk as a run goes, and an output folder replaced as a whole.
 
 A long run (millions of traversals) must not keep its rows in memory. :class:`RecordStream`
-takes the same rows as :class:`agvfleet.records.RunRecords` (``stream.traversals.append(row)``)
+takes the same typed rows as :class:`agvfleet.records.RunRecords` (``stream.traversals.append(row)``)
 and writes them in chunks of ``chunk_rows`` into a folder, as CSV (the default: the same
 columns and bytes as :meth:`RunResult.write` gives for the whole table) or Parquet (one
 row group per chunk, through pyarrow). What the summary needs from the rows (event counts
-by kind, completed traversals) is kept as running counts.
+by kind, completed traversals, the energy errors) is kept as running counts.
 
 :class:`OutputFolder` is the folder of ``agvfleet run --out``: created and checked before
 the run, written as a hidden sibling (``.NAME.XXXX.partial``) and swapped in at the end
@@ -18,7 +18,7 @@ is simulated.
 >>> with tempfile.TemporaryDirectory() as d:
 ...     stream = RecordStream(Path(d), fmt="csv", chunk_rows=2)
 ...     for k in range(3):
-...         stream.events.append((float(k), "lift", "A", "P1", ""))
+...         stream.events.append(EventRow(float(k), "lift", "A", "P1", ""))
 ...     stream.close()
 ...     print(stream.count("lift"), (Path(d) / "events.csv").read_text().splitlines()[:2])
 3 ['time_s,kind,agv_id,node,detail', '0.000000,lift,A,P1,']
@@ -36,8 +36,7 @@ from typing import Any, Iterable
 import pandas as pd
 
 from agvfleet.records import (ASSIGNMENT_COLUMNS, EVENT_COLUMNS, FLOAT_FORMAT, TASK_COLUMNS, TRAVERSAL_COLUMNS,
-                              TRAVERSAL_COMPLETED,
-                              frame, seconds_as_float)
+                              EnergyErrors, EventRow, RunResult, TaskRow, TraversalRow, frame, seconds_as_float)
 
 __all__ = ["FORMATS", "CHUNK_ROWS", "TableWriter", "RecordStream", "OutputFolder", "OutputError", "read_table",
            "TABLES"]
@@ -145,8 +144,9 @@ class RecordStream:
 
     Drop-in for :class:`agvfleet.records.RunRecords` on the writing side
     (``stream.events.append(row)``); the rows are not kept (``stream.traversals[k]`` does not
-    work: the live page and Experiment II keep their records in memory). :meth:`count`
-    and :meth:`completed_traversals` give the summary's counts without the rows."""
+    work: the live page and Experiment II keep their records in memory). :meth:`count`,
+    :meth:`completed_traversals` and :meth:`energy_errors` give the summary's numbers without
+    the rows."""
 
     def __init__(self, folder: str | Path, fmt: str = "csv", chunk_rows: int | None = None):
         if fmt not in FORMATS:
@@ -162,15 +162,17 @@ class RecordStream:
         self.events = _Counted(self._writer("events"), self._event_seen)
         self._kinds: Counter[str] = Counter()
         self._completed = 0
+        self._energy = EnergyErrors()
 
     def _writer(self, name: str) -> TableWriter:
         return TableWriter(self.folder / f"{name}.{_suffix(self.fmt)}", TABLES[name], self.fmt, self.chunk_rows)
 
-    def _traversal_done(self, row: tuple) -> None:
-        self._completed += bool(row[TRAVERSAL_COMPLETED])
+    def _traversal_done(self, row: TraversalRow) -> None:
+        self._completed += bool(row.completed)
+        self._energy.add(row)
 
-    def _event_seen(self, row: tuple) -> None:
-        self._kinds[row[1]] += 1
+    def _event_seen(self, row: EventRow) -> None:
+        self._kinds[row.kind] += 1
 
     def count(self, kind: str) -> int:
         """Events of ``kind`` so far."""
@@ -180,7 +182,11 @@ class RecordStream:
         """Traversals that reached the arc's head so far."""
         return self._completed
 
-    def write_tasks(self, rows: list[tuple]) -> None:
+    def energy_errors(self) -> EnergyErrors:
+        """The L1's energy prediction errors over the traversals so far."""
+        return self._energy
+
+    def write_tasks(self, rows: list[TaskRow]) -> None:
         """The tasks table (known at the end of the run only)."""
         writer = self._writer("tasks")
         writer.extend(rows)
@@ -190,6 +196,13 @@ class RecordStream:
         """Write every row held and close the files."""
         for writer in (self.traversals.writer, self.assignments, self.events.writer):
             writer.close()
+
+    def finish(self, tasks: list[TaskRow], summary: dict[str, Any], floor: Any = None) -> RunResult:
+        """Write the tasks table, close the files and return the run's result (its frames are read
+        from the files when used)."""
+        self.write_tasks(tasks)
+        self.close()
+        return RunResult(summary=summary, floor=floor, files=self.files())
 
     def files(self) -> dict[str, Path]:
         """Table name -> its file."""

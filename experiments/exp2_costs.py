@@ -40,7 +40,6 @@ import pandas as pd
 
 from agvfleet import tables
 from agvfleet.floor import ShopFloor, heuristic_time_s
-from agvfleet.records import TRAVERSAL_COLUMNS
 from agvfleet.tables import (BATTERY_LEVELS_PCT, COST_COLUMNS, TABLE1_COLUMNS,
                              compare_printed_table2, paper_table1, paper_table2, read_table1,
                              table2, write_table)
@@ -57,9 +56,6 @@ KF_PARAMS = {"q": 1e-4, "r": 1e-2, "p0": 1.0}
 PERIOD_S = 6.0
 HANDLING_S = 1.0
 SHUTTLE_TASKS = 8000
-#: Positions in a traversal record (``FleetModel.records.traversals``).
-TR_FROM, TR_TO, TR_LEVEL_START, TR_COMPLETED = (TRAVERSAL_COLUMNS.index(c)
-                                                for c in ("from", "to", "level_start", "completed"))
 N_AGVS_DEFAULT = 16
 N_AGVS_FULL = 64
 #: Safety stop: no AGV drives more traversals than this (a battery model that never
@@ -107,7 +103,7 @@ def shuttle_until_half(arc: str, seed: int) -> list[dict]:
 
     model = FleetModel(shuttle_scenario(arc, seed), step_s=PERIOD_S)
     costs = model.coordinator.costs
-    rows = model.records.traversals
+    rows = model.records.traversals  # agvfleet.records.TraversalRow, one per report
     pending = _level_columns()
     records = []
     while pending:
@@ -120,14 +116,14 @@ def shuttle_until_half(arc: str, seed: int) -> list[dict]:
         if len(rows) > seen + 1:
             raise RuntimeError(f"arc {arc}: {len(rows) - seen} reports in one {PERIOD_S} s step")
         row = rows[-1]
-        if not row[TR_COMPLETED]:
+        if not row.completed:
             raise RuntimeError(f"arc {arc}: the AGV halted before the gauge crossed 50 %")
-        level = row[TR_LEVEL_START]
+        level = row.level_start
         while pending:
             column, threshold = pending[0]
             if not (len(rows) >= STATIC_TRAVERSALS if threshold is None else level <= threshold + 1e-12):
                 break
-            records.append({"column": column, "estimate_s": costs.arc_cost_s("AGV1", row[TR_FROM], row[TR_TO]),
+            records.append({"column": column, "estimate_s": costs.arc_cost_s("AGV1", row.from_, row.to),
                             "traversal": len(rows), "gauge_level": float(level)})
             pending.pop(0)
     return records
