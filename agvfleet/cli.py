@@ -143,8 +143,6 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "experiment":
         return _experiment(args)
     if args.command == "table2":
-        from agvfleet.tables import table2_main
-
         return table2_main(args.table1, args.out)
     if args.command == "floor":
         return floor_main(args)
@@ -197,6 +195,29 @@ def _run(args: argparse.Namespace) -> int:
           f"sim_time={s['sim_time_s']:.1f}s tasks={json.dumps(s['tasks'])} "
           f"mean_lead={'n/a' if lead is None else f'{lead:.2f}s'} conflicts={s['conflicts']} "
           f"reassignments={s['reassignments']} -> {out}")
+    return 0
+
+
+def table2_main(table1_path: str, out_dir: str | None) -> int:
+    """``agvfleet table2 TABLE1.csv [--out DIR]``: print Table II, write table2.csv/.md/.tex.
+
+    Files go into ``out_dir`` (created if needed) or beside the input. Returns 0;
+    raises :class:`agvfleet.tables.TableError` for bad input (:func:`main` turns it into exit 2).
+    """
+    from agvfleet.tables import TABLE2_CAPTION, TableError, read_table1, table2, table_markdown, write_table
+
+    t1 = read_table1(table1_path)
+    t2 = table2(t1, str(table1_path))
+    target = Path(out_dir) if out_dir is not None else Path(table1_path).resolve().parent
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise TableError(str(target), "--out", "exists and is not a directory") from None
+    except PermissionError:
+        raise TableError(str(target), "--out", "cannot create the output directory (permission denied)") from None
+    paths = write_table(t2, target / "table2", TABLE2_CAPTION)
+    sys.stdout.write(table_markdown(t2) + "\n")
+    sys.stdout.write("wrote " + ", ".join(str(p) for p in paths) + "\n")
     return 0
 
 

@@ -20,15 +20,14 @@ import os
 import sys
 
 import mesa
-import numpy as np
 
 from agvfleet.agents import AGV, Port
 from agvfleet.bulk import arcs_of, gc_paused
 from agvfleet.checks import is_number
+from agvfleet.commissioning import characterise
 from agvfleet.coordinator import Coordinator
 from agvfleet.domain import Task, TaskStatus
-from agvfleet.floor import ShopFloor
-from agvfleet.physics import Physics, StandardNormals, reference_drives_s
+from agvfleet.physics import Physics, StandardNormals
 from agvfleet.records import (AssignmentRow, EventRow, Records, RunRecords, RunResult, TaskRow, TraversalRow,
                               run_summary)
 from agvfleet.scenario import Scenario
@@ -39,23 +38,6 @@ from agvfleet.traffic import make_rule
 #: With no ``until``, a run stops this long after the last release at the latest;
 #: tasks not ended by then fail with reason "not served by the horizon".
 HORIZON_AFTER_LAST_RELEASE_S = 24 * 3600.0
-
-
-def characterise(floor: ShopFloor, physics: Physics, rng: np.random.Generator,
-                 repeats: int = 3) -> dict[tuple[str, str], float]:
-    """One-time characterisation at full battery: the measured time of every arc.
-
-    A warmed-up reference AGV (no tyre wear, empty) drives each arc ``repeats``
-    times on a full battery; the mean of the *measured* (noisy) durations is the
-    arc's static cost -- what the paper calls the realistic static cost. The drives are
-    computed in bulk (:func:`agvfleet.physics.reference_drives_s`), the same numbers as one
-    :meth:`Physics.drive` after another.
-    """
-    arcs = arcs_of(floor.graph)
-    lengths = np.array([d["length"] for _, _, d in arcs], dtype=float)
-    surfaces = np.array([d["surface"] for _, _, d in arcs], dtype=float)
-    means = reference_drives_s(physics, lengths, surfaces, rng, repeats).tolist()
-    return {(u, v): t for (u, v, _), t in zip(arcs, means)}
 
 
 class FleetModel(mesa.Model):

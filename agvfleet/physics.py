@@ -1,7 +1,8 @@
 """Ground-truth physics of one AGV on one arc: the cost parameter C(t, e, b, f, o).
 
-This module is the only place that knows the true traversal time of an arc. It
-models a small differential-drive AGV powered by a pack of four AA NiMH cells
+This module is the only place that knows the true traversal time of an arc
+(:mod:`agvfleet.commissioning` repeats :meth:`Physics.drive` elementwise, to the bit, for
+the one-time characterisation of a floor). It models a small differential-drive AGV powered by a pack of four AA NiMH cells
 (Eneloop-like, 1900 mAh) through an H-bridge driving two geared DC motors, with a
 speed loop on the micro-controller (the paper's L0.0).
 
@@ -87,40 +88,14 @@ With the defaults, one AGV driving arc 516 from full charge (cold) until halt ma
 about 2440 traversals (about 1 A, 2.7 s each; 1900 mAh = 6840 A s; realistic
 capacity, no scaling), and the halt happens (``bat.empty``).
 
-Calibration to Table I (``fit_table1``)
---------------------------------------
-Fixed physical choices: v_drop = 2.0 V (L298-type bridge), R_motor = 3.0 ohm (two
-motors in parallel), i_roll = 0.6 A on the reference floor, i_idle = 0.35 A, the
-battery curve above. Fitted by ``scipy.optimize.least_squares`` (``fit_table1()``,
-from a generic start) on the relative error of the noise-free expected time of a
-warmed-up vehicle (new tyres, no load) at full charge (Table I's "realistic static
-cost") and at gauge levels 0.9 ... 0.5, on arcs 516 (30 cm, region rough), 245
-(17 cm, worn) and 912 (45 cm, smooth) -- six parameters, 18 cells::
-
-    overhead_s = 0.6358 s, v_max_cm_s = 28.77 cm/s, k_v_cm_s_per_v = 16.61 cm/s/V,
-    surfaces  rough = 1.073, worn = 1.175, smooth = 0.951   (plain = 1.0)
-
-(the surfaces are ``agvfleet.floor.PAPER_MAP_SURFACES``). Mean absolute relative
-error 3.9 %, worst cell 8.4 % (516 at 90 %), by simulation (``table1_comparison``,
-n = 200, seed 0). The residual is structural: t = a + L / v with v linear in the
-voltage is convex in the gauge level, while the paper's columns are nearly linear
-and rounded to 0.1 s. On the smooth arc 912 the speed loop holds the cap at full
-charge and still at 90 %, which is why its static and 90 % columns coincide; 516
-runs just below the cap at full charge. On the worn arc 245 the motors stall at
-gauge level 0.07, just before cut-off (in the knee, soc ~0.003). ``fit_table1()``
-reproduces the defaults above to within 0.1 % (tested).
-Not in Table I (which is characterised warmed up and averaged) and set by hand so
-that one drain of arc 516 shows Experiment I's three phases: warmup_gain = 2.0,
-warmup_tau_s = 300 s (an early fall from ~3.9 s to ~2.6 s over the first ~300
-traversals), the plateau slope (a long flat span, 2.55 to 2.75 s over soc 0.85 ->
-0.15) and the knee (a sharp rise to > 7 s before the halt); noise_sigma = 0.03,
-wear_gain = 0.3, load_gain = 0.2, wear_per_cm = 5e-9.
-
-The Euclidean heuristic the paper compares against is not physics: it is
-``agvfleet.floor.heuristic_time_s`` = NOMINAL_OVERHEAD_S + length / NOMINAL_SPEED_CM_S
-with NOMINAL_SPEED_CM_S = 35 cm/s and NOMINAL_OVERHEAD_S = 0.69 s (a least-squares
-fit of the paper's Euclidean column), reported beside the simulation by
-:func:`table1_comparison`. ``python -m agvfleet.physics`` prints the comparison.
+Calibration to Table I
+----------------------
+The drive parameters (overhead, top speed, speed per volt) and the paper map's surfaces
+are fitted to the paper's Table I; the fit, its residuals and the hand-set parameters
+(warm-up, noise, wear, load) are described in :mod:`agvfleet.paper`
+(``fit_table1``, ``table1_comparison``; ``python -m agvfleet.physics`` prints the
+comparison). The Euclidean heuristic the paper compares against is not physics: it is
+``agvfleet.floor.heuristic_time_s``.
 
 Example
 -------
@@ -138,11 +113,12 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 
+from agvfleet.checks import is_whole
 from agvfleet.domain import DEFAULT_PAYLOAD  # one definition, shared with the controller
 
 #: A charger (L0) stops charging at this SoC; the AGV then goes back to work.
@@ -150,7 +126,7 @@ CHARGE_TO = 0.95
 
 __all__ = [
     "Battery", "Vehicle", "PhysicsParams", "Physics", "ArcDrive", "StandardNormals", "DEFAULT_PHYSICS",
-    "fit_table1", "table1_comparison", "TABLE1_LEVELS", "PAPER_TABLE1", "CHARGE_TO", "DEFAULT_PAYLOAD",
+    "CHARGE_TO", "DEFAULT_PAYLOAD",
 ]
 
 
@@ -388,7 +364,7 @@ class StandardNormals:
     __slots__ = ("rng", "block", "_stack")
 
     def __init__(self, rng: np.random.Generator, block: int = 512) -> None:
-        if isinstance(block, bool) or not isinstance(block, int) or block < 1:
+        if not is_whole(block) or block < 1:
             raise ValueError(f"block={block!r} must be an integer >= 1")
         self.rng = rng
         self.block = block
@@ -558,242 +534,7 @@ class Physics:
 DEFAULT_PHYSICS = Physics()
 
 
-def reference_drives_s(physics: Physics, lengths_cm: np.ndarray, surfaces: np.ndarray,
-                       rng: np.random.Generator, repeats: int = 3) -> np.ndarray:
-    """Mean observed time of ``repeats`` drives of each arc by the commissioning AGV, s.
+if __name__ == "__main__":  # the README's ``python -m agvfleet.physics``: Table I beside the simulation
+    from agvfleet.paper import main
 
-    The reference AGV is warmed up, empty, starts with new tyres and a full battery before
-    every drive; it drives arc 0 ``repeats`` times, then arc 1, ... with one standard normal
-    per drive from ``rng``, and its tyres wear on the way. The numbers are exactly those of
-    that loop of :meth:`Physics.drive` (the same draws, the same floating-point operations
-    in the same order), computed in bulk; a loop runs instead when a drive would not end
-    normally (motors stalled, battery empty mid-arc) or ``physics`` is a subclass.
-
-    >>> import numpy as np
-    >>> t = reference_drives_s(DEFAULT_PHYSICS, np.array([30.0, 45.0]), np.array([1.073, 0.951]),
-    ...                        np.random.default_rng(0))
-    >>> [round(float(x), 3) for x in t]
-    [1.742, 2.198]
-    """
-    lengths = np.repeat(np.asarray(lengths_cm, dtype=float), repeats)
-    surface = np.repeat(np.asarray(surfaces, dtype=float), repeats)
-    plain = (type(physics) is Physics and len(lengths) > 0 and (lengths >= 0).all() and (surface > 0).all()
-             and np.isfinite(lengths).all() and np.isfinite(surface).all())
-    z = rng.standard_normal(len(lengths))
-    fast = _reference_bulk(physics.params, lengths, surface, z) if plain else None
-    if fast is None:
-        fast = _reference_loop(physics, lengths, surface, z)
-    total = fast.reshape(-1, repeats)
-    out = total[:, 0].copy()
-    for r in range(1, repeats):
-        out = out + total[:, r]
-    return out / repeats
-
-
-class _Draws:
-    """A Generator stand-in handing out pre-drawn standard normals in order."""
-
-    def __init__(self, draws: np.ndarray):
-        self._draws = iter(draws.tolist())
-
-    def standard_normal(self) -> float:
-        return next(self._draws)
-
-
-def _reference_loop(physics: Physics, lengths: np.ndarray, surface: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """The reference drives one by one (one reference vehicle: its tyres wear on the way)."""
-    reference = Vehicle(battery=Battery(soc=1.0), tyre_wear=0.0, driven_s=math.inf)
-    draws = _Draws(z)
-    out = []
-    for length_cm, f in zip(lengths.tolist(), surface.tolist()):
-        reference.battery = Battery(soc=1.0)
-        out.append(physics.drive(reference, length_cm, f, draws).duration_s)
-    return np.array(out, dtype=float)
-
-
-def _reference_bulk(p: PhysicsParams, lengths: np.ndarray, surface: np.ndarray, z: np.ndarray) -> np.ndarray | None:
-    """Every reference drive's duration in bulk (``Physics.drive``'s operations, elementwise),
-    or None when one would stall or halt (then the loop gives the exact numbers)."""
-    # tyre wear before each drive: b += wear_per_cm * length * surface * (1 - b), in order
-    grow = (p.wear_per_cm * lengths * surface).tolist()
-    wear = [0.0] * len(grow)
-    b = 0.0
-    for k, c in enumerate(grow):
-        wear[k] = b
-        b += c * (1.0 - b)
-    voltage = Battery.pack_voltage_at(1.0)
-    w = p.warmup_gain * math.exp(-math.inf / p.warmup_tau_s)
-    i_m = p.i_roll_a * surface * (1.0 + p.wear_gain * np.array(wear)) * (1.0 + p.load_gain * 0.0)
-    v = p.k_v_cm_s_per_v * (voltage - p.v_drop_v - p.r_motor_ohm * i_m) / (1.0 + w)
-    v = np.minimum(v, p.v_max_cm_s)
-    if not (v > 0.0).all():
-        return None
-    current = p.i_idle_a + i_m + w * v / (p.k_v_cm_s_per_v * p.r_motor_ohm)
-    expected = p.overhead_s + lengths / v
-    sigma = p.noise_sigma
-    exponent = (sigma * z - 0.5 * sigma * sigma).tolist()
-    motion = expected * np.array([math.exp(x) for x in exponent])
-    capacity = Battery(soc=1.0).capacity_as
-    if not (current * motion < 1.0 * capacity - p.i_idle_a * 0.0).all():
-        return None  # a drive would empty the battery mid-arc
-    return 0.0 + motion
-
-
-# ------------------------------------------------------------- calibration
-#: Table I's columns and the gauge level each stands for.
-TABLE1_LEVELS = {"static_s": 1.0, "soc_90_s": 0.9, "soc_80_s": 0.8, "soc_70_s": 0.7,
-                 "soc_60_s": 0.6, "soc_50_s": 0.5}
-#: The paper-map arc, its region.
-TABLE1_ARCS = {"516": "rough", "245": "worn", "912": "smooth"}
-
-
-#: The paper's Table I (seconds), as in data/paper_table1.csv of the shared data.
-PAPER_TABLE1 = {
-    "516": {"euclidean_cm": 30, "euclidean_s": 1.5, "static_s": 1.7, "soc_90_s": 1.7, "soc_80_s": 1.9,
-            "soc_70_s": 2.3, "soc_60_s": 2.5, "soc_50_s": 2.8},
-    "245": {"euclidean_cm": 17, "euclidean_s": 1.2, "static_s": 1.3, "soc_90_s": 1.5, "soc_80_s": 1.5,
-            "soc_70_s": 1.8, "soc_60_s": 1.97, "soc_50_s": 2.0},
-    "912": {"euclidean_cm": 45, "euclidean_s": 2.0, "static_s": 2.2, "soc_90_s": 2.2, "soc_80_s": 2.4,
-            "soc_70_s": 2.7, "soc_60_s": 2.9, "soc_50_s": 3.0},
-}
-
-
-def _table1_arcs() -> dict[str, tuple[float, str]]:
-    from agvfleet.floor import ShopFloor
-
-    floor = ShopFloor.builtin("paper-map")
-    out = {}
-    for name in TABLE1_ARCS:
-        u, v = floor.named_arc(name)
-        out[name] = (floor.arc_length_cm(u, v), floor.graph.edges[u, v]["region"])
-    return out
-
-
-def fit_table1(table: dict[str, dict[str, float]] | None = None,
-               base: PhysicsParams | None = None) -> dict[str, Any]:
-    """Least-squares fit of the drive model to Table I (see the module docstring).
-
-    Fits overhead_s, v_max_cm_s, k_v_cm_s_per_v and the rough/worn/smooth surfaces
-    on the relative error of the noise-free expected time of a warmed-up vehicle at
-    each column's gauge level; other parameters stay at their defaults. Returns a
-    dict with ``params`` (a PhysicsParams), ``surfaces`` (region -> factor),
-    ``expected_s`` (arc -> column -> s), ``mare`` and ``max_rel_error``.
-    Starts from a generic guess, so it reproduces the defaults independently.
-    ``table`` maps arc name -> column -> paper seconds (default :data:`PAPER_TABLE1`);
-    ``base`` holds the parameters not fitted (default ``PhysicsParams()``).
-
-    >>> fit = fit_table1()
-    >>> round(fit["surfaces"]["rough"], 3), round(fit["mare"], 3)
-    (1.073, 0.039)
-    """
-    from scipy.optimize import least_squares
-
-    rows = PAPER_TABLE1 if table is None else table
-    base = PhysicsParams() if base is None else base
-    if not isinstance(base, PhysicsParams):
-        raise ValueError(f"base must be a PhysicsParams, got {base!r}")
-    arcs = _table1_arcs()
-    cells = [(name, col, TABLE1_LEVELS[col], float(rows[name][col]))
-             for name in TABLE1_ARCS for col in TABLE1_LEVELS]
-    socs = {lvl: Battery.soc_at_level(lvl) for lvl in TABLE1_LEVELS.values()}
-    regions = ("rough", "worn", "smooth")
-
-    def model(x: np.ndarray) -> tuple[Physics, dict[str, float]]:
-        params = replace(base, overhead_s=float(x[0]), v_max_cm_s=float(x[1]),
-                         k_v_cm_s_per_v=float(x[2]))
-        return Physics(params), {r: float(f) for r, f in zip(regions, x[3:])}
-
-    def predict(x: np.ndarray) -> list[float]:
-        phys, surf = model(x)
-        out = []
-        for name, _col, lvl, _paper in cells:
-            length, region = arcs[name]
-            veh = Vehicle(Battery(socs[lvl]), driven_s=math.inf)
-            out.append(phys.expected_traversal_s(veh, length, surf[region]))
-        return out
-
-    paper = np.array([c[3] for c in cells])
-
-    def residuals(x: np.ndarray) -> np.ndarray:
-        t = np.array(predict(x))
-        t[~np.isfinite(t)] = 1e3
-        return (t - paper) / paper
-
-    # Where the top speed is not the limit (v_max far above the drive speeds) the cost is flat in
-    # v_max, and a loose stop or a one-sided Jacobian can end there (scipy 1.18 did, at v_max 180
-    # cm/s, cost 5 % above the optimum): central differences, tight tolerances, and the best of
-    # two starts make the fit the same on every scipy this package accepts.
-    bounds = ([0.0, 5.0, 1.0, 0.1, 0.1, 0.1], [3.0, 200.0, 200.0, 3.0, 3.0, 3.0])
-    starts = (np.array([0.7, 30.0, 15.0, 1.0, 1.0, 1.0]), np.array([0.5, 60.0, 20.0, 1.0, 1.0, 1.0]))
-    fits = [least_squares(residuals, x0, bounds=bounds, x_scale=[0.1, 1.0, 1.0, 0.05, 0.05, 0.05], jac="3-point",
-                          ftol=1e-12, xtol=1e-12, gtol=1e-12) for x0 in starts]
-    fit = min(fits, key=lambda f: f.cost)
-    phys, surf = model(fit.x)
-    pred = predict(fit.x)
-    rel = (np.array(pred) - paper) / paper
-    expected: dict[str, dict[str, float]] = {}
-    for (name, col, _l, _p), t in zip(cells, pred):
-        expected.setdefault(name, {})[col] = t
-    return {"params": phys.params, "surfaces": {k: float(v) for k, v in surf.items()},
-            "expected_s": expected, "mare": float(np.abs(rel).mean()),
-            "max_rel_error": float(np.abs(rel).max()), "optimizer": fit}
-
-
-def table1_comparison(physics: Physics | None = None, n: int = 200, seed: int = 0):
-    """Simulate the 18 cells of Table I and compare with the paper.
-
-    For every arc (516, 245, 912 of the paper-map floor) and column, ``n`` drives
-    of a warmed-up vehicle with new tyres whose battery gauge reads the column's
-    level (full charge for ``static_s``), each from the same state, with one seeded
-    rng; ``simulated_s`` is their mean. ``rel_error`` = simulated / paper - 1.
-    ``heuristic_s`` is the Euclidean heuristic (floor.heuristic_time_s).
-
-    >>> df = table1_comparison(n=20)
-    >>> len(df), bool((df.rel_error.abs() < 0.10).all())
-    (18, True)
-    """
-    import pandas as pd
-
-    from agvfleet.floor import ShopFloor, heuristic_time_s
-
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ValueError(f"n must be a positive integer, got {n!r}")
-    phys = DEFAULT_PHYSICS if physics is None else physics
-    if not isinstance(phys, Physics):
-        raise ValueError(f"physics must be a Physics, got {physics!r}")
-    rng = np.random.default_rng(seed)
-    rows = PAPER_TABLE1
-    floor = ShopFloor.builtin("paper-map")
-    out = []
-    for name in TABLE1_ARCS:
-        u, v = floor.named_arc(name)
-        length, surface = floor.arc_length_cm(u, v), floor.arc_surface(u, v)
-        for col, level in TABLE1_LEVELS.items():
-            soc = 1.0 if level == 1.0 else Battery.soc_at_level(level)
-            total = 0.0
-            for _ in range(n):
-                veh = Vehicle(Battery(soc), driven_s=math.inf)
-                total += phys.drive(veh, length, surface, rng).duration_s
-            simulated = total / n
-            paper = float(rows[name][col])
-            out.append({"arc": name, "column": col, "paper_s": paper, "simulated_s": simulated,
-                        "rel_error": simulated / paper - 1.0, "level": level, "soc": soc,
-                        "length_cm": length, "surface": surface,
-                        "heuristic_s": heuristic_time_s(length),
-                        "paper_euclidean_s": float(rows[name]["euclidean_s"])})
-    return pd.DataFrame(out)
-
-
-def main() -> None:
-    import pandas as pd
-
-    df = table1_comparison()
-    with pd.option_context("display.width", 160, "display.max_columns", 20):
-        print(df[["arc", "column", "level", "soc", "paper_s", "simulated_s", "rel_error",
-                  "heuristic_s", "paper_euclidean_s"]].round(4).to_string(index=False))
-    print(f"mean absolute relative error: {df.rel_error.abs().mean():.4f}  "
-          f"(worst {df.rel_error.abs().max():.4f})")
-
-
-if __name__ == "__main__":
     main()

@@ -17,10 +17,12 @@ which is the formula the paper's own numbers imply (e.g. arc 516 static:
 (1.7 - 1.5) / 1.5 = 13.3 %, printed "13 %").
 
 Every experiment writes its tables through :func:`write_table` (``.csv`` with full
-precision, ``.md`` pipe table and ``.tex`` tabular, both rounded for display).
+precision, ``.md`` pipe table and ``.tex`` tabular, both rounded for display). The
+paper's own tables are in :mod:`agvfleet.paper`; ``agvfleet table2`` is in :mod:`agvfleet.cli`.
 
 Example
 -------
+>>> from agvfleet.paper import paper_table1
 >>> t1 = paper_table1()
 >>> t2 = table2(t1)
 >>> round(float(t2.loc[t2.arc == "516", "static_vs_heuristic_pct"].iloc[0]), 1)
@@ -32,12 +34,13 @@ from __future__ import annotations
 import csv
 import io
 import math
-import sys
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 import pandas as pd
+
+from agvfleet.checks import is_number, is_whole
 
 #: Battery levels (gauge, %) of the paper's Table I / II columns.
 BATTERY_LEVELS_PCT = (90, 80, 70, 60, 50)
@@ -51,22 +54,6 @@ TABLE2_FROM = dict(zip(TABLE2_COLUMNS[1:], COST_COLUMNS))
 #: The fixed head of every Table I / Table II; battery-level columns follow.
 TABLE1_HEAD = TABLE1_COLUMNS[:4]
 TABLE2_HEAD = TABLE2_COLUMNS[:2]
-
-# The paper's Tables I and II as printed (Das & Ribas-Xirgo, ETFA 2016), kept in the
-# package so a fresh clone can recompute Table II without the shared data folder.
-PAPER_TABLE1_CSV = """\
-arc,euclidean_cm,euclidean_s,static_s,soc_90_s,soc_80_s,soc_70_s,soc_60_s,soc_50_s
-516,30,1.5,1.7,1.7,1.9,2.3,2.5,2.8
-245,17,1.2,1.3,1.5,1.5,1.8,1.97,2.0
-912,45,2.0,2.2,2.2,2.4,2.7,2.9,3.0
-"""
-PAPER_TABLE2_CSV = """\
-arc,static_vs_heuristic_pct,soc_90_pct,soc_80_pct,soc_70_pct,soc_60_pct,soc_50_pct
-516,13,13,26,53,66,86
-245,8.3,25,25,55,64,66.4
-912,10,10,20,35,40,50
-"""
-
 
 class TableError(ValueError):
     """A table file or frame is unusable.
@@ -242,6 +229,7 @@ def read_table1(path: str | Path) -> pd.DataFrame:
     """Read and validate a Table I csv (see :func:`validate_table1`).
 
     >>> import tempfile, pathlib
+    >>> from agvfleet.paper import PAPER_TABLE1_CSV
     >>> p = pathlib.Path(tempfile.mkdtemp()) / "t1.csv"
     >>> _ = p.write_text(PAPER_TABLE1_CSV)
     >>> read_table1(p).loc[1, "soc_60_s"]
@@ -252,19 +240,22 @@ def read_table1(path: str | Path) -> pd.DataFrame:
 
 def read_table2(path: str | Path) -> pd.DataFrame:
     """Read and validate a Table II csv (percentages may be zero or negative)."""
-    frame = _read_csv_text(path, str(path))
-    return _check(frame, str(path), table2_columns(frame, str(path)), positive=False)
+    return _table2(_read_csv_text(path, str(path)), str(path))
 
 
-def paper_table1() -> pd.DataFrame:
-    """The paper's Table I as printed."""
-    return validate_table1(_read_csv_text(io.StringIO(PAPER_TABLE1_CSV), "paper Table I"), "paper Table I")
+def _table2(frame: pd.DataFrame, source: str) -> pd.DataFrame:
+    return _check(frame, source, table2_columns(frame, source), positive=False)
 
 
-def paper_table2() -> pd.DataFrame:
-    """The paper's Table II as printed (percent)."""
-    return _check(_read_csv_text(io.StringIO(PAPER_TABLE2_CSV), "paper Table II"), "paper Table II",
-                  TABLE2_COLUMNS, positive=False)
+def table1_from_text(text: str, source: str) -> pd.DataFrame:
+    """A Table I given as csv text, read and validated as :func:`read_table1` reads a file
+    (``source`` names it in errors)."""
+    return validate_table1(_read_csv_text(io.StringIO(text), source), source)
+
+
+def table2_from_text(text: str, source: str) -> pd.DataFrame:
+    """A Table II given as csv text, read and validated as :func:`read_table2` reads a file."""
+    return _table2(_read_csv_text(io.StringIO(text), source), source)
 
 
 # ---------------------------------------------------------------- computing
@@ -338,13 +329,13 @@ def compare_printed_table2(computed: pd.DataFrame, printed: pd.DataFrame, tol_pc
     (printed - computed, points), ``rounding`` (exact | rounded | truncated | rounded/truncated | other: how
     the printed value relates to the computed one at its printed precision) and ``slip``.
 
+    >>> from agvfleet.paper import paper_table1, paper_table2
     >>> comp = table2(paper_table1())
     >>> slips = compare_printed_table2(comp, paper_table2())
     >>> [(r.arc, r.column) for r in slips.itertuples()]
     [('245', 'soc_70_pct'), ('912', 'soc_60_pct')]
     """
-    if isinstance(tol_pct, bool) or not isinstance(tol_pct, (int, float, np.integer, np.floating)) \
-            or not 0.0 <= tol_pct < math.inf:
+    if not is_number(tol_pct) or not 0.0 <= tol_pct < math.inf:
         raise ValueError(f"tol_pct must be a finite number >= 0, got {tol_pct!r}")
     columns = table2_columns(computed, "computed Table II")
     printed_columns = table2_columns(printed, "printed Table II")
@@ -452,7 +443,7 @@ def write_table(df: pd.DataFrame, path_stem: Path, caption: str, *,
 
 def _digits(decimals: int | Mapping[str, int], column: str) -> int:
     d = decimals.get(column, 1) if isinstance(decimals, Mapping) else decimals
-    if not isinstance(d, int) or isinstance(d, bool) or d < 0:
+    if not is_whole(d) or d < 0:
         raise ValueError(f"decimals for column {column!r} must be an int >= 0, got {d!r}")
     return d
 
@@ -472,24 +463,3 @@ def table_markdown(df: pd.DataFrame, decimals: int | Mapping[str, int] = 1) -> s
 
 
 TABLE2_CAPTION = "Table II: difference of real costs from the Euclidean heuristic cost, % ((real - heuristic) / heuristic x 100)"
-
-
-def table2_main(table1_path: str, out_dir: str | None) -> int:
-    """``agvfleet table2 TABLE1.csv [--out DIR]``: print Table II, write table2.csv/.md/.tex.
-
-    Files go into ``out_dir`` (created if needed) or beside the input. Returns 0;
-    raises :class:`TableError` for bad input (the CLI turns it into exit 2).
-    """
-    t1 = read_table1(table1_path)
-    t2 = table2(t1, str(table1_path))
-    target = Path(out_dir) if out_dir is not None else Path(table1_path).resolve().parent
-    try:
-        target.mkdir(parents=True, exist_ok=True)
-    except (FileExistsError, NotADirectoryError):
-        raise TableError(str(target), "--out", "exists and is not a directory") from None
-    except PermissionError:
-        raise TableError(str(target), "--out", "cannot create the output directory (permission denied)") from None
-    paths = write_table(t2, target / "table2", TABLE2_CAPTION)
-    sys.stdout.write(table_markdown(t2) + "\n")
-    sys.stdout.write("wrote " + ", ".join(str(p) for p in paths) + "\n")
-    return 0

@@ -39,13 +39,14 @@ import numpy as np
 import pandas as pd
 
 from agvfleet import tables
+from agvfleet.checks import is_whole
 from agvfleet.floor import ShopFloor, heuristic_time_s
-from agvfleet.tables import (BATTERY_LEVELS_PCT, COST_COLUMNS, TABLE1_COLUMNS,
-                             compare_printed_table2, paper_table1, paper_table2, read_table1,
+from agvfleet.paper import PAPER_ARCS, paper_table1, paper_table2
+from agvfleet.tables import (BATTERY_LEVELS_PCT, COST_COLUMNS, TABLE1_COLUMNS, compare_printed_table2, read_table1,
                              table2, write_table)
 from experiments.report import require_files
 
-ARCS = ("516", "245", "912")
+ARCS = PAPER_ARCS  # 516, 245, 912
 #: Traversals from full battery that make up the one-time ("static") characterisation.
 STATIC_TRAVERSALS = 5
 #: The random-walk Kalman filter of the paper, tuned for traversal times of about 2 s:
@@ -133,7 +134,7 @@ def measure(n_agvs: int, seed: int, progress: bool | None = None) -> pd.DataFram
     """Run the protocol; one row per (arc, AGV, Table I column)."""
     from tqdm import tqdm
 
-    if not isinstance(n_agvs, int) or isinstance(n_agvs, bool) or n_agvs < 1:
+    if not is_whole(n_agvs) or n_agvs < 1:
         raise ValueError(f"n_agvs must be an int >= 1, got {n_agvs!r}")
     floor = ShopFloor.builtin("paper-map")
     for arc in ARCS:

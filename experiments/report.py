@@ -42,6 +42,8 @@ from pathlib import Path, PurePosixPath
 from types import ModuleType
 from typing import Any, Iterable, Sequence
 
+from agvfleet.checks import is_whole
+
 REQUIRED_KEYS = ("title", "files", "headline_md", "figures")
 OPTIONAL_KEYS = ("command", "order")
 
@@ -84,7 +86,7 @@ def validate_section(section: Any, out_dir: Path, index: int = 0) -> dict:
         raise ValueError(f"{where}.figures: must be a list of file names, got {type(figures).__name__}")
     for name in figures:
         _check_relative(out_dir, name, f"{where}.figures")
-    if "order" in section and (not isinstance(section["order"], int) or isinstance(section["order"], bool)):
+    if "order" in section and not is_whole(section["order"]):
         raise ValueError(f"{where}.order: must be an int, got {section['order']!r}")
     if "command" in section and not isinstance(section["command"], str):
         raise ValueError(f"{where}.command: must be a string, got {section['command']!r}")
@@ -159,7 +161,7 @@ def write_readme(out_dir: Path, commit: str, seed: int, command: str, sections: 
         raise ValueError(f"out_dir: {out_dir} is not a directory")
     if not isinstance(commit, str) or not commit.strip():
         raise ValueError(f"commit: must be a non-empty string, got {commit!r}")
-    if not isinstance(seed, int) or isinstance(seed, bool):
+    if not is_whole(seed):
         raise ValueError(f"seed: must be an int, got {seed!r}")
     if not isinstance(command, str) or not command.strip():
         raise ValueError(f"command: must be a non-empty string, got {command!r}")

@@ -7,12 +7,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from agvfleet import floor as floor_module
 from agvfleet.floor import PAPER_MAP_SURFACES, ShopFloor, heuristic_time_s
-from agvfleet.physics import (
-    DEFAULT_PHYSICS, PAPER_TABLE1, TABLE1_LEVELS, Battery, Physics, PhysicsParams, Vehicle,
-    fit_table1, main, table1_comparison,
-)
+from agvfleet.paper import PAPER_TABLE1, TABLE1_LEVELS, fit_table1, main, table1_comparison
+from agvfleet.physics import DEFAULT_PHYSICS, Battery, Physics, PhysicsParams, Vehicle
 
 SHARED_CSV = Path(__file__).parent / "data" / "paper" / "paper_table1.csv"  # a copy of ../shared/data/
 COLUMNS = list(TABLE1_LEVELS)
@@ -56,7 +53,6 @@ def test_simulation_agrees_with_expected_cost(table):
 
 
 def test_heuristic_beside_the_simulation(table):
-    assert floor_module.NOMINAL_SPEED_CM_S == 35.0 and floor_module.NOMINAL_OVERHEAD_S == 0.69
     for row in table.itertuples():
         assert row.heuristic_s == pytest.approx(heuristic_time_s(row.length_cm))
         assert row.heuristic_s == pytest.approx(row.paper_euclidean_s, abs=0.05)
@@ -99,7 +95,6 @@ def test_fit_reproduces_the_defaults():
     for region in ("rough", "worn", "smooth"):
         assert fit["surfaces"][region] == pytest.approx(PAPER_MAP_SURFACES[region], abs=1e-3)
     assert fit["mare"] < 0.05 and fit["max_rel_error"] < 0.10
-    assert PAPER_MAP_SURFACES["plain"] == 1.0
 
 
 def test_fit_responds_to_the_data():

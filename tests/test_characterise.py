@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from agvfleet.floor import ShopFloor
-from agvfleet.model import characterise
+from agvfleet.commissioning import characterise
 from agvfleet.physics import Battery, Physics, PhysicsParams, Vehicle
 
 

@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from agvfleet.cli import main
-from agvfleet.tables import PAPER_TABLE1_CSV
+from agvfleet.paper import PAPER_TABLE1_CSV
 from agvfleet.records import ASSIGNMENT_COLUMNS, TASK_COLUMNS, TRAVERSAL_COLUMNS
 from agvfleet.scenario import builtin_names
 

@@ -7,9 +7,9 @@ from collections import defaultdict
 import numpy as np
 import pytest
 
-from fleet_checks import assert_invariants, assert_records_tell_one_story  # noqa: F401
+from fleet_checks import assert_invariants
 from agvfleet.model import FleetModel
-from agvfleet.records import ASSIGNMENT_COLUMNS, TASK_COLUMNS, TRAVERSAL_COLUMNS
+from agvfleet.records import ASSIGNMENT_COLUMNS, EVENT_COLUMNS, TASK_COLUMNS, TRAVERSAL_COLUMNS
 from agvfleet.scenario import load_builtin, parse_scenario
 
 
@@ -57,11 +57,44 @@ def test_output_frames_have_the_contract_columns():
     result = FleetModel(load_builtin("paper-map"), until_s=300).run(progress=False)
     assert list(result.tasks.columns) == TASK_COLUMNS
     assert list(result.assignments.columns) == ASSIGNMENT_COLUMNS
-    assert list(result.traversals.columns)[:10] == TRAVERSAL_COLUMNS[:10]
+    assert list(result.traversals.columns) == TRAVERSAL_COLUMNS
+    assert list(result.events.columns) == EVENT_COLUMNS
+    assert TRAVERSAL_COLUMNS[3:5] == ["from", "to"]  # the row's field from_ is the column from
     for key in ("scenario", "policy", "estimator", "seed", "sim_time_s", "tasks", "throughput_per_h",
                 "mean_lead_time_s", "wait_time_s", "conflicts", "reassignments", "traversals"):
         assert key in result.summary
     assert set(result.summary["tasks"]) == {"total", "completed", "failed", "open"}
+
+
+@pytest.mark.parametrize("name,streamed", [("disruption", False), ("charging", False), ("disruption", True)])
+def test_the_summary_is_what_the_tables_say(name, streamed, tmp_path):
+    # the summary is computed from the rows: it cannot drift from the files beside it
+    stream = {"stream_to": tmp_path / "run"} if streamed else {}
+    result = FleetModel(load_builtin(name), seed=2, until_s=2500, **stream).run(progress=False)
+    s, tasks, trav, events = result.summary, result.tasks, result.traversals, result.events
+    status = tasks.status.value_counts()
+    assert s["tasks"] == {"total": len(tasks), "completed": status.get("completed", 0),
+                          "failed": status.get("failed", 0), "open": status.get("open", 0)}
+    assert s["tasks"]["completed"] > 0
+    done = tasks[tasks.status == "completed"]
+    assert s["mean_lead_time_s"] == pytest.approx((done.dropoff_s - done.release_s).mean())
+    assert s["throughput_per_h"] == pytest.approx(len(done) / (s["sim_time_s"] / 3600.0))
+    assert s["traversals"] == int(trav.completed.sum()) == sum(a["traversals"] for a in s["agvs"].values())
+    kinds = events.kind.value_counts()
+    for key, kind in {"lifts": "lift", "watchdog": "watchdog", "halts": "halt", "breakdowns": "breakdown",
+                      "arcs_refused": "arc_refused", "chargers_out": "charger_out"}.items():
+        if key in s:
+            assert s[key] == kinds.get(kind, 0), key
+    delivered = done.sort_values(["dropoff_s", "task_id"]).groupby("agv_id").task_id.apply(list).to_dict()
+    assert {a: v["tasks_completed"] for a, v in s["agvs"].items() if v["tasks_completed"]} == delivered
+    learned = trav[trav.completed & (trav.energy_obs > 0) & trav.energy_pred.notna()]
+    assert s["energy"]["traversals"] == len(learned) > 0
+    written = 5e-7  # a streamed table is read back from its csv: six decimals
+    assert s["energy"]["total_soc"] == pytest.approx(learned.energy_obs.sum(), abs=len(learned) * written)
+    error = (learned.energy_pred - learned.energy_obs).abs()
+    assert s["energy"]["mean_abs_error_soc"] == pytest.approx(error.mean(), abs=2 * written)
+    if name == "disruption":
+        assert "breakdowns" in s
 
 
 CORRIDOR = {

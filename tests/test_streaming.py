@@ -47,8 +47,10 @@ def test_streamed_csv_is_byte_identical_to_the_in_memory_write(tmp_path, monkeyp
     monkeypatch.setattr(streaming, "CHUNK_ROWS", 7)  # many chunks
     scenario = load_builtin("grid-small")
     FleetModel(scenario, until_s=900).run(progress=False).write(tmp_path / "memory", figures=False)
-    result = FleetModel(scenario, until_s=900, stream_to=tmp_path / "stream").run(progress=False)
-    assert result.files and result._tables["traversals"] is None  # nothing held in memory
+    model = FleetModel(scenario, until_s=900, stream_to=tmp_path / "stream")
+    result = model.run(progress=False)
+    assert set(result.files) == set(TABLES)  # on disk, read back when used
+    assert not model.records.traversals.writer.rows and len(model.records.traversals) > 100  # none held in memory
     result.write(tmp_path / "stream", figures=False)
     for name in ["summary.json", "floor.json"] + [f"{t}.csv" for t in TABLES]:
         assert (tmp_path / "memory" / name).read_bytes() == (tmp_path / "stream" / name).read_bytes(), name

@@ -9,8 +9,10 @@ import pandas as pd
 import pytest
 
 from agvfleet import tables
-from agvfleet.tables import (TABLE1_COLUMNS, TABLE2_COLUMNS, TableError, compare_printed_table2,
-                             paper_table1, paper_table2, read_table1, table2, table2_main, write_table)
+from agvfleet.cli import table2_main
+from agvfleet.paper import PAPER_TABLE1_CSV, paper_table1, paper_table2
+from agvfleet.tables import (TABLE1_COLUMNS, TABLE2_COLUMNS, TableError, compare_printed_table2, read_table1, table2,
+                             write_table)
 
 HEADER = ",".join(TABLE1_COLUMNS)
 SHARED = Path(__file__).parent / "data" / "paper"  # copies of ../shared/data/paper_table{1,2}.csv
@@ -218,7 +220,7 @@ def test_embedded_paper_tables_match_the_shared_csv():
 
 
 def test_table2_main_prints_and_writes(tmp_path, capsys):
-    src = _write(tmp_path, tables.PAPER_TABLE1_CSV, "paper_table1.csv")
+    src = _write(tmp_path, PAPER_TABLE1_CSV, "paper_table1.csv")
     assert table2_main(str(src), None) == 0
     out = capsys.readouterr().out
     assert "| 516 | 13.3 | 13.3 | 26.7 | 53.3 | 66.7 | 86.7 |" in out
@@ -239,7 +241,7 @@ def test_a_percentage_beyond_float_range_is_an_error_naming_the_cell(tmp_path):
 
 
 @pytest.mark.parametrize("call", [
-    lambda: write_table(pd.DataFrame({"a": [1]}), Path("/tmp/never"), None),
+    lambda: write_table(pd.DataFrame({"a": [1]}), Path("never"), None),  # refused before anything is written
     lambda: compare_printed_table2(table2(paper_table1()), paper_table2(), "1"),
     lambda: compare_printed_table2(table2(paper_table1()), paper_table2(), True),
 ])
