@@ -106,7 +106,6 @@ class FleetModel(mesa.Model):
         self.tasks: list[Task] = [Task(t.id, t.pickup, t.dropoff, t.release_s, t.agv, load=t.load)
                                   for t in scenario.tasks(self.rng)]
         self._ended = 0
-        self._released = 0
         self._done = self.env.event()
         if not self.tasks:
             self._done.succeed()
@@ -202,7 +201,6 @@ class FleetModel(mesa.Model):
             if release_s > self.env.now:
                 yield self.env.timeout(release_s - self.env.now)
             while k < len(queue) and queue[k].release_s == release_s:
-                self._released += 1
                 self.coordinator.release(queue[k], dispatch=False)  # a pinned AGV is in the fleet (scenario check)
                 k += 1
             self.coordinator.dispatch()

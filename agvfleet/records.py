@@ -1,7 +1,8 @@
 """What a run writes: event records -> pandas frames -> the output files (DESIGN.md §4).
 
-Records are appended as plain tuples during the run (cheap in the per-event path)
-and turned into DataFrames once at the end. Floats are written with a fixed format
+Records are appended as typed rows during the run (named tuples, one type per table,
+whose fields are the columns: cheap in the per-event path) and turned into DataFrames
+once at the end; :func:`run_summary` computes ``summary.json`` from them. Floats are written with a fixed format
 so that the same scenario and seed give byte-identical files.
 """
 
@@ -23,6 +24,7 @@ from agvfleet.domain import Task, TaskStatus
 if TYPE_CHECKING:
     from agvfleet.coordinator import Coordinator
     from agvfleet.model import FleetModel
+
 
 class TaskRow(NamedTuple):
     """One task at the end of the run: a row of ``tasks.csv`` (times in s, NaN where the task
@@ -172,9 +174,21 @@ class RunRecords:
                          events=frame(self.events, EVENT_COLUMNS), floor=floor)
 
 
+class RowSink(Protocol):
+    """A table's rows as the model writes them: appended one at a time."""
+
+    def append(self, row: Any) -> None: ...
+
+    def __len__(self) -> int: ...
+
+
 class Records(Protocol):
     """Where a model puts its rows: :class:`RunRecords` (in memory) or
     :class:`agvfleet.streaming.RecordStream` (written to files as the run goes)."""
+
+    traversals: RowSink
+    assignments: RowSink
+    events: RowSink
 
     def count(self, kind: str) -> int: ...
 

@@ -41,7 +41,7 @@ import pandas as pd
 from agvfleet import tables
 from agvfleet.checks import is_whole
 from agvfleet.floor import ShopFloor, heuristic_time_s
-from agvfleet.paper import PAPER_ARCS, paper_table1, paper_table2
+from agvfleet.paper import PAPER_ARCS, TABLE1_LEVELS, paper_table1, paper_table2
 from agvfleet.tables import (BATTERY_LEVELS_PCT, COST_COLUMNS, TABLE1_COLUMNS, compare_printed_table2, read_table1,
                              table2, write_table)
 from experiments.report import require_files
@@ -72,7 +72,8 @@ TABLE1_DECIMALS = {"euclidean_cm": 0, "euclidean_s": 2} | {c: 2 for c in COST_CO
 
 
 def _level_columns() -> list[tuple[str, float | None]]:
-    return [("static_s", None)] + [(f"soc_{lvl}_s", lvl / 100.0) for lvl in BATTERY_LEVELS_PCT]
+    """Table I's columns and the gauge level each is read at (None: the static characterisation)."""
+    return [(column, None if column == "static_s" else level) for column, level in TABLE1_LEVELS.items()]
 
 
 def shuttle_scenario(arc: str, seed: int, n_tasks: int = SHUTTLE_TASKS):
@@ -183,21 +184,25 @@ def compare_with_paper(ours: pd.DataFrame, paper: pd.DataFrame) -> pd.DataFrame:
 def _slips_markdown(paper_t1: pd.DataFrame, check: pd.DataFrame) -> str:
     """table2_slips.md: which printed Table II cells contradict the paper's own Table I."""
     t1 = paper_t1.set_index("arc")
-    slips = check[check["slip"]]
+    printed = paper_table2().set_index("arc")
     lines = ["# Slips in the paper's printed Table II", "",
              "Table II recomputed from the paper's own Table I with "
              "`pct = (real - heuristic) / heuristic x 100` (heuristic = `euclidean_s` of the same arc) "
              "and compared cell by cell with the printed Table II by "
              "`agvfleet.tables.compare_printed_table2` (tolerance 1.0 percentage point). "
              "Full cell list: `paper_table2_check.csv`; recomputed table: `paper_table2_recomputed.md`.", ""]
+    lines += _formula_lines(t1, printed) + _slip_lines(t1, check[check["slip"]]) + _rounding_lines(check)
+    lines += _claim_lines(paper_t1, printed) + _table1_lines(t1)
+    return "\n".join(lines)
 
-    # which base the printed numbers use: count agreeing cells per candidate formula
-    printed = paper_table2().set_index("arc")
+
+def _formula_lines(t1: pd.DataFrame, printed: pd.DataFrame) -> list[str]:
+    """Which base the printed numbers use: the agreeing cells per candidate formula."""
     bases = {"heuristic (euclidean_s)": lambda arc, col: t1.at[arc, "euclidean_s"],
              "the real cost itself": lambda arc, col: t1.at[arc, col],
              "the static cost (static_s)": lambda arc, col: t1.at[arc, "static_s"]}
-    lines += ["## Which formula the printed numbers follow", "",
-              "| denominator | cells within 1 point of the printed value (of 18) |", "|:---|---:|"]
+    lines = ["## Which formula the printed numbers follow", "",
+             "| denominator | cells within 1 point of the printed value (of 18) |", "|:---|---:|"]
     for label, base in bases.items():
         agree = 0
         for arc in t1.index:
@@ -206,48 +211,59 @@ def _slips_markdown(paper_t1: pd.DataFrame, check: pd.DataFrame) -> str:
                 agree += abs(value - printed.at[arc, pct_col]) <= 1.0
         lines.append(f"| {label} | {agree} |")
     lines.append("")
+    return lines
 
-    lines += [f"## Slips: {len(slips)} cell(s) off by more than 1 point", ""]
+
+def _slip_lines(t1: pd.DataFrame, slips: pd.DataFrame) -> list[str]:
+    lines = [f"## Slips: {len(slips)} cell(s) off by more than 1 point", ""]
     if slips.empty:
-        lines += ["None.", ""]
-    else:
-        lines += ["| arc | column | printed % | computed % | printed - computed (points) | "
-                  "Table I cost (s) | cost the printed % implies (s) |",
-                  "|:---|:---|---:|---:|---:|---:|---:|"]
-        for r in slips.itertuples():
-            cost_col = tables.TABLE2_FROM[r.column]
-            heur = t1.at[r.arc, "euclidean_s"]
-            lines.append(f"| {r.arc} | {r.column} | {r.printed_pct:g} | {r.computed_pct:.1f} | "
-                         f"{r.difference_pct:+.1f} | {t1.at[r.arc, cost_col]:g} | {heur * (1 + r.printed_pct / 100):.2f} |")
-        lines.append("")
+        return lines + ["None.", ""]
+    lines += ["| arc | column | printed % | computed % | printed - computed (points) | "
+              "Table I cost (s) | cost the printed % implies (s) |",
+              "|:---|:---|---:|---:|---:|---:|---:|"]
+    for r in slips.itertuples():
+        cost_col = tables.TABLE2_FROM[r.column]
+        heur = t1.at[r.arc, "euclidean_s"]
+        lines.append(f"| {r.arc} | {r.column} | {r.printed_pct:g} | {r.computed_pct:.1f} | "
+                     f"{r.difference_pct:+.1f} | {t1.at[r.arc, cost_col]:g} | {heur * (1 + r.printed_pct / 100):.2f} |")
+    lines.append("")
+    return lines
 
+
+def _rounding_lines(check: pd.DataFrame) -> list[str]:
     kinds = check["rounding"].value_counts()
     odd = check[(check["rounding"] == "other") & ~check["slip"]]
-    lines += ["## Rounding of the other cells", "",
-              "How each printed value relates to the computed one at the precision it was printed with: " +
-              ", ".join(f"{k}: {int(kinds.get(k, 0))}" for k in
-                        ("exact", "rounded/truncated", "truncated", "rounded", "other")) + ". "
-              "`truncated` cells match only truncation (e.g. 26.7 printed as 26), so the whole-percent "
-              "values are truncated, not rounded."]
+    lines = ["## Rounding of the other cells", "",
+             "How each printed value relates to the computed one at the precision it was printed with: " +
+             ", ".join(f"{k}: {int(kinds.get(k, 0))}" for k in
+                       ("exact", "rounded/truncated", "truncated", "rounded", "other")) + ". "
+             "`truncated` cells match only truncation (e.g. 26.7 printed as 26), so the whole-percent "
+             "values are truncated, not rounded."]
     for r in odd.itertuples():
         lines.append(f"Within tolerance but neither rounded nor truncated: arc {r.arc} {r.column}, "
                      f"printed {r.printed_pct:g}, computed {r.computed_pct:.2f}.")
     lines.append("")
+    return lines
 
+
+def _claim_lines(paper_t1: pd.DataFrame, printed: pd.DataFrame) -> list[str]:
     comp = table2(paper_t1)
     static = comp["static_vs_heuristic_pct"]
     soc = comp[[c for c in comp.columns if c.startswith("soc_")]]
     i_max = np.unravel_index(np.argmax(soc.to_numpy()), soc.shape)
-    lines += ["## The paper's text against its tables", "",
-              f"* Conclusion: \"differ ... when computed one-time by {PAPER_CLAIM_ONE_TIME_PCT:g}%\". "
-              f"The static column computes to {static.min():.1f} to {static.max():.1f} % "
-              f"(mean {static.mean():.1f} %).",
-              f"* Conclusion: \"progressively by maximum {PAPER_CLAIM_PROGRESSIVE_MAX_PCT:g}%\". "
-              f"The largest computed difference is {soc.to_numpy().max():.1f} % "
-              f"(arc {comp['arc'].iloc[i_max[0]]}, {soc.columns[i_max[1]]}); printed Table II itself has "
-              f"{printed[[c for c in printed.columns if c.startswith('soc_')]].to_numpy().max():g} % there.",
-              ""]
-    lines += ["## Table I itself (not a Table II slip)", ""]
+    return ["## The paper's text against its tables", "",
+            f"* Conclusion: \"differ ... when computed one-time by {PAPER_CLAIM_ONE_TIME_PCT:g}%\". "
+            f"The static column computes to {static.min():.1f} to {static.max():.1f} % "
+            f"(mean {static.mean():.1f} %).",
+            f"* Conclusion: \"progressively by maximum {PAPER_CLAIM_PROGRESSIVE_MAX_PCT:g}%\". "
+            f"The largest computed difference is {soc.to_numpy().max():.1f} % "
+            f"(arc {comp['arc'].iloc[i_max[0]]}, {soc.columns[i_max[1]]}); printed Table II itself has "
+            f"{printed[[c for c in printed.columns if c.startswith('soc_')]].to_numpy().max():g} % there.",
+            ""]
+
+
+def _table1_lines(t1: pd.DataFrame) -> list[str]:
+    lines = ["## Table I itself (not a Table II slip)", ""]
     for arc in t1.index:
         ratio = (t1.at[arc, "soc_90_s"] / t1.at[arc, "static_s"] - 1) * 100
         same = t1.at[arc, "soc_90_s"] == t1.at[arc, "soc_80_s"]
@@ -260,7 +276,7 @@ def _slips_markdown(paper_t1: pd.DataFrame, check: pd.DataFrame) -> str:
                   f"{', '.join(still)} have not moved: their Table II 90 % cells differ from the static "
                   "column because Table I does, not because of a Table II slip."]
     lines.append("")
-    return "\n".join(lines)
+    return lines
 
 
 def _figure(ours: pd.DataFrame, paper: pd.DataFrame, path: Path) -> Path:

@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from agvfleet.floor import PAPER_MAP_SURFACES, ShopFloor, heuristic_time_s
-from agvfleet.paper import PAPER_TABLE1, TABLE1_LEVELS, fit_table1, main, table1_comparison
+from agvfleet.paper import PAPER_TABLE1, TABLE1_LEVELS, fit_table1, main, paper_table1, table1_comparison
 from agvfleet.physics import DEFAULT_PHYSICS, Battery, Physics, PhysicsParams, Vehicle
 
 SHARED_CSV = Path(__file__).parent / "data" / "paper" / "paper_table1.csv"  # a copy of ../shared/data/
@@ -69,13 +69,11 @@ def test_paper_arcs_lengths_and_regions():
         assert PAPER_TABLE1[name]["euclidean_cm"] == length
 
 
-def test_embedded_table_matches_the_csv():
+def test_the_table_by_arc_is_the_shared_csv():
     csv = pd.read_csv(SHARED_CSV, dtype={"arc": str})
-    for row in csv.to_dict("records"):
-        for key, value in row.items():
-            if key != "arc":
-                assert PAPER_TABLE1[row["arc"]][key] == pytest.approx(value)
-    assert set(csv.arc) == set(PAPER_TABLE1)
+    by_arc = {row["arc"]: {k: v for k, v in row.items() if k != "arc"} for row in csv.to_dict("records")}
+    assert by_arc == PAPER_TABLE1
+    assert PAPER_TABLE1 == paper_table1().set_index("arc").to_dict("index")  # the frame and the dict: one table
 
 
 def test_deterministic_by_seed():

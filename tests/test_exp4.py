@@ -30,10 +30,13 @@ def test_exp4_tiny(tmp_path):
     assert "On `paper-map`" in section["headline_md"] and "95 % CI" in section["headline_md"]
 
 
-def test_exp4_is_in_experiment_all():
-    from agvfleet.cli import EXPERIMENTS
+def test_agvfleet_experiment_disruption_runs_this_experiment(tmp_path, monkeypatch):
+    from agvfleet.cli import main
 
-    assert EXPERIMENTS["disruption"] == "experiments.exp4_disruption"
+    calls = []
+    monkeypatch.setattr(exp4, "run", lambda out, **options: calls.append((out, options)) or [])
+    assert main(["experiment", "disruption", "--out", str(tmp_path), "--seed", "7"]) == 0
+    assert calls == [(tmp_path, {"full": False, "seed": 7})]
 
 
 def test_recovery_is_measured_from_the_end_of_the_disruption():
