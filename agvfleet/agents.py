@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Callable, Generator
 import mesa
 import simpy
 
-from agvfleet.domain import AgvState, Report, Task
+from agvfleet.domain import AgvState, Report, Task, WakeReason
 from agvfleet.events import CHARGER_CHECK_S, REFUSE_S, obstacle_s
 from agvfleet.physics import Vehicle
 
@@ -110,7 +110,7 @@ class Link:
     def assign(self, task: Task) -> None:
         """Serve ``task`` (it is woken if it waits idle)."""
         self._agv.task = task
-        self._agv.wake("assign")
+        self._agv.wake(WakeReason.ASSIGN)
 
     def withdraw(self, task: Task) -> None:
         """``task`` goes to another AGV: stop at the next node and become free."""
@@ -129,7 +129,7 @@ class Link:
         """Every charger is taken: wait, and look again now and then."""
         self._agv.charge_wait = True
 
-    def wake(self, reason: str) -> None:
+    def wake(self, reason: WakeReason) -> None:
         """Wake the AGV if it waits idle (a charger freed up, ...)."""
         self._agv.wake(reason)
 
@@ -176,10 +176,10 @@ class AGV(mesa.Agent):
         self.link = Link(self)
         self._handlers: dict[AgvState, Callable[[], Generator]] = {
             IDLE: self._idle, TO_PICKUP: self._to_pickup, LOADING: self._loading, TO_DROPOFF: self._to_dropoff,
-            UNLOADING: self._unloading, TO_CHARGER: self._to_charger, CHARGING: self._charging,
+            UNLOADING: self._unloading, TO_CHARGER: self._to_charger, CHARGING: lambda: _charge(self),
         }
         model.traffic_rule.place(self, spec.at)
-        model.coordinator.register(self.link, self._report_now(), self.vehicle_type)
+        model.coordinator.register(self.link, self.make_report(), self.vehicle_type)
         self.process = model.env.process(self._run())
 
     # ------------------------------------------------------------- reporters
@@ -214,23 +214,24 @@ class AGV(mesa.Agent):
     def __str__(self) -> str:
         return self.agv_id
 
-    def _report_now(self, **traversal) -> Report:
+    def make_report(self, **traversal) -> Report:
+        """The :class:`Report` of what it does now (``traversal``: the extra fields after an arc)."""
         task = self.task
         return Report(self.agv_id, self.model.env.now, self.state, self.node, self.reported_soc,
                       task.task_id if task is not None else None, **traversal)
 
     def report(self) -> None:
         """L0.1: tell the L1 where the AGV is and what it does now."""
-        self.model.coordinator.report(self._report_now())
+        self.model.coordinator.report(self.make_report())
 
     # ----------------------------------------------------------- commands
-    def wake(self, reason: str = "assign") -> None:
+    def wake(self, reason: WakeReason = WakeReason.ASSIGN) -> None:
         """Wake an AGV that waits idle (a new task, a nudge, a free charger, a lift, a move)."""
         if self._wake is not None and not self._wake.triggered:
             self._wake.succeed(reason)
 
     def doze(self, timeout_s: float | None = None) -> Generator:
-        """Wait idle until woken (or ``timeout_s`` passed); returns the reason (None: timeout)."""
+        """Wait idle until woken (or ``timeout_s`` passed); returns the :class:`WakeReason` (None: timeout)."""
         env = self.model.env
         self._wake = env.event()
         if timeout_s is not None:
@@ -240,6 +241,17 @@ class AGV(mesa.Agent):
             reason = yield self._wake
         self._wake = None
         return reason
+
+    def wait_idle(self) -> Generator:
+        """Wait, doze until woken, for the traffic rule: the time goes on its next record."""
+        self.waiting_since = self.model.env.now
+        yield from self.doze()
+        self.stop_waiting()
+
+    def stop_waiting(self) -> None:
+        """A wait (begun at ``waiting_since``) is over: its time goes on the AGV's next record."""
+        self.unreported_wait_s += self.model.env.now - self.waiting_since
+        self.waiting_since = None
 
     def end_waits(self, why: str) -> None:
         """The waiting so far is followed by no traversal (its task went, it was lifted, the run
@@ -262,7 +274,7 @@ class AGV(mesa.Agent):
         self.lift_to = target
         self.model.coordinator.report(Report(self.agv_id, self.model.env.now, self.state, None,
                                              self.reported_soc, None))
-        self.wake("lift")
+        self.wake(WakeReason.LIFT)
 
     def break_down(self, repair_s: float) -> bool:
         """A fault (the truth, :mod:`agvfleet.events`): the AGV stops at the next node it stands on
@@ -270,7 +282,7 @@ class AGV(mesa.Agent):
         if self.state == HALTED or self.state == BROKEN or self.fault_s is not None:
             return False
         self.fault_s = float(repair_s)
-        self.wake("fault")
+        self.wake(WakeReason.FAULT)
         return True
 
     # ------------------------------------------------------------ process
@@ -278,26 +290,9 @@ class AGV(mesa.Agent):
         handlers = self._handlers
         while self.state != HALTED:
             if self.fault_s is not None:
-                yield from self._broken()
+                yield from _broken(self)
                 continue
             self.state = yield from handlers[self.state]()
-
-    def _broken(self) -> Generator:
-        """Broken down where it stands: it blocks its node, reports the fault (its task goes back
-        to the L1; a load on board is returned to its pickup by the operator), waits for the
-        repair, then is idle again."""
-        repair_s, self.fault_s = self.fault_s, None
-        model = self.model
-        self.end_waits("then it broke down")
-        self.state = BROKEN
-        model.traffic_rule.broken(self)
-        model.record_event("breakdown", self, self.node, f"repair {repair_s:.1f} s"
-                           + (", its load returned to the pickup" if self.carrying else ""))
-        self.report()
-        self.task, self.charger, self.carrying, self.payload, self.next_leg = None, None, False, 0.0, ()
-        yield model.env.timeout(repair_s)
-        model.record_event("repaired", self, self.node, f"after {repair_s:.1f} s")
-        self.state = IDLE  # it reports on its next round, right away
 
     def _idle(self) -> Generator:
         """One round idle: be lifted, take a task or a charger, or wait as the traffic rule says."""
@@ -308,7 +303,7 @@ class AGV(mesa.Agent):
             return TO_DROPOFF if self.task.loaded else TO_PICKUP
         self.charge_wait = False
         if self.failed_charger is not None:  # the L1 learns the charger gave no current, then answers
-            report, self.failed_charger = self._report_now(failed_charger=self.failed_charger), None
+            report, self.failed_charger = self.make_report(failed_charger=self.failed_charger), None
             self.model.coordinator.report(report)
         else:
             self.report()  # the L1 answers with a charger, a task, or nothing
@@ -370,30 +365,6 @@ class AGV(mesa.Agent):
             return HALTED if self.state == HALTED else IDLE
         return CHARGING
 
-    def _charging(self) -> Generator:
-        env = self.model.env
-        self.report()
-        self.model.traffic_rule.busy(self)
-        battery = self.vehicle.battery
-        start = env.now
-        events = self.model.floor_events
-        if events is not None and events.charger_out(self.charger, start):
-            yield env.timeout(CHARGER_CHECK_S)  # no current flows: the AGV gives up and says so
-            self.model.record_event("charger_out", self, self.charger, f"no current after {CHARGER_CHECK_S:.0f} s, "
-                                    f"soc={battery.soc:.4f}")
-            self.failed_charger, self.charger = self.charger, None
-            return IDLE
-        charge_to = self.charge_stop_at if self.charge_stop_at is not None else self.model.config.charge_to
-        duration = max(0.0, (charge_to - battery.soc) / battery.charge_rate_per_s)
-        queued = self.model.coordinator.queue_wait_s.get(self.agv_id, 0.0)
-        self.model.record_event("charge_start", self, self.charger, f"soc={battery.soc:.4f}, queued {queued:.1f} s")
-        yield env.timeout(duration)
-        battery.charge(duration)  # the charger itself (L0) stops at charge_to
-        self.reported_soc = battery.soc
-        self.model.record_event("charge_end", self, self.charger, f"soc={battery.soc:.4f} after {env.now - start:.1f} s")
-        self.charger = None
-        return IDLE
-
     # --------------------------------------------------------------- moves
     def lifted(self) -> Generator:
         """An operator carries this AGV to ``lift_to`` (reserved for it) to clear a jam."""
@@ -413,7 +384,7 @@ class AGV(mesa.Agent):
         """L0.0: drive the arc u -> v (this AGV already holds both nodes); L0.1: report.
 
         Returns True when it arrived at ``v``, False when its battery emptied on the way, None
-        when the arc was closed (it stays on ``u``, see :meth:`_refuse`).
+        when the arc was closed (it stays on ``u``, see :func:`_refuse`).
 
         The traversal's ``wait_s`` is all the waiting for nodes since the last one (also
         attempts that ended in a detour, a back-off or a dropped task)."""
@@ -425,7 +396,7 @@ class AGV(mesa.Agent):
         if model.floor_events is not None:  # the floor changes (agvfleet.events: the truth)
             now = model.floor_events.arc_now(u, v, env.now)
             if now.closed:
-                return (yield from self._refuse(u, v))
+                return (yield from _refuse(self, u, v))
             surface = now.surface
             extra_s = obstacle_s(self.physics, self.vehicle, length_cm, now, load)
         wait_s, self.unreported_wait_s = self.unreported_wait_s, 0.0
@@ -437,39 +408,92 @@ class AGV(mesa.Agent):
         self.on_arc = None
         if not drive.completed:
             model.record_traversal(self, u, v, start, drive, math.nan, wait_s, task, False)
-            self._halt(u, v)
+            _halt(self, u, v)
             return False
         self.node = v
         self.traversals += 1
         self.reported_soc = drive.soc_end
         model.traffic_rule.arrived(self, u, v)
         # L0.1 report: the arc, the observed time, the battery -- never the true cost
-        predicted_s = model.coordinator.report(self._report_now(arc=(u, v), observed_s=drive.duration_s,
+        predicted_s = model.coordinator.report(self.make_report(arc=(u, v), observed_s=drive.duration_s,
                                                                 soc_start=drive.soc_start))
         model.record_traversal(self, u, v, start, drive, predicted_s, wait_s, task, True)
         return True
 
-    def _refuse(self, u: str, v: str) -> Generator:
-        """The arc is closed: the AGV sees it at the tail, does not drive it, and reports it
-        (returns None: still on ``u``; the time spent looking counts as waiting)."""
-        env = self.model.env
-        yield env.timeout(REFUSE_S)
-        self.unreported_wait_s += REFUSE_S
-        self.model.record_event("arc_refused", self, f"{u}->{v}", "closed: not driven")
-        self.model.coordinator.report(self._report_now(refused_arc=(u, v)))
-        return None
 
-    def _halt(self, u: str, v: str) -> None:
-        self.state = HALTED
-        self.model.record_event("halt", self, f"{u}->{v}", f"battery empty, soc={self.vehicle.battery.soc:.4f}, "
-                                                            f"the L1 believed soc={self.reported_soc:.4f}")
-        self.report()
-        self.task = None
-        self.charger = None
-        self.model.env.process(self._tow(u, v))
+# ------------------------------------------------------------ sub-behaviours
+def _charge(agv: AGV) -> Generator:
+    """The ``charging`` state of ``agv`` on its charger: charge to the SoC the L1 set (else the
+    scenario's ``charge_to``), or find after ``CHARGER_CHECK_S`` that no current flows and say so;
+    returns the next state (idle)."""
+    model = agv.model
+    env = model.env
+    agv.report()
+    model.traffic_rule.busy(agv)
+    battery = agv.vehicle.battery
+    start = env.now
+    events = model.floor_events
+    if events is not None and events.charger_out(agv.charger, start):
+        yield env.timeout(CHARGER_CHECK_S)  # no current flows: the AGV gives up and says so
+        model.record_event("charger_out", agv, agv.charger, f"no current after {CHARGER_CHECK_S:.0f} s, "
+                           f"soc={battery.soc:.4f}")
+        agv.failed_charger, agv.charger = agv.charger, None
+        return IDLE
+    charge_to = agv.charge_stop_at if agv.charge_stop_at is not None else model.config.charge_to
+    duration = max(0.0, (charge_to - battery.soc) / battery.charge_rate_per_s)
+    queued = model.coordinator.queue_wait_s.get(agv.agv_id, 0.0)
+    model.record_event("charge_start", agv, agv.charger, f"soc={battery.soc:.4f}, queued {queued:.1f} s")
+    yield env.timeout(duration)
+    battery.charge(duration)  # the charger itself (L0) stops at charge_to
+    agv.reported_soc = battery.soc
+    model.record_event("charge_end", agv, agv.charger, f"soc={battery.soc:.4f} after {env.now - start:.1f} s")
+    agv.charger = None
+    return IDLE
 
-    def _tow(self, u: str, v: str) -> Generator:
-        yield self.model.env.timeout(TOW_S)
-        self.model.traffic_rule.towed(self, u, v)
-        self.node = None
-        self.model.record_event("towed", self, f"{u}->{v}", "off the floor")
+
+def _broken(agv: AGV) -> Generator:
+    """Broken down where it stands: ``agv`` blocks its node, reports the fault (its task goes back
+    to the L1; a load on board is returned to its pickup by the operator), waits for the
+    repair, then is idle again."""
+    repair_s, agv.fault_s = agv.fault_s, None
+    model = agv.model
+    agv.end_waits("then it broke down")
+    agv.state = BROKEN
+    model.traffic_rule.broken(agv)
+    model.record_event("breakdown", agv, agv.node, f"repair {repair_s:.1f} s"
+                       + (", its load returned to the pickup" if agv.carrying else ""))
+    agv.report()
+    agv.task, agv.charger, agv.carrying, agv.payload, agv.next_leg = None, None, False, 0.0, ()
+    yield model.env.timeout(repair_s)
+    model.record_event("repaired", agv, agv.node, f"after {repair_s:.1f} s")
+    agv.state = IDLE  # it reports on its next round, right away
+
+
+def _refuse(agv: AGV, u: str, v: str) -> Generator:
+    """The arc ``u -> v`` is closed: ``agv`` sees it at the tail, does not drive it, and reports
+    it (returns None: still on ``u``; the ``REFUSE_S`` spent looking count as waiting)."""
+    env = agv.model.env
+    yield env.timeout(REFUSE_S)
+    agv.unreported_wait_s += REFUSE_S
+    agv.model.record_event("arc_refused", agv, f"{u}->{v}", "closed: not driven")
+    agv.model.coordinator.report(agv.make_report(refused_arc=(u, v)))
+    return None
+
+
+def _halt(agv: AGV, u: str, v: str) -> None:
+    """``agv``'s battery emptied on the arc ``u -> v``: it halts there, says so, and an operator
+    tows it off the floor ``TOW_S`` later."""
+    agv.state = HALTED
+    agv.model.record_event("halt", agv, f"{u}->{v}", f"battery empty, soc={agv.vehicle.battery.soc:.4f}, "
+                                                     f"the L1 believed soc={agv.reported_soc:.4f}")
+    agv.report()
+    agv.task = None
+    agv.charger = None
+    agv.model.env.process(_tow(agv, u, v))
+
+
+def _tow(agv: AGV, u: str, v: str) -> Generator:
+    yield agv.model.env.timeout(TOW_S)
+    agv.model.traffic_rule.towed(agv, u, v)
+    agv.node = None
+    agv.model.record_event("towed", agv, f"{u}->{v}", "off the floor")

@@ -2,6 +2,7 @@
 
 * :class:`AgvState` -- the AGV's behaviour as a state machine (the states of
   :class:`agvfleet.agents.AGV`), and :class:`TaskStatus` -- a task's life.
+* :class:`WakeReason` -- why an AGV waiting idle is woken (its traffic rule, the L1).
 * :class:`Task` -- one transport task, as the L1 controller keeps it.
 * :class:`Report` -- the one message an AGV sends its L1 controller (the paper's
   L0.1 -> L1 link): where it is, what it does, the SoC its battery gauge reads, and
@@ -24,7 +25,7 @@ import math
 from dataclasses import dataclass
 from enum import StrEnum
 
-__all__ = ["AgvState", "TaskStatus", "Task", "Report", "DEFAULT_PAYLOAD"]
+__all__ = ["AgvState", "TaskStatus", "WakeReason", "Task", "Report", "DEFAULT_PAYLOAD"]
 
 #: Payload fraction a task carries when its scenario entry gives no ``load`` (0 = empty, 1 = rated).
 DEFAULT_PAYLOAD = 0.5
@@ -58,6 +59,20 @@ class TaskStatus(StrEnum):
     COMPLETED = "completed"
     FAILED = "failed"
     OPEN = "open"
+
+
+class WakeReason(StrEnum):
+    """Why an AGV that waits idle (:meth:`agvfleet.agents.AGV.doze`) is woken (a ``str``)."""
+
+    ASSIGN = "assign"  # the L1 gave it a task
+    CHARGE = "charge"  # the L1 sends it to a charger
+    CHARGER = "charger"  # a charger freed up: it may ask again
+    DROP = "drop"  # the L1 took its task away
+    FAULT = "fault"  # it broke down
+    LIFT = "lift"  # an operator comes to lift it
+    MOVE = "move"  # the traffic rule granted it an arc
+    NUDGE = "nudge"  # an AGV needs the node it is parked on (``traffic: reserve``)
+    PLAN = "plan"  # a joint plan let it go (:mod:`agvfleet.traffic.joint`)
 
 
 @dataclass(eq=False)  # identity semantics: a task is one object, compared by identity

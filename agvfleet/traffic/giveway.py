@@ -17,13 +17,13 @@ from typing import TYPE_CHECKING
 from agvfleet.traffic.walker import NO_GOAL, Walker
 
 if TYPE_CHECKING:  # pragma: no cover
-    from agvfleet.traffic.pibt import PibtRule
+    from agvfleet.traffic.board import Board
+    from agvfleet.traffic.search import Search
 
 __all__ = ["give_way", "swap_required", "has_siding", "evacuation_target"]
 
 
-
-def give_way(rule: "PibtRule", root: Walker, boxed: Walker) -> None:
+def give_way(search: "Search", root: Walker, boxed: Walker) -> None:
     """``root`` asked for the node of ``boxed``, which could not move on: its only ways
     out lead through the root's tree (a dead end, a single lane). Rather than wait,
     ``boxed`` gets a priority just above the root's -- and, when idle, a temporary goal,
@@ -32,24 +32,26 @@ def give_way(rule: "PibtRule", root: Walker, boxed: Walker) -> None:
     come through the root's node; otherwise the root waits as usual."""
     if not boxed.movable or not boxed.alive or root.ptmp[0] != 1 or root.donor is boxed:
         return  # (a root that only parks does not make others move; no giving way back and forth)
-    if not has_siding(rule, root.tail, boxed.tail):
+    board = search.board
+    if not has_siding(board, root.tail, boxed.tail):
         return  # a single lane behind the root: it cannot step aside to let the other by
     if boxed.goal == NO_GOAL:
-        target = evacuation_target(rule, boxed, root)
+        target = evacuation_target(board, boxed, root)
         if target is None:
             return
         boxed.goal, boxed.evacuating, boxed.own_goal = target, True, False
-        boxed.field = rule.fields.to_goal(target, rule.env.now)
+        boxed.field = board.fields.to_goal(target, search.env.now)
     elif not boxed.field[root.tail] < boxed.field[boxed.tail]:
         return
-    rule.give_ways += 1
-    rule._detach(boxed)
+    search.give_ways += 1
+    search.detach(boxed)
     boxed.own = root.ptmp + (-boxed.index,)  # just above the root (and unique)
     boxed.donor = root
-    rule._reset(boxed)
-    rule._schedule(boxed)
+    search.reset(boxed)
+    search.schedule(boxed)
 
-def swap_required(rule: "PibtRule", root: Walker, x: Walker, limit: int = 1024) -> bool:
+
+def swap_required(board: "Board", root: Walker, x: Walker, limit: int = 1024) -> bool:
     """``x`` stands on the node ``root`` wants and wants to come through ``root``'s node,
     and pushing it on would take it down a lane with no branch where it could step aside
     before ``root``'s way ends: then ``root`` should let it by (LaCAM's swap test)."""
@@ -59,7 +61,7 @@ def swap_required(rule: "PibtRule", root: Walker, x: Walker, limit: int = 1024) 
     for _ in range(limit):
         if not field[puller] < field[pusher]:  # past the root's way
             break
-        ahead = [v for v in rule._succ[puller] if v != pusher]
+        ahead = [v for v in board.succ[puller] if v != pusher]
         if len(ahead) >= 2:
             return False  # a branch: x can be pushed aside there
         if not ahead:
@@ -67,13 +69,14 @@ def swap_required(rule: "PibtRule", root: Walker, x: Walker, limit: int = 1024) 
         pusher, puller = puller, ahead[0]
     return True
 
-def has_siding(rule: "PibtRule", start: int, came_from: int, limit: int = 1024) -> bool:
+
+def has_siding(board: "Board", start: int, came_from: int, limit: int = 1024) -> bool:
     """Walking back from ``start`` away from ``came_from`` along a lane (nodes with one way
     on), is there a branch -- a node with two or more ways on -- where an AGV could step
     aside? False at a dead end."""
     prev, x = came_from, start
     for _ in range(limit):
-        ways = [v for v in rule._succ[x] if v != prev]
+        ways = [v for v in board.succ[x] if v != prev]
         if len(ways) >= 2:
             return True
         if not ways:
@@ -81,20 +84,21 @@ def has_siding(rule: "PibtRule", start: int, came_from: int, limit: int = 1024) 
         prev, x = x, ways[0]
     return True
 
-def evacuation_target(rule: "PibtRule", boxed: Walker, root: Walker) -> int | None:
+
+def evacuation_target(board: "Board", boxed: Walker, root: Walker) -> int | None:
     """The nearest free node (arcs forward from ``boxed``) off the root's way to its goal."""
-    way = set(rule._way(root))
+    way = set(board.way(root))
     seen, frontier = {boxed.tail}, [boxed.tail]
     while frontier:
         found, nxt = [], []
         for i in frontier:
-            for j in rule._succ[i]:
+            for j in board.succ[i]:
                 if j in seen:
                     continue
                 seen.add(j)
                 nxt.append(j)
-                if rule.at[j] is None and j not in way:
-                    found.append((rule._rank[j], j))
+                if board.at[j] is None and j not in way:
+                    found.append((board.rank[j], j))
         if found:
             return min(found)[1]
         frontier = nxt

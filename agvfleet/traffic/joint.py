@@ -38,6 +38,7 @@ from agvfleet.domain import AgvState
 from agvfleet.traffic.walker import CONTRACTED, EXTENDED, NO_GOAL, Walker
 
 if TYPE_CHECKING:  # pragma: no cover
+    from agvfleet.traffic.board import Board
     from agvfleet.traffic.pibt import PibtRule
 
 __all__ = ["JointPlan", "NoPlan", "find_moves", "plan_for", "plans_in_the_way", "MAX_PLAN_AGVS", "MAX_PLAN_STATES", "PLAN_RINGS"]
@@ -77,7 +78,38 @@ def find_moves(succ: list[list[int]], arc_s: Callable[[int, int], float], allowe
     The other AGVs are told apart only by where they stand (a state is the mover's node and
     the set of the others'), which keeps the search small.
     """
-    # the mover's cost-to-target on its own (an admissible A* heuristic)
+    h = _cost_to_target(succ, arc_s, allowed, target)
+    if starts[mover] not in h:
+        return None
+    others0 = tuple(sorted(p for i, p in enumerate(starts) if i != mover))
+    start = (starts[mover], others0)
+    best = {start: 0.0}
+    parent: dict[tuple, tuple] = {}
+    heap = [(h[starts[mover]], 0.0, 0, start)]
+    count = expanded = 0
+    while heap:
+        f, g, _, state = heapq.heappop(heap)
+        if g > best[state]:
+            continue
+        if state[0] == target:
+            return _replay(state, parent, starts, mover)
+        expanded += 1
+        if expanded > max_states:
+            return None
+        for nstate, cost, move in _single_moves(succ, arc_s, allowed, h, state):
+            ng = g + cost
+            if ng < best.get(nstate, math.inf) - 1e-12:
+                best[nstate] = ng
+                parent[nstate] = (state, move)
+                count += 1
+                heapq.heappush(heap, (ng + h.get(nstate[0], math.inf), ng, count, nstate))
+    return None
+
+
+def _cost_to_target(succ: list[list[int]], arc_s: Callable[[int, int], float], allowed: set[int],
+                    target: int) -> dict[int, float]:
+    """The mover's cost-to-``target`` on its own, inside ``allowed`` (an admissible A* heuristic):
+    node -> seconds, for the nodes that reach it."""
     pred: dict[int, list[int]] = {v: [] for v in allowed}
     for u in allowed:
         for v in succ[u]:
@@ -94,43 +126,27 @@ def find_moves(succ: list[list[int]], arc_s: Callable[[int, int], float], allowe
             if nd < h.get(u, math.inf):
                 h[u] = nd
                 heapq.heappush(frontier, (nd, u))
-    if starts[mover] not in h:
-        return None
-    others0 = tuple(sorted(p for i, p in enumerate(starts) if i != mover))
-    start = (starts[mover], others0)
-    best = {start: 0.0}
-    parent: dict[tuple, tuple] = {}
-    heap = [(h[starts[mover]], 0.0, 0, start)]
-    count = expanded = 0
-    while heap:
-        f, g, _, state = heapq.heappop(heap)
-        if g > best[state]:
-            continue
-        me, others = state
-        if me == target:
-            return _replay(state, parent, starts, mover)
-        expanded += 1
-        if expanded > max_states:
-            return None
-        taken = set(others)
-        taken.add(me)
-        nexts = []
-        for v in succ[me]:
-            if v in allowed and v not in taken and v in h:
-                nexts.append(((v, others), arc_s(me, v), (me, v)))
-        for k, u in enumerate(others):
-            for v in succ[u]:
-                if v in allowed and v not in taken:
-                    moved = tuple(sorted(others[:k] + (v,) + others[k + 1:]))
-                    nexts.append(((me, moved), arc_s(u, v), (u, v)))
-        for nstate, cost, move in nexts:
-            ng = g + cost
-            if ng < best.get(nstate, math.inf) - 1e-12:
-                best[nstate] = ng
-                parent[nstate] = (state, move)
-                count += 1
-                heapq.heappush(heap, (ng + h.get(nstate[0], math.inf), ng, count, nstate))
-    return None
+    return h
+
+
+def _single_moves(succ: list[list[int]], arc_s: Callable[[int, int], float], allowed: set[int],
+                  h: dict[int, float], state: tuple) -> list[tuple[tuple, float, tuple[int, int]]]:
+    """From ``state`` (the mover's node, the others' sorted nodes): every single move of one AGV
+    along one arc to a free node of ``allowed`` -- the mover only toward nodes that reach the
+    target -- as (next state, its seconds, (from, to))."""
+    me, others = state
+    taken = set(others)
+    taken.add(me)
+    nexts = []
+    for v in succ[me]:
+        if v in allowed and v not in taken and v in h:
+            nexts.append(((v, others), arc_s(me, v), (me, v)))
+    for k, u in enumerate(others):
+        for v in succ[u]:
+            if v in allowed and v not in taken:
+                moved = tuple(sorted(others[:k] + (v,) + others[k + 1:]))
+                nexts.append(((me, moved), arc_s(u, v), (u, v)))
+    return nexts
 
 
 def _replay(state: tuple, parent: dict, starts: list[int], mover: int) -> list[tuple[int, int, int]]:
@@ -198,13 +214,13 @@ class JointPlan:
         """Take the AGVs out of PIBT, reserve the region, and start the first moves."""
         rule = self.rule
         for w in self.walkers:
-            rule._release_children(w)
-            rule._cancel_request(w)
-            rule._detach(w)
+            rule.search.release_children(w)
+            rule.search.cancel_request(w)
+            rule.search.detach(w)
             w.plan = self
             w.movable, w.hold = False, False  # nobody pushes it; it asks for nothing
         for node in self.region:
-            rule.reserved[node] = self
+            rule.board.reserved[node] = self
         timer = rule.env.timeout(self.deadline_s - rule.env.now)
         timer.callbacks.append(lambda _e: self.abort("it overran its time") if self.active else None)
         self.advance()
@@ -224,11 +240,11 @@ class JointPlan:
             if w.mode != CONTRACTED or w.tail != u or w.agv.node is None:
                 self.abort(f"{w.agv.agv_id} is not where the plan has it")
                 return
-            if all(self.done[j] for j in self.after[k]) and rule.at[v] is None:
+            if all(self.done[j] for j in self.after[k]) and rule.board.at[v] is None:
                 self.queue[i].pop(0)
                 self.current[i] = k
                 w.head, w.mode = v, EXTENDED
-                rule._occupy(w, v)
+                rule.board.occupy(w, v)
                 w.agv.wake("move")
 
     def arrived(self, w: Walker) -> None:
@@ -242,15 +258,15 @@ class JointPlan:
             rule = self.rule
             for node in self.moves[k][1:]:
                 self.uses[node] -= 1
-                if not self.uses[node] and rule.reserved[node] is self:
-                    rule.reserved[node] = None  # no move of the plan comes here again
-                    rule.wake_node(node)
+                if not self.uses[node] and rule.board.reserved[node] is self:
+                    rule.board.reserved[node] = None  # no move of the plan comes here again
+                    rule.search.wake_node(node)
         if all(self.done):
             self.finish()
             return
         if not self.queue[i] and self.current[i] is None and w.mode == CONTRACTED:
             self._let_go(w)  # its part is done: it may work, or move off the nodes the plan keeps
-            self.rule._run()
+            self.rule.search.run()
         self.advance()
 
     def finish(self) -> None:
@@ -261,7 +277,7 @@ class JointPlan:
         """Drop the plan (its AGVs go back to PIBT where they stand)."""
         if self.active:
             stalled = self.walkers[0]
-            self.rule.model.record_event("watchdog", stalled.agv, self.rule.nodes[stalled.tail],
+            self.rule.model.record_event("watchdog", stalled.agv, self.rule.board.nodes[stalled.tail],
                                          f"joint plan dropped: {why}")
             self._release()
 
@@ -269,14 +285,14 @@ class JointPlan:
         self.active = False
         rule = self.rule
         for node in self.region:
-            if rule.reserved[node] is self:
-                rule.reserved[node] = None
+            if rule.board.reserved[node] is self:
+                rule.board.reserved[node] = None
         for w in self.walkers:
             if w.plan is self:
                 self._let_go(w)
         for node in self.region:
-            rule.wake_node(node)
-        rule._run()
+            rule.search.wake_node(node)
+        rule.search.run()
 
     def _let_go(self, w: Walker) -> None:
         """``w`` goes back to PIBT where it stands (to work, if that is its goal)."""
@@ -286,30 +302,24 @@ class JointPlan:
         if w.goal != NO_GOAL and not at_goal and w.best_s <= 0.0:
             # the plan took it off the goal it had reached: a new episode from here
             now = self.rule.env.now
-            w.best_s, w.progress_s, w.escalated = self.rule.fields.to_goal(w.goal, now)[w.tail], now, 0
+            w.best_s, w.progress_s, w.escalated = self.rule.board.fields.to_goal(w.goal, now)[w.tail], now, 0
         if w.mode != EXTENDED:
-            self.rule._reset(w)
-        self.rule._schedule(w)
+            self.rule.search.reset(w)
+        self.rule.search.schedule(w)
         w.agv.wake("plan")  # one that stands on its goal takes it up now
 
 
 def _region(rule: "PibtRule", w: Walker, rings: int) -> set[int]:
     """The stalled AGV's way toward its goal (down its plain cost-to-go) and the nodes up to
     ``rings`` arcs from it."""
-    field, arc_s = rule.fields.to_goal(w.goal, rule.env.now), rule.fields.arc_s
+    field = rule.board.fields.to_goal(w.goal, rule.env.now)
     x = w.head if w.mode == EXTENDED else w.tail
-    way = [w.tail, x] if x != w.tail else [x]
-    while x != w.goal and len(way) < WAY_NODES:
-        pos = rule._arc_pos[x]
-        x = min(rule._succ[x], key=lambda v: (arc_s[pos[v]] + field[v], v))
-        if x in way:
-            break
-        way.append(x)
+    way = rule.board.descent([w.tail, x] if x != w.tail else [x], w.goal, field, WAY_NODES)
     region, frontier = set(way), list(way)
     for _ in range(rings):
         nxt = []
         for x in frontier:
-            for y in rule.adjacent[x]:
+            for y in rule.board.adjacent[x]:
                 if y not in region:
                     region.add(y)
                     nxt.append(y)
@@ -324,7 +334,7 @@ def plans_in_the_way(rule: "PibtRule", w: Walker) -> list["JointPlan"]:
     mine = (w.progress_s, w.index)
     found = []
     for x in sorted(_region(rule, w, PLAN_RINGS)):
-        plan = rule.reserved[x]
+        plan = rule.board.reserved[x]
         if plan is not None and plan not in found and plan.active and plan.rank > mine:
             found.append(plan)
     return found
@@ -365,35 +375,17 @@ def plan_for(rule: "PibtRule", w: Walker) -> JointPlan | NoPlan:
 
 def _attempt(rule: "PibtRule", w: Walker, rings: int) -> JointPlan | NoPlan | None:
     """:func:`plan_for` in the region of ``rings`` rings; None if it holds too many AGVs."""
+    board = rule.board
     # the plain cost-to-go (the search itself goes round the AGVs that cannot move)
-    field = rule.fields.to_goal(w.goal, rule.env.now)
+    field = board.fields.to_goal(w.goal, rule.env.now)
     start = w.head if w.mode == EXTENDED else w.tail
     region = _region(rule, w, rings)
-    kept = sum(rule.reserved[x] is not None for x in region)
+    kept = sum(board.reserved[x] is not None for x in region)
     # (the node it stands on may be kept by a plan whose part for it is done: no later move
     # of that plan enters it)
-    region = {x for x in region if rule.reserved[x] is None or x == start}
-    # an AGV that drives an arc counts as standing at its end (the plan waits for it there)
-    members, obstacles, working = [w], set(), 0
-    for x in sorted(region):
-        b = rule.at[x]
-        if b is None or b is w:
-            continue
-        driving = b.mode == EXTENDED
-        if (b.head if driving else b.tail) != x:
-            if not (driving and b.head in region):
-                obstacles.add(x)  # (the tail of an AGV that drives out of the region)
-            continue
-        # (one held still for an operator is moved by the plan instead)
-        if b.alive and b.plan is None and b.agv.lift_to is None \
-                and (b.movable or driving or b.hold) and (driving or b.agv.node is not None):
-            members.append(b)
-            continue
-        obstacles.add(x)
-        if b.plan is not None:
-            kept += 1  # an AGV another plan moves
-        elif b.alive and b.agv.state in (AgvState.LOADING, AgvState.UNLOADING) or b.goal == b.tail:
-            working += 1  # it loads or unloads, or is about to: it moves on soon
+    region = {x for x in region if board.reserved[x] is None or x == start}
+    members, obstacles, moved_by_plans, working = _who_stands(board, w, region)
+    kept += moved_by_plans
     if len(members) > MAX_PLAN_AGVS:
         return None
     soon = bool(kept or working)  # what blocks it ends soon (another plan, a load)
@@ -402,26 +394,12 @@ def _attempt(rule: "PibtRule", w: Walker, rings: int) -> JointPlan | NoPlan | No
         return NoPlan("it stands on a node another plan keeps", soon=True)
     # the targets: of the nodes w could reach in the region (the others aside), the closest to
     # its goal; failing that, the nearest that is closer to its goal than it has been
-    succ = rule._succ if not rule.fields.closed else [rule._open_succ(x) for x in range(len(rule._succ))]
-    hops, frontier = {start: 0}, [start]
-    while frontier:
-        nxt = []
-        for x in frontier:
-            for y in succ[x]:
-                if y in allowed and y not in hops:
-                    hops[y] = hops[x] + 1
-                    nxt.append(y)
-        frontier = nxt
+    succ = board.succ if not board.fields.closed else [board.open_succ(x) for x in range(len(board.succ))]
+    hops = _hops(succ, allowed, start)
     better = [x for x in hops if field[x] < w.best_s - 1e-9]
     if not better:
-        if kept:
-            return NoPlan(f"{kept} nodes near its way are kept for other plans", soon=True)
-        if working:
-            return NoPlan(f"{working} AGVs in its way load or unload", soon=True)
-        if obstacles:
-            return NoPlan(f"{len(obstacles)} nodes near its way are held by AGVs that cannot move", grow=True)
-        return NoPlan("no node near it is closer to its goal", grow=True)
-    arc_s, pos = rule.fields.arc_s, rule._arc_pos
+        return _no_better_node(kept, working, obstacles)
+    arc_s, pos = board.fields.arc_s, board.arc_pos
 
     def cost(u: int, v: int) -> float:
         return max(arc_s[pos[u][v]], 1e-6)
@@ -441,3 +419,56 @@ def _attempt(rule: "PibtRule", w: Walker, rings: int) -> JointPlan | NoPlan | No
     # reserved: the nodes the moves use (the rest of the region stays open to the other AGVs)
     region = {u for _, u, _ in moves} | {v for _, _, v in moves}
     return JointPlan(rule, walkers, moves, region, sum(cost(u, v) for _, u, v in moves))
+
+
+def _who_stands(board: "Board", w: Walker, region: set[int]) -> tuple[list[Walker], set[int], int, int]:
+    """Who stands in ``region`` besides ``w``: the plan's members (``w`` first, then the AGVs that
+    may move, by node), the obstacles' nodes, how many of those AGVs another plan moves, and how
+    many load or unload (or are about to). An AGV that drives an arc counts as standing at its
+    end (the plan waits for it there)."""
+    members, obstacles, moved_by_plans, working = [w], set(), 0, 0
+    for x in sorted(region):
+        b = board.at[x]
+        if b is None or b is w:
+            continue
+        driving = b.mode == EXTENDED
+        if (b.head if driving else b.tail) != x:
+            if not (driving and b.head in region):
+                obstacles.add(x)  # (the tail of an AGV that drives out of the region)
+            continue
+        # (one held still for an operator is moved by the plan instead)
+        if b.alive and b.plan is None and b.agv.lift_to is None \
+                and (b.movable or driving or b.hold) and (driving or b.agv.node is not None):
+            members.append(b)
+            continue
+        obstacles.add(x)
+        if b.plan is not None:
+            moved_by_plans += 1  # an AGV another plan moves
+        elif b.alive and b.agv.state in (AgvState.LOADING, AgvState.UNLOADING) or b.goal == b.tail:
+            working += 1  # it loads or unloads, or is about to: it moves on soon
+    return members, obstacles, moved_by_plans, working
+
+
+def _hops(succ: list[list[int]], allowed: set[int], start: int) -> dict[int, int]:
+    """The nodes of ``allowed`` reachable from ``start`` (breadth first) -> their arcs from it."""
+    hops, frontier = {start: 0}, [start]
+    while frontier:
+        nxt = []
+        for x in frontier:
+            for y in succ[x]:
+                if y in allowed and y not in hops:
+                    hops[y] = hops[x] + 1
+                    nxt.append(y)
+        frontier = nxt
+    return hops
+
+
+def _no_better_node(kept: int, working: int, obstacles: set[int]) -> NoPlan:
+    """Why no node of the region the stalled AGV reaches is closer to its goal than it has been."""
+    if kept:
+        return NoPlan(f"{kept} nodes near its way are kept for other plans", soon=True)
+    if working:
+        return NoPlan(f"{working} AGVs in its way load or unload", soon=True)
+    if obstacles:
+        return NoPlan(f"{len(obstacles)} nodes near its way are held by AGVs that cannot move", grow=True)
+    return NoPlan("no node near it is closer to its goal", grow=True)

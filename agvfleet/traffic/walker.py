@@ -1,7 +1,8 @@
 """The PIBT rule's view of one AGV (:class:`Walker`), its modes and the rule's constants.
 
-Shared by :mod:`agvfleet.traffic.pibt` (the rule), :mod:`~agvfleet.traffic.giveway` and
-:mod:`~agvfleet.traffic.watchdog`. Node positions are the cost model's.
+Shared by :mod:`agvfleet.traffic.pibt` (the rule), its :mod:`~agvfleet.traffic.search`,
+:mod:`~agvfleet.traffic.board`, :mod:`~agvfleet.traffic.giveway`, :mod:`~agvfleet.traffic.watchdog`
+and :mod:`~agvfleet.traffic.joint`. Node positions are the cost model's.
 
 >>> Walker(agv=None, index=3, tail=7).mode == CONTRACTED
 True
@@ -65,3 +66,7 @@ class Walker:
         self.hold = False  # a lift is due: it stops at the end of the arc it drives
         self.lift_tries = 0
         self.plan = None  # the joint plan that moves it now (:mod:`agvfleet.traffic.joint`), if any
+
+    def idle_priority(self) -> tuple:
+        """Its priority without a goal (or at it): below every AGV with one."""
+        return (0, 0, 0.0, -self.index)

@@ -48,6 +48,8 @@ class Watchdog:
 
     def __init__(self, rule: "PibtRule"):
         self.rule = rule
+        self.board = rule.board  # who is where
+        self.search = rule.search  # the PIBT search it steps into
         self.events = 0
         self.plans = 0
         self.no_plan: dict[int, NoPlan] = {}  # walker index -> why its last look found no joint plan
@@ -71,7 +73,7 @@ class Watchdog:
             two_way = graph.to_undirected(reciprocal=True)
             self._guaranteed = (two_way.number_of_edges() * 2 == graph.number_of_edges()
                                 and len(graph) >= 3 and nx.is_biconnected(two_way))
-        return self._guaranteed and len(self.rule.walkers) < len(self.rule.nodes)
+        return self._guaranteed and len(self.rule.walkers) < len(self.board.nodes)
 
     def _watch(self) -> Generator:
         """Every ``WATCHDOG_S / 4``: help AGVs that have made no progress toward their goal."""
@@ -97,26 +99,26 @@ class Watchdog:
                         self._lift_again(w, w.goal)
                     elif stalled >= WATCHDOG_S + PLAN_AFTER_S:
                         self._plan(w, stalled)  # (again on every round until one is found)
-            self.rule._run()
+            self.search.run()
 
     def _escalate(self, w: Walker, stalled_s: float) -> None:
         """Top priority, and a way round the AGVs that cannot move (loading, charging, halted)."""
         w.escalated = 1
         self.events += 1
-        still = {i for i, b in enumerate(self.rule.at) if b is not None and b is not w and not b.movable}
-        w.field = self.rule.fields.avoiding(w.goal, still)
+        still = {i for i, b in enumerate(self.board.at) if b is not None and b is not w and not b.movable}
+        w.field = self.board.fields.avoiding(w.goal, still)
         if not math.isfinite(w.field[w.tail]):
-            w.field = self.rule.fields.to_goal(w.goal, self.rule.env.now)
+            w.field = self.board.fields.to_goal(w.goal, self.rule.env.now)
         w.own = (1, 1) + w.own[2:]
         if w.mode != EXTENDED:
-            self.rule._detach(w)  # with a priority above its tree's, it is a root of its own
-            self.rule._restart(w)  # choose again on the new field
+            self.search.detach(w)  # with a priority above its tree's, it is a root of its own
+            self.search.restart(w)  # choose again on the new field
         if w.ptmp < w.own and w.parent is w:
             w.ptmp = w.own
-        self.rule.model.record_event("watchdog", w.agv, self.rule.nodes[w.tail],
-                                f"no progress toward {self.rule.nodes[w.goal]} for {stalled_s:.0f} s: top priority, "
+        self.rule.model.record_event("watchdog", w.agv, self.board.nodes[w.tail],
+                                f"no progress toward {self.board.nodes[w.goal]} for {stalled_s:.0f} s: top priority, "
                                 f"around {len(still)} AGVs that cannot move")
-        self.rule._schedule(w)
+        self.search.schedule(w)
 
     def _plan(self, w: Walker, stalled_s: float) -> bool:
         """Start a joint plan with the AGVs round it (:mod:`agvfleet.traffic.joint`), if one
@@ -132,8 +134,8 @@ class Watchdog:
         self.events += 1
         self.plans += 1
         others = ", ".join(b.agv.agv_id for b in plan.walkers[1:]) or "no other AGV"
-        self.rule.model.record_event("watchdog", w.agv, self.rule.nodes[w.tail],
-                                     f"no progress toward {self.rule.nodes[w.goal]} for {stalled_s:.0f} s: joint plan "
+        self.rule.model.record_event("watchdog", w.agv, self.board.nodes[w.tail],
+                                     f"no progress toward {self.board.nodes[w.goal]} for {stalled_s:.0f} s: joint plan "
                                      f"of {len(plan.moves)} moves with {others}")
         plan.start()
         return True
@@ -144,41 +146,41 @@ class Watchdog:
         its way closest to its goal (a single lane); or else the stalled AGV to the free node
         nearby closest to its goal."""
         no_plan = self.no_plan.pop(w.index, None)
-        why = (f"no progress toward {self.rule.nodes[w.goal]} for {stalled_s:.0f} s"
+        why = (f"no progress toward {self.board.nodes[w.goal]} for {stalled_s:.0f} s"
                + (f" and no joint plan ({no_plan.why})" if no_plan else "") + ": operator lift of ")
-        way = self.rule._way(w)
-        first = next((k for k, v in enumerate(way) if k and self.rule.at[v] is not None), len(way))
-        blocker = self.rule.at[way[first]] if first < len(way) else None
+        way = self.board.way(w)
+        first = next((k for k, v in enumerate(way) if k and self.board.at[v] is not None), len(way))
+        blocker = self.board.at[way[first]] if first < len(way) else None
         if blocker is not None and not (blocker.movable and blocker.alive and blocker.mode != EXTENDED):
             blocker = None
         target = self._nearest_free(blocker.tail, set(way)) if blocker is not None else None
         if target is not None:
-            self._carry(blocker, target, why + f"{blocker.agv.agv_id} (in its way) to {self.rule.nodes[target]}")
+            self._carry(blocker, target, why + f"{blocker.agv.agv_id} (in its way) to {self.board.nodes[target]}")
             self._rearm(w)
             return
-        ahead = [v for v in way[first:] if self.rule.at[v] is None and self.rule.reserved[v] is None]  # past the first AGV in its way
+        ahead = [v for v in way[first:] if self.board.at[v] is None and self.board.reserved[v] is None]  # past the first AGV in its way
         if ahead:
             target = min(ahead, key=lambda v: (w.field[v], v))
-            self._carry(w, target, why + f"it past the AGVs in its way to {self.rule.nodes[target]}")
+            self._carry(w, target, why + f"it past the AGVs in its way to {self.board.nodes[target]}")
             self._rearm(w)
             return
         target = self._lift_target(w)
         if target is None:
             # nothing to lift now (the AGVs around it keep moving, or the floor is full): it holds
             # still, so that what moves round it settles, and is looked at again soon
-            if all(b is not None for b in self.rule.at):
-                self.rule.note_stuck(w.agv, f"no progress toward {self.rule.nodes[w.goal]} for {stalled_s:.0f} s "
+            if all(b is not None for b in self.board.at):
+                self.rule.note_stuck(w.agv, f"no progress toward {self.board.nodes[w.goal]} for {stalled_s:.0f} s "
                                        "and no free node on the floor")
             if w.mode != EXTENDED:
                 w.movable, w.hold = False, True
-                self.rule._release_children(w)
-                self.rule._cancel_request(w)
-                self.rule._detach(w)
+                self.search.release_children(w)
+                self.search.cancel_request(w)
+                self.search.detach(w)
             w.lift_tries += 1  # ever more rarely: an impossible jam costs a few events a day
             timer = self.rule.env.timeout(RETRY_S * 2 ** min(w.lift_tries, 8))
             timer.callbacks.append(lambda _e, w=w, goal=w.goal: self._lift_again(w, goal))
             return
-        self._carry(w, target, why + f"it to {self.rule.nodes[target]}")
+        self._carry(w, target, why + f"it to {self.board.nodes[target]}")
         self._rearm(w)
 
     def _rearm(self, w: Walker) -> None:
@@ -186,10 +188,10 @@ class Watchdog:
         still for the operator, and not lifted itself, it moves again."""
         if w.hold and not self._carried(w):
             w.movable = True
-            self.rule._schedule(w)
+            self.search.schedule(w)
         w.escalated, w.progress_s, w.hold, w.lift_tries = 0, self.rule.env.now, False, 0
         if w.goal != NO_GOAL:
-            w.field = self.rule.fields.to_goal(w.goal, self.rule.env.now)
+            w.field = self.board.fields.to_goal(w.goal, self.rule.env.now)
             w.best_s = min(w.best_s, w.field[w.tail])
 
     def _lift_again(self, w: Walker, goal: int) -> None:
@@ -210,18 +212,18 @@ class Watchdog:
                 for plan in younger:
                     plan.abort(f"{w.agv.agv_id} has been without progress longer")
                 if younger and self._plan(w, stalled_s):
-                    self.rule._run()
+                    self.search.run()
                     return
                 no_plan = self.no_plan.get(w.index)
             if no_plan is not None and no_plan.soon and stalled_s < LIFT_BY_S:
                 # what blocks it ends soon (older plans, a load): the next round looks again
                 if w.hold:
                     w.hold, w.movable = False, True
-                    self.rule._schedule(w)
-                    self.rule._run()
+                    self.search.schedule(w)
+                    self.search.run()
                 return
             self._lift(w, stalled_s)
-        self.rule._run()
+        self.search.run()
 
     def _nearest_free(self, start: int, banned: set[int]) -> int | None:
         """The nearest free node (arcs either way) from ``start`` outside ``banned``: junctions first."""
@@ -230,14 +232,14 @@ class Watchdog:
         while frontier:
             found, nxt = [], []
             for i in frontier:
-                name = self.rule.nodes[i]
+                name = self.board.nodes[i]
                 for m in sorted(set(graph.successors(name)) | set(graph.predecessors(name))):
-                    j = self.rule.index[m]
+                    j = self.board.index[m]
                     if j not in seen:
                         seen.add(j)
                         nxt.append(j)
-                        if self.rule.at[j] is None and self.rule.reserved[j] is None and j not in banned:
-                            found.append((self.rule._rank[j], j))
+                        if self.board.at[j] is None and self.board.reserved[j] is None and j not in banned:
+                            found.append((self.board.rank[j], j))
             if found:
                 return min(found)[1]
             frontier = nxt
@@ -253,12 +255,12 @@ class Watchdog:
         watchdog starts afresh for it (and for the AGV it lifted it for)."""
         w.escalated, w.progress_s, w.hold, w.lift_tries = 0, self.rule.env.now, False, 0
         w.movable = False  # it does not act until it is put down
-        self.rule._release_children(w)
-        self.rule._cancel_request(w)
-        self.rule._detach(w)
-        self.rule._occupy(w, target)
-        w.agv.lift_to = self.rule.nodes[target]
-        self.rule.model.record_event("watchdog", w.agv, self.rule.nodes[w.tail], why)
+        self.search.release_children(w)
+        self.search.cancel_request(w)
+        self.search.detach(w)
+        self.board.occupy(w, target)
+        w.agv.lift_to = self.board.nodes[target]
+        self.rule.model.record_event("watchdog", w.agv, self.board.nodes[w.tail], why)
         w.agv.wake("lift")
 
     def _lift_target(self, w: Walker) -> int | None:
@@ -268,14 +270,14 @@ class Watchdog:
         while frontier and len(found) < 3:
             nxt = []
             for i in frontier:
-                name = self.rule.nodes[i]
+                name = self.board.nodes[i]
                 for m in sorted(set(graph.successors(name)) | set(graph.predecessors(name))):
-                    j = self.rule.index[m]
+                    j = self.board.index[m]
                     if j in seen:
                         continue
                     seen.add(j)
                     nxt.append(j)
-                    if self.rule.at[j] is None and self.rule.reserved[j] is None and math.isfinite(w.field[j]):
+                    if self.board.at[j] is None and self.board.reserved[j] is None and math.isfinite(w.field[j]):
                         found.append((w.field[j], j))
             frontier = nxt
         return min(found)[1] if found else None
