@@ -32,6 +32,7 @@ import html
 import os
 from typing import Any
 
+from agvfleet.domain import TaskStatus
 from agvfleet.live import SCENARIO_ENV, LiveFleet, arc_series, fleet_svg, floor_png_b64
 
 try:  # the viz extra
@@ -75,7 +76,7 @@ def model_params() -> dict[str, Any]:
 def counters_html(model: LiveFleet) -> str:
     """The clock and the counters as HTML (each number in a ``span.counter`` with its name)."""
     events = [e[1] for e in model.records.events]
-    failed = sum(1 for t in model.tasks if t.status == "failed")
+    failed = sum(1 for t in model.tasks if t.status == TaskStatus.FAILED)
     values = [("time-s", "time", f"{model.env.now:.1f} s"), ("done", "tasks done", model.completed_tasks),
               ("open", "tasks open", _open(model)), ("failed", "failed", failed), ("halts", "halts", model.halts),
               ("lifts", "lifts", events.count("lift")),

@@ -11,13 +11,23 @@ True
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 from typing import Any
 
-__all__ = ["Walker", "CONTRACTED", "REQUESTING", "EXTENDED", "NO_GOAL", "RETRY_S", "TIE_FRACTION",
+__all__ = ["Walker", "Mode", "CONTRACTED", "REQUESTING", "EXTENDED", "NO_GOAL", "RETRY_S", "TIE_FRACTION",
            "MAX_ACTIVATIONS"]
 
-#: The three modes of Causal PIBT: standing on its tail; asking for its head; driving tail -> head.
-CONTRACTED, REQUESTING, EXTENDED = 0, 1, 2
+
+class Mode(IntEnum):
+    """The three modes of Causal PIBT: standing on its tail; asking for its head; driving tail -> head."""
+
+    CONTRACTED = 0
+    REQUESTING = 1
+    EXTENDED = 2
+
+
+CONTRACTED, REQUESTING, EXTENDED = Mode.CONTRACTED, Mode.REQUESTING, Mode.EXTENDED
+
 #: Ways to the goal that differ by less than this fraction of an arc's cost count as equally good.
 TIE_FRACTION = 0.1
 #: A root that cannot move looks again at the latest after this long (s).
