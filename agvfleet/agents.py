@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Callable, Generator
 import mesa
 import simpy
 
-from agvfleet.domain import AgvState, Report, Task, WakeReason
+from agvfleet.domain import AgvState, DriveEnd, Report, Task, WakeReason
 from agvfleet.events import CHARGER_CHECK_S, REFUSE_S, obstacle_s
 from agvfleet.physics import Vehicle
 
@@ -75,12 +75,15 @@ class Port(mesa.Agent):
 
     @property
     def loads(self) -> int:
+        """Loads handed out so far."""
         return len(self.loaded_ids)
 
     def release(self, task: Task) -> None:
+        """``task`` is released: its load waits here (the live page shows the queue)."""
         self.queue[task.task_id] = task
 
     def withdraw(self, task: Task) -> None:
+        """``task`` ended before its load was picked up (it failed)."""
         self.queue.pop(task.task_id, None)
 
     def load(self, task: Task) -> float:
@@ -90,6 +93,7 @@ class Port(mesa.Agent):
         return self.load_s
 
     def unload(self, task: Task) -> float:
+        """Take the load of ``task`` off an AGV; returns the service time (s)."""
         self.unloads += 1
         return self.unload_s
 
@@ -383,8 +387,9 @@ class AGV(mesa.Agent):
     def traverse(self, u: str, v: str, task: Task | None) -> Generator:
         """L0.0: drive the arc u -> v (this AGV already holds both nodes); L0.1: report.
 
-        Returns True when it arrived at ``v``, False when its battery emptied on the way, None
-        when the arc was closed (it stays on ``u``, see :func:`_refuse`).
+        Returns how the drive ended (:class:`DriveEnd`): ``ARRIVED`` at ``v``, ``HALTED`` (its
+        battery emptied on the way), or ``REFUSED`` (the arc was closed: it stays on ``u``, see
+        :func:`_refuse`).
 
         The traversal's ``wait_s`` is all the waiting for nodes since the last one (also
         attempts that ended in a detour, a back-off or a dropped task)."""
@@ -409,7 +414,7 @@ class AGV(mesa.Agent):
         if not drive.completed:
             model.record_traversal(self, u, v, start, drive, math.nan, wait_s, task, False)
             _halt(self, u, v)
-            return False
+            return DriveEnd.HALTED
         self.node = v
         self.traversals += 1
         self.reported_soc = drive.soc_end
@@ -418,7 +423,7 @@ class AGV(mesa.Agent):
         predicted_s = model.coordinator.report(self.make_report(arc=(u, v), observed_s=drive.duration_s,
                                                                 soc_start=drive.soc_start))
         model.record_traversal(self, u, v, start, drive, predicted_s, wait_s, task, True)
-        return True
+        return DriveEnd.ARRIVED
 
 
 # ------------------------------------------------------------ sub-behaviours
@@ -471,13 +476,13 @@ def _broken(agv: AGV) -> Generator:
 
 def _refuse(agv: AGV, u: str, v: str) -> Generator:
     """The arc ``u -> v`` is closed: ``agv`` sees it at the tail, does not drive it, and reports
-    it (returns None: still on ``u``; the ``REFUSE_S`` spent looking count as waiting)."""
+    it (``REFUSED``: still on ``u``; the ``REFUSE_S`` spent looking count as waiting)."""
     env = agv.model.env
     yield env.timeout(REFUSE_S)
     agv.unreported_wait_s += REFUSE_S
     agv.model.record_event("arc_refused", agv, f"{u}->{v}", "closed: not driven")
     agv.model.coordinator.report(agv.make_report(refused_arc=(u, v)))
-    return None
+    return DriveEnd.REFUSED
 
 
 def _halt(agv: AGV, u: str, v: str) -> None:

@@ -2,7 +2,8 @@
 
 * :class:`AgvState` -- the AGV's behaviour as a state machine (the states of
   :class:`agvfleet.agents.AGV`), and :class:`TaskStatus` -- a task's life.
-* :class:`WakeReason` -- why an AGV waiting idle is woken (its traffic rule, the L1).
+* :class:`WakeReason` -- why an AGV waiting idle is woken (its traffic rule, the L1), and
+  :class:`DriveEnd` -- how its drive on one arc ended (what its traffic rule hears back).
 * :class:`Task` -- one transport task, as the L1 controller keeps it.
 * :class:`Report` -- the one message an AGV sends its L1 controller (the paper's
   L0.1 -> L1 link): where it is, what it does, the SoC its battery gauge reads, and
@@ -25,7 +26,7 @@ import math
 from dataclasses import dataclass
 from enum import StrEnum
 
-__all__ = ["AgvState", "TaskStatus", "WakeReason", "Task", "Report", "DEFAULT_PAYLOAD"]
+__all__ = ["AgvState", "TaskStatus", "WakeReason", "DriveEnd", "Task", "Report", "DEFAULT_PAYLOAD"]
 
 #: Payload fraction a task carries when its scenario entry gives no ``load`` (0 = empty, 1 = rated).
 DEFAULT_PAYLOAD = 0.5
@@ -73,6 +74,14 @@ class WakeReason(StrEnum):
     MOVE = "move"  # the traffic rule granted it an arc
     NUDGE = "nudge"  # an AGV needs the node it is parked on (``traffic: reserve``)
     PLAN = "plan"  # a joint plan let it go (:mod:`agvfleet.traffic.joint`)
+
+
+class DriveEnd(StrEnum):
+    """How an AGV's drive on one arc (:meth:`agvfleet.agents.AGV.traverse`) ended."""
+
+    ARRIVED = "arrived"  # it stands on the arc's head
+    HALTED = "halted"  # its battery emptied on the way
+    REFUSED = "refused"  # the arc was closed: it did not drive it and stands on the tail
 
 
 @dataclass(eq=False)  # identity semantics: a task is one object, compared by identity

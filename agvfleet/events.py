@@ -43,13 +43,27 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Any
 
 import numpy as np
 
-__all__ = ["EVENT_KINDS", "EventSpec", "FaultSpec", "FloorEvents", "ArcNow", "REFUSE_S", "CHARGER_CHECK_S"]
+__all__ = ["EventKind", "EVENT_KINDS", "EventSpec", "FaultSpec", "FloorEvents", "ArcNow", "REFUSE_S", "CHARGER_CHECK_S"]
 
-EVENT_KINDS = ("slow", "surface", "close", "breakdown", "charger_out")
+
+class EventKind(StrEnum):
+    """The kinds of scenario event (module docstring), written as such in a scenario file."""
+
+    SLOW = "slow"
+    SURFACE = "surface"
+    CLOSE = "close"
+    BREAKDOWN = "breakdown"
+    CHARGER_OUT = "charger_out"
+
+
+#: The event kinds a scenario may name, in the order the docs list them.
+EVENT_KINDS = tuple(EventKind)
+
 #: Seconds an AGV spends at the tail of a closed arc before it knows it cannot pass.
 REFUSE_S = 5.0
 #: Seconds an AGV on a dead charger waits for current before it reports the charger out.
@@ -114,17 +128,17 @@ class FloorEvents:
         self._charger: dict[str, list[tuple[float, float]]] = {}
         for e in sorted(self.events, key=lambda e: e.at_s):  # stable: file order among equal times
             for arc in e.arcs:
-                if e.kind == "slow":
+                if e.kind == EventKind.SLOW:
                     self._slow.setdefault(arc, []).append(e)
-                elif e.kind == "close":
+                elif e.kind == EventKind.CLOSE:
                     self._close.setdefault(arc, []).append((e.at_s, e.until_s))
-                elif e.kind == "surface":
+                elif e.kind == EventKind.SURFACE:
                     times, values = self._surf.setdefault(arc, ([], []))
                     times.append(e.at_s)
                     values.append(float(e.surface))
-            if e.kind == "charger_out":
+            if e.kind == EventKind.CHARGER_OUT:
                 self._charger.setdefault(e.charger, []).append((e.at_s, e.until_s))
-        self.breakdowns = tuple(e for e in self.events if e.kind == "breakdown")
+        self.breakdowns = tuple(e for e in self.events if e.kind == EventKind.BREAKDOWN)
 
     def arc_now(self, u: str, v: str, now_s: float) -> ArcNow:
         """The arc ``u -> v`` for a drive starting at ``now_s``."""

@@ -17,8 +17,9 @@ AGVs ever share a node or drive one arc head-on.
 
 The AGV drives; the rule decides. An AGV process calls ``rule.drive_to(agv, goal,
 task)`` (a generator: True on arrival) and, while idle, ``rule.idle(agv, ...)``; the
-rule calls ``agv.traverse(u, v, task)`` when the AGV may take an arc and hears back
-through ``rule.arrived(agv, u, v)``.
+rule calls ``agv.traverse(u, v, task)`` when the AGV may take an arc (it returns how the
+drive ended, a :class:`agvfleet.domain.DriveEnd`) and hears back through
+``rule.arrived(agv, u, v)``.
 
 Example
 -------

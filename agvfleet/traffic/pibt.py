@@ -55,7 +55,7 @@ from __future__ import annotations
 
 from typing import Any, Generator
 
-from agvfleet.domain import WakeReason
+from agvfleet.domain import DriveEnd, WakeReason
 from agvfleet.traffic.board import Board
 from agvfleet.traffic.fields import DistanceFields
 from agvfleet.traffic.reservations import Traffic
@@ -264,16 +264,16 @@ class PibtRule:
     def _drive(self, w: Walker, task: Any) -> Generator:
         """Drive the granted arc tail -> head; False if the AGV halted."""
         nodes = self.board.nodes
-        ok = yield from w.agv.traverse(nodes[w.tail], nodes[w.head], task)
-        if ok is None:  # the arc is closed: the L1 has heard; it stays on its tail and looks again
+        end = yield from w.agv.traverse(nodes[w.tail], nodes[w.head], task)
+        if end is DriveEnd.REFUSED:  # the arc is closed: the L1 has heard; it stays on its tail and looks again
             self._refused(w)
             return True
         if w.hold:
             w.movable = False  # it stands still for the operator
-        elif ok and (task is None or w.agv.task is task):
+        elif end is DriveEnd.ARRIVED and (task is None or w.agv.task is task):
             self.search.schedule(w)  # its next step (after the L1 heard of this arc)
             self.search.run()
-        return ok
+        return end is DriveEnd.ARRIVED
 
     def _refused(self, w: Walker) -> None:
         """The AGV found its granted arc closed: it gives the head back and searches afresh on

@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any, Generator
 
 import simpy
 
-from agvfleet.domain import AgvState, WakeReason
+from agvfleet.domain import AgvState, DriveEnd, WakeReason
 from agvfleet.traffic.places import Places
 from agvfleet.traffic.reservations import Traffic
 
@@ -165,8 +165,8 @@ class ReserveRule:
                         if outcome is not WaitOutcome.GRANTED:
                             avoid = {nxt}  # re-plan, around the node if there is a way
                             break
-                    ok = yield from agv.traverse(agv.node, nxt, task)
-                    if not ok:
+                    end = yield from agv.traverse(agv.node, nxt, task)
+                    if end is not DriveEnd.ARRIVED:
                         return False
                     agv.path_i += 1
             if task is not None and agv.task is not task:
