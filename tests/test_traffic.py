@@ -1,22 +1,29 @@
 """Node reservations: exclusivity, FIFO hand-over, cancel, deadlock cycles."""
 
+import pytest
 import simpy
 
 from agvfleet.traffic import Traffic
 
 
-def test_free_node_is_granted_at_once_and_held():
-    env = simpy.Environment()
-    traffic = Traffic(env)
+@pytest.fixture
+def env() -> simpy.Environment:
+    return simpy.Environment()
+
+
+@pytest.fixture
+def traffic(env) -> Traffic:
+    return Traffic(env)
+
+
+def test_free_node_is_granted_at_once_and_held(traffic):
     assert traffic.acquire("A", "n1") is None
     assert traffic.holder["n1"] == "A"
     assert traffic.acquire("A", "n1") is None  # re-asking for one's own node is free
     assert traffic.conflicts == 0
 
 
-def test_held_node_queues_fifo_and_counts_conflicts():
-    env = simpy.Environment()
-    traffic = Traffic(env)
+def test_held_node_queues_fifo_and_counts_conflicts(env, traffic):
     traffic.acquire("A", "n1")
     wait_b = traffic.acquire("B", "n1")
     wait_c = traffic.acquire("C", "n1")
@@ -30,17 +37,13 @@ def test_held_node_queues_fifo_and_counts_conflicts():
     assert traffic.holder["n1"] == "C"
 
 
-def test_release_by_non_holder_is_ignored():
-    env = simpy.Environment()
-    traffic = Traffic(env)
+def test_release_by_non_holder_is_ignored(traffic):
     traffic.acquire("A", "n1")
     traffic.release("B", "n1")
     assert traffic.holder["n1"] == "A"
 
 
-def test_cancel_withdraws_a_request():
-    env = simpy.Environment()
-    traffic = Traffic(env)
+def test_cancel_withdraws_a_request(traffic):
     traffic.acquire("A", "n1")
     traffic.acquire("B", "n1")
     traffic.cancel("B", "n1")
@@ -49,8 +52,7 @@ def test_cancel_withdraws_a_request():
     assert traffic.is_free("n1")
 
 
-def test_on_blocked_callback_names_holder_and_requester():
-    env = simpy.Environment()
+def test_on_blocked_callback_names_holder_and_requester(env):
     seen = []
     traffic = Traffic(env, on_blocked=lambda holder, node, requester: seen.append((holder, node, requester)))
     traffic.acquire("A", "n1")
@@ -58,9 +60,7 @@ def test_on_blocked_callback_names_holder_and_requester():
     assert seen == [("A", "n1", "B")]
 
 
-def test_two_agvs_swapping_nodes_is_a_deadlock():
-    env = simpy.Environment()
-    traffic = Traffic(env)
+def test_two_agvs_swapping_nodes_is_a_deadlock(traffic):
     traffic.acquire("A", "n1")
     traffic.acquire("B", "n2")
     traffic.acquire("A", "n2")
@@ -71,9 +71,7 @@ def test_two_agvs_swapping_nodes_is_a_deadlock():
     assert traffic.deadlocks == [(0, ("B", "A"))]
 
 
-def test_three_cycle_and_chain_without_cycle():
-    env = simpy.Environment()
-    traffic = Traffic(env)
+def test_three_cycle_and_chain_without_cycle(traffic):
     for agv, node in (("A", "n1"), ("B", "n2"), ("C", "n3")):
         traffic.acquire(agv, node)
     traffic.acquire("A", "n2")
