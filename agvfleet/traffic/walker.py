@@ -1,7 +1,8 @@
 """The PIBT rule's view of one AGV (:class:`Walker`), its modes and the rule's constants.
 
-Shared by :mod:`agvfleet.traffic.pibt` (the rule), :mod:`~agvfleet.traffic.giveway` and
-:mod:`~agvfleet.traffic.watchdog`. Node positions are the cost model's.
+Shared by :mod:`agvfleet.traffic.pibt` (the rule), its :mod:`~agvfleet.traffic.search`,
+:mod:`~agvfleet.traffic.board`, :mod:`~agvfleet.traffic.giveway`, :mod:`~agvfleet.traffic.watchdog`
+and :mod:`~agvfleet.traffic.joint`. Node positions are the cost model's.
 
 >>> Walker(agv=None, index=3, tail=7).mode == CONTRACTED
 True
@@ -10,13 +11,23 @@ True
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 from typing import Any
 
-__all__ = ["Walker", "CONTRACTED", "REQUESTING", "EXTENDED", "NO_GOAL", "RETRY_S", "TIE_FRACTION",
+__all__ = ["Walker", "Mode", "CONTRACTED", "REQUESTING", "EXTENDED", "NO_GOAL", "RETRY_S", "TIE_FRACTION",
            "MAX_ACTIVATIONS"]
 
-#: The three modes of Causal PIBT: standing on its tail; asking for its head; driving tail -> head.
-CONTRACTED, REQUESTING, EXTENDED = 0, 1, 2
+
+class Mode(IntEnum):
+    """The three modes of Causal PIBT: standing on its tail; asking for its head; driving tail -> head."""
+
+    CONTRACTED = 0
+    REQUESTING = 1
+    EXTENDED = 2
+
+
+CONTRACTED, REQUESTING, EXTENDED = Mode.CONTRACTED, Mode.REQUESTING, Mode.EXTENDED
+
 #: Ways to the goal that differ by less than this fraction of an arc's cost count as equally good.
 TIE_FRACTION = 0.1
 #: A root that cannot move looks again at the latest after this long (s).
@@ -65,3 +76,7 @@ class Walker:
         self.hold = False  # a lift is due: it stops at the end of the arc it drives
         self.lift_tries = 0
         self.plan = None  # the joint plan that moves it now (:mod:`agvfleet.traffic.joint`), if any
+
+    def idle_priority(self) -> tuple:
+        """Its priority without a goal (or at it): below every AGV with one."""
+        return (0, 0, 0.0, -self.index)
