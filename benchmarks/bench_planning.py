@@ -1,4 +1,4 @@
-"""Decision-time benchmark of agvfleet.planning: 1,000 AGVs on a 2,500-node floor.
+"""Decision-time benchmark of the planner (agvfleet.assignment, routing, costs): 1,000 AGVs on a 2,500-node floor.
 
 Builds ``grid:50x50``, a synthetic characterisation (heuristic x surface x 3 % noise: a
 stand-in for a commissioning run), 1,000 candidate AGVs on distinct random nodes whose

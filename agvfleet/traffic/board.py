@@ -1,13 +1,13 @@
 """The floor as the PIBT rule sees it (:class:`Board`): node positions, arcs, and who stands
 on, asks for, watches and keeps each node.
 
-Node positions are the cost model's (:attr:`agvfleet.planning.CostModel.node_index`); the
+Node positions are the cost model's (:attr:`agvfleet.costs.CostModel.node_index`); the
 arcs and their traffic costs are the cost-to-go fields' (:mod:`agvfleet.traffic.fields`).
 Shared by the search (:mod:`agvfleet.traffic.search`), the give-way, the watchdog and the
 joint plans.
 
 >>> from agvfleet.floor import ShopFloor
->>> from agvfleet.planning import CostModel
+>>> from agvfleet.costs import CostModel
 >>> from agvfleet.traffic.fields import DistanceFields
 >>> from agvfleet.traffic.reservations import Traffic
 >>> import simpy
