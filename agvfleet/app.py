@@ -75,7 +75,7 @@ def model_params() -> dict[str, Any]:
 
 def counters_html(model: LiveFleet) -> str:
     """The clock and the counters as HTML (each number in a ``span.counter`` with its name)."""
-    events = [e[1] for e in model.records.events]
+    events = [e.kind for e in model.records.events]
     failed = sum(1 for t in model.tasks if t.status == TaskStatus.FAILED)
     values = [("time-s", "time", f"{model.env.now:.1f} s"), ("done", "tasks done", model.completed_tasks),
               ("open", "tasks open", _open(model)), ("failed", "failed", failed), ("halts", "halts", model.halts),
@@ -162,7 +162,7 @@ def arc_figure(model: LiveFleet, arc: tuple[str, ...], agv: str, s: dict) -> Any
 def _drivers(model: LiveFleet, arc: tuple[str, ...]) -> list[str]:
     counts: dict[str, int] = {}
     for k in model.arc_log.rows.get(arc, []):
-        agv = model.records.traversals[k][2]
+        agv = model.records.traversals[k].agv_id
         counts[agv] = counts.get(agv, 0) + 1
     return sorted(counts, key=lambda a: (-counts[a], a))
 

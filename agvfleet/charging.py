@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from agvfleet.domain import AgvState, Report
+from agvfleet.domain import AgvState, Report, WakeReason
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.coordinator import Coordinator
@@ -278,12 +278,12 @@ class ChargerDispatch:
         if charger is not None:
             self.holder.pop(charger, None)
         for waiter in list(self.waiters):
-            self.c.links[waiter].wake("charger")  # each looks again; the head of the queue wins
+            self.c.links[waiter].wake(WakeReason.CHARGER)  # each looks again; the head of the queue wins
 
     def chargers_back(self) -> None:
         """A charger is believed usable again: AGVs waiting for one look again."""
         for waiter in list(self.waiters):
-            self.c.links[waiter].wake("charger")
+            self.c.links[waiter].wake(WakeReason.CHARGER)
 
     def wake_charge_first(self) -> None:
         """Idle AGVs that failed a range check a charge would fix: wake them (each asks for a
@@ -291,4 +291,4 @@ class ChargerDispatch:
         woken, self.to_wake = sorted(self.to_wake), set()
         for agv_id in woken:
             if agv_id in self.c.idle and agv_id not in self.c.assigned and agv_id not in self.of:
-                self.c.links[agv_id].wake("charge")
+                self.c.links[agv_id].wake(WakeReason.CHARGE)

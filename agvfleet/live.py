@@ -38,6 +38,7 @@ from mesa.experimental.scenarios import Scenario as MesaScenario
 from agvfleet.domain import AgvState, TaskStatus
 from agvfleet.drawing import FloorImage, floor_image, soc_colours
 from agvfleet.model import FleetModel
+from agvfleet.records import TraversalRow
 from agvfleet.scenario import (Scenario, ScenarioError, builtin_names, builtin_yaml, load_scenario,
                                parse_scenario)
 
@@ -108,11 +109,11 @@ class ArcLog:
     rows: dict[tuple[str, str], list[int]]
     seen: int = 0
 
-    def update(self, traversals: list[tuple]) -> None:
+    def update(self, traversals: list[TraversalRow]) -> None:
         for k in range(self.seen, len(traversals)):
             row = traversals[k]
-            if row[12]:  # completed (records.TRAVERSAL_COMPLETED)
-                self.rows.setdefault((row[3], row[4]), []).append(k)
+            if row.completed:
+                self.rows.setdefault((row.from_, row.to), []).append(k)
         self.seen = len(traversals)
 
     def busiest(self, n: int = 40) -> list[tuple[str, str]]:
@@ -327,14 +328,14 @@ def arc_series(model: LiveFleet, arc: tuple[str, str], agv_id: str) -> dict[str,
     >>> m = LiveFleet(name="paper-fig", seed=1)
     >>> for _ in range(6): m.step()
     >>> arc = m.arc_log.busiest(1)[0]
-    >>> agv = m.records.traversals[m.arc_log.rows[arc][0]][2]
+    >>> agv = m.records.traversals[m.arc_log.rows[arc][0]].agv_id
     >>> s = arc_series(m, arc, agv)
     >>> len(s["end_s"]) == len(s["observed_s"]) >= 1, s["estimate_now_s"] > 0
     (True, True)
     """
     rows = [model.records.traversals[k] for k in model.arc_log.rows.get(arc, [])]
-    rows = [r for r in rows if r[2] == agv_id]
-    return {"end_s": np.array([r[1] for r in rows], dtype=float),
-            "observed_s": np.array([r[5] for r in rows], dtype=float),
-            "predicted_s": np.array([r[6] for r in rows], dtype=float),
+    rows = [r for r in rows if r.agv_id == agv_id]
+    return {"end_s": np.array([r.end_s for r in rows], dtype=float),
+            "observed_s": np.array([r.observed_s for r in rows], dtype=float),
+            "predicted_s": np.array([r.predicted_s for r in rows], dtype=float),
             "estimate_now_s": float(model.coordinator.costs.arc_cost_s(agv_id, *arc))}

@@ -95,10 +95,10 @@ def test_the_estimate_plot_reads_one_agv_on_one_arc():
     for _ in range(30):
         model.step()
     arc = model.arc_log.busiest(1)[0]
-    agv = model.records.traversals[model.arc_log.rows[arc][0]][2]
+    agv = model.records.traversals[model.arc_log.rows[arc][0]].agv_id
     s = arc_series(model, arc, agv)
-    mine = [r for r in model.records.traversals if r[-1] and (r[3], r[4]) == arc and r[2] == agv]
-    assert s["observed_s"].tolist() == [r[5] for r in mine]
+    mine = [r for r in model.records.traversals if r.completed and (r.from_, r.to) == arc and r.agv_id == agv]
+    assert s["observed_s"].tolist() == [r.observed_s for r in mine]
     assert s["estimate_now_s"] == model.coordinator.costs.arc_cost_s(agv, *arc)
     frame = model.datacollector.get_model_vars_dataframe()
     assert {"tasks done", "tasks open", "mean lead time (s)", "waiting share"} <= set(frame.columns)
