@@ -20,14 +20,15 @@ import time
 
 import simpy
 
-from agvfleet.coordinator import Coordinator
 from agvfleet.model import FleetModel
 from agvfleet.scenario import parse_scenario
 
 #: fleet size -> (grid side, simulated seconds): one AGV per ten nodes on every floor
 SIZES = {10: (10, 1800.0), 100: (32, 600.0), 1000: (100, 300.0)}
 #: the coordinator's decision entry points (per task, not per traversal), timed apart
-DECISIONS = ("dispatch", "agv_idle", "plan", "agv_halted")
+DECISIONS = (("agvfleet.coordinator", "Coordinator", "dispatch"), ("agvfleet.coordinator", "Coordinator", "agv_idle"),
+             ("agvfleet.coordinator", "Coordinator", "plan"), ("agvfleet.coordinator", "Coordinator", "agv_halted"),
+             ("agvfleet.reassignment", "Reassigner", "recheck"), ("agvfleet.charging", "ChargerDispatch", "reserve"))
 #: the work every traversal does whatever the traffic: drive the arc, estimate, hold/free
 #: nodes, record it (timed in a second run, so that its clock does not slow the first)
 PER_TRAVERSAL = (("agvfleet.physics", "Physics", "drive"), ("agvfleet.costs", "CostModel", "observe"),
@@ -86,7 +87,7 @@ class DecisionClock:
     made inside another is not counted twice); by default the coordinator's decisions."""
 
     def __init__(self, methods=None):
-        self.methods = methods if methods is not None else [(Coordinator, name) for name in DECISIONS]
+        self.methods = methods if methods is not None else resolve(DECISIONS)
         self.seconds = 0.0
         self._depth = 0
         self._saved = {}
@@ -115,10 +116,15 @@ class DecisionClock:
             setattr(owner, name, original)
 
 
-def per_traversal_methods() -> list:
+def resolve(methods) -> list:
+    """``(module, class, method)`` names -> ``(class, method)`` pairs for :class:`DecisionClock`."""
     import importlib
 
-    return [(getattr(importlib.import_module(module), cls), name) for module, cls, name in PER_TRAVERSAL]
+    return [(getattr(importlib.import_module(module), cls), name) for module, cls, name in methods]
+
+
+def per_traversal_methods() -> list:
+    return resolve(PER_TRAVERSAL)
 
 
 def time_run(agvs: int) -> dict:

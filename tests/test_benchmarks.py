@@ -19,16 +19,16 @@ def _load(name: str):
 
 def test_bench_sim_splits_a_run_into_decisions_and_event_path(monkeypatch):
     bench = _load("bench_sim")
-    from agvfleet.coordinator import Coordinator
-
-    assert all(callable(getattr(Coordinator, name)) for name in bench.DECISIONS)
+    methods = bench.resolve(bench.DECISIONS)
+    assert all(callable(getattr(owner, name)) for owner, name in methods)
+    before = [getattr(owner, name) for owner, name in methods]
     monkeypatch.setitem(bench.SIZES, 10, (6, 300.0))
     run = bench.time_run(10)
     assert run["traversals"] > 50 and run["assignments"] > 0
     assert 0.0 < run["decisions"] < run["wall"] and 0.0 < run["work"] < run["wall"]
     assert 0.0 <= run["done_pct"] <= 100.0 and run["queued"] >= 0  # the run's regime, shown in the table
-    # the clock restores the coordinator's methods
-    assert all(getattr(Coordinator, name).__qualname__.startswith("Coordinator.") for name in bench.DECISIONS)
+    # the clock restores the methods it timed (the coordinator's, the re-check, the charger reservation)
+    assert [getattr(owner, name) for owner, name in methods] == before
     assert bench.bare_simpy_event_s(1000) > 0.0 and bench.physics_drive_s(100) > 0.0
 
 
