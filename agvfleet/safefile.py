@@ -19,8 +19,9 @@ from __future__ import annotations
 
 import os
 import stat
+from typing import Callable
 
-__all__ = ["InputFileError", "MAX_SCENARIO_BYTES", "MAX_FLOOR_BYTES", "read_regular"]
+__all__ = ["InputFileError", "MAX_SCENARIO_BYTES", "MAX_FLOOR_BYTES", "read_regular", "read_input"]
 
 #: The largest scenario file read (bytes): 64 MiB, far beyond any hand-written scenario
 #: (a 40,000-node floor written out in full is about 3 MB).
@@ -73,6 +74,26 @@ def read_regular(path: str | os.PathLike, max_bytes: int) -> bytes:
         return data
     finally:
         os.close(fd)
+
+
+def read_input(path: str | os.PathLike, max_bytes: int, what: str,
+               error: Callable[[str, str, str], Exception], source: str | None = None) -> bytes:
+    """:func:`read_regular`, with every way it fails as one ``error(source, "file", message)``.
+
+    ``what`` names the file in the message for a directory ("a scenario file"); ``error`` is the
+    caller's error class (``ScenarioError``, ``FloorFileError``: source, field, message), which the
+    command line turns into one line and exit status 2.
+    """
+    source = os.fspath(path) if source is None else source
+    try:
+        return read_regular(path, max_bytes)
+    except FileNotFoundError:
+        raise error(source, "file", "no such file") from None
+    except InputFileError as err:
+        message = f"is a directory, not {what}" if str(err).startswith("is a directory") else str(err)
+        raise error(source, "file", message) from None
+    except OSError as err:
+        raise error(source, "file", f"cannot read: {err.strerror or err}") from None
 
 
 def _kind(mode: int) -> str:

@@ -59,7 +59,7 @@ import yaml
 from agvfleet import yamlio
 from agvfleet.checks import is_finite_number, is_whole
 from agvfleet.floor import ShopFloor
-from agvfleet.safefile import MAX_SCENARIO_BYTES, InputFileError, read_regular
+from agvfleet.safefile import MAX_SCENARIO_BYTES, read_input
 from agvfleet.scenario_config import (MAX_TIME_S, CoordinatorConfig, FleetGenerator, ScenarioError, TaskGenerator,
                                       TaskSpec, VehicleSpec, natural_key, plain)
 from agvfleet.scenario_events import parse_events, parse_faults
@@ -331,15 +331,8 @@ def _parse_yaml(text: str, source: str) -> Any:
 def load_scenario(path: str | os.PathLike) -> Scenario:
     """Read and validate a scenario file; every problem raises :class:`ScenarioError`."""
     source = os.fspath(path)
-    try:  # a regular file of at most MAX_SCENARIO_BYTES; a FIFO or a device is refused at once
-        raw = read_regular(path, MAX_SCENARIO_BYTES)
-    except FileNotFoundError:
-        raise ScenarioError(source, "file", "no such file") from None
-    except InputFileError as err:
-        message = "is a directory, not a scenario file" if str(err).startswith("is a directory") else str(err)
-        raise ScenarioError(source, "file", message) from None
-    except OSError as err:
-        raise ScenarioError(source, "file", f"cannot read: {err.strerror or err}") from None
+    # a regular file of at most MAX_SCENARIO_BYTES; a FIFO or a device is refused at once
+    raw = read_input(path, MAX_SCENARIO_BYTES, "a scenario file", ScenarioError, source)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as err:

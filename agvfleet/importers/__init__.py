@@ -111,17 +111,10 @@ def detect_format(path: str | os.PathLike, source: str | None = None) -> str:
 
 def read_bytes(path: str | os.PathLike, source: str) -> bytes:
     """The bytes of a floor file; missing, unreadable or huge files raise FloorFileError."""
-    from agvfleet.safefile import InputFileError, read_regular
+    from agvfleet.safefile import read_input
 
-    try:  # a regular file only (a FIFO or a device is refused at once), at most MAX_FILE_BYTES
-        return read_regular(path, MAX_FILE_BYTES)
-    except FileNotFoundError:
-        raise FloorFileError(source, "file", "no such file") from None
-    except InputFileError as err:
-        message = "is a directory, not a floor file" if str(err).startswith("is a directory") else str(err)
-        raise FloorFileError(source, "file", message) from None
-    except OSError as err:
-        raise FloorFileError(source, "file", f"cannot read: {err.strerror or err}") from None
+    # a regular file only (a FIFO or a device is refused at once), at most MAX_FILE_BYTES
+    return read_input(path, MAX_FILE_BYTES, "a floor file", FloorFileError, source)
 
 
 def read_text(path: str | os.PathLike, source: str) -> str:

@@ -356,19 +356,14 @@ def parse_sweep(data: object, source: str, folder: str | os.PathLike = ".") -> S
 def load_sweep(path: str | os.PathLike) -> Sweep:
     """Read and validate a sweep file; every problem raises :class:`ScenarioError` (exit 2 in the CLI)."""
     source = os.fspath(path)
-    from agvfleet.safefile import MAX_SCENARIO_BYTES, InputFileError, read_regular
+    from agvfleet.safefile import MAX_SCENARIO_BYTES, read_input
 
-    try:  # a regular file under the scenario cap: a FIFO or a device is refused at once
-        text = read_regular(path, MAX_SCENARIO_BYTES).decode("utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(source, "file", "no such file") from None
-    except InputFileError as err:
-        message = "is a directory, not a sweep file" if str(err).startswith("is a directory") else str(err)
-        raise ScenarioError(source, "file", message) from None
+    # a regular file under the scenario cap: a FIFO or a device is refused at once
+    raw = read_input(path, MAX_SCENARIO_BYTES, "a sweep file", ScenarioError, source)
+    try:
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
         raise ScenarioError(source, "file", f"not UTF-8 text (byte {err.start})") from None
-    except OSError as err:
-        raise ScenarioError(source, "file", f"cannot read: {err.strerror or err}") from None
     if not text.strip():
         raise ScenarioError(source, "file", "the file is empty (expected a mapping with base, grid, replications, "
                             "seed)")
