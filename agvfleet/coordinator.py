@@ -40,7 +40,7 @@ from agvfleet.charging import ChargerDispatch, RangeGuard
 from agvfleet.closures import Refusals
 from agvfleet.dispatch import Dispatcher
 from agvfleet.costs import CostModel
-from agvfleet.domain import AgvState, Report, Task, TaskStatus
+from agvfleet.domain import AgvState, AssignKind, Report, Task, TaskStatus
 from agvfleet.energy import EnergyModel
 from agvfleet.reassignment import Reassigner
 
@@ -258,7 +258,7 @@ class Coordinator(mesa.Agent):
             if task.pinned_agv is not None:
                 self._pinned_pending -= 1
 
-    def assign(self, task: Task, agv: Report, decision: Decision, kind: str, previous: Report | None) -> None:
+    def assign(self, task: Task, agv: Report, decision: Decision, kind: AssignKind, previous: Report | None) -> None:
         """Give ``task`` to ``agv`` (``kind``: ``assign`` or ``reassign``, from ``previous``) and command it."""
         now = self.model.env.now
         task.agv_id = agv.agv_id

@@ -13,7 +13,7 @@ import math
 from typing import TYPE_CHECKING
 
 from agvfleet.assignment import Candidate, Decision
-from agvfleet.domain import AgvState, Task
+from agvfleet.domain import AgvState, AssignKind, Task
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.coordinator import Coordinator
@@ -49,7 +49,7 @@ class Dispatcher:
                     c.range.fits(agv, task.pickup, task.dropoff, task.task_id):
                 cost = c.planner.completion_s(agv.agv_id, agv.node, task.pickup, task.dropoff, 0.0,
                                               c.config.load_s, c.config.unload_s)
-                c.assign(task, agv, Decision(agv.agv_id, cost, None, None), "assign", None)
+                c.assign(task, agv, Decision(agv.agv_id, cost, None, None), AssignKind.ASSIGN, None)
                 gone.add(task)
         return gone
 
@@ -70,7 +70,7 @@ class Dispatcher:
                     if out_of_range >= RANGE_FAILED_TASKS:
                         break
                 continue
-            c.assign(task, c.reports[decision.agv_id], decision, "assign", None)
+            c.assign(task, c.reports[decision.agv_id], decision, AssignKind.ASSIGN, None)
             gone.add(task)
         return gone
 
@@ -105,6 +105,6 @@ class Dispatcher:
             if decision.agv_id is not None and c.range.fits(c.reports[decision.agv_id], by_id[task_id].pickup,
                                                             by_id[task_id].dropoff, task_id):
                 task = by_id[task_id]
-                c.assign(task, c.reports[decision.agv_id], decision, "assign", None)
+                c.assign(task, c.reports[decision.agv_id], decision, AssignKind.ASSIGN, None)
                 assigned.add(task)
         return assigned

@@ -62,6 +62,13 @@ class TaskStatus(StrEnum):
     OPEN = "open"
 
 
+class AssignKind(StrEnum):
+    """How a task came to its AGV: a row's ``kind`` in ``assignments.csv``."""
+
+    ASSIGN = "assign"  # from the queue: its first AGV, or the next after one that returned it
+    REASSIGN = "reassign"  # moved from an AGV that still held it, by the re-assignment rule
+
+
 class WakeReason(StrEnum):
     """Why an AGV that waits idle (:meth:`agvfleet.agents.AGV.doze`) is woken (a ``str``)."""
 

@@ -26,7 +26,7 @@ from agvfleet.bulk import arcs_of, gc_paused
 from agvfleet.checks import is_number
 from agvfleet.commissioning import characterise
 from agvfleet.coordinator import Coordinator
-from agvfleet.domain import Task, TaskStatus
+from agvfleet.domain import AssignKind, Task, TaskStatus
 from agvfleet.physics import Physics, StandardNormals
 from agvfleet.records import (AssignmentRow, EventRow, Records, RunRecords, RunResult, TaskRow, TraversalRow,
                               run_summary)
@@ -241,7 +241,7 @@ class FleetModel(mesa.Model):
             self.coordinator.energy.last_prediction(agv.agv_id) if completed else math.nan,
             drive.soc_start - drive.soc_end))
 
-    def record_assignment(self, now: float, task: Task, agv_id: str, previous: str | None, kind: str,
+    def record_assignment(self, now: float, task: Task, agv_id: str, previous: str | None, kind: AssignKind,
                           decision) -> None:
         self.records.assignments.append(AssignmentRow(
             now, task.task_id, agv_id, previous or "", kind, self.config.policy, decision.cost_s,

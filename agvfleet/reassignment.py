@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from agvfleet.assignment import Candidate, Decision
-from agvfleet.domain import Report, Task
+from agvfleet.domain import AssignKind, Report, Task
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.coordinator import Coordinator
@@ -166,14 +166,14 @@ class Reassigner:
         self.made = 0
         self.takeover_checks = 0
 
-    def assigned(self, task: Task, agv_id: str, kind: str, now: float) -> None:
+    def assigned(self, task: Task, agv_id: str, kind: AssignKind, now: float) -> None:
         """``task`` was just given to ``agv_id`` (``kind``: ``assign`` or ``reassign``)."""
         if task.pinned_agv is None:
             self.unloaded[task.task_id] = task
             self._unloaded_at.setdefault(task.pickup, {})[task.task_id] = task
             self._pushes += 1
             heapq.heappush(self._unloaded_ends, (-(task.cost_s + now), self._pushes, task))
-            if kind == "assign":
+            if kind == AssignKind.ASSIGN:
                 self.state.record_holder(task.task_id, agv_id)
         self._factor_at_check[agv_id] = self.c.costs.factor(agv_id)
 
@@ -306,4 +306,4 @@ class Reassigner:
         del c.assigned[current.agv_id]
         c.links[current.agv_id].withdraw(task)  # it stops at its next node and becomes free
         self.made += 1
-        c.assign(task, new, decision, "reassign", current)
+        c.assign(task, new, decision, AssignKind.REASSIGN, current)
