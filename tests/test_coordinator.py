@@ -16,53 +16,13 @@ from functools import lru_cache
 import pandas as pd
 import pytest
 
+from builders import arcs, node, parsed, rows, run, scenario, tagged, task
 from agvfleet.agents import IDLE, LOADING, TO_PICKUP, UNLOADING
 from agvfleet.model import FleetModel
 from agvfleet.physics import Battery
 from agvfleet.scenario import load_builtin, parse_scenario
 
 EPS = 1e-9
-
-
-# ------------------------------------------------------------------ helpers
-def _run(scenario, **overrides):
-    model = FleetModel(scenario, **overrides)
-    return model, model.run(progress=False)
-
-
-def _rows(result, task_id: str) -> pd.DataFrame:
-    """The assignment rows of one task, in decision order."""
-    a = result.assignments
-    return a[a.task_id == task_id].reset_index(drop=True)
-
-
-def _task(result, task_id: str):
-    t = result.tasks
-    return t[t.task_id == task_id].iloc[0]
-
-
-def _tagged(result, agv_id: str, task_id: str) -> pd.DataFrame:
-    """Traversals ``agv_id`` drove for ``task_id``, with the drive start (after any wait)."""
-    tr = result.traversals
-    rows = tr[(tr.agv_id == agv_id) & (tr.task_id == task_id)].copy()
-    rows["drive_start_s"] = rows.end_s - rows.observed_s
-    return rows
-
-
-def _scenario(name: str, nodes, arcs, fleet, tasks, seed: int = 1, until=None, **coordinator):
-    data = {"name": name, "seed": seed, "floor": {"nodes": nodes, "arcs": arcs}, "fleet": fleet,
-            "tasks": tasks, "coordinator": coordinator}
-    if until is not None:
-        data["until"] = until
-    return parse_scenario(data, f"{name}.test")
-
-
-def _node(node_id: str, x: float, y: float, kind: str = "junction") -> dict:
-    return {"id": node_id, "x": x, "y": y, "kind": kind}
-
-
-def _arcs(*pairs: str) -> list[dict]:
-    return [{"from": p.split("-")[0], "to": p.split("-")[1]} for p in pairs]
 
 
 #: The NiMH knee: a drained AGV is markedly slower (about 1.8x on a plain floor).
@@ -78,35 +38,35 @@ def test_drained_soc_is_on_the_knee():
 # ====================================================== 1. the paper's example
 @lru_cache(maxsize=None)
 def agv6_swap(policy: str):
-    return _run(load_builtin("agv6-swap"), policy=policy)
+    return run(load_builtin("agv6-swap"), policy=policy)
 
 
 def test_agv6_swap_euclidean_t1_to_nearest_drained_agv6_and_agv3_waits():
     _, res = agv6_swap("euclidean")
-    rows = _rows(res, "T1")
-    assert list(rows.kind) == ["assign"], "T1 must be assigned once and never re-assigned"
-    assert rows.agv_id[0] == "AGV6"
-    assert rows.runner_up_agv_id[0] == "AGV7" and rows.cost_s[0] < rows.runner_up_cost_s[0]
-    t1 = _task(res, "T1")
+    decided = rows(res, "T1")
+    assert list(decided.kind) == ["assign"], "T1 must be assigned once and never re-assigned"
+    assert decided.agv_id[0] == "AGV6"
+    assert decided.runner_up_agv_id[0] == "AGV7" and decided.cost_s[0] < decided.runner_up_cost_s[0]
+    t1 = task(res, "T1")
     assert t1.status == "completed" and t1.agv_id == "AGV6"
     assert res.summary["agvs"]["AGV3"]["wait_s"] > 0.0  # AGV3 waits at X1 for the slow AGV6
-    assert _tagged(res, "AGV7", "T1").empty
+    assert tagged(res, "AGV7", "T1").empty
 
 
 def test_agv6_swap_estimated_t1_to_agv7_agv3_waits_less_t1_earlier():
     _, eu = agv6_swap("euclidean")
     _, es = agv6_swap("estimated")
-    rows = _rows(es, "T1")
-    assert list(rows.kind) == ["assign"]
-    row = rows.iloc[0]
+    decided = rows(es, "T1")
+    assert list(decided.kind) == ["assign"]
+    row = decided.iloc[0]
     assert row.agv_id == "AGV7"
     assert row.runner_up_agv_id not in ("", "AGV7")
     assert math.isfinite(row.runner_up_cost_s) and row.cost_s < row.runner_up_cost_s
-    t1 = _task(es, "T1")
+    t1 = task(es, "T1")
     assert t1.status == "completed" and t1.agv_id == "AGV7"
-    assert _tagged(es, "AGV6", "T1").empty, "AGV6 must not move for T1"
+    assert tagged(es, "AGV6", "T1").empty, "AGV6 must not move for T1"
     assert es.summary["agvs"]["AGV3"]["wait_s"] < eu.summary["agvs"]["AGV3"]["wait_s"]
-    lead = {name: _task(r, "T1").dropoff_s - _task(r, "T1").release_s for name, r in (("eu", eu), ("es", es))}
+    lead = {name: task(r, "T1").dropoff_s - task(r, "T1").release_s for name, r in (("eu", eu), ("es", es))}
     assert lead["es"] < lead["eu"]
     # the summaries alone tell the story: who delivered T1, and how long AGV3 waited
     assert "T1" in eu.summary["agvs"]["AGV6"]["tasks_completed"]
@@ -122,8 +82,8 @@ def test_agv6_swap_pinned_warm_ups_stay_with_their_agv():
         pinned = {"W6-1": "AGV6", "W6-2": "AGV6", "W6-3": "AGV6", "W6-4": "AGV6", "W7-1": "AGV7",
                   "W7-2": "AGV7", "T3": "AGV3"}
         for task_id, agv in pinned.items():
-            assert list(_rows(res, task_id).agv_id) == [agv]
-            assert _task(res, task_id).agv_id == agv
+            assert list(rows(res, task_id).agv_id) == [agv]
+            assert task(res, task_id).agv_id == agv
 
 
 # ================================= 2. a drained AGV beside the pickup, a full one further
@@ -139,9 +99,9 @@ def drained_scenario(warm_up: bool):
                     |
                     JF
     """
-    nodes = [_node("VD", -100, 0, "port"), _node("WD", 0, 0, "port"), _node("P", 100, 0, "port"),
-             _node("Q", 200, 0, "port"), _node("K", 100, 100), _node("JF", 100, 200)]
-    arcs = _arcs("VD-WD", "WD-P", "P-Q", "P-K", "K-JF")
+    nodes = [node("VD", -100, 0, "port"), node("WD", 0, 0, "port"), node("P", 100, 0, "port"),
+             node("Q", 200, 0, "port"), node("K", 100, 100), node("JF", 100, 200)]
+    arc_list = arcs("VD-WD", "WD-P", "P-Q", "P-K", "K-JF")
     tasks = []
     if warm_up:
         legs = [("WD", "VD"), ("VD", "WD")] * 2
@@ -149,48 +109,48 @@ def drained_scenario(warm_up: bool):
                  for i, (a, b) in enumerate(legs, start=1)]
     tasks.append({"id": "T", "pickup": "P", "dropoff": "Q", "release": 120})
     fleet = [{"id": "D", "at": "WD", "soc": DRAINED_SOC}, {"id": "F", "at": "JF", "soc": 1.0}]
-    return _scenario("drained", nodes, arcs, fleet, tasks, policy="estimated")
+    return scenario("drained", nodes, arc_list, fleet, tasks, policy="estimated")
 
 
 def test_drained_agv_nearer_is_chosen_under_euclidean():
-    _, res = _run(drained_scenario(warm_up=True), policy="euclidean")
-    rows = _rows(res, "T")
-    assert list(rows.kind) == ["assign"] and rows.agv_id[0] == "D"
-    assert rows.runner_up_agv_id[0] == "F" and rows.cost_s[0] < rows.runner_up_cost_s[0]
-    assert _task(res, "T").agv_id == "D" and _task(res, "T").status == "completed"
+    _, res = run(drained_scenario(warm_up=True), policy="euclidean")
+    decided = rows(res, "T")
+    assert list(decided.kind) == ["assign"] and decided.agv_id[0] == "D"
+    assert decided.runner_up_agv_id[0] == "F" and decided.cost_s[0] < decided.runner_up_cost_s[0]
+    assert task(res, "T").agv_id == "D" and task(res, "T").status == "completed"
 
 
 def test_drained_agv_passed_over_under_estimated_once_observed():
-    model, res = _run(drained_scenario(warm_up=True))
-    _, eu = _run(drained_scenario(warm_up=True), policy="euclidean")
-    assert all(_task(res, f"W{i}").status == "completed" for i in range(1, 5))
-    assert _task(res, "W4").dropoff_s < 120.0, "warm-ups must be over before T is released"
-    rows = _rows(res, "T")
-    assert list(rows.kind) == ["assign"]
-    assert rows.agv_id[0] == "F"
-    assert rows.runner_up_agv_id[0] == "D" and rows.cost_s[0] < rows.runner_up_cost_s[0]
-    t = _task(res, "T")
+    model, res = run(drained_scenario(warm_up=True))
+    _, eu = run(drained_scenario(warm_up=True), policy="euclidean")
+    assert all(task(res, f"W{i}").status == "completed" for i in range(1, 5))
+    assert task(res, "W4").dropoff_s < 120.0, "warm-ups must be over before T is released"
+    decided = rows(res, "T")
+    assert list(decided.kind) == ["assign"]
+    assert decided.agv_id[0] == "F"
+    assert decided.runner_up_agv_id[0] == "D" and decided.cost_s[0] < decided.runner_up_cost_s[0]
+    t = task(res, "T")
     assert t.agv_id == "F" and t.status == "completed"
-    assert _tagged(res, "D", "T").empty
+    assert tagged(res, "D", "T").empty
     assert model.coordinator.costs.factor("D") > 1.5  # the slowness the warm-ups revealed
     # and passing it over pays: T ends earlier than with the drained AGV
-    assert t.dropoff_s - t.release_s < _task(eu, "T").dropoff_s - _task(eu, "T").release_s
+    assert t.dropoff_s - t.release_s < task(eu, "T").dropoff_s - task(eu, "T").release_s
 
 
 def test_drained_agv_not_passed_over_before_any_observation():
     """Without warm-ups nothing is known about D yet (factor 1): the nearer AGV wins."""
-    model, res = _run(drained_scenario(warm_up=False))
-    rows = _rows(res, "T")
-    assert rows.kind[0] == "assign" and rows.agv_id[0] == "D"
-    assert rows.runner_up_agv_id[0] == "F"
+    model, res = run(drained_scenario(warm_up=False))
+    decided = rows(res, "T")
+    assert decided.kind[0] == "assign" and decided.agv_id[0] == "D"
+    assert decided.runner_up_agv_id[0] == "F"
     ch = model.characterisation
     cfg = model.config
     # the decision was made on the bare characterisation: D's factor was still 1
     expected = ch["WD", "P"] + cfg.load_s + ch["P", "Q"] + cfg.unload_s
-    assert rows.cost_s[0] == pytest.approx(expected, rel=1e-9)
+    assert decided.cost_s[0] == pytest.approx(expected, rel=1e-9)
     expected_f = ch["JF", "K"] + ch["K", "P"] + cfg.load_s + ch["P", "Q"] + cfg.unload_s
-    assert rows.runner_up_cost_s[0] == pytest.approx(expected_f, rel=1e-9)
-    assert _task(res, "T").agv_id == "D" and _task(res, "T").status == "completed"
+    assert decided.runner_up_cost_s[0] == pytest.approx(expected_f, rel=1e-9)
+    assert task(res, "T").agv_id == "D" and task(res, "T").status == "completed"
 
 
 def slow_on_the_way(policy: str):
@@ -203,33 +163,33 @@ def slow_on_the_way(policy: str):
                             |
                             JF  (500 cm)
     """
-    nodes = [_node("JD", -400, 0), _node("K0", -300, 0), _node("K1", -200, 0), _node("K2", -100, 0),
-             _node("P", 0, 0, "port"), _node("Q", 100, 0, "port"), _node("JF", 0, 500)]
-    arcs = _arcs("JD-K0", "K0-K1", "K1-K2", "K2-P", "P-Q", "JF-P")
+    nodes = [node("JD", -400, 0), node("K0", -300, 0), node("K1", -200, 0), node("K2", -100, 0),
+             node("P", 0, 0, "port"), node("Q", 100, 0, "port"), node("JF", 0, 500)]
+    arc_list = arcs("JD-K0", "K0-K1", "K1-K2", "K2-P", "P-Q", "JF-P")
     fleet = [{"id": "D", "at": "JD", "soc": DRAINED_SOC}, {"id": "F", "at": "JF", "soc": 1.0}]
     tasks = [{"id": "T", "pickup": "P", "dropoff": "Q", "release": 1}]
-    return _scenario("slow-on-the-way", nodes, arcs, fleet, tasks, seed=4, policy=policy)
+    return scenario("slow-on-the-way", nodes, arc_list, fleet, tasks, seed=4, policy=policy)
 
 
 def test_slowness_reported_on_the_way_moves_the_task():
-    _, res = _run(slow_on_the_way("estimated"))
-    rows = _rows(res, "T")
-    assert list(rows.kind) == ["assign", "reassign"]
-    assert list(rows.agv_id) == ["D", "F"] and rows.previous_agv_id[1] == "D"
+    _, res = run(slow_on_the_way("estimated"))
+    decided = rows(res, "T")
+    assert list(decided.kind) == ["assign", "reassign"]
+    assert list(decided.agv_id) == ["D", "F"] and decided.previous_agv_id[1] == "D"
     # the re-assignment row compares F with D's cost at that moment (runner-up = the old holder)
-    assert rows.runner_up_agv_id[1] == "D"
-    assert rows.cost_s[1] < (1 - 0.10) * rows.runner_up_cost_s[1]
-    d_drives = _tagged(res, "D", "T")
+    assert decided.runner_up_agv_id[1] == "D"
+    assert decided.cost_s[1] < (1 - 0.10) * decided.runner_up_cost_s[1]
+    d_drives = tagged(res, "D", "T")
     # triggered by D's own report: the switch happens at the end of one of D's arcs, the first one
-    assert rows.time_s[1] == pytest.approx(d_drives.end_s.min())
-    assert len(d_drives) == 1 and (d_drives.drive_start_s < rows.time_s[1]).all()
-    t = _task(res, "T")
+    assert decided.time_s[1] == pytest.approx(d_drives.end_s.min())
+    assert len(d_drives) == 1 and (d_drives.drive_start_s < decided.time_s[1]).all()
+    t = task(res, "T")
     assert t.agv_id == "F" and t.status == "completed"
     assert res.summary["agvs"]["D"]["state"] == IDLE and res.summary["reassignments"] == 1
     # under euclidean nothing is learned, so nothing moves, and T ends later
-    _, eu = _run(slow_on_the_way("euclidean"))
-    assert list(_rows(eu, "T").kind) == ["assign"] and _task(eu, "T").agv_id == "D"
-    assert t.dropoff_s < _task(eu, "T").dropoff_s
+    _, eu = run(slow_on_the_way("euclidean"))
+    assert list(rows(eu, "T").kind) == ["assign"] and task(eu, "T").agv_id == "D"
+    assert t.dropoff_s < task(eu, "T").dropoff_s
 
 
 # ======================================== 3-5. take-over, margin, pinned tasks
@@ -243,56 +203,56 @@ def takeover(policy: str = "euclidean", margin: float = 0.10, pin: bool = False)
         |                   |
         U                   R
     """
-    nodes = [_node("S", 0, 100, "port"), _node("U", 0, -100, "port"), _node("JA", 0, 0), _node("J1", 100, 0),
-             _node("J2", 200, 0), _node("J3", 300, 0), _node("P", 400, 0, "port"), _node("Q", 500, 0, "port"),
-             _node("R", 400, 100, "port")]
-    arcs = _arcs("S-JA", "U-JA", "JA-J1", "J1-J2", "J2-J3", "J3-P", "P-Q", "R-P")
+    nodes = [node("S", 0, 100, "port"), node("U", 0, -100, "port"), node("JA", 0, 0), node("J1", 100, 0),
+             node("J2", 200, 0), node("J3", 300, 0), node("P", 400, 0, "port"), node("Q", 500, 0, "port"),
+             node("R", 400, 100, "port")]
+    arc_list = arcs("S-JA", "U-JA", "JA-J1", "J1-J2", "J2-J3", "J3-P", "P-Q", "R-P")
     t = {"id": "T", "pickup": "P", "dropoff": "Q", "release": 1}
     if pin:
         t["agv"] = "A"
     tasks = [{"id": "B1", "pickup": "R", "dropoff": "P", "release": 0, "agv": "B"}, t,
              {"id": "T2", "pickup": "S", "dropoff": "U", "release": 60}]
     fleet = [{"id": "A", "at": "JA", "soc": 1.0}, {"id": "B", "at": "R", "soc": 1.0}]
-    return _scenario("takeover", nodes, arcs, fleet, tasks, seed=2, policy=policy, reassign_margin=margin)
+    return scenario("takeover", nodes, arc_list, fleet, tasks, seed=2, policy=policy, reassign_margin=margin)
 
 
 @lru_cache(maxsize=None)
 def takeover_run(policy: str = "euclidean", margin: float = 0.10, pin: bool = False):
-    return _run(takeover(policy, margin, pin))
+    return run(takeover(policy, margin, pin))
 
 
 @pytest.mark.parametrize("policy", ["euclidean", "estimated"])
 def test_idle_agv_at_pickup_takes_over_from_agv_on_its_way(policy):
     model, res = takeover_run(policy)
-    rows = _rows(res, "T")
-    assert list(rows.kind) == ["assign", "reassign"]
-    assert list(rows.agv_id) == ["A", "B"] and rows.previous_agv_id[1] == "A"
-    b1 = _task(res, "B1")
+    decided = rows(res, "T")
+    assert list(decided.kind) == ["assign", "reassign"]
+    assert list(decided.agv_id) == ["A", "B"] and decided.previous_agv_id[1] == "A"
+    b1 = task(res, "B1")
     # the take-over happens the moment B becomes idle at P
-    assert rows.time_s[1] == pytest.approx(b1.dropoff_s)
-    assert rows.runner_up_agv_id[1] == "A" and rows.cost_s[1] < (1 - 0.10) * rows.runner_up_cost_s[1]
-    t = _task(res, "T")
+    assert decided.time_s[1] == pytest.approx(b1.dropoff_s)
+    assert decided.runner_up_agv_id[1] == "A" and decided.cost_s[1] < (1 - 0.10) * decided.runner_up_cost_s[1]
+    t = task(res, "T")
     assert t.status == "completed" and t.agv_id == "B"
-    assert t.pickup_s > rows.time_s[1]
+    assert t.pickup_s > decided.time_s[1]
     # A finishes the arc it is on, stops at that node and never reaches the pickup for T
-    a_drives = _tagged(res, "A", "T")
-    assert (a_drives.drive_start_s < rows.time_s[1]).all()
-    assert (a_drives.end_s > rows.time_s[1]).sum() == 1
+    a_drives = tagged(res, "A", "T")
+    assert (a_drives.drive_start_s < decided.time_s[1]).all()
+    assert (a_drives.end_s > decided.time_s[1]).sum() == 1
     stop = a_drives.sort_values("end_s").iloc[-1].to
     assert stop == "J2" and "P" not in set(a_drives.to)
     # A is free again: the next task, released behind it, is its
-    t2 = _task(res, "T2")
+    t2 = task(res, "T2")
     assert t2.agv_id == "A" and t2.status == "completed"
-    assert list(_rows(res, "T2").kind) == ["assign"]
+    assert list(rows(res, "T2").kind) == ["assign"]
     assert res.summary["reassignments"] == 1
     assert model.ports["P"].loads == 1 and model.ports["Q"].unloads == 1  # T loaded once, delivered once
 
 
 def test_margin_095_blocks_the_takeover():
     model, res = takeover_run("euclidean", 0.95)
-    rows = _rows(res, "T")
-    assert list(rows.kind) == ["assign"] and rows.agv_id[0] == "A"
-    t = _task(res, "T")
+    decided = rows(res, "T")
+    assert list(decided.kind) == ["assign"] and decided.agv_id[0] == "A"
+    t = task(res, "T")
     assert t.agv_id == "A" and t.status == "completed"
     assert res.summary["reassignments"] == 0 and (res.assignments.kind == "assign").all()
     assert model.ports["P"].loads == 1
@@ -302,31 +262,31 @@ def test_margin_095_blocks_the_takeover():
 def test_margin_threshold_is_the_relative_gain(policy):
     """B is better than A by a fraction g; a margin just under g switches, just over g does not."""
     _, res = takeover_run(policy)
-    row = _rows(res, "T").iloc[1]
+    row = rows(res, "T").iloc[1]
     gain = 1.0 - row.cost_s / row.runner_up_cost_s
     assert 0.2 < gain < 0.9
     _, below = takeover_run(policy, round(gain - 0.02, 6))
     _, above = takeover_run(policy, round(gain + 0.02, 6))
-    assert list(_rows(below, "T").kind) == ["assign", "reassign"]
-    assert _task(below, "T").agv_id == "B"
-    assert list(_rows(above, "T").kind) == ["assign"]
-    assert _task(above, "T").agv_id == "A" and _task(above, "T").status == "completed"
+    assert list(rows(below, "T").kind) == ["assign", "reassign"]
+    assert task(below, "T").agv_id == "B"
+    assert list(rows(above, "T").kind) == ["assign"]
+    assert task(above, "T").agv_id == "A" and task(above, "T").status == "completed"
 
 
 @pytest.mark.parametrize("policy", ["euclidean", "estimated"])
 def test_pinned_task_is_never_moved(policy):
     # the same situation in which the unpinned T moves to B (see the take-over test)
     _, free = takeover_run(policy)
-    assert "reassign" in set(_rows(free, "T").kind)
+    assert "reassign" in set(rows(free, "T").kind)
     model, res = takeover_run(policy, pin=True)
-    rows = _rows(res, "T")
-    assert list(rows.kind) == ["assign"] and rows.agv_id[0] == "A"
-    t = _task(res, "T")
+    decided = rows(res, "T")
+    assert list(decided.kind) == ["assign"] and decided.agv_id[0] == "A"
+    t = task(res, "T")
     assert t.agv_id == "A" and t.status == "completed"
     assert (res.assignments.kind == "assign").all() and res.summary["reassignments"] == 0
-    assert _tagged(res, "B", "T").empty
+    assert tagged(res, "B", "T").empty
     # and B was idle, much better placed, all the while A drove there
-    assert t.pickup_s - _task(res, "B1").dropoff_s > 5.0
+    assert t.pickup_s - task(res, "B1").dropoff_s > 5.0
 
 
 def test_drained_pinned_agv_keeps_its_task():
@@ -334,9 +294,9 @@ def test_drained_pinned_agv_keeps_its_task():
     sc = slow_on_the_way("estimated")
     data = sc.to_dict()
     data["tasks"][0]["agv"] = "D"
-    model, res = _run(parse_scenario(data, "pinned-drained.test"))
-    assert list(_rows(res, "T").kind) == ["assign"]
-    assert _task(res, "T").agv_id == "D" and _task(res, "T").status == "completed"
+    model, res = run(parsed(data, "pinned-drained.test"))
+    assert list(rows(res, "T").kind) == ["assign"]
+    assert task(res, "T").agv_id == "D" and task(res, "T").status == "completed"
     assert model.coordinator.costs.factor("D") > 1.5  # it was seen to be slow
 
 
@@ -367,36 +327,36 @@ def check_no_task_lost_or_served_twice(model: FleetModel, res) -> int:
     max_switches = model.coordinator.reassign.state.max_switches
     n_reassign = 0
     for t in tasks.itertuples(index=False):
-        rows = _rows(res, t.task_id)
+        decided = rows(res, t.task_id)
         if t.status == "completed":
-            n_assign = int((rows.kind == "assign").sum())
+            n_assign = int((decided.kind == "assign").sum())
             assert n_assign == 1 + returned.get(t.task_id, 0), f"{t.task_id}: {n_assign} assign rows"
-            assert rows.kind[0] == "assign"
-            assert rows.agv_id.iloc[-1] == t.agv_id, f"{t.task_id}: done by {t.agv_id}, last row {rows.agv_id.iloc[-1]}"
+            assert decided.kind[0] == "assign"
+            assert decided.agv_id.iloc[-1] == t.agv_id, f"{t.task_id}: done by {t.agv_id}, last row {decided.agv_id.iloc[-1]}"
             # after the pickup only the final AGV drives for the task -- but for one arc, a
             # displaced AGV that was waiting for its next node when the task was taken away
             after = trav[(trav.task_id == t.task_id) & (trav.end_s - trav.observed_s >= t.pickup_s - EPS)]
             others = after[after.agv_id != t.agv_id].agv_id
-            assert set(others) <= set(rows.previous_agv_id) - {""}, f"{t.task_id}: driven by {set(others)}"
+            assert set(others) <= set(decided.previous_agv_id) - {""}, f"{t.task_id}: driven by {set(others)}"
             assert others.value_counts().le(1).all()
-        assert rows.time_s.is_monotonic_increasing
+        assert decided.time_s.is_monotonic_increasing
         held = []
-        for k, r in enumerate(rows.itertuples(index=False)):
+        for k, r in enumerate(decided.itertuples(index=False)):
             if r.kind == "reassign":
                 n_reassign += 1
-                assert k > 0 and r.previous_agv_id == rows.agv_id[k - 1], f"{t.task_id}: broken holder chain"
+                assert k > 0 and r.previous_agv_id == decided.agv_id[k - 1], f"{t.task_id}: broken holder chain"
                 assert r.agv_id not in held, f"{t.task_id}: handed back to {r.agv_id} (held by {held})"
                 assert r.runner_up_agv_id == r.previous_agv_id
                 assert r.cost_s < (1 - model.config.reassign_margin) * r.runner_up_cost_s
                 if not math.isnan(t.pickup_s):
                     assert r.time_s <= t.pickup_s - load_s + EPS, f"{t.task_id} re-assigned after loading"
                 # the displaced AGV drives at most one more arc for the task (to its next node)
-                gone = _tagged(res, r.previous_agv_id, t.task_id)
+                gone = tagged(res, r.previous_agv_id, t.task_id)
                 assert (gone.drive_start_s > r.time_s + EPS).sum() <= 1
             else:
                 assert r.previous_agv_id == ""
             held.append(r.agv_id)
-        assert (rows.kind == "reassign").sum() <= max_switches * (1 + returned.get(t.task_id, 0))
+        assert (decided.kind == "reassign").sum() <= max_switches * (1 + returned.get(t.task_id, 0))
     assert n_reassign == res.summary["reassignments"] == (assign.kind == "reassign").sum()
     # a port counts a load (unload) when it starts; pickup_s (dropoff_s) is set when it ends
     states = [a.state for a in model.agvs.values()]
@@ -413,7 +373,7 @@ def check_no_task_lost_or_served_twice(model: FleetModel, res) -> int:
 
 @lru_cache(maxsize=None)
 def random_run(seed: int, layout: str, count: int, batch: bool = False):
-    return _run(random_grid(seed, layout, count, batch))
+    return run(random_grid(seed, layout, count, batch))
 
 
 @pytest.mark.parametrize("seed,layout,count", RANDOM_GRIDS)
@@ -452,26 +412,26 @@ def one_agv(batch: bool):
 
         FAR - J1 - J2 - NEAR - H - BH
     """
-    nodes = [_node("FAR", 0, 0, "port"), _node("J1", 100, 0), _node("J2", 200, 0), _node("NEAR", 300, 0, "port"),
-             _node("H", 400, 0, "port"), _node("BH", 400, 100)]
-    arcs = _arcs("FAR-J1", "J1-J2", "J2-NEAR", "NEAR-H", "H-BH")
+    nodes = [node("FAR", 0, 0, "port"), node("J1", 100, 0), node("J2", 200, 0), node("NEAR", 300, 0, "port"),
+             node("H", 400, 0, "port"), node("BH", 400, 100)]
+    arc_list = arcs("FAR-J1", "J1-J2", "J2-NEAR", "NEAR-H", "H-BH")
     tasks = [{"id": "W", "pickup": "H", "dropoff": "NEAR", "release": 0, "agv": "X"},
              {"id": "T1", "pickup": "FAR", "dropoff": "H", "release": 1},
              {"id": "T2", "pickup": "NEAR", "dropoff": "H", "release": 2}]
-    return _scenario("one-agv", nodes, arcs, [{"id": "X", "at": "H"}], tasks, seed=3, policy="euclidean",
+    return scenario("one-agv", nodes, arc_list, [{"id": "X", "at": "H"}], tasks, seed=3, policy="euclidean",
                      batch=batch)
 
 
 def test_batch_mode_assigns_the_cheapest_pending_task_first():
-    _, greedy = _run(one_agv(False))
-    _, batch = _run(one_agv(True))
+    _, greedy = run(one_agv(False))
+    _, batch = run(one_agv(True))
     for res in (greedy, batch):
         assert (res.tasks.status == "completed").all()
         assert (res.assignments.kind == "assign").all()
     first = lambda res: res.assignments[res.assignments.task_id != "W"].iloc[0]  # noqa: E731
     assert first(greedy).task_id == "T1"
     assert first(batch).task_id == "T2"
-    assert first(batch).time_s == pytest.approx(_task(batch, "W").dropoff_s)
+    assert first(batch).time_s == pytest.approx(task(batch, "W").dropoff_s)
     lead = lambda res: float((res.tasks.dropoff_s - res.tasks.release_s).sum())  # noqa: E731
     assert lead(batch) < lead(greedy)
 
@@ -492,17 +452,17 @@ def simultaneous(batch: bool):
                 |            |
                 D1           D2
     """
-    nodes = [_node("Y", 0, 0), _node("P1", 60, 0, "port"), _node("X", 100, 0), _node("P2", 200, 0, "port"),
-             _node("D1", 60, 100, "port"), _node("D2", 200, 100, "port")]
-    arcs = _arcs("Y-P1", "P1-X", "X-P2", "P1-D1", "P2-D2")
+    nodes = [node("Y", 0, 0), node("P1", 60, 0, "port"), node("X", 100, 0), node("P2", 200, 0, "port"),
+             node("D1", 60, 100, "port"), node("D2", 200, 100, "port")]
+    arc_list = arcs("Y-P1", "P1-X", "X-P2", "P1-D1", "P2-D2")
     tasks = [{"id": "T1", "pickup": "P1", "dropoff": "D1", "release": 5},
              {"id": "T2", "pickup": "P2", "dropoff": "D2", "release": 5}]
     fleet = [{"id": "AY", "at": "Y"}, {"id": "AX", "at": "X"}]
-    return _scenario("simultaneous", nodes, arcs, fleet, tasks, seed=3, policy="euclidean", batch=batch)
+    return scenario("simultaneous", nodes, arc_list, fleet, tasks, seed=3, policy="euclidean", batch=batch)
 
 
 def test_batch_mode_pairs_tasks_released_together_optimally():
-    _, res = _run(simultaneous(True))
+    _, res = run(simultaneous(True))
     assert (res.tasks.status == "completed").all()
     got = dict(zip(res.assignments.task_id, res.assignments.agv_id))
     assert got == {"T1": "AY", "T2": "AX"}
@@ -514,32 +474,32 @@ def blocked_takeover():
 
     When B takes T over, A should be free at J1 -- and then get T2 (S -> U), two arcs behind it.
     """
-    nodes = [_node("S", 0, 100, "port"), _node("U", 0, -100, "port"), _node("JA", 0, 0), _node("J1", 100, 0),
-             _node("CH", 200, 0, "charger"), _node("J3", 300, 0), _node("P", 400, 0, "port"),
-             _node("Q", 500, 0, "port"), _node("R", 400, 100, "port")]
-    arcs = _arcs("S-JA", "U-JA", "JA-J1", "J1-CH", "CH-J3", "J3-P", "P-Q", "R-P")
+    nodes = [node("S", 0, 100, "port"), node("U", 0, -100, "port"), node("JA", 0, 0), node("J1", 100, 0),
+             node("CH", 200, 0, "charger"), node("J3", 300, 0), node("P", 400, 0, "port"),
+             node("Q", 500, 0, "port"), node("R", 400, 100, "port")]
+    arc_list = arcs("S-JA", "U-JA", "JA-J1", "J1-CH", "CH-J3", "J3-P", "P-Q", "R-P")
     tasks = [{"id": "B1", "pickup": "R", "dropoff": "P", "release": 0, "agv": "B"},
              {"id": "T", "pickup": "P", "dropoff": "Q", "release": 1},
              {"id": "T2", "pickup": "S", "dropoff": "U", "release": 60}]
     fleet = [{"id": "A", "at": "J1", "soc": 1.0}, {"id": "B", "at": "R", "soc": 1.0}, {"id": "C", "at": "CH", "soc": 0.1}]
-    return _scenario("blocked-takeover", nodes, arcs, fleet, tasks, seed=5, until=300, policy="euclidean")
+    return scenario("blocked-takeover", nodes, arc_list, fleet, tasks, seed=5, until=300, policy="euclidean")
 
 
 def test_blocked_takeover_premise():
     """The take-over itself happens while A waits (this part works)."""
-    model, res = _run(blocked_takeover())
-    rows = _rows(res, "T")
-    assert list(rows.kind) == ["assign", "reassign"] and list(rows.agv_id) == ["A", "B"]
-    assert _task(res, "T").agv_id == "B" and _task(res, "T").status == "completed"
-    assert _tagged(res, "A", "T").empty  # A never left J1: it was waiting for CH
+    model, res = run(blocked_takeover())
+    decided = rows(res, "T")
+    assert list(decided.kind) == ["assign", "reassign"] and list(decided.agv_id) == ["A", "B"]
+    assert task(res, "T").agv_id == "B" and task(res, "T").status == "completed"
+    assert tagged(res, "A", "T").empty  # A never left J1: it was waiting for CH
     assert res.summary["agvs"]["C"]["state"] == "charging"
 
 
 def test_displaced_agv_waiting_for_a_held_node_becomes_free():
-    model, res = _run(blocked_takeover())
+    model, res = run(blocked_takeover())
     a = model.agvs["A"]
     assert not (a.state == TO_PICKUP and a.task is None), "A is still on its way to a pickup it no longer has"
-    t2 = _task(res, "T2")
+    t2 = task(res, "T2")
     assert t2.agv_id == "A" and t2.status == "completed"
 
 
@@ -574,12 +534,12 @@ def test_local_candidate_searches_decide_as_the_whole_idle_fleet_would(monkeypat
         return found
 
     monkeypatch.setattr(IdleCandidates, "near", spy)
-    scenario = _busy_grid(agvs=agvs, side=side, until=until, per_agv_hour=per_agv_hour)
-    _, res = _run(scenario)
+    sc = _busy_grid(agvs=agvs, side=side, until=until, per_agv_hour=per_agv_hour)
+    _, res = run(sc)
     if agvs > 12:
         assert max(left_out) > 0   # the search did leave available AGVs out
     monkeypatch.setattr(IdleCandidates, "near", lambda self, task: self.all_available())
-    _, every = _run(scenario)
+    _, every = run(sc)
     for frame in ("tasks", "assignments", "traversals"):
         pd.testing.assert_frame_equal(getattr(res, frame), getattr(every, frame))
     assert (res.assignments.kind == "reassign").any()
@@ -594,12 +554,12 @@ def test_candidates_near_finds_the_best_by_estimate():
     want = max(planner.refine, 2)
     every = {a.agv_id: a for a in coord.idle.values() if coord.available(a)}
     smaller = 0
-    for task in model.tasks[:20]:
-        near = {c.agv_id for c in coord.candidates.near(task)}
+    for t in model.tasks[:20]:
+        near = {c.agv_id for c in coord.candidates.near(t)}
         assert near <= set(every) and len(near) >= want
         smaller += len(near) < len(every)
-        to_pickup = planner.base_to(task.pickup)
-        leg = planner.base_leg(task.pickup, task.dropoff)
+        to_pickup = planner.base_to(t.pickup)
+        leg = planner.base_leg(t.pickup, t.dropoff)
         est = sorted((coord.costs.factor(a) * (to_pickup[planner.node_index[agv.node]] + leg), a)
                      for a, agv in every.items())
         assert {a for _, a in est[:want]} <= near
@@ -613,13 +573,13 @@ def test_one_takeover_slack_sets_both_the_radius_and_the_bound_of_a_take_over(mo
     none moves that way), with the default it re-checks some and takes some over."""
     from agvfleet import reassignment
 
-    scenario = _busy_grid(agvs=12, side=8, until=600, per_agv_hour=25.0)
-    model, res = _run(scenario)
+    sc = _busy_grid(agvs=12, side=8, until=600, per_agv_hour=25.0)
+    model, res = run(sc)
     checks, switched = model.coordinator.reassign.takeover_checks, res.summary["reassignments"]
     assert checks > 0 and switched > 0
     monkeypatch.setattr(reassignment, "TAKEOVER_SLACK", 0.0)
-    model0, res0 = _run(scenario)
+    model0, res0 = run(sc)
     assert model0.coordinator.reassign.takeover_checks == 0
     monkeypatch.setattr(reassignment, "TAKEOVER_SLACK", 3.0)
-    model3, _ = _run(scenario)
+    model3, _ = run(sc)
     assert model3.coordinator.reassign.takeover_checks != checks  # a wider slack looks at other pairs
