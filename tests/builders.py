@@ -10,7 +10,11 @@ runs it with :class:`agvfleet.model.FleetModel` and reads the run's output frame
   keys put in;
 * :func:`run` -- a finished run: ``(model, result)``;
 * :func:`rows`, :func:`task`, :func:`tagged` -- one task's assignment rows, its task row, the
-  traversals an AGV drove for it.
+  traversals an AGV drove for it;
+* :func:`fake_characterisation` -- static arc costs for a :class:`agvfleet.costs.CostModel`
+  without a commissioning run.
+
+The fixture ``paper_map`` (the built-in paper-map floor) is in ``tests/conftest.py``.
 
 Imported by the test modules as ``from builders import ...`` (pytest puts ``tests/`` on the
 path, as for ``fleet_checks``).
@@ -18,15 +22,19 @@ path, as for ``fleet_checks``).
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
+from agvfleet.floor import ShopFloor, heuristic_time_s
 from agvfleet.model import FleetModel
 from agvfleet.records import RunResult
 from agvfleet.scenario import Scenario, parse_scenario
 
-__all__ = ["node", "arcs", "line_floor", "scenario", "parsed", "run", "rows", "task", "tagged"]
+__all__ = ["node", "arcs", "line_floor", "scenario", "parsed", "run", "rows", "task", "tagged",
+           "fake_characterisation"]
 
 
 def node(node_id: str, x: float, y: float, kind: str = "junction") -> dict[str, Any]:
@@ -60,12 +68,13 @@ def scenario(name: str, nodes: list[dict], arc_list: list[dict], fleet: list[dic
     return parse_scenario(data, f"{name}.test")
 
 
-def parsed(data: dict[str, Any], source: str = "test.yaml", **coordinator: Any) -> Scenario:
-    """``data`` parsed as the scenario file ``source``, with ``coordinator`` keys put into (or
-    over) its ``coordinator`` mapping."""
+def parsed(data: dict[str, Any], source: str = "test.yaml", base_dir: str | os.PathLike | None = None,
+           **coordinator: Any) -> Scenario:
+    """``data`` parsed as the scenario file ``source`` (a floor ``file:`` taken from ``base_dir``),
+    with ``coordinator`` keys put into (or over) its ``coordinator`` mapping."""
     if coordinator:
         data = dict(data, coordinator={**data.get("coordinator", {}), **coordinator})
-    return parse_scenario(data, source)
+    return parse_scenario(data, source, base_dir=base_dir)
 
 
 def run(scenario_: Scenario, **overrides: Any) -> tuple[FleetModel, RunResult]:
@@ -91,4 +100,15 @@ def tagged(result: RunResult, agv_id: str, task_id: str) -> pd.DataFrame:
     tr = result.traversals
     out = tr[(tr.agv_id == agv_id) & (tr.task_id == task_id)].copy()
     out["drive_start_s"] = out.end_s - out.observed_s
+    return out
+
+
+def fake_characterisation(floor: ShopFloor, rng: np.random.Generator, skip: int = 0) -> dict[tuple[str, str], float]:
+    """A fake commissioning run, s per arc: heuristic time x surface x a few % noise drawn from
+    ``rng`` (``skip``: leave out every ``skip``-th arc, in the graph's edge order)."""
+    out = {}
+    for k, (u, v, d) in enumerate(floor.graph.edges(data=True)):
+        if skip and k % skip == 0:
+            continue
+        out[(u, v)] = heuristic_time_s(d["length"]) * d["surface"] * (1 + 0.03 * rng.standard_normal())
     return out

@@ -4,7 +4,8 @@ Tests that use it are marked ``xdist_group("dask-cluster")``; ``make test`` runs
 with ``--dist loadgroup``, so they run on one xdist worker and share one cluster.
 
 The floor, scenario and run builders shared by the test modules are plain functions in
-``tests/builders.py`` (``from builders import ...``), beside ``tests/fleet_checks.py``.
+``tests/builders.py`` (``from builders import ...``), beside ``tests/fleet_checks.py``; the
+fixture ``paper_map`` here is the built-in paper-map floor, one per test module.
 """
 
 from __future__ import annotations
@@ -48,6 +49,14 @@ def _stop(proc: subprocess.Popen) -> None:
             proc.wait(timeout=15)
 
 
+@pytest.fixture(scope="module")
+def paper_map():
+    """The built-in ``paper-map`` floor (a :class:`agvfleet.floor.ShopFloor`), one per test module."""
+    from agvfleet.floor import ShopFloor
+
+    return ShopFloor.builtin("paper-map")
+
+
 @pytest.fixture(scope="session")
 def separate_cluster(tmp_path_factory):
     """A Dask scheduler and two workers, each its own process on 127.0.0.1 (as on other hosts);
@@ -72,8 +81,6 @@ def separate_cluster(tmp_path_factory):
             client.close()
         for proc in reversed(procs):
             _stop(proc)
-
-
 
 
 @pytest.fixture

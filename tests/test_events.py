@@ -13,16 +13,15 @@ from agvfleet.cli import main
 from agvfleet.closures import RETRY_CLOSED_S
 from agvfleet.events import REFUSE_S
 from agvfleet.floor import ShopFloor
-from agvfleet.model import FleetModel
 from agvfleet.scenario import ScenarioError, parse_scenario
+from builders import parsed, run
 from fleet_checks import assert_invariants
 
 PAPER = {"name": "ev", "seed": 3, "floor": {"layout": "paper-map"},
          "fleet": [{"id": "A1", "at": "J1"}, {"id": "A2", "at": "J3"}]}
-
-
-def _scenario(**extra):
-    return parse_scenario({**PAPER, **extra}, "ev.yaml")
+#: One AGV at P24, one task P5 -> P16 at 0 s, on the paper's map.
+ONE_TASK = dict(PAPER, fleet=[{"id": "A1", "at": "P24"}],
+                tasks=[{"id": "T1", "pickup": "P5", "dropoff": "P16", "release": 0}])
 
 
 # ------------------------------------------------------------------ validation
@@ -46,18 +45,18 @@ def _scenario(**extra):
 def test_a_malformed_event_names_its_field(entry, field, words):
     ok = {"kind": "slow", "at": 0, "until": 10, "region": "plain", "extra_s": 1}
     with pytest.raises(ScenarioError) as err:
-        _scenario(events=[ok, entry])
+        parsed(dict(PAPER, events=[ok, entry]), "ev.yaml")
     assert err.value.field == field
     assert words in err.value.message
 
 
 def test_faults_and_closures_need_pibt():
     with pytest.raises(ScenarioError, match="faults.*pibt"):
-        _scenario(faults={"mtbf_h": 1, "mttr_s": 60}, coordinator={"traffic": "reserve"})
+        parsed(dict(PAPER, faults={"mtbf_h": 1, "mttr_s": 60}, coordinator={"traffic": "reserve"}), "ev.yaml")
     with pytest.raises(ScenarioError, match=r"events\[0\].kind.*pibt"):
-        _scenario(events=[{"kind": "close", "at": 1, "until": 2, "arcs": [["P24", "J1"]]}],
-                  coordinator={"traffic": "reserve"})
-    s = _scenario(events=[{"kind": "breakdown", "at": 1, "agv": "A1", "repair_s": 5}])
+        parsed(dict(PAPER, events=[{"kind": "close", "at": 1, "until": 2, "arcs": [["P24", "J1"]]}],
+                           coordinator={"traffic": "reserve"}), "ev.yaml")
+    s = parsed(dict(PAPER, events=[{"kind": "breakdown", "at": 1, "agv": "A1", "repair_s": 5}]), "ev.yaml")
     with pytest.raises(ScenarioError, match="--traffic"):
         s.with_overrides(traffic="reserve")
 
@@ -74,40 +73,37 @@ def test_a_bad_events_file_exits_2_with_one_line(tmp_path, capsys):
 
 
 def test_events_round_trip_and_no_events_keep_the_old_form():
-    s = _scenario(events=[{"kind": "slow", "at": 0, "until": 10, "region": "plain", "extra_s": 1}],
-                  faults={"mtbf_h": 2, "mttr_s": 60})
+    s = parsed(dict(PAPER, events=[{"kind": "slow", "at": 0, "until": 10, "region": "plain", "extra_s": 1}],
+                           faults={"mtbf_h": 2, "mttr_s": 60}), "ev.yaml")
     again = parse_scenario(s.to_dict(), "again")
     assert again.events == s.events and again.faults == s.faults
-    plain = _scenario().to_dict()
+    plain = parsed(PAPER, "ev.yaml").to_dict()
     assert "events" not in plain and "faults" not in plain
 
 
 # --------------------------------------------------------------------- physics
-def _one_task(**extra):
-    return _scenario(fleet=[{"id": "A1", "at": "P24"}],
-                     tasks=[{"id": "T1", "pickup": "P5", "dropoff": "P16", "release": 0}], **extra)
-
-
 def test_a_slow_zone_slows_the_drives_on_it_and_only_while_it_lasts():
-    base = FleetModel(_one_task(), seed=1).run()
-    slow = FleetModel(_one_task(events=[{"kind": "slow", "at": 0, "until": 1e6, "arcs": [["P5", "P16"]],
-                                         "extra_s": 7.5}]), seed=1).run()
+    _, base = run(parsed(ONE_TASK, "ev.yaml"), seed=1)
+    zone = {"kind": "slow", "at": 0, "until": 1e6, "arcs": [["P5", "P16"]], "extra_s": 7.5}
+    _, slow = run(parsed(dict(ONE_TASK, events=[zone]), "ev.yaml"), seed=1)
     t0 = base.traversals.set_index(["from", "to"]).observed_s
     t1 = slow.traversals.set_index(["from", "to"]).observed_s
     assert t1[("P5", "P16")] == pytest.approx(t0[("P5", "P16")] + 7.5, rel=1e-3)
     assert t1[("P24", "P5")] == t0[("P24", "P5")]
-    later = FleetModel(_one_task(events=[{"kind": "slow", "at": 1e5, "until": 1e6, "arcs": [["P5", "P16"]],
-                                          "factor": 3}]), seed=1).run()
+    zone = {"kind": "slow", "at": 1e5, "until": 1e6, "arcs": [["P5", "P16"]], "factor": 3}
+    _, later = run(parsed(dict(ONE_TASK, events=[zone]), "ev.yaml"), seed=1)
     assert later.traversals.observed_s.tolist() == base.traversals.observed_s.tolist()
 
 
 def test_a_factor_multiplies_the_motion_time_and_a_surface_changes_friction():
-    base = FleetModel(_one_task(), seed=1).run().traversals.set_index(["from", "to"]).observed_s
-    f = FleetModel(_one_task(events=[{"kind": "slow", "at": 0, "until": 1e6, "arcs": [["P5", "P16"]], "factor": 2}]),
-                   seed=1).run().traversals.set_index(["from", "to"]).observed_s
+    def observed(*events):
+        data = dict(ONE_TASK, events=list(events)) if events else ONE_TASK
+        return run(parsed(data, "ev.yaml"), seed=1)[1].traversals.set_index(["from", "to"]).observed_s
+
+    base = observed()
+    f = observed({"kind": "slow", "at": 0, "until": 1e6, "arcs": [["P5", "P16"]], "factor": 2})
     assert 1.6 * base[("P5", "P16")] < f[("P5", "P16")] < 2.0 * base[("P5", "P16")]  # the fixed overhead is not doubled
-    s = FleetModel(_one_task(events=[{"kind": "surface", "at": 0, "region": "rough", "surface": 1.3}]),
-                   seed=1).run().traversals.set_index(["from", "to"]).observed_s
+    s = observed({"kind": "surface", "at": 0, "region": "rough", "surface": 1.3})
     assert s[("P5", "P16")] > base[("P5", "P16")] and s[("P24", "P5")] == base[("P24", "P5")]
 
 
@@ -115,21 +111,20 @@ def test_same_scenario_and_seed_give_byte_identical_files_with_events(tmp_path):
     events = [{"kind": "slow", "at": 100, "until": 600, "region": "smooth", "factor": 2},
               {"kind": "close", "at": 200, "until": 700, "arcs": [["J1", "J2"]]},
               {"kind": "breakdown", "at": 300, "agv": "A2", "repair_s": 200}]
-    s = _scenario(until=1200, tasks={"generator": {"rate_per_hour": 90, "until": 1100}}, events=events,
-                  faults={"mtbf_h": 0.2, "mttr_s": 60})
+    s = parsed(dict(PAPER, until=1200, tasks={"generator": {"rate_per_hour": 90, "until": 1100}}, events=events,
+                           faults={"mtbf_h": 0.2, "mttr_s": 60}), "ev.yaml")
     for k in (1, 2):
-        FleetModel(s).run().write(tmp_path / f"r{k}", figures=False)
+        run(s)[1].write(tmp_path / f"r{k}", figures=False)
     for name in ("summary.json", "tasks.csv", "traversals.csv", "events.csv", "assignments.csv"):
         assert (tmp_path / "r1" / name).read_bytes() == (tmp_path / "r2" / name).read_bytes(), name
 
 
 # ------------------------------------------------------------ what the L1 learns
 def test_a_broken_agvs_task_is_reassigned_and_completed_by_another():
-    s = _scenario(fleet=[{"id": "A1", "at": "P2"}, {"id": "A2", "at": "P3"}],
-                  tasks=[{"id": "T1", "pickup": "P9", "dropoff": "P5", "release": 0}],
-                  events=[{"kind": "breakdown", "at": 1.0, "agv": "A1", "repair_s": 3000}])
-    model = FleetModel(s, seed=1)
-    result = model.run()
+    s = parsed(dict(PAPER, fleet=[{"id": "A1", "at": "P2"}, {"id": "A2", "at": "P3"}],
+                           tasks=[{"id": "T1", "pickup": "P9", "dropoff": "P5", "release": 0}],
+                           events=[{"kind": "breakdown", "at": 1.0, "agv": "A1", "repair_s": 3000}]), "ev.yaml")
+    model, result = run(s, seed=1)
     a = result.assignments
     assert a.iloc[0].agv_id == "A1"
     assert "A2" in set(a.agv_id)
@@ -144,11 +139,10 @@ def test_a_broken_agvs_task_is_reassigned_and_completed_by_another():
 def test_a_broken_agv_is_an_obstacle_others_route_around():
     # A1 breaks down on J2 for the whole run; A2 must go P1 -> P3 on a floor where J1-J2-J3 is
     # the short way and P16 - P9 - P12 the way round
-    s = _scenario(fleet=[{"id": "A1", "at": "J2"}, {"id": "A2", "at": "P1"}],
-                  tasks=[{"id": "T1", "pickup": "P1", "dropoff": "P12", "release": 5, "agv": "A2"}],
-                  events=[{"kind": "breakdown", "at": 0, "agv": "A1", "repair_s": 1e5}])
-    model = FleetModel(s, seed=1)
-    result = model.run()
+    s = parsed(dict(PAPER, fleet=[{"id": "A1", "at": "J2"}, {"id": "A2", "at": "P1"}],
+                           tasks=[{"id": "T1", "pickup": "P1", "dropoff": "P12", "release": 5, "agv": "A2"}],
+                           events=[{"kind": "breakdown", "at": 0, "agv": "A1", "repair_s": 1e5}]), "ev.yaml")
+    model, result = run(s, seed=1)
     assert result.tasks.iloc[0].status == "completed"
     assert "J2" not in set(result.traversals[result.traversals.agv_id == "A2"].to)
     assert_invariants(model, result)
@@ -156,12 +150,11 @@ def test_a_broken_agv_is_an_obstacle_others_route_around():
 
 def test_a_refused_arc_is_planned_around_and_retried_later():
     close = [{"kind": "close", "at": 0, "until": 5000, "arcs": [["J1", "J2"]]}]
-    s = _scenario(fleet=[{"id": "A1", "at": "P1"}],
-                  tasks=[{"id": f"T{k}", "pickup": "P1", "dropoff": "P2", "release": 600.0 * k} for k in range(3)]
-                  + [{"id": f"R{k}", "pickup": "P2", "dropoff": "P1", "release": 600.0 * k + 300} for k in range(3)],
-                  events=close)
-    model = FleetModel(s, seed=1)
-    result = model.run()
+    s = parsed(dict(PAPER, fleet=[{"id": "A1", "at": "P1"}],
+                           tasks=[{"id": f"T{k}", "pickup": "P1", "dropoff": "P2", "release": 600.0 * k} for k in range(3)]
+                           + [{"id": f"R{k}", "pickup": "P2", "dropoff": "P1", "release": 600.0 * k + 300} for k in range(3)],
+                           events=close), "ev.yaml")
+    model, result = run(s, seed=1)
     assert (result.tasks.status == "completed").all()
     tr, ev = result.traversals, result.events
     assert not ((tr["from"] == "J1") & (tr.to == "J2")).any()  # never driven while closed
@@ -184,7 +177,7 @@ def test_a_dead_charger_is_reported_and_avoided():
                         "fleet": [{"id": "A1", "at": "P1", "soc": 0.15}], "until": 300,
                         "coordinator": {"charge_below": 0.2},
                         "events": [{"kind": "charger_out", "at": 0, "until": 250, "charger": "C1"}]}, "ch.yaml")
-    result = FleetModel(s).run()
+    _, result = run(s)
     kinds = result.events.kind.tolist()
     assert "charger_out" in kinds and "charger_avoided" in kinds and "charger_retry" in kinds
     assert kinds.index("charger_out") < kinds.index("charger_avoided")
@@ -234,8 +227,7 @@ def _random_run(draw):
 @given(_random_run())
 def test_random_events_on_random_floors_keep_the_invariants(data):
     scenario = parse_scenario(data, "random")
-    model = FleetModel(scenario)
-    result = model.run()
+    model, result = run(scenario)
     # no task lost: every one completed, or failed with a reason (the run has no until)
     assert_invariants(model, result)
     assert set(result.tasks.status) <= {"completed", "failed"}

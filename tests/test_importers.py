@@ -14,11 +14,10 @@ import networkx as nx
 import pytest
 import yaml
 
+from builders import parsed, run
 from agvfleet.floor import ShopFloor
 from agvfleet.importers import FloorFileError, detect_format, load_floor
 from agvfleet.importers import movingai, rmf
-from agvfleet.model import FleetModel
-from agvfleet.scenario import parse_scenario
 
 DATA = Path(__file__).resolve().parent / "data" / "floors"
 SHARED = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "floors"
@@ -26,12 +25,6 @@ SHARED = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "floor
 
 def one_way(floor: ShopFloor) -> int:
     return sum(1 for u, v in floor.graph.edges if not floor.graph.has_edge(v, u))
-
-
-def run_floor(spec: dict, fleet, tasks) -> dict:
-    scenario = parse_scenario({"name": "t", "seed": 3, "floor": spec, "fleet": fleet, "tasks": tasks,
-                               "coordinator": {"charge_below": 0.0}}, "test", base_dir=DATA)
-    return FleetModel(scenario).run().summary
 
 
 # --------------------------------------------------------------------- RMF
@@ -266,7 +259,8 @@ def test_movingai_named_cells_and_islands(tmp_path):
     ({"file": "maze-32-32-4.map", "cell_cm": 50}, {"count": 2}, {"generator": {"rate_per_hour": 60, "until": 300}}),
 ])
 def test_every_sample_runs_its_tasks_to_the_end(spec, fleet, tasks):
-    summary = run_floor(spec, fleet, tasks)
+    data = {"name": "t", "seed": 3, "floor": spec, "fleet": fleet, "tasks": tasks}
+    summary = run(parsed(data, "test", base_dir=DATA, charge_below=0.0))[1].summary
     assert summary["tasks"]["total"] > 0
     assert summary["tasks"]["completed"] == summary["tasks"]["total"], summary["tasks"]
 

@@ -14,9 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from builders import parsed, run
 from fleet_checks import assert_invariants, assert_records_tell_one_story
-from agvfleet.model import FleetModel
-from agvfleet.scenario import parse_scenario
 from agvfleet.traffic.joint import MAX_PLAN_STATES, find_moves
 from agvfleet.traffic.watchdog import LIFT_BY_S, WATCHDOG_S
 
@@ -143,8 +142,7 @@ def test_tree_shaped_rmf_maps_run_without_lifts(floor):
                 "floor": {"file": str(FLOORS / f"{floor}.building.yaml")}, "fleet": {"count": 5, "soc": [0.6, 1.0]},
                 "tasks": {"generator": {"rate_per_hour": 30, "until": 7200}},
                 "coordinator": {"policy": "estimated", "charge_below": 0.2}}
-        model = FleetModel(parse_scenario(data, source=f"<{floor}>"))
-        result = model.run(progress=False)
+        model, result = run(parsed(data, f"<{floor}>"))
         assert_invariants(model, result)
         assert_records_tell_one_story(result)
         rule = model.traffic_rule
@@ -164,7 +162,6 @@ def test_no_joint_plan_where_the_theory_holds():
     data = {"name": "grid", "seed": 3, "until": 1800, "floor": {"layout": "grid:6x6"},
             "fleet": {"count": 25}, "tasks": {"generator": {"rate_per_hour": 900, "until": 1800}},
             "coordinator": {"policy": "estimated"}}
-    model = FleetModel(parse_scenario(data, source="<grid>"))
-    result = model.run(progress=False)
+    model, result = run(parsed(data, "<grid>"))
     assert model.traffic_rule.guaranteed
     assert model.traffic_rule.watchdog.plans == 0 and result.summary["lifts"] == 0

@@ -7,6 +7,7 @@ from collections import defaultdict
 import numpy as np
 import pytest
 
+from builders import line_floor, parsed, run
 from fleet_checks import assert_invariants
 from agvfleet.model import FleetModel
 from agvfleet.records import ASSIGNMENT_COLUMNS, EVENT_COLUMNS, TASK_COLUMNS, TRAVERSAL_COLUMNS
@@ -33,8 +34,7 @@ def test_invariants_on_200_random_scenarios():
     totals = defaultdict(int)
     for i in range(200):
         scenario = parse_scenario(random_scenario(rng, i), source=f"<random {i}>")
-        model = FleetModel(scenario)
-        result = model.run(progress=False)
+        model, result = run(scenario)
         assert_invariants(model, result)
         for key in ("conflicts", "traversals", "reassignments", "deadlocks", "halts"):
             totals[key] += result.summary[key]
@@ -112,8 +112,7 @@ def test_head_on_deadlock_is_detected_recorded_and_resolved():
                   {"id": "T2", "pickup": "C", "dropoff": "A", "release": 0, "agv": "AGV2"}],
         "coordinator": {"traffic": "reserve", "policy": "euclidean", "load_s": 1.0},
     }, source="<corridor>")
-    model = FleetModel(scenario)
-    result = model.run(progress=False)
+    model, result = run(scenario)
     assert result.summary["deadlocks"] >= 1
     events = result.events
     deadlock = events[events.kind == "deadlock"]
@@ -138,8 +137,7 @@ def _dying_agv_scenario(name: str, tasks: list[dict]):
 
 def test_battery_death_hands_the_task_to_another_agv():
     scenario = _dying_agv_scenario("battery-death", [{"id": "T1", "pickup": "N0", "dropoff": "N9", "release": 0}])
-    model = FleetModel(scenario)
-    result = model.run(progress=False)
+    model, result = run(scenario)
     events = result.events
     assert (events.kind == "halt").any() and (events[events.kind == "halt"].agv_id == "AGV1").all()
     assert (events.kind == "task_returned").any()
@@ -158,8 +156,7 @@ def test_every_task_pinned_to_a_halted_agv_fails_at_once():
         {"id": "T1", "pickup": "N0", "dropoff": "N9", "release": 0, "agv": "AGV1"},
         {"id": "T2", "pickup": "N0", "dropoff": "N9", "release": 1, "agv": "AGV1"},
         {"id": "T3", "pickup": "N0", "dropoff": "N9", "release": 2}])
-    model = FleetModel(scenario)
-    result = model.run(progress=False)
+    model, result = run(scenario)
     tasks = result.tasks.set_index("task_id")
     halt_s = float(result.events[result.events.kind == "halt"].time_s.iloc[0])
     for task_id in ("T1", "T2"):
@@ -205,7 +202,7 @@ def test_every_builtin_runs(name):
 def test_a_run_without_tasks_or_until_ends_at_once():
     scenario = parse_scenario({"name": "empty", "floor": {"layout": "grid:3x3"},
                                "fleet": [{"id": "AGV1", "at": "J1_1"}], "tasks": []}, source="<empty>")
-    result = FleetModel(scenario).run(progress=False)
+    _, result = run(scenario)
     assert result.summary["sim_time_s"] == 0 and result.summary["tasks"]["total"] == 0
 
 
@@ -235,8 +232,7 @@ def test_a_boxed_in_parked_agv_is_lifted_by_an_operator():
         "tasks": [{"id": "T1", "pickup": "A", "dropoff": "P", "release": 0, "agv": "AGV2"}],
         "coordinator": {"traffic": "reserve", "policy": "euclidean"},
     }, source="<boxed-in>")
-    model = FleetModel(scenario)
-    result = model.run(progress=False)
+    model, result = run(scenario)
     lifts = result.events[result.events.kind == "lift"]
     assert list(lifts.agv_id) == ["AGV1"] and lifts.iloc[0].detail.endswith("to A")
     assert result.summary["lifts"] == 1
@@ -245,23 +241,16 @@ def test_a_boxed_in_parked_agv_is_lifted_by_an_operator():
     assert_invariants(model, result)
 
 
-def _line_floor(ids: list[str], ports: set[str], extra_arcs: tuple = ()) -> dict:
-    nodes = [{"id": n, "x": 50 * k, "y": 0, "kind": "port" if n in ports else "junction"} for k, n in enumerate(ids)]
-    arcs = [{"from": a, "to": b} for a, b in zip(ids, ids[1:])] + list(extra_arcs)
-    return {"nodes": nodes, "arcs": arcs}
-
-
 def test_a_single_lane_head_on_is_cleared_by_lifting_one_agv_past_the_other():
     # every node is on one of the two routes: no back-off, no node off the routes
     scenario = parse_scenario({
-        "name": "single-lane", "seed": 0, "floor": _line_floor(["P1", "J1", "J2", "J3", "P2"], {"P1", "P2"}),
+        "name": "single-lane", "seed": 0, "floor": line_floor(["P1", "J1", "J2", "J3", "P2"], {"P1", "P2"}),
         "fleet": [{"id": "X1", "at": "P1"}, {"id": "X2", "at": "P2"}],
         "tasks": [{"id": "T1", "pickup": "P1", "dropoff": "P2", "agv": "X1"},
                   {"id": "T2", "pickup": "P2", "dropoff": "P1", "agv": "X2"}],
     "coordinator": {"traffic": "reserve"},
     }, source="<single-lane>")
-    model = FleetModel(scenario)
-    result = model.run(progress=False)
+    model, result = run(scenario)
     assert result.summary["deadlocks"] == 1 and result.summary["lifts"] == 1
     assert result.summary["tasks"]["completed"] == 2
     assert result.summary["sim_time_s"] < 300   # not left for the 24 h horizon
@@ -277,12 +266,11 @@ def test_a_single_lane_head_on_is_cleared_by_lifting_one_agv_past_the_other():
 def test_a_jam_nothing_can_clear_fails_its_tasks_saying_why(fleet, why):
     ids = ["A", "B"] if len(fleet) == 2 else ["A", "M", "B"]
     scenario = parse_scenario({
-        "name": "jam", "seed": 0, "floor": _line_floor(ids, {"A", "B"}), "fleet": fleet,
+        "name": "jam", "seed": 0, "floor": line_floor(ids, {"A", "B"}), "fleet": fleet,
         "tasks": [{"id": "T1", "pickup": "A", "dropoff": "B"}, {"id": "T2", "pickup": "B", "dropoff": "A"}],
     "coordinator": {"traffic": "reserve"},
     }, source="<jam>")
-    model = FleetModel(scenario)
-    result = model.run(progress=False)
+    model, result = run(scenario)
     tasks = result.tasks
     assert (tasks.status == "failed").all()
     assert all(r.startswith("not served by the horizon") and "stuck" in r and why in r for r in tasks.reason)
@@ -308,8 +296,7 @@ def test_a_parked_agv_can_be_lifted_onto_the_next_leg_when_nothing_else_is_free(
                   {"id": "T4", "pickup": "P1", "dropoff": "P2", "release": 1}],
     "coordinator": {"traffic": "reserve"},
     }, source="<bay>")
-    model = FleetModel(scenario)
-    result = model.run(progress=False)
+    model, result = run(scenario)
     assert (result.tasks.status == "completed").all(), result.tasks.reason.tolist()
     assert not (result.events.kind == "stuck").any()
     assert_invariants(model, result)
@@ -328,8 +315,7 @@ def test_an_idle_agv_on_a_one_way_loop_drives_ahead_of_the_agv_it_blocks():
         "tasks": [{"id": "T1", "pickup": "A", "dropoff": "D", "agv": "R"}],
     "coordinator": {"traffic": "reserve"},
     }, source="<ring>")
-    model = FleetModel(scenario)
-    result = model.run(progress=False)
+    model, result = run(scenario)
     assert result.tasks.status.tolist() == ["completed"]
     moves = result.events[result.events.kind.isin(["move_aside", "lift"])]
     assert list(moves.agv_id) == ["X", "X"] and list(moves.kind) == ["move_aside", "lift"]
@@ -343,13 +329,12 @@ def test_a_boxed_in_idle_agv_is_lifted_onto_the_route_when_every_free_node_is_on
     # X and Y idle on B and C, R's first nodes; the only free nodes, D and E, are on R's way
     # to E: X is lifted to E (reached last), Y steps ahead, and R gets through
     scenario = parse_scenario({
-        "name": "lane", "seed": 0, "floor": _line_floor(["A", "B", "C", "D", "E"], {"A", "E"}),
+        "name": "lane", "seed": 0, "floor": line_floor(["A", "B", "C", "D", "E"], {"A", "E"}),
         "fleet": [{"id": "R", "at": "A"}, {"id": "X", "at": "B"}, {"id": "Y", "at": "C"}],
         "tasks": [{"id": "T1", "pickup": "A", "dropoff": "E", "agv": "R"}],
     "coordinator": {"traffic": "reserve"},
     }, source="<lane>")
-    model = FleetModel(scenario)
-    result = model.run(progress=False)
+    model, result = run(scenario)
     assert result.tasks.status.tolist() == ["completed"], result.tasks.reason.tolist()
     lifts = result.events[result.events.kind == "lift"]
     assert lifts.iloc[0].agv_id == "X" and lifts.iloc[0].detail.endswith("to E")
@@ -365,8 +350,7 @@ def test_a_quiet_stretch_is_crossed_in_one_step(until):
             "tasks": [{"id": "T1", "pickup": "P5", "dropoff": "P16", "release": 1e8}]}
     if until is not None:
         data["until"] = until
-    model = FleetModel(parse_scenario(data, source="<quiet>"))
-    result = model.run(progress=False)
+    model, result = run(parsed(data, "<quiet>"))
     task = result.tasks.iloc[0]
     assert task.status == "completed" and task.assigned_s == 1e8
     assert result.summary["sim_time_s"] == (until if until is not None else pytest.approx(task.dropoff_s))
@@ -394,11 +378,11 @@ def test_output_files_are_written_all_or_nothing(tmp_path):
 
 def test_a_task_s_payload_slows_its_loaded_leg_only():
     def lead(load: float) -> tuple[float, float]:
-        result = FleetModel(parse_scenario({
+        _, result = run(parsed({
             "name": "payload", "seed": 4, "floor": {"layout": "paper-map"},
             "fleet": [{"id": "AGV1", "at": "P5", "soc": 1.0}],
             "tasks": [{"id": "T1", "pickup": "P5", "dropoff": "P16", "agv": "AGV1", "load": load}],
-        }, source="<payload>")).run(progress=False)
+        }, "<payload>"))
         tr = result.traversals
         return float(tr[tr.task_id == "T1"].observed_s.sum()), len(tr)
     empty, full = lead(0.0), lead(1.0)
@@ -407,11 +391,11 @@ def test_a_task_s_payload_slows_its_loaded_leg_only():
 
 
 def test_a_stuck_note_is_cleared_once_the_agv_moves_again():
-    model = FleetModel(parse_scenario({
+    model = FleetModel(parsed({
         "name": "unstuck", "seed": 1, "floor": {"layout": "paper-map"},
         "fleet": [{"id": "AGV1", "at": "P5"}],
         "tasks": [{"id": "T1", "pickup": "P5", "dropoff": "P16", "agv": "AGV1"}],
-    }, source="<unstuck>"))
+    }, "<unstuck>"))
     model.traffic_rule.note_stuck(model.agvs["AGV1"], "a jam that clears")
     assert "AGV1" in model.traffic_rule.stuck
     result = model.run(progress=False)
@@ -463,8 +447,7 @@ DETOUR_LIVELOCK = {'name': 'detour-livelock',
 
 @pytest.mark.parametrize("traffic", ["reserve", "pibt"])
 def test_alternating_blocked_detours_end_in_a_lift_not_a_livelock(traffic):
-    model = FleetModel(parse_scenario(DETOUR_LIVELOCK, source="<detour-livelock>"), traffic=traffic)
-    result = model.run(progress=False)
+    model, result = run(parsed(DETOUR_LIVELOCK, "<detour-livelock>"), traffic=traffic)
     assert result.summary["tasks"]["completed"] == result.summary["tasks"]["total"]
     assert result.summary["sim_time_s"] < 3600
     if traffic == "reserve":
@@ -530,8 +513,7 @@ def test_invariants_on_random_one_way_floors_with_dense_fleets():
         except ScenarioError:
             rejected += 1
             continue
-        model = FleetModel(scenario)
-        result = model.run(progress=False)
+        model, result = run(scenario)
         assert_invariants(model, result)
         if "until" not in data:   # without `until` every task ends, served or failed with a reason
             assert (result.tasks.status != "open").all()

@@ -13,20 +13,15 @@ import sys
 import numpy as np
 import pytest
 
+from builders import line_floor, parsed, run
 from fleet_checks import assert_invariants
-from agvfleet.model import FleetModel
 from agvfleet.scenario import parse_scenario
 from agvfleet.traffic import pibt
 
 
-def _line(ids: list[str], ports: set[str], extra: tuple = ()) -> dict:
-    nodes = [{"id": n, "x": 50 * k, "y": 0, "kind": "port" if n in ports else "junction"} for k, n in enumerate(ids)]
-    return {"nodes": nodes, "arcs": [{"from": a, "to": b} for a, b in zip(ids, ids[1:])] + list(extra)}
-
-
 def _run(data: dict, **overrides):
-    model = FleetModel(parse_scenario(data, source=f"<{data['name']}>"), **overrides)
-    result = model.run(progress=False)
+    """``data`` parsed (as ``<name>``) and run to its end, the fleet's invariants checked: (model, result)."""
+    model, result = run(parsed(data, f"<{data['name']}>"), **overrides)
     assert_invariants(model, result)
     return model, result
 
@@ -82,7 +77,7 @@ def test_a_head_on_in_a_corridor_is_solved_by_pushing_without_deadlock_or_lift()
 def test_idle_agvs_pushed_along_a_lane_move_off_it_where_it_branches():
     # R must cross from A to E; X idles on the lane, which has a siding S at D: pushed
     # ahead of R, X turns into the siding (off R's way) rather than on toward E
-    floor = _line(["A", "B", "C", "D", "E"], {"A", "E"}, extra=({"from": "D", "to": "S"},))
+    floor = line_floor(["A", "B", "C", "D", "E"], {"A", "E"}, extra_arcs=({"from": "D", "to": "S"},))
     floor["nodes"].append({"id": "S", "x": 150, "y": 50, "kind": "junction"})
     _, res = _run({"name": "lane", "seed": 0, "floor": floor,
                    "fleet": [{"id": "R", "at": "A"}, {"id": "X", "at": "B"}],
@@ -96,7 +91,7 @@ def test_idle_agvs_pushed_along_a_lane_move_off_it_where_it_branches():
 
 def test_a_full_single_lane_is_cleared_by_the_watchdog_lifting_the_agvs_in_the_way():
     # no siding at all: R can only get past X and Y by an operator's lifts (the last resort)
-    _, res = _run({"name": "lane", "seed": 0, "floor": _line(["A", "B", "C", "D", "E"], {"A", "E"}),
+    _, res = _run({"name": "lane", "seed": 0, "floor": line_floor(["A", "B", "C", "D", "E"], {"A", "E"}),
                    "fleet": [{"id": "R", "at": "A"}, {"id": "X", "at": "B"}, {"id": "Y", "at": "C"}],
                    "tasks": [{"id": "T1", "pickup": "A", "dropoff": "E", "agv": "R"}]})
     assert res.tasks.status.tolist() == ["completed"]
@@ -122,7 +117,7 @@ def test_an_idle_agv_on_a_one_way_loop_is_pushed_round_it():
 def test_an_idle_agv_in_a_dead_end_gives_way_to_the_agv_that_must_load_there():
     # P3 is a dead end beyond J3: X idles on it, R must load there. X cannot be pushed
     # deeper, so it is sent out first (a temporary goal off R's way), then R goes in.
-    floor = _line(["P1", "J1", "J3", "P3"], {"P1", "P3"}, extra=({"from": "J1", "to": "K"},))
+    floor = line_floor(["P1", "J1", "J3", "P3"], {"P1", "P3"}, extra_arcs=({"from": "J1", "to": "K"},))
     floor["nodes"].append({"id": "K", "x": 50, "y": 50, "kind": "junction"})
     model, res = _run({"name": "spur", "seed": 0, "floor": floor,
                        "fleet": [{"id": "R", "at": "P1"}, {"id": "X", "at": "P3"}],
@@ -136,7 +131,7 @@ def test_an_idle_agv_in_a_dead_end_gives_way_to_the_agv_that_must_load_there():
 def test_where_no_move_can_help_the_watchdog_lifts_as_the_last_resort_and_says_why():
     # a 3-node line, the two AGVs must swap ends: physically impossible without a lift
     _, res = _run({"name": "boxed-in", "seed": 2, "until": 1200,
-                   "floor": _line(["A", "J", "P"], {"A", "P"}),
+                   "floor": line_floor(["A", "J", "P"], {"A", "P"}),
                    "fleet": [{"id": "AGV1", "at": "P"}, {"id": "AGV2", "at": "A"}],
                    "tasks": [{"id": "T1", "pickup": "A", "dropoff": "P", "agv": "AGV2"},
                              {"id": "T2", "pickup": "P", "dropoff": "A", "agv": "AGV1", "release": 1}]})
@@ -149,7 +144,7 @@ def test_where_no_move_can_help_the_watchdog_lifts_as_the_last_resort_and_says_w
 
 
 def test_a_swap_with_no_free_node_fails_at_the_horizon_saying_why():
-    _, res = _run({"name": "swap", "seed": 0, "floor": _line(["A", "B"], {"A", "B"}),
+    _, res = _run({"name": "swap", "seed": 0, "floor": line_floor(["A", "B"], {"A", "B"}),
                    "fleet": [{"id": "X1", "at": "A"}, {"id": "X2", "at": "B"}],
                    "tasks": [{"id": "T1", "pickup": "A", "dropoff": "B", "agv": "X1"},
                              {"id": "T2", "pickup": "B", "dropoff": "A", "agv": "X2"}]})
@@ -160,7 +155,7 @@ def test_a_swap_with_no_free_node_fails_at_the_horizon_saying_why():
 
 def test_waits_with_no_traversal_after_them_are_counted():
     # ../shared/data/repro/s1w_wait_lost.yaml: two AGVs swapping on two nodes wait until the end
-    _, res = _run({"name": "s1w", "seed": 1, "until": 3600, "floor": _line(["P1", "P2"], {"P1", "P2"}),
+    _, res = _run({"name": "s1w", "seed": 1, "until": 3600, "floor": line_floor(["P1", "P2"], {"P1", "P2"}),
                    "fleet": [{"id": "A", "at": "P1"}, {"id": "B", "at": "P2"}],
                    "tasks": [{"id": "TA", "pickup": "P1", "dropoff": "P2", "agv": "A"},
                              {"id": "TB", "pickup": "P2", "dropoff": "P1", "agv": "B"}]})
@@ -252,8 +247,7 @@ def test_on_random_one_way_floors_lifts_are_rare_and_every_stall_is_bounded():
             continue
         ran += 1
         for traffic in totals:
-            model = FleetModel(scenario, traffic=traffic)
-            res = model.run(progress=False)
+            model, res = run(scenario, traffic=traffic)
             assert_invariants(model, res)
             totals[traffic][0] += res.summary["traversals"]
             totals[traffic][1] += res.summary["lifts"]

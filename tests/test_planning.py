@@ -10,6 +10,7 @@ import networkx as nx
 import numpy as np
 import pytest
 
+from builders import fake_characterisation
 from agvfleet.estimators import ConditionFactor, create
 from agvfleet.floor import ShopFloor, heuristic_time_s
 from agvfleet.assignment import Candidate, Decision, Planner
@@ -17,16 +18,6 @@ from agvfleet.cache import FifoCache
 from agvfleet.costs import CostModel
 from agvfleet.policies import POLICIES
 from agvfleet.reassignment import MAX_SWITCHES, ReassignState, reassign_choice
-
-
-def characterise(floor: ShopFloor, rng: np.random.Generator, skip: int = 0) -> dict:
-    """A fake commissioning run: heuristic x surface x a few % noise (skip: leave some arcs out)."""
-    out = {}
-    for k, (u, v, d) in enumerate(floor.graph.edges(data=True)):
-        if skip and k % skip == 0:
-            continue
-        out[(u, v)] = heuristic_time_s(d["length"]) * d["surface"] * (1 + 0.03 * rng.standard_normal())
-    return out
 
 
 def drive_randomly(costs: CostModel, floor: ShopFloor, agvs: list[str], rng: np.random.Generator,
@@ -41,15 +32,10 @@ def drive_randomly(costs: CostModel, floor: ShopFloor, agvs: list[str], rng: np.
             costs.observe(a, u, v, ref * slow * rng.uniform(0.9, 1.1))
 
 
-@pytest.fixture(scope="module")
-def paper_map():
-    return ShopFloor.builtin("paper-map")
-
-
 # ---------------------------------------------------------------- CostModel
 def test_bad_input_named(paper_map):
     rng = np.random.default_rng(0)
-    ch = characterise(paper_map, rng)
+    ch = fake_characterisation(paper_map, rng)
     with pytest.raises(ValueError, match="policy"):
         CostModel(paper_map, "magic")
     for policy in ("static", "estimated"):
@@ -85,7 +71,7 @@ def test_euclidean_ignores_everything(paper_map):
 
 def test_static_is_characterisation(paper_map):
     rng = np.random.default_rng(1)
-    ch = characterise(paper_map, rng, skip=4)
+    ch = fake_characterisation(paper_map, rng, skip=4)
     costs = CostModel(paper_map, "static", characterisation=ch)
     for _ in range(20):
         assert costs.observe("A", "P5", "P16", 9.0) == costs.arc_cost_s("B", "P5", "P16")
@@ -114,7 +100,7 @@ def test_estimated_follows_observations_and_factor_transfers(paper_map):
 
 def test_observe_returns_prediction_before_update(paper_map):
     rng = np.random.default_rng(2)
-    costs = CostModel(paper_map, "estimated", estimator="kf-trend", characterisation=characterise(paper_map, rng))
+    costs = CostModel(paper_map, "estimated", estimator="kf-trend", characterisation=fake_characterisation(paper_map, rng))
     arcs = list(paper_map.graph.edges)
     for _ in range(200):
         a = f"A{rng.integers(3)}"
@@ -171,7 +157,7 @@ def _nx_weights(costs: CostModel, floor: ShopFloor, agv: str) -> nx.DiGraph:
 def test_path_matches_networkx(layout):
     floor = ShopFloor.builtin(layout)
     rng = np.random.default_rng(4)
-    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    costs = CostModel(floor, "estimated", characterisation=fake_characterisation(floor, rng))
     drive_randomly(costs, floor, ["A", "B"], rng, n=60)   # random per-AGV weights: no ties
     _check_paths_against_networkx(Planner(floor, costs), costs, floor, rng, 15, same_path=True)
 
@@ -199,7 +185,7 @@ def test_search_is_exact_with_agvs_faster_than_their_factor_on_some_arcs():
     """The A* search (reduced costs, stopped at the base route's cost) equals a full Dijkstra."""
     floor = ShopFloor.builtin("grid:12x12")
     rng = np.random.default_rng(9)
-    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    costs = CostModel(floor, "estimated", characterisation=fake_characterisation(floor, rng))
     drive_randomly(costs, floor, ["A", "B"], rng, n=300)
     arcs = list(floor.graph.edges)
     for _ in range(40):  # B is fast on a few arcs: its lowest believed/base ratio is below its factor
@@ -214,7 +200,7 @@ def test_avoiding_paths_are_exact(layout):
     """A path around blocked nodes is the cheapest one of the graph without them, short or long."""
     floor = ShopFloor.builtin(layout)
     rng = np.random.default_rng(21)
-    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    costs = CostModel(floor, "estimated", characterisation=fake_characterisation(floor, rng))
     drive_randomly(costs, floor, ["A"], rng, n=200)
     planner = Planner(floor, costs)
     nodes = list(floor.graph.nodes)
@@ -258,7 +244,7 @@ def test_base_route_answers_without_a_search_until_own_estimates_touch_it(monkey
     and no search runs; a slow own estimate on the route makes it search, and detour, exactly."""
     floor = ShopFloor.builtin("grid:10x10")
     rng = np.random.default_rng(2)
-    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    costs = CostModel(floor, "estimated", characterisation=fake_characterisation(floor, rng))
     planner = Planner(floor, costs)
     s, t = "J0_0", "J9_9"
     costs.observe("A", "J9_0", "J9_1", 5.0)  # an own estimate far from the route
@@ -281,7 +267,7 @@ def test_a_fast_own_arc_far_off_the_route_does_not_force_a_search(monkeypatch):
     exact); next to the route, as a shortcut, it is found."""
     floor = ShopFloor.builtin("grid:12x12")
     rng = np.random.default_rng(4)
-    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    costs = CostModel(floor, "estimated", characterisation=fake_characterisation(floor, rng))
     planner = Planner(floor, costs)
     for k in range(11):  # as fast as the characterisation on a far row: the factor settles near 1
         u, v = f"J11_{k}", f"J11_{k + 1}"
@@ -306,7 +292,7 @@ def test_cached_legs_follow_every_change_of_belief():
     """Cached searches are never stale: after each report or reset the planner agrees with networkx."""
     floor = ShopFloor.builtin("grid:8x8")
     rng = np.random.default_rng(5)
-    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    costs = CostModel(floor, "estimated", characterisation=fake_characterisation(floor, rng))
     planner = Planner(floor, costs)
     nodes = list(floor.graph.nodes)
     arcs = list(floor.graph.edges)
@@ -329,7 +315,7 @@ def test_cached_legs_follow_every_change_of_belief():
 def test_lower_bounds_hold_through_reports_and_resets():
     floor = ShopFloor.builtin("grid:6x6")
     rng = np.random.default_rng(12)
-    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    costs = CostModel(floor, "estimated", characterisation=fake_characterisation(floor, rng))
     arcs = list(floor.graph.edges)
     agvs = ["A", "B", "C", "D"]
     for step in range(2000):
@@ -389,7 +375,7 @@ def _brute(planner: Planner, cands, pickup, dropoff, load, unload):
 def _random_case(rng, policy, factor_only=False):
     rows, cols = int(rng.integers(3, 7)), int(rng.integers(3, 7))
     floor = ShopFloor.builtin(f"grid:{rows}x{cols}")
-    costs = CostModel(floor, policy, characterisation=characterise(floor, rng))
+    costs = CostModel(floor, policy, characterisation=fake_characterisation(floor, rng))
     n = int(rng.integers(1, 9))
     agvs = [f"AGV{k}" for k in rng.permutation(n)]
     if policy == "estimated":
@@ -469,7 +455,7 @@ def test_base_times_from_match_a_search_with_or_without_kept_trees():
     from scipy.sparse.csgraph import dijkstra
 
     floor = ShopFloor.builtin("grid:6x6")
-    costs = CostModel(floor, "static", characterisation=characterise(floor, np.random.default_rng(1)))
+    costs = CostModel(floor, "static", characterisation=fake_characterisation(floor, np.random.default_rng(1)))
     kept, full = Planner(floor, costs), Planner(floor, costs)
     full.target_trees.capacity = 0
     nodes = list(floor.graph.nodes)
@@ -530,7 +516,7 @@ def _brute_assign(planner, tasks, cands, load, unload):
 def test_assign_batch_optimal(n_tasks, n_agvs, exact_pairs):
     floor = ShopFloor.builtin("grid:4x4")
     rng = np.random.default_rng(7 + n_tasks)
-    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    costs = CostModel(floor, "estimated", characterisation=fake_characterisation(floor, rng))
     agvs = [f"AGV{k}" for k in range(n_agvs)]
     if exact_pairs:
         drive_randomly(costs, floor, agvs, rng, n=30)
@@ -641,7 +627,7 @@ def test_choose_refinement_overrules_estimate():
     """An AGV's own fast estimate on the first arc beats what its (slow) factor suggests."""
     floor = ShopFloor.builtin("grid:3x3")
     rng = np.random.default_rng(8)
-    ch = characterise(floor, rng)
+    ch = fake_characterisation(floor, rng)
     fast_arc = ("J0_0", "J0_1")
     del ch[fast_arc]                      # uncharacterised: its reports do not move A's factor
     costs = CostModel(floor, "estimated", characterisation=ch)
@@ -672,7 +658,7 @@ def test_many_own_arcs_weights_vector(paper_map):
     """agv_weights (used by every search) agrees with arc_cost_s arc by arc."""
     floor = ShopFloor.builtin("grid:8x8")
     rng = np.random.default_rng(9)
-    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng, skip=5))
+    costs = CostModel(floor, "estimated", characterisation=fake_characterisation(floor, rng, skip=5))
     drive_randomly(costs, floor, ["A", "B"], rng, n=400)     # > 16 own arcs: arrays grow
     for agv in ("A", "B", "C"):
         w = costs.agv_weights(agv)
@@ -788,7 +774,7 @@ def test_planner_keeps_legs_per_belief_version():
     """A leg is searched once per belief version: asked again it is a hit, after a report a miss."""
     floor = ShopFloor.builtin("grid:6x6")
     rng = np.random.default_rng(3)
-    costs = CostModel(floor, "estimated", characterisation=characterise(floor, rng))
+    costs = CostModel(floor, "estimated", characterisation=fake_characterisation(floor, rng))
     planner = Planner(floor, costs)
     planner.path("A", "J0_0", "J5_5")
     hits, misses = planner.legs.hits, planner.legs.misses

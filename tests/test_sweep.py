@@ -11,6 +11,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from builders import parsed, run
 from agvfleet.cli import main
 from agvfleet.model import FleetModel
 from agvfleet.scenario import ScenarioError, load_scenario
@@ -125,9 +126,7 @@ def test_a_serial_sweep_writes_the_contract_columns_and_equals_direct_runs(tmp_p
     base = sweep.base.with_overrides(seed=int(row.seed), policy=row["coordinator.policy"])
     data = base.to_dict()
     data["tasks"]["generator"]["rate_per_hour"] = row["tasks.generator.rate_per_hour"]
-    from agvfleet.scenario import parse_scenario
-
-    direct = summary_scalars(FleetModel(parse_scenario(data, "d")).run().summary)
+    direct = summary_scalars(run(parsed(data, "d"))[1].summary)
     assert {k: row[k] for k in direct if k != "mean_lead_time_s"} == \
         {k: v for k, v in direct.items() if k != "mean_lead_time_s"}
     assert row.mean_lead_time_s == pytest.approx(direct["mean_lead_time_s"], rel=0, abs=0)
@@ -197,12 +196,12 @@ def test_a_sweep_stopped_halfway_keeps_what_finished(tmp_path):
 def test_a_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
     real = FleetModel.run
 
-    def run(self, progress=None):
+    def failing_run(self, progress=None):
         if self.scenario.coordinator.policy == "estimated" and self.scenario.seed == replication_seeds(2016, 2)[1]:
             raise RuntimeError("boom\nsecond line")
         return real(self, progress=progress)
 
-    monkeypatch.setattr(FleetModel, "run", run)
+    monkeypatch.setattr(FleetModel, "run", failing_run)
     frame = run_sweep(small_sweep(), tmp_path, scheduler="serial")
     failed = frame[frame.status == "failed"]
     assert len(failed) == 2 and set(failed.replication) == {1}
@@ -253,13 +252,13 @@ def test_experiment_passes_scheduler_and_workers_to_the_sweep_experiments_only(t
 
     calls = {}
     for module in (exp1_estimators, exp3_policies):
-        run = module.run
+        real_run = module.run
 
-        def fake(out_dir, full=False, seed=2016, _name=module.__name__, _run=run, **kwargs):
+        def fake(out_dir, full=False, seed=2016, _name=module.__name__, _run=real_run, **kwargs):
             calls[_name] = kwargs
             return []
 
-        fake.__signature__ = __import__("inspect").signature(run)
+        fake.__signature__ = __import__("inspect").signature(real_run)
         monkeypatch.setattr(module, "run", fake)
     for name in ("estimators", "policies"):
         assert main(["experiment", name, "--out", str(tmp_path), "--workers", "0"]) == 0
