@@ -366,10 +366,27 @@ def test_path_avoid_and_unreachable():
 
 
 # ------------------------------------------------------------------- choose
-def _brute(planner: Planner, cands, pickup, dropoff, load, unload):
-    scored = sorted((planner.completion_s(c.agv_id, c.node, pickup, dropoff, c.ready_in_s, load, unload), c.agv_id)
-                    for c in cands)
-    return scored
+def _independent_completion_s(costs: CostModel, floor: ShopFloor, cand: Candidate, pickup: str, dropoff: str,
+                              load_s: float, unload_s: float) -> float:
+    """The believed completion time (s) as ``Planner.completion_s`` defines it -- ready_in_s +
+    time(node -> pickup) + load_s + time(pickup -> dropoff) + unload_s on the AGV's own arc
+    costs -- computed without the planner: networkx shortest paths weighted by
+    ``costs.arc_cost_s``. inf when a leg cannot be driven."""
+    def weight(u, v, _):
+        return costs.arc_cost_s(cand.agv_id, u, v)
+
+    try:
+        to_pickup = nx.shortest_path_length(floor.graph, cand.node, pickup, weight=weight)
+        leg = nx.shortest_path_length(floor.graph, pickup, dropoff, weight=weight)
+    except nx.NetworkXNoPath:
+        return math.inf
+    return cand.ready_in_s + to_pickup + load_s + leg + unload_s
+
+
+def _brute(costs: CostModel, floor: ShopFloor, cands, pickup, dropoff, load, unload):
+    """Every candidate's independent completion time, cheapest first: [(cost_s, agv_id)]."""
+    return sorted((_independent_completion_s(costs, floor, c, pickup, dropoff, load, unload), c.agv_id)
+                  for c in cands)
 
 
 def _random_case(rng, policy, factor_only=False):
@@ -392,12 +409,16 @@ def _random_case(rng, policy, factor_only=False):
 
 
 def _check_choice(dec: Decision, scored):
+    """``dec`` is the brute force's optimum: the chosen AGV's independent cost is the least (any
+    AGV tied with it within rounding will do), the runner-up's the second least."""
     best_cost = scored[0][0]
-    assert dec.cost_s == pytest.approx(best_cost, rel=1e-12)
-    assert dict((a, c) for c, a in scored)[dec.agv_id] == pytest.approx(best_cost, rel=1e-12)
+    by_agv = {a: c for c, a in scored}
+    assert dec.cost_s == pytest.approx(best_cost, rel=1e-9)
+    assert by_agv[dec.agv_id] == pytest.approx(best_cost, rel=1e-9)
     if len(scored) > 1:
-        assert dec.runner_up_cost_s == pytest.approx(scored[1][0], rel=1e-12)
+        assert dec.runner_up_cost_s == pytest.approx(scored[1][0], rel=1e-9)
         assert dec.runner_up_agv_id != dec.agv_id
+        assert by_agv[dec.runner_up_agv_id] == pytest.approx(scored[1][0], rel=1e-9)
     else:
         assert dec.runner_up_agv_id is None and dec.runner_up_cost_s is None
 
@@ -409,7 +430,7 @@ def test_choose_equals_brute_force_full_refine():
         floor, costs, cands, pickup, dropoff = _random_case(rng, policy)
         planner = Planner(floor, costs, refine=len(cands))
         dec = planner.choose(pickup, dropoff, cands, 5.0, 4.0)
-        _check_choice(dec, _brute(planner, cands, pickup, dropoff, 5.0, 4.0))
+        _check_choice(dec, _brute(costs, floor, cands, pickup, dropoff, 5.0, 4.0))
 
 
 def test_choose_default_refine_exact_when_costs_factorise():
@@ -419,7 +440,7 @@ def test_choose_default_refine_exact_when_costs_factorise():
         floor, costs, cands, pickup, dropoff = _random_case(rng, policy, factor_only=True)
         planner = Planner(floor, costs)            # refine=3
         dec = planner.choose(pickup, dropoff, cands, 5.0, 4.0)
-        _check_choice(dec, _brute(planner, cands, pickup, dropoff, 5.0, 4.0))
+        _check_choice(dec, _brute(costs, floor, cands, pickup, dropoff, 5.0, 4.0))
 
 
 def test_choose_and_base_to_are_the_same_with_or_without_cached_trees():
@@ -501,8 +522,10 @@ def test_choose_ties_by_agv_id_and_edge_cases():
 
 
 # -------------------------------------------------------------- assign_batch
-def _brute_assign(planner, tasks, cands, load, unload):
-    cost = {(t[0], c.agv_id): planner.completion_s(c.agv_id, c.node, t[1], t[2], c.ready_in_s, load, unload)
+def _brute_assign(costs: CostModel, floor: ShopFloor, tasks, cands, load, unload):
+    """The least total independent completion time over every one-to-one pairing of tasks and
+    candidates, and each pair's cost {(task_id, agv_id): s}."""
+    cost = {(t[0], c.agv_id): _independent_completion_s(costs, floor, c, t[1], t[2], load, unload)
             for t in tasks for c in cands}
     m = min(len(tasks), len(cands))
     best = math.inf
@@ -534,7 +557,7 @@ def test_assign_batch_optimal(n_tasks, n_agvs, exact_pairs):
             tasks.append((f"T{k}", nodes[p], nodes[d]))
         out = planner.assign_batch(tasks, cands, 3.0, 2.0)
         assert [t for t, _ in out] == [t[0] for t in tasks]
-        best, cost = _brute_assign(planner, tasks, cands, 3.0, 2.0)
+        best, cost = _brute_assign(costs, floor, tasks, cands, 3.0, 2.0)
         assigned = [(t, d) for t, d in out if d.agv_id is not None]
         assert len(assigned) == min(n_tasks, n_agvs)
         assert len({d.agv_id for _, d in assigned}) == len(assigned)
@@ -643,7 +666,7 @@ def test_choose_refinement_overrules_estimate():
     assert fb * (ch[("J0_2", "J0_1")] + base_pd) < fa * (heuristic_time_s(50.0) + base_pd)   # B looks better
     dec = planner.choose("J0_1", "J0_2", cands, 0.0, 0.0)
     assert dec.agv_id == "A" and dec.runner_up_agv_id == "B"                                   # A is better
-    _check_choice(dec, _brute(planner, cands, "J0_1", "J0_2", 0.0, 0.0))
+    _check_choice(dec, _brute(costs, floor, cands, "J0_1", "J0_2", 0.0, 0.0))
 
 
 def test_arc_aware_estimator_gets_each_arcs_length(paper_map):
