@@ -137,19 +137,27 @@ def test_console_script_help_and_bad_input_without_traceback(tmp_path):
 
 
 def test_the_recorded_commit_is_agvfleet_s_whatever_the_current_folder(tmp_path, monkeypatch):
-    import subprocess
+    """``experiment all`` hands the study README the agvfleet checkout's commit, also when run
+    from inside another repository (each experiment's own run is replaced by a no-op here)."""
+    import importlib
 
-    from agvfleet.cli import _commit
+    from agvfleet.cli import EXPERIMENTS
+    from experiments import report
 
     root = Path(__file__).resolve().parent.parent
     head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=root)
     if head.returncode != 0:
         pytest.skip("not a git checkout")
+    for module in EXPERIMENTS.values():
+        monkeypatch.setattr(importlib.import_module(module), "run", lambda out_dir, **options: [])
+    recorded = []
+    monkeypatch.setattr(report, "write_study_readme", lambda out, modules, commit, *rest: recorded.append(commit))
     other = tmp_path / "other"
     other.mkdir()
     subprocess.run(["git", "init", "-q", str(other)], check=True)
     monkeypatch.chdir(other)  # another repository (with no commit at all)
-    assert _commit().split("+")[0] == head.stdout.strip()
+    assert main(["experiment", "all", "--out", str(tmp_path / "study")]) == 0
+    assert len(recorded) == 1 and recorded[0].split("+")[0] == head.stdout.strip()
 
 
 def test_every_experiment_runs_and_writes_its_readme_section():
