@@ -6,12 +6,13 @@ openTCS loop) with a few paper robots each, a battery-mixed fleet (SoC drawn in
 under both policies. Prints per floor and over all layout-seeds the geometric mean of
 lead(estimated) / lead(euclidean) with its 95 % interval (Student t on the log ratios).
 
-    python benchmarks/leadtime_ratio.py [--seeds 10] [--until 3600] [--rate 25] [--bimodal]
+    python benchmarks/leadtime_ratio.py [--seeds 10] [--until 3600] [--rate 25] [--wear 0] [--bimodal]
                                         [--coordinator '{"confidence_z": 2}']
 
 ``--rate``: tasks per AGV-hour (default 25, beyond what these fleets serve: queues grow all
 hour and the lead time is mostly queueing; 10 leaves them busy but keeping up).
-``--bimodal``: half the fleet in the knee of the battery curve (SoC 0.04-0.08, no charging),
+``--wear W``: each AGV's tyre wear drawn in [0, W) -- AGVs that stay slower than the reference
+all run, by an amount the L1 can only learn from their reports. ``--bimodal``: half the fleet in the knee of the battery curve (SoC 0.04-0.08, no charging),
 half full -- costs that really differ. ``--coordinator``: more coordinator keys
 (JSON) for both policies, e.g. the confidence-aware re-assignment.
 """
@@ -33,7 +34,7 @@ FLOORS = {"office.building.yaml": 4, "hotel.building.yaml": 3, "battle_royale.bu
 
 
 def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal: bool,
-         extra: dict | None = None, rate_per_agv_h: float = 25.0) -> float:
+         extra: dict | None = None, rate_per_agv_h: float = 25.0, max_wear: float = 0.0) -> float:
     """The mean lead time (s) of one run: ``floor`` with ``agvs`` paper robots under ``policy``."""
     rng = np.random.default_rng(seed)
     if bimodal:
@@ -46,7 +47,9 @@ def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal:
             "coordinator": {"policy": policy, "charge_below": 0.0 if bimodal else 0.1, **(extra or {})}}
     s = parse_scenario(data, "lead.yaml")
     starts = [v.at for v in s.vehicles(np.random.default_rng(seed + 1))]
-    data["fleet"] = [{"id": f"AGV{i + 1}", "at": at, "soc": soc} for i, (at, soc) in enumerate(zip(starts, socs))]
+    wear = [float(x) for x in rng.uniform(0.0, max_wear, size=agvs)] if max_wear > 0 else [0.0] * agvs
+    data["fleet"] = [{"id": f"AGV{i + 1}", "at": at, "soc": soc, "tyre_wear": w}
+                     for i, (at, soc, w) in enumerate(zip(starts, socs, wear))]
     summary = FleetModel(parse_scenario(data, "lead.yaml")).run(progress=False).summary
     return summary["mean_lead_time_s"] or math.nan
 
@@ -64,6 +67,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--until", type=float, default=3600.0, help="simulated s per run")
     parser.add_argument("--bimodal", action="store_true")
     parser.add_argument("--rate", type=float, default=25.0, help="tasks per AGV-hour (default 25)")
+    parser.add_argument("--wear", type=float, default=0.0, help="tyre wear of each AGV drawn in [0, WEAR) (default 0)")
     parser.add_argument("--coordinator", type=json.loads, default={}, help="more coordinator keys, JSON")
     args = parser.parse_args(argv)
     seeds, until_s, bimodal, extra = args.seeds, args.until, args.bimodal, args.coordinator
@@ -72,8 +76,8 @@ def main(argv: list[str] | None = None) -> None:
         ratios = []
         for k in range(seeds):
             seed = 1000 + k
-            e = lead(floor, agvs, seed, "estimated", until_s, bimodal, extra, args.rate)
-            u = lead(floor, agvs, seed, "euclidean", until_s, bimodal, extra, args.rate)
+            e = lead(floor, agvs, seed, "estimated", until_s, bimodal, extra, args.rate, args.wear)
+            u = lead(floor, agvs, seed, "euclidean", until_s, bimodal, extra, args.rate, args.wear)
             if math.isfinite(e) and math.isfinite(u) and u > 0:
                 ratios.append(e / u)
         every += ratios
