@@ -21,7 +21,7 @@ import os
 import stat
 from typing import Callable
 
-__all__ = ["InputFileError", "MAX_SCENARIO_BYTES", "MAX_FLOOR_BYTES", "read_regular", "read_input"]
+__all__ = ["InputFileError", "MAX_SCENARIO_BYTES", "MAX_FLOOR_BYTES", "read_regular", "read_input", "read_input_text"]
 
 #: The largest scenario file read (bytes): 64 MiB, far beyond any hand-written scenario
 #: (a 40,000-node floor written out in full is about 3 MB).
@@ -94,6 +94,18 @@ def read_input(path: str | os.PathLike, max_bytes: int, what: str,
         raise error(source, "file", message) from None
     except OSError as err:
         raise error(source, "file", f"cannot read: {err.strerror or err}") from None
+
+
+def read_input_text(path: str | os.PathLike, max_bytes: int, what: str,
+                    error: Callable[[str, str, str], Exception], source: str | None = None) -> str:
+    """:func:`read_input` decoded as UTF-8; bytes that are not UTF-8 are ``error(source, "file", ...)``
+    too, with the offset of the first bad byte."""
+    source = os.fspath(path) if source is None else source
+    raw = read_input(path, max_bytes, what, error, source)
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise error(source, "file", f"not UTF-8 text (byte {err.start})") from None
 
 
 def _kind(mode: int) -> str:

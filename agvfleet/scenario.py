@@ -59,7 +59,7 @@ import yaml
 from agvfleet import yamlio
 from agvfleet.checks import is_finite_number, is_whole
 from agvfleet.floor import ShopFloor
-from agvfleet.safefile import MAX_SCENARIO_BYTES, read_input
+from agvfleet.safefile import MAX_SCENARIO_BYTES, read_input_text
 from agvfleet.scenario_config import (MAX_TIME_S, CoordinatorConfig, FleetGenerator, ScenarioError, TaskGenerator,
                                       TaskSpec, VehicleSpec, natural_key, plain)
 from agvfleet.scenario_events import parse_events, parse_faults
@@ -332,11 +332,7 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
     """Read and validate a scenario file; every problem raises :class:`ScenarioError`."""
     source = os.fspath(path)
     # a regular file of at most MAX_SCENARIO_BYTES; a FIFO or a device is refused at once
-    raw = read_input(path, MAX_SCENARIO_BYTES, "a scenario file", ScenarioError, source)
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise ScenarioError(source, "file", f"not UTF-8 text (byte {err.start})") from None
+    text = read_input_text(path, MAX_SCENARIO_BYTES, "a scenario file", ScenarioError, source)
     return parse_scenario(_parse_yaml(text, source), source, base_dir=os.path.dirname(source) or ".")
 
 

@@ -414,3 +414,19 @@ def test_every_policy_is_accepted_and_an_unknown_one_is_named():
     with pytest.raises(ScenarioError) as err:
         parse_scenario(minimal(coordinator={"policy": "oracle"}), "mem")
     assert "coordinator.policy" in str(err.value) and all(p in str(err.value) for p in POLICIES)
+
+
+def test_a_scenario_or_sweep_file_that_is_not_utf8_is_named(tmp_path):
+    from agvfleet.scenario import load_scenario
+    from agvfleet.sweep.spec import load_sweep
+
+    bad = tmp_path / "latin1.yaml"
+    bad.write_bytes(b"name: caf\xe9\n")
+    for load in (load_scenario, load_sweep):
+        with pytest.raises(ScenarioError) as err:
+            load(bad)
+        assert str(bad) in str(err.value) and "file" in str(err.value) and "not UTF-8 text (byte 9)" in str(err.value)
+    directory = tmp_path / "folder.yaml"
+    directory.mkdir()
+    with pytest.raises(ScenarioError, match="is a directory, not a scenario file"):
+        load_scenario(directory)

@@ -356,14 +356,10 @@ def parse_sweep(data: object, source: str, folder: str | os.PathLike = ".") -> S
 def load_sweep(path: str | os.PathLike) -> Sweep:
     """Read and validate a sweep file; every problem raises :class:`ScenarioError` (exit 2 in the CLI)."""
     source = os.fspath(path)
-    from agvfleet.safefile import MAX_SCENARIO_BYTES, read_input
+    from agvfleet.safefile import MAX_SCENARIO_BYTES, read_input_text
 
     # a regular file under the scenario cap: a FIFO or a device is refused at once
-    raw = read_input(path, MAX_SCENARIO_BYTES, "a sweep file", ScenarioError, source)
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise ScenarioError(source, "file", f"not UTF-8 text (byte {err.start})") from None
+    text = read_input_text(path, MAX_SCENARIO_BYTES, "a sweep file", ScenarioError, source)
     if not text.strip():
         raise ScenarioError(source, "file", "the file is empty (expected a mapping with base, grid, replications, "
                             "seed)")
