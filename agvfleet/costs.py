@@ -409,6 +409,11 @@ class CostModel(ArcCosts):
         (0 before its first report, and always 0 for the AGV-independent policies)."""
         return self._version.get(agv_id, 0)
 
+    def has_reported(self, agv_id: str) -> bool:
+        """The AGV's believed costs rest on reports of its own (always True under euclidean and
+        static, whose costs never depend on reports)."""
+        return not self.agv_dependent or agv_id in self._own
+
     def factor(self, agv_id: str) -> float:
         """The AGV's learned condition factor (1.0 for euclidean/static and before any report)."""
         return self._factor.get(agv_id, 1.0)

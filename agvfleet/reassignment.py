@@ -279,8 +279,8 @@ class Reassigner:
         upper = c.planner.completion_upper_s(current.agv_id, current.node, task.pickup, task.dropoff, 0.0,
                                              cfg.load_s, cfg.unload_s)
         held_var, least = self._margins(current)
-        best = c.planner.choose(task.pickup, task.dropoff, cands, cfg.load_s, cfg.unload_s,
-                                beat_s=(1.0 - least) * upper)
+        best = self._seen(c.planner.choose(task.pickup, task.dropoff, cands, cfg.load_s, cfg.unload_s,
+                                           beat_s=(1.0 - least) * upper))
         if best.agv_id is None:  # no switch: the task is noted all the same
             self.state.record_assign(task.task_id, current.agv_id)
             return
@@ -294,6 +294,28 @@ class Reassigner:
                                     self.state, task.loaded, task.pinned_agv is not None)
         if switch_to is not None:
             self._switch(task, current, best, switch_to, current_cost)
+
+    def _seen(self, best: Decision) -> Decision:
+        """``best`` without the AGVs the L1 has no report of yet (``coordinator.switch_needs_report``).
+
+        Before its first report an AGV's costs are its type's reference, a fresh AGV's, while the
+        AGV that holds the task has shown its condition: a switch would compare the known with the
+        assumed. In a fleet where no AGV is the reference (tyre wear drawn in [0, 0.9)) such
+        switches made ``estimated``'s lead times 1.13x ``euclidean``'s, and 0.95x without them
+        (``python benchmarks/leadtime_ratio.py --seeds 12 --rate 10 --wear 0.9``). The paper's
+        AGV#6 / AGV#7 swap is between two AGVs both seen drive. Under euclidean and static every
+        AGV counts as seen (:meth:`CostModel.has_reported`).
+        """
+        costs = self.c.costs
+        if not self.c.config.switch_needs_report:
+            return best
+        ranked = [(a, cost) for a, cost in ((best.agv_id, best.cost_s), (best.runner_up_agv_id, best.runner_up_cost_s))
+                  if a is not None and costs.has_reported(a)]
+        if len(ranked) == 2:
+            return best
+        if not ranked:
+            return Decision(None, math.inf, None, None)
+        return Decision(ranked[0][0], ranked[0][1], None, None)
 
     def _switch(self, task: Task, current: Report, best: Decision, switch_to: str, current_cost: float) -> None:
         """Move ``task`` from ``current`` to ``switch_to`` (if its range fits the task)."""

@@ -153,11 +153,13 @@ def test_drained_agv_not_passed_over_before_any_observation():
     assert task(res, "T").agv_id == "D" and task(res, "T").status == "completed"
 
 
-def slow_on_the_way(policy: str):
+def slow_on_the_way(policy: str, needs_report: bool = False):
     """D (drained) is four arcs from the pickup P, F (full) one long 500 cm arc away.
 
     On the characterisation D is a little nearer, so it gets T; its first report shows
-    how slow it is, and from then on F (idle) is clearly better.
+    how slow it is, and from then on F (idle) is clearly better -- as its type's reference
+    says: F has not driven yet, so by default (``switch_needs_report``) T stays with D; the
+    paper's rule (``needs_report=False``) moves it.
 
         JD - K0 - K1 - K2 - P - Q
                             |
@@ -168,7 +170,18 @@ def slow_on_the_way(policy: str):
     arc_list = arcs("JD-K0", "K0-K1", "K1-K2", "K2-P", "P-Q", "JF-P")
     fleet = [{"id": "D", "at": "JD", "soc": DRAINED_SOC}, {"id": "F", "at": "JF", "soc": 1.0}]
     tasks = [{"id": "T", "pickup": "P", "dropoff": "Q", "release": 1}]
-    return scenario("slow-on-the-way", nodes, arc_list, fleet, tasks, seed=4, policy=policy)
+    return scenario("slow-on-the-way", nodes, arc_list, fleet, tasks, seed=4, policy=policy,
+                    switch_needs_report=needs_report)
+
+
+def test_a_task_moves_only_to_an_agv_seen_drive():
+    """By default a re-assignment needs the new AGV's own reports: F, never seen drive, is only
+    believed at the reference, so T stays with the drained D that holds it (and D's slowness
+    is seen: its factor rose)."""
+    model, res = run(slow_on_the_way("estimated", needs_report=True))
+    assert list(rows(res, "T").kind) == ["assign"] and task(res, "T").agv_id == "D"
+    assert task(res, "T").status == "completed" and res.summary["reassignments"] == 0
+    assert model.coordinator.costs.factor("D") > 1.5 and not model.coordinator.costs.has_reported("F")
 
 
 def test_slowness_reported_on_the_way_moves_the_task():

@@ -161,7 +161,7 @@ def slow_then_slower(f_arcs: int = 8):
     fleet = [{"id": "D", "at": "D0", "soc": 1.0}, {"id": "F", "at": "F0", "soc": 1.0}]
     tasks = [{"id": "T", "pickup": "P", "dropoff": "Q", "release": 1}]
     return scenario("recheck-every", nodes, chain(way) + arcs("P-Q") + chain(fs + ["P"]), fleet, tasks, seed=4,
-                    events=events, policy="estimated", reassign_margin=0.10)
+                    events=events, policy="estimated", reassign_margin=0.10, switch_needs_report=False)
 
 
 def test_a_task_is_rechecked_on_reports_at_most_every_recheck_interval():
@@ -309,7 +309,8 @@ def both_drained():
     arc_list = chain(ds + ["P"]) + chain(fs + ["P"]) + arcs("P-Q")
     fleet = [{"id": "D", "at": "D0", "soc": 0.03}, {"id": "F", "at": "F0", "soc": 0.03}]
     tasks = [{"id": "T", "pickup": "P", "dropoff": "Q", "release": 1}]
-    return scenario("hand-back", nodes, arc_list, fleet, tasks, seed=4, policy="estimated")
+    return scenario("hand-back", nodes, arc_list, fleet, tasks, seed=4, policy="estimated",
+                    switch_needs_report=False)
 
 
 def test_a_task_is_never_handed_back_to_the_agv_it_was_taken_from():
@@ -389,7 +390,7 @@ def batch_then_slow():
              {"id": "T2", "pickup": "P2", "dropoff": "D2", "release": 5}]
     fleet = [{"id": "AY", "at": "Y"}, {"id": "AX", "at": "X", "soc": 0.03}, {"id": "AW", "at": "W"}]
     return scenario("batch-reassign", nodes, arcs("Y-P1", "P1-X", "X-K", "K-P2", "P1-D1", "P2-D2", "W-P2"), fleet,
-                    tasks, seed=3, policy="estimated", batch=True)
+                    tasks, seed=3, policy="estimated", batch=True, switch_needs_report=False)
 
 
 def test_a_task_assigned_by_the_batch_is_reassigned():
