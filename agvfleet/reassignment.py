@@ -301,10 +301,12 @@ class Reassigner:
         Before its first report an AGV's costs are its type's reference, a fresh AGV's, while the
         AGV that holds the task has shown its condition: a switch would compare the known with the
         assumed. In a fleet where no AGV is the reference (tyre wear drawn in [0, 0.9)) such
-        switches made ``estimated``'s lead times 1.13x ``euclidean``'s, and 0.95x without them
+        switches made ``estimated``'s lead times 1.13x ``euclidean``'s, and 0.97x without them
         (``python benchmarks/leadtime_ratio.py --seeds 12 --rate 10 --wear 0.9``). The paper's
-        AGV#6 / AGV#7 swap is between two AGVs both seen drive. Under euclidean and static every
-        AGV counts as seen (:meth:`CostModel.has_reported`).
+        AGV#6 / AGV#7 swap is between two AGVs both seen drive. But where the unseen AGVs really
+        are fresh (Experiment III's drained-and-fresh fleets) the paper's switches pay, so the rule
+        is off by default. Under euclidean and static every AGV counts as seen
+        (:meth:`CostModel.has_reported`).
         """
         costs = self.c.costs
         if not self.c.config.switch_needs_report:

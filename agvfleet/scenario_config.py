@@ -125,8 +125,8 @@ class CoordinatorConfig:
         deviations of the two AGVs' condition factors (default 0: off).
     switch_needs_report : bool
         Re-assignment (``estimated``) moves a task only to an AGV with a report of its own: before
-        it, an AGV's costs are only its type's reference (default True; False: the paper's rule,
-        which also compares with AGVs not seen drive yet).
+        it, an AGV's costs are only its type's reference (default False: the paper's rule, which
+        also moves tasks to AGVs not seen drive yet).
     """
 
     policy: str = "estimated"
@@ -143,7 +143,7 @@ class CoordinatorConfig:
     charge_to: float = CHARGE_TO
     idle_charge_below: float = 0.0
     confidence_z: float = 0.0
-    switch_needs_report: bool = True
+    switch_needs_report: bool = False
 
 
 @dataclass(frozen=True)

@@ -158,8 +158,8 @@ def slow_on_the_way(policy: str, needs_report: bool = False):
 
     On the characterisation D is a little nearer, so it gets T; its first report shows
     how slow it is, and from then on F (idle) is clearly better -- as its type's reference
-    says: F has not driven yet, so by default (``switch_needs_report``) T stays with D; the
-    paper's rule (``needs_report=False``) moves it.
+    says: F has not driven yet, so with ``switch_needs_report`` (``needs_report=True``) T
+    stays with D; the paper's rule (the default) moves it.
 
         JD - K0 - K1 - K2 - P - Q
                             |
@@ -175,9 +175,9 @@ def slow_on_the_way(policy: str, needs_report: bool = False):
 
 
 def test_a_task_moves_only_to_an_agv_seen_drive():
-    """By default a re-assignment needs the new AGV's own reports: F, never seen drive, is only
-    believed at the reference, so T stays with the drained D that holds it (and D's slowness
-    is seen: its factor rose)."""
+    """With ``switch_needs_report`` a re-assignment needs the new AGV's own reports: F, never
+    seen drive, is only believed at the reference, so T stays with the drained D that holds it
+    (and D's slowness is seen: its factor rose)."""
     model, res = run(slow_on_the_way("estimated", needs_report=True))
     assert list(rows(res, "T").kind) == ["assign"] and task(res, "T").agv_id == "D"
     assert task(res, "T").status == "completed" and res.summary["reassignments"] == 0
