@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from agvfleet.assignment import Candidate
-from agvfleet.checks import within_rounding
+from agvfleet.checks import rounded_up, within_rounding
 from agvfleet.domain import AgvState, Report, Task
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -135,7 +135,7 @@ class IdleCandidates:
                 if kth < f_min * (radius + leg):
                     return [Candidate(a.agv_id, a.node) for a in found]
                 # a wider search can only lower the k-th best: this radius is enough
-                radius = max(radius, (kth / f_min - leg) * (1.0 + 1e-9) + 1e-9)
+                radius = max(radius, rounded_up(kth / f_min - leg))
             else:
                 radius = radius * 4.0 if radius < 1e7 else math.inf
         return self.all_available()

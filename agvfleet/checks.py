@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["is_number", "is_finite_number", "is_whole", "within_rounding"]
+__all__ = ["is_number", "is_finite_number", "is_whole", "rounded_up", "within_rounding"]
 
 _REAL = (int, float, np.integer, np.floating)
 
@@ -36,6 +36,15 @@ def is_whole(value: Any) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
+def rounded_up(bound: float) -> float:
+    """``bound`` plus the decisions' rounding allowance (relative 1e-9 plus absolute 1e-9).
+
+    >>> rounded_up(0.0)
+    1e-09
+    """
+    return bound * (1.0 + 1e-9) + 1e-9
+
+
 def within_rounding(value: float, bound: float) -> bool:
     """``value <= bound`` up to floating-point rounding (relative 1e-9 plus absolute 1e-9).
 
@@ -45,4 +54,4 @@ def within_rounding(value: float, bound: float) -> bool:
     >>> within_rounding(1.0 + 1e-12, 1.0), within_rounding(1.001, 1.0)
     (True, False)
     """
-    return value <= bound * (1.0 + 1e-9) + 1e-9
+    return value <= rounded_up(bound)

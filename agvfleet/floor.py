@@ -310,8 +310,7 @@ class ShopFloor:
         path = Path(path)
         suffix = path.suffix.lower()
         if suffix == ".graphml":
-            from agvfleet.graphml import write_graphml
-
+            from agvfleet.graphml import write_graphml  # it imports this module
             write_graphml(self.graph, path)
         elif suffix == ".json":
             path.write_text(json.dumps(self.to_spec(), indent=1) + "\n")
@@ -338,8 +337,7 @@ class ShopFloor:
         except OSError as err:
             raise FloorError("file", f"cannot read: {err.strerror or err}") from None
         if suffix == ".graphml":
-            from agvfleet.graphml import graph_from_graphml
-
+            from agvfleet.graphml import graph_from_graphml  # it imports this module
             return cls(graph_from_graphml(raw), name=path.stem)
         try:
             text = raw.decode("utf-8")

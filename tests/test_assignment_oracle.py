@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from builders import node, run, scenario
+from agvfleet.checks import within_rounding
 from agvfleet.floor import NOMINAL_OVERHEAD_S, NOMINAL_SPEED_CM_S
 
 SEEDS = range(12)
@@ -93,7 +94,7 @@ def test_one_by_one_assignment_is_the_greedy_oracle(seed):
         assert row.time_s == 1.0
         best_cost, best = scored[0]
         assert row.cost_s == pytest.approx(best_cost, rel=1e-9)
-        tied = [a for c, a in scored if c <= best_cost * (1 + 1e-9) + 1e-9]
+        tied = [a for c, a in scored if within_rounding(c, best_cost)]
         assert row.agv_id == min(tied)
         if len(scored) > 1:
             assert row.runner_up_cost_s == pytest.approx(scored[1][0], rel=1e-9)

@@ -26,7 +26,6 @@ from agvfleet.scenario import load_builtin, parse_scenario
 
 #: At most this many re-assignments per task (``ReassignState.max_switches``; ``MAX_SWITCHES``
 #: of the re-assignment module after the split: import it from there then).
-SWITCH_CAP = MAX_SWITCHES
 
 
 def chain(ids: list[str]) -> list[dict]:
@@ -126,7 +125,7 @@ def test_a_task_is_switched_at_most_the_cap():
     appears."""
     model, res = run(cap_chain())
     t = rows(res, "T")
-    assert list(t.kind) == ["assign"] + ["reassign"] * SWITCH_CAP
+    assert list(t.kind) == ["assign"] + ["reassign"] * MAX_SWITCHES
     assert list(t.agv_id) == ["A", "B", "C"] and list(t.previous_agv_id[1:]) == ["A", "B"]
     for k, agv in ((1, "B"), (2, "C")):  # each take-over the moment the taker turned idle
         assert t.time_s[k] == pytest.approx(task(res, f"W{agv}").dropoff_s)
