@@ -80,7 +80,7 @@ class Coordinator(mesa.Agent):
         super().__init__(model)
         self.config = config
         self.costs = CostModel(model.floor, config.policy, config.estimator, dict(config.estimator_params),
-                               characterisation)
+                               characterisation, fleet_prior=config.fleet_prior)
         self.planner = Planner(model.floor, self.costs)
         # the charge of each arc, learned per (AGV, arc) from the reported SoC (agvfleet.energy)
         self.energy = EnergyModel(model.floor, characterisation, config.estimator, dict(config.estimator_params),
@@ -133,7 +133,8 @@ class Coordinator(mesa.Agent):
         prior = self._reference_type.max_speed_cm_s / vtype.max_speed_cm_s
         if prior != 1.0:
             self._prior[report.agv_id] = prior
-            self.costs.reset_condition(report.agv_id, prior)
+        self.costs.register(report.agv_id, prior, vtype.name)
+        self.costs.note_soc(report.agv_id, report.soc)
         self.energy.register(report.agv_id, vtype, prior * ENERGY_PRIOR_FACTOR)
 
     def report(self, r: Report) -> float | None:
@@ -141,6 +142,7 @@ class Coordinator(mesa.Agent):
         agv_id = r.agv_id
         prev = self.reports[agv_id]
         self.reports[agv_id] = r
+        self.costs.note_soc(agv_id, r.soc)
         if agv_id in self.idle:
             self.idle[agv_id] = r
         if r.arc is not None:

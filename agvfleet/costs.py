@@ -34,6 +34,12 @@ Staleness rule
     factor after a charge (:meth:`CostModel.reset_condition`) rescales every old
     estimate of that AGV at once.
 
+Fleet prior (``fleet_prior``)
+    An AGV that has not reported yet is believed at its type's reference (the speed ratio of
+    its datasheet) times its type's fleet curve at its reported SoC
+    (:class:`agvfleet.estimators.fleet_curve.FleetCurve`, learned from every report on a
+    characterised arc); its first report starts its condition factor there.
+
 Traffic costs
     What the fleet as a whole has learned of each arc, for the traffic rule's
     cost-to-go (``traffic_s``): the reference cost scaled by the arc's *condition*,
@@ -66,11 +72,12 @@ from typing import Any
 
 import numpy as np
 
-from .checks import is_number
+from .checks import is_finite_number, is_number
 from .estimators import create as create_estimator
 from .estimators import names as estimator_names
 from .estimators._base import fresh_copies
 from .estimators.condition import ConditionFactor
+from .estimators.fleet_curve import FleetCurve, soc_bin
 from .floor import ShopFloor, heuristic_time_s
 from .policies import POLICIES
 
@@ -81,7 +88,6 @@ MIN_COST_FRACTION = 0.1
 ARC_GAIN = 0.2
 #: An arc's traffic cost moves when its condition has moved by more than this fraction.
 ARC_REFRESH = 0.25
-
 __all__ = ["POLICIES", "MIN_COST_FRACTION", "ARC_GAIN", "ARC_REFRESH", "ArcEstimate", "ArcCosts", "CostModel"]
 
 
@@ -239,6 +245,10 @@ class CostModel(ArcCosts):
         ``estimated`` only: learn an estimator per (AGV, arc) (default), or only each AGV's
         condition factor -- a cost is then ``factor x reference`` on every arc, and the memory
         stays per AGV rather than growing toward fleet x arcs as the AGVs cover the floor.
+    fleet_prior : bool
+        ``estimated`` only: believe an AGV that has not reported by its type's fleet curve at its
+        reported SoC (module docstring, "Fleet prior"; :meth:`register`, :meth:`note_soc`), not
+        only by its type's reference (False).
 
     The floor's arcs and reference costs are :class:`ArcCosts`'s attributes; ``agv_dependent``
     is True when costs differ per AGV (the ``estimated`` policy).
@@ -247,10 +257,11 @@ class CostModel(ArcCosts):
     def __init__(self, floor: ShopFloor, policy: str, estimator: str = "kf",
                  estimator_params: dict | None = None,
                  characterisation: dict[tuple[str, str], float] | None = None,
-                 factor_params: dict | None = None, per_arc: bool = True) -> None:
+                 factor_params: dict | None = None, per_arc: bool = True, fleet_prior: bool = False) -> None:
         super().__init__(floor, policy, characterisation)
         self.agv_dependent = policy == "estimated"
         self.per_arc = bool(per_arc)
+        self.fleet_prior = bool(fleet_prior) and self.agv_dependent
         self.estimator = estimator
         self.estimator_params = dict(estimator_params or {})
         self.factor_params = dict(factor_params or {})
@@ -258,9 +269,15 @@ class CostModel(ArcCosts):
         self._needs_soc = False
         if self.agv_dependent:
             self._prepare_estimators()
-        # agv -> ConditionFactor, and its factor as a float (read by every cost query)
+        # agv -> ConditionFactor, and its factor as a float (read by every cost query); both
+        # from its first report on: before it, an AGV's factor is its prior (_prior_factor)
         self._cond: dict[str, ConditionFactor] = {}
         self._factor: dict[str, float] = {}
+        self._type_prior: dict[str, float] = {}  # agv -> its type's factor before reports (1.0 if absent)
+        self._group: dict[str, str] = {}  # agv -> its vehicle type's name (the fleet curve it shares)
+        self._soc_bin: dict[str, int] = {}  # agv not reported yet -> the SoC bin it last reported
+        #: what each vehicle type's AGVs cost at each SoC (``fleet_prior``)
+        self.curve = FleetCurve()
         # agv -> {arc position: its ArcEstimate}
         self._own: dict[str, dict[int, ArcEstimate]] = {}
         # agv -> the same as arrays (arc positions, prediction_s / factor_at_update), so that
@@ -323,14 +340,20 @@ class CostModel(ArcCosts):
         self.n_reports += 1
         if not self.agv_dependent:
             return self._base_list[i]
-        self._version[agv_id] = self._version.get(agv_id, 0) + 1
         own = self._own.get(agv_id)
-        if own is None:
+        if own is None:  # its first report: its condition factor starts at its prior
+            self._version[agv_id] = self.belief_version(agv_id)  # never back to a number it had
+            prior = self._prior_factor(agv_id)
+            self._soc_bin.pop(agv_id, None)
             own = self._own[agv_id] = {}
             self._own_arrays[agv_id] = _OwnArcs()
-            if agv_id not in self._cond:
-                self._cond[agv_id] = ConditionFactor(**self.factor_params)
-                self._factor[agv_id] = max(self._cond[agv_id].factor, MIN_COST_FRACTION)
+            params = self.factor_params if prior == 1.0 else dict(self.factor_params, factor0=prior)
+            self._cond[agv_id] = ConditionFactor(**params)
+            self._factor[agv_id] = max(self._cond[agv_id].factor, MIN_COST_FRACTION)
+        self._version[agv_id] = self._version.get(agv_id, 0) + 1
+        if self.fleet_prior and soc is not None and self._char_list[i]:
+            self.curve.update(self._group.get(agv_id, ""), soc, math.log(observed_s / self._base_list[i])
+                              - math.log(max(self._type_prior.get(agv_id, 1.0), MIN_COST_FRACTION)))
         if not self.per_arc:  # the AGV's condition factor only: no estimator per arc (its memory
             return self._observe_factor_only(agv_id, i, observed_s)  # would grow to fleet x arcs)
         return self._observe_own_arc(agv_id, own, i, u, v, observed_s, soc)
@@ -398,15 +421,45 @@ class CostModel(ArcCosts):
             raise ValueError(f"factor={factor!r} must be a finite number > 0")
         if self.agv_dependent:
             self._version[agv_id] = self._version.get(agv_id, 0) + 1
+            if agv_id not in self._own:  # no report yet: its prior is this factor
+                self._type_prior[agv_id] = float(factor)
+                self.fleet_min_factor = min(self.fleet_min_factor, max(float(factor), MIN_COST_FRACTION))
+                return
             params = dict(self.factor_params, factor0=factor)
             self._cond[agv_id] = ConditionFactor(**params)
             self._factor[agv_id] = max(self._cond[agv_id].factor, MIN_COST_FRACTION)
             self.fleet_min_factor = min(self.fleet_min_factor, self._factor[agv_id])
 
+    def register(self, agv_id: str, prior: float = 1.0, group: str = "") -> None:
+        """An AGV joins: its condition factor before any report (its type's speed ratio) and the
+        name of its vehicle type, whose fleet curve it shares (``fleet_prior``)."""
+        self._group[agv_id] = str(group)
+        if prior != 1.0:
+            self.reset_condition(agv_id, prior)
+
+    def note_soc(self, agv_id: str, soc: float) -> None:
+        """The SoC an AGV reported (any report): until its first traversal report, its prior
+        follows its type's fleet curve at this SoC (``fleet_prior``; otherwise a no-op)."""
+        if not self.fleet_prior or agv_id in self._own or not is_finite_number(soc):
+            return
+        b = soc_bin(soc)
+        if self._soc_bin.get(agv_id) != b:
+            self._soc_bin[agv_id] = b
+            self._version[agv_id] = self._version.get(agv_id, 0) + 1
+
+    def _prior_factor(self, agv_id: str) -> float:
+        """An AGV's factor before its first report: its type's prior x its fleet curve at its SoC."""
+        prior = max(self._type_prior.get(agv_id, 1.0), MIN_COST_FRACTION)
+        b = self._soc_bin.get(agv_id)
+        return prior if b is None else prior * math.exp(self.curve.value(self._group.get(agv_id, ""), b))
+
     # ------------------------------------------------------------------ beliefs
     def belief_version(self, agv_id: str) -> int:
         """A number that changes whenever any believed arc cost of this AGV may have changed
-        (0 before its first report, and always 0 for the AGV-independent policies)."""
+        (0 before its first report, and always 0 for the AGV-independent policies). Before its
+        first report it includes ``curve.version`` (its prior follows the fleet curve)."""
+        if agv_id in self._soc_bin:
+            return self._version.get(agv_id, 0) + self.curve.version
         return self._version.get(agv_id, 0)
 
     def has_reported(self, agv_id: str) -> bool:
@@ -415,8 +468,11 @@ class CostModel(ArcCosts):
         return not self.agv_dependent or agv_id in self._own
 
     def factor(self, agv_id: str) -> float:
-        """The AGV's learned condition factor (1.0 for euclidean/static and before any report)."""
-        return self._factor.get(agv_id, 1.0)
+        """The AGV's learned condition factor (1.0 for euclidean/static; its prior before any report)."""
+        if not self.agv_dependent:
+            return 1.0
+        f_now = self._factor.get(agv_id)
+        return self._prior_factor(agv_id) if f_now is None else f_now
 
     def factor_log_var(self, agv_id: str) -> float:
         """The variance of the log of the AGV's condition factor (0 for euclidean/static; the
@@ -431,7 +487,9 @@ class CostModel(ArcCosts):
         i = self._arc(u, v)
         if not self.agv_dependent:
             return self._base_list[i]
-        f_now = self._factor.get(agv_id, 1.0)
+        f_now = self._factor.get(agv_id)
+        if f_now is None:
+            return self._prior_factor(agv_id) * self._base_list[i]
         own = self._own.get(agv_id)
         if own is not None:
             entry = own.get(i)
@@ -450,7 +508,7 @@ class CostModel(ArcCosts):
         own = self._own_arrays.get(agv_id)
         if own is None or not own.n:
             return _NO_ARCS, _NO_COSTS
-        return own.idx[:own.n], own.ratio[:own.n] * self._factor.get(agv_id, 1.0)
+        return own.idx[:own.n], own.ratio[:own.n] * self._factor[agv_id]
 
     def has_own_estimates(self, agv_id: str) -> bool:
         """True when some arc cost of this AGV comes from its own estimator (not factor x base)."""
@@ -463,7 +521,7 @@ class CostModel(ArcCosts):
         if not self.agv_dependent:
             out[:] = self.base_s
             return out
-        f_now = self._factor.get(agv_id, 1.0)
+        f_now = self.factor(agv_id)
         np.multiply(self.base_s, f_now, out=out)
         own = self._own_arrays.get(agv_id)
         if own is not None and own.n:
@@ -476,7 +534,7 @@ class CostModel(ArcCosts):
         if not self.agv_dependent:
             believed = self.base_s[arcs]
         else:
-            f_now = self._factor.get(agv_id, 1.0)
+            f_now = self.factor(agv_id)
             believed = self.base_s[arcs] * f_now
             own = self._own.get(agv_id)
             if own:
@@ -494,11 +552,11 @@ class CostModel(ArcCosts):
         """A number rho with believed cost >= rho x base cost on every arc, for this AGV."""
         if not self.agv_dependent:
             return 1.0
-        version = self._version.get(agv_id, 0)
+        version = self.belief_version(agv_id)
         hit = self._lower.get(agv_id)
         if hit is not None and hit[0] == version:
             return hit[1]
-        f_now = self._factor.get(agv_id, 1.0)
+        f_now = self.factor(agv_id)
         own = self._own_arrays.get(agv_id)
         if own is None or not own.n:
             rho = f_now

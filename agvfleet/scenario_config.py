@@ -127,6 +127,10 @@ class CoordinatorConfig:
         Re-assignment (``estimated``) moves a task only to an AGV with a report of its own: before
         it, an AGV's costs are only its type's reference (default False: the paper's rule, which
         also moves tasks to AGVs not seen drive yet).
+    fleet_prior : bool
+        ``estimated``: an AGV not seen drive yet is believed at its type's reference times what
+        the fleet's reports say its type costs at its reported SoC
+        (:class:`agvfleet.estimators.fleet_curve.FleetCurve`); False: at its type's reference.
     """
 
     policy: str = "estimated"
@@ -144,6 +148,7 @@ class CoordinatorConfig:
     idle_charge_below: float = 0.0
     confidence_z: float = 0.0
     switch_needs_report: bool = False
+    fleet_prior: bool = True
 
 
 @dataclass(frozen=True)

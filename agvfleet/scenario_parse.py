@@ -276,7 +276,8 @@ def parse_coordinator(c: _CoordinatorModel, source: str) -> CoordinatorConfig:
         reassign_margin=float(c.reassign_margin), charge_below=float(c.charge_below), batch=c.batch,
         load_s=float(c.load_s), unload_s=float(c.unload_s), traffic=c.traffic, range_aware=c.range_aware,
         reserve_soc=float(c.reserve_soc), charge_to=float(c.charge_to), idle_charge_below=float(c.idle_charge_below),
-        confidence_z=float(c.confidence_z), switch_needs_report=c.switch_needs_report)
+        confidence_z=float(c.confidence_z), switch_needs_report=c.switch_needs_report,
+        fleet_prior=c.fleet_prior)
     if not coordinator.charge_below < coordinator.charge_to:
         raise ScenarioError(source, "coordinator.charge_below",
                             f"must be below charge_to ({coordinator.charge_to}), got {coordinator.charge_below}")

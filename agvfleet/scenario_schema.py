@@ -168,6 +168,7 @@ class _CoordinatorModel(StrictModel):
     idle_charge_below: float = Field(_COORDINATOR.idle_charge_below, ge=0.0, le=1.0)
     confidence_z: float = Field(_COORDINATOR.confidence_z, ge=0.0, le=10.0)
     switch_needs_report: bool = _COORDINATOR.switch_needs_report
+    fleet_prior: bool = _COORDINATOR.fleet_prior
 
 
 class _ScenarioModel(StrictModel):

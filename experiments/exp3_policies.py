@@ -227,47 +227,42 @@ def _write_md(out_dir: Path, table: pd.DataFrame, paired: pd.DataFrame, replicat
     (out_dir / "exp3_policies.md").write_text("\n".join(lines) + "\n")
 
 
-def _lead_change(paired: pd.DataFrame, floor_name: str, policy: str, estimator: str = "") -> str:
+def _lead_row(paired: pd.DataFrame, floor_name: str, policy: str, estimator: str) -> Any:
     row = paired[(paired.floor == floor_name) & (paired.policy == policy) & (paired.estimator == estimator)
                  & (paired.metric == "mean_lead_time_s")]
-    if row.empty:
+    return None if row.empty else row.iloc[0]
+
+
+def _lead_change(paired: pd.DataFrame, floor_name: str, policy: str, estimator: str = "kf") -> str:
+    """The paired lead-time change against euclidean, with what its sign means (positive: longer)."""
+    r = _lead_row(paired, floor_name, policy, estimator)
+    if r is None:
         return "n/a"
-    r = row.iloc[0]
-    return f"{r.change_pct:+.1f} % [{r.ci95_low:+.1f}, {r.ci95_high:+.1f}]"
+    if r.ci95_low > 0:
+        verdict = "longer"
+    elif r.ci95_high < 0:
+        verdict = "shorter"
+    else:
+        verdict = "not significant"
+    return f"{r.change_pct:+.1f} % [{r.ci95_low:+.1f}, {r.ci95_high:+.1f}], {verdict}"
 
 
 def _explanation(paired: pd.DataFrame) -> str:
-    """What the table says and why -- the numbers are read from this run's paired table."""
-    floors = set(paired.floor)
-    parts = []
-    if "grid:8x8" in floors:
-        parts.append(
-            f"On `grid:8x8` with SoC uniform in {SOC_RANGE[0]:.2f}..{SOC_RANGE[1]:.2f}, `static` changes the mean "
-            f"lead time by {_lead_change(paired, 'grid:8x8', 'static')} and `estimated/kf` by "
-            f"{_lead_change(paired, 'grid:8x8', 'estimated', 'kf')} against `euclidean`. Most of that gain is the "
-            "floor: the grid's quadrants have different surfaces, which the Euclidean heuristic ignores and the "
-            "one-time characterisation already knows. The battery adds little here, because a NiMH pack holds a "
-            "flat voltage plateau from about SoC 0.9 down to 0.13: most AGVs of a uniformly mixed fleet drive at "
-            "nearly the same speed, and the AGV-specific estimates mostly add noise to the static costs.")
-    if "grid:8x8-bimodal" in floors:
+    """What the table says -- every number and its reading come from this run's paired table
+    (a positive change is a longer lead time than under ``euclidean``: worse)."""
+    parts = ["A change is `policy` against `euclidean` on the same seeds: positive means longer lead "
+             "times (worse), and a 95 % interval that contains 0 means no significant difference."]
+    for floor_name in dict.fromkeys(paired.floor):
+        cells = [(p, e) for p, e in dict.fromkeys(zip(paired[paired.floor == floor_name].policy,
+                                                       paired[paired.floor == floor_name].estimator))]
+        changes = ", ".join(f"`{_label(p, e)}` {_lead_change(paired, floor_name, p, e)}" for p, e in cells)
+        parts.append(f"`{floor_name}`: {changes}.")
+    if "grid:8x8-bimodal" in set(paired.floor):
         parts.append(
             "On `grid:8x8-bimodal` half the fleet is drained into the knee of the discharge curve (about twice as "
-            "slow, and slowing) and half is fresh. Neither the heuristic nor the static costs can see that; the "
-            "coordinator's estimators learn each AGV's condition from its first few arcs, give the work to the "
-            "fresh AGVs and re-assign tasks away from the slow ones: `estimated/kf` "
-            f"{_lead_change(paired, 'grid:8x8-bimodal', 'estimated', 'kf')}, `estimated/kf-adaptive` "
-            f"{_lead_change(paired, 'grid:8x8-bimodal', 'estimated', 'kf-adaptive')}, against `static` "
-            f"{_lead_change(paired, 'grid:8x8-bimodal', 'static')}. This is the paper's AGV#6 / AGV#7 case at "
-            "fleet scale, and where our 15 % goal is met.")
-    if "paper-map" in floors:
-        row = paired[(paired.floor == "paper-map") & (paired.metric == "mean_lead_time_s")]
-        same = bool(((row.ci95_low <= 0) & (row.ci95_high >= 0)).all())
-        verdict = "no policy differs significantly from `euclidean`" if same else "the policies differ"
-        parts.append(
-            f"On `paper-map` (4 AGVs, 12 nodes) {verdict} "
-            f"(`estimated/kf` {_lead_change(paired, 'paper-map', 'estimated', 'kf')}): the floor offers almost no "
-            "alternative routes, every AGV is needed, and lead time is dominated by waiting at the few shared "
-            "junctions.")
+            "slow, and slowing) and half is fresh: the case where AGV-specific costs could pay (the paper's "
+            "AGV#6 / AGV#7 at fleet scale). Neither the heuristic nor the static costs can see the "
+            "difference; the estimators learn each AGV's condition from its reports.")
     return "\n\n".join(parts)
 
 

@@ -517,12 +517,14 @@ def test_displaced_agv_waiting_for_a_held_node_becomes_free():
 
 
 # ------------------------------------------- local candidate searches
-def _busy_grid(seed: int = 3, agvs: int = 12, side: int = 8, until: float = 900, per_agv_hour: float = 25.0):
+def _busy_grid(seed: int = 3, agvs: int = 12, side: int = 8, until: float = 900, per_agv_hour: float = 25.0,
+               fleet_prior: bool = True):
     return parse_scenario({
         "name": "busy-grid", "seed": seed, "until": until,
         "floor": {"layout": f"grid:{side}x{side}"}, "fleet": {"count": agvs, "soc": [0.04, 1.0]},
         "tasks": {"generator": {"rate_per_hour": per_agv_hour * agvs, "until": until}},
-        "coordinator": {"policy": "estimated", "estimator": "kf", "charge_below": 0.05}}, "busy-grid.test")
+        "coordinator": {"policy": "estimated", "estimator": "kf", "charge_below": 0.05,
+                        "fleet_prior": fleet_prior}}, "busy-grid.test")
 
 
 @pytest.mark.parametrize("agvs,side,per_agv_hour,until,trees", [(12, 8, 25.0, 600, True), (150, 20, 6.0, 300, True),
@@ -547,7 +549,8 @@ def test_local_candidate_searches_decide_as_the_whole_idle_fleet_would(monkeypat
         return found
 
     monkeypatch.setattr(IdleCandidates, "near", spy)
-    sc = _busy_grid(agvs=agvs, side=side, until=until, per_agv_hour=per_agv_hour)
+    # without the fleet prior unseen AGVs look fresh and take tasks over: the re-checks run
+    sc = _busy_grid(agvs=agvs, side=side, until=until, per_agv_hour=per_agv_hour, fleet_prior=False)
     _, res = run(sc)
     if agvs > 12:
         assert max(left_out) > 0   # the search did leave available AGVs out

@@ -52,3 +52,15 @@ def test_ci95_matches_a_hand_computation():
     mean, low, high = exp3.ci95([1.0, 2.0, 3.0, 4.0])
     # t(0.975, 3) = 3.182446; sd = 1.290994; half = 3.182446 * 1.290994 / 2
     assert abs(mean - 2.5) < 1e-12 and abs((high - low) / 2 - 2.054260) < 1e-5
+
+
+def test_exp3_reads_the_sign_of_a_change_from_the_data():
+    """A longer lead time is called longer (worse), a shorter one shorter, an interval over 0 not significant."""
+    rows = [{"floor": "grid:8x8", "policy": p, "estimator": "kf", "metric": "mean_lead_time_s",
+             "replications": 30, "change_pct": c, "ci95_low": lo, "ci95_high": hi}
+            for p, c, lo, hi in [("static", 11.0, 2.0, 20.0), ("estimated", -20.0, -30.0, -10.0)]]
+    rows.append(dict(rows[0], floor="paper-map", change_pct=3.0, ci95_low=-4.0, ci95_high=10.0))
+    text = exp3._explanation(pd.DataFrame(rows))
+    assert "`static` +11.0 % [+2.0, +20.0], longer" in text
+    assert "`estimated/kf` -20.0 % [-30.0, -10.0], shorter" in text
+    assert "+3.0 % [-4.0, +10.0], not significant" in text and " gain" not in text

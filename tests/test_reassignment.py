@@ -160,7 +160,8 @@ def slow_then_slower(f_arcs: int = 8):
     fleet = [{"id": "D", "at": "D0", "soc": 1.0}, {"id": "F", "at": "F0", "soc": 1.0}]
     tasks = [{"id": "T", "pickup": "P", "dropoff": "Q", "release": 1}]
     return scenario("recheck-every", nodes, chain(way) + arcs("P-Q") + chain(fs + ["P"]), fleet, tasks, seed=4,
-                    events=events, policy="estimated", reassign_margin=0.10, switch_needs_report=False)
+                    events=events, policy="estimated", reassign_margin=0.10, switch_needs_report=False,
+                    fleet_prior=False)  # the paper's rule: F, not seen drive, is believed fresh
 
 
 def test_a_task_is_rechecked_on_reports_at_most_every_recheck_interval():
@@ -292,10 +293,11 @@ def test_a_report_rechecks_only_when_the_condition_moved_by_half_the_margin():
 
 
 # ============================================================ never handed back
-def both_drained():
+def both_drained(fleet_prior: bool = False):
     """D (drained) six 50 cm arcs from P gets T, the nearer by the characterisation; its first
     report shows its state and T moves to F, eight 100 cm arcs off; F is drained too, which
-    its first report shows -- now D, stopped one arc on, would be the better again.
+    its first report shows -- now D, stopped one arc on, would be the better again. (The paper's
+    rule, ``fleet_prior`` false: F is believed fresh until it reports.)
 
         D0 - D1 - ... - D7 - P - F5 ... F0
                              |
@@ -309,7 +311,7 @@ def both_drained():
     fleet = [{"id": "D", "at": "D0", "soc": 0.03}, {"id": "F", "at": "F0", "soc": 0.03}]
     tasks = [{"id": "T", "pickup": "P", "dropoff": "Q", "release": 1}]
     return scenario("hand-back", nodes, arc_list, fleet, tasks, seed=4, policy="estimated",
-                    switch_needs_report=False)
+                    switch_needs_report=False, fleet_prior=fleet_prior)
 
 
 def test_a_task_is_never_handed_back_to_the_agv_it_was_taken_from():
