@@ -60,6 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--policy", help="cost policy: euclidean | static | estimated")
     run.add_argument("--estimator", help="estimator name (see `agvfleet estimators`)")
     run.add_argument("--traffic", help="traffic rule: pibt (default) | reserve")
+    run.add_argument("--lanes", help="one-way lanes in pibt's fields: none | alternating (overrides the file)")
     run.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                      help="progress bar on stderr (default: only on a terminal)")
     run.add_argument("--no-figures", action="store_true", help="do not write floor.png and timeline.png")
@@ -169,7 +170,8 @@ def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     # validate the overrides before any work is done
     scenario = scenario.with_overrides(seed=args.seed, until_s=args.until, policy=args.policy,
-                                       estimator=args.estimator, traffic=args.traffic)
+                                       estimator=args.estimator, traffic=args.traffic,
+                                       lanes=args.lanes)
     out = Path(args.out) if args.out else Path("results") / "runs" / scenario.name
     flag = StopFlag()
     with stop_on_signals(flag):  # SIGINT / SIGTERM: stop at the current event, keep what was done

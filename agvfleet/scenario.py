@@ -67,6 +67,7 @@ from agvfleet.scenario_parse import (check_estimator, parking_and_ports, parse_c
                                      parse_tasks, parse_vehicle_types)
 from agvfleet.scenario_schema import _ScenarioModel, validate
 from agvfleet.traffic import TRAFFIC_RULES
+from agvfleet.traffic.lanes import LANE_LAYOUTS
 from agvfleet.vehicles import BUILTIN_TYPES, DEFAULT_TYPE, VehicleType
 
 __all__ = [
@@ -182,11 +183,11 @@ class Scenario:
     # ------------------------------------------------------------ overrides
     def with_overrides(self, *, seed: int | None = None, until_s: float | None = None,
                        policy: str | None = None, estimator: str | None = None,
-                       traffic: str | None = None) -> "Scenario":
+                       traffic: str | None = None, lanes: str | None = None) -> "Scenario":
         """A copy with command-line flags applied (flags win over the file).
 
         Bad values raise :class:`ScenarioError` with field ``--seed``, ``--until``,
-        ``--policy`` or ``--estimator``.
+        ``--policy``, ``--estimator``, ``--traffic`` or ``--lanes``.
         """
         changes: dict[str, Any] = {}
         coord: dict[str, Any] = {}
@@ -213,6 +214,13 @@ class Scenario:
                                       or any(e.kind in ("close", "breakdown") for e in self.events)):
                 raise ScenarioError(self.source, "--traffic", f"the scenario's closures and breakdowns need pibt, "
                                                               f"not {traffic!r}")
+        if lanes is not None:
+            if lanes not in LANE_LAYOUTS:
+                raise ScenarioError(self.source, "--lanes", f"unknown lanes {lanes!r} (expected one of {', '.join(LANE_LAYOUTS)})")
+            coord["lanes"] = lanes
+        if coord.get("lanes", self.coordinator.lanes) != "none" and coord.get("traffic", self.coordinator.traffic) != "pibt":
+            raise ScenarioError(self.source, "--lanes" if lanes is not None else "--traffic",
+                                "lanes steer the pibt rule's fields; with another rule add --lanes none")
         if estimator is not None:
             check_estimator(estimator, self.source, "--estimator")
             coord["estimator"] = estimator

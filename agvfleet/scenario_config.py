@@ -131,6 +131,13 @@ class CoordinatorConfig:
         ``estimated``: an AGV not seen drive yet is believed at its type's reference times what
         the fleet's reports say its type costs at its reported SoC
         (:class:`agvfleet.estimators.fleet_curve.FleetCurve`); False: at its type's reference.
+    lanes : str
+        Soft one-way lanes for the ``pibt`` rule (:mod:`agvfleet.traffic.lanes`): ``none``
+        (the default) or ``alternating`` (rows and columns of the floor's lattice alternate
+        direction).
+    lane_factor : float
+        With lanes, an arc driven against its lane costs this many times its traffic cost in
+        the rule's cost-to-go fields (> 1; default 30).
     """
 
     policy: str = "estimated"
@@ -149,6 +156,8 @@ class CoordinatorConfig:
     confidence_z: float = 0.0
     switch_needs_report: bool = False
     fleet_prior: bool = True
+    lanes: str = "none"
+    lane_factor: float = 30.0
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,7 @@ from agvfleet.scenario_config import (MAX_TIME_S, CoordinatorConfig, ScenarioErr
                                       default_of)
 from agvfleet.policies import POLICIES
 from agvfleet.traffic import TRAFFIC_RULES
+from agvfleet.traffic.lanes import LANE_LAYOUTS
 
 __all__ = ["Id", "StrictModel", "validate", "error_from_pydantic"]
 
@@ -169,6 +170,8 @@ class _CoordinatorModel(StrictModel):
     confidence_z: float = Field(_COORDINATOR.confidence_z, ge=0.0, le=10.0)
     switch_needs_report: bool = _COORDINATOR.switch_needs_report
     fleet_prior: bool = _COORDINATOR.fleet_prior
+    lanes: Literal[LANE_LAYOUTS] = _COORDINATOR.lanes
+    lane_factor: float = Field(_COORDINATOR.lane_factor, gt=1.0, le=1e6)
 
 
 class _ScenarioModel(StrictModel):

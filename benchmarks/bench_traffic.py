@@ -1,9 +1,9 @@
 """Traffic at scale: 1,000 busy AGVs on the MovingAI warehouse, and the cost of one traversal.
 
 1. Experiment V's warehouse (``warehouse-10-20-10-2-1``, 5,699 cells, the ``warehouse``
-   vehicle type) with 1,000 AGVs, every one busy, 600 simulated seconds, under ``pibt`` and
-   ``reserve``: wall time from the start (scenario read) to the files written, traversals,
-   lifts, deadlocks. The LSMART simulator (Yan et al., arXiv 2602.15721, 2026) reports 1,000
+   vehicle type) with 1,000 AGVs, every one busy, 600 simulated seconds, under ``pibt+lanes``
+   (the scenario's alternating lanes), ``pibt`` (no lanes) and ``reserve``: wall time from the
+   start (scenario read) to the files written, traversals, lifts, deadlocks. The LSMART simulator (Yan et al., arXiv 2602.15721, 2026) reports 1,000
    robots on this map for 600 s in 268 s of wall time on a 16-core desktop.
 2. End to end, what one traversal costs at 100 AGVs on ``grid:25x25`` (every AGV busy), in
    bare simpy events timed in the same process right before each run; medians of repeats.
@@ -31,11 +31,11 @@ from experiments import exp5_traffic
 LSMART_WALL_S = 268.0  # 1,000 robots, this map, 600 simulated s, 16 cores (arXiv 2602.15721)
 
 
-def warehouse(agvs: int, until_s: float, traffic: str):
-    """Experiment V's scenario (one definition of it) under ``traffic``."""
-    data = exp5_traffic.scenario(agvs, until_s)
-    data["coordinator"]["traffic"] = traffic
-    return parse_scenario(data, source=f"<bench warehouse {agvs} {traffic}>")
+def warehouse(agvs: int, until_s: float, variant: str):
+    """Experiment V's scenario (one definition of it) under the traffic ``variant``
+    (``pibt+lanes``, ``pibt``, ``reserve``: :data:`experiments.exp5_traffic.VARIANTS`)."""
+    data = exp5_traffic.scenario(agvs, until_s, variant)
+    return parse_scenario(data, source=f"<bench warehouse {agvs} {variant}>")
 
 
 def time_warehouse(agvs: int, until_s: float, traffic: str) -> dict:
@@ -72,14 +72,15 @@ def main(argv=None) -> dict:
     parser.add_argument("--quick", action="store_true", help="200 AGVs for 120 s, one repeat")
     args = parser.parse_args(argv)
     agvs, until_s, repeats = (200, 120.0, 1) if args.quick else (1000, 600.0, args.repeats)
-    runs = {t: time_warehouse(agvs, until_s, t) for t in ("pibt", "reserve")}
+    runs = {t: time_warehouse(agvs, until_s, t) for t in exp5_traffic.RULES}
     print(f"warehouse-10-20-10-2-1, {agvs} busy AGVs, {until_s:.0f} simulated s, wall from start to files written:")
-    print(f"{'traffic':>8} {'wall s':>7} {'traversals':>11} {'lifts':>6} {'deadlocks':>10} {'tasks done':>11}")
+    print(f"{'traffic':>10} {'wall s':>7} {'traversals':>11} {'lifts':>6} {'deadlocks':>10} {'tasks done':>11}")
     for r in runs.values():
-        print(f"{r['traffic']:>8} {r['wall_s']:>7.1f} {r['traversals']:>11} {r['lifts']:>6} {r['deadlocks']:>10} "
+        print(f"{r['traffic']:>10} {r['wall_s']:>7.1f} {r['traversals']:>11} {r['lifts']:>6} {r['deadlocks']:>10} "
               f"{r['completed']:>11}")
-    ratio = runs["pibt"]["traversals"] / max(runs["reserve"]["traversals"], 1)
-    print(f"traversals pibt / reserve: {ratio:.2f}; LSMART: 1,000 robots, 600 s in {LSMART_WALL_S:.0f} s on 16 cores")
+    ratio = runs["pibt+lanes"]["traversals"] / max(runs["reserve"]["traversals"], 1)
+    plain = runs["pibt"]["traversals"] / max(runs["reserve"]["traversals"], 1)
+    print(f"traversals pibt+lanes / reserve: {ratio:.2f} (pibt without lanes: {plain:.2f}); LSMART: 1,000 robots, 600 s in {LSMART_WALL_S:.0f} s on 16 cores")
     costs = {}
     for traffic in ("pibt", "reserve"):
         for policy in ("euclidean", "estimated"):

@@ -4,8 +4,10 @@ The MovingAI warehouse (``warehouse-10-20-10-2-1``: 5,699 cells of 1 m, shelf bl
 one-cell aisles; the built-in ``warehouse`` scenario: 200 ports beside the shelves, 6
 chargers) with fleets of 50 to 1,000 warehouse-size AGVs (the built-in ``warehouse``
 vehicle type: 1.5 m/s, about 1.3 s per 1 m cell), every AGV busy (tasks arrive faster than
-the fleet can serve them), under both traffic rules (``pibt``, ``reserve``) and two cost
-policies (``euclidean``, ``estimated``). Replication *r* uses the same seed -- fleet, start
+the fleet can serve them), under three traffic variants -- ``pibt+lanes`` (PIBT whose
+cost-to-go fields follow alternating one-way lanes, :mod:`agvfleet.traffic.lanes`; the
+built-in scenario's setting), ``pibt`` (no lanes) and ``reserve`` -- and two cost policies
+(``euclidean``, ``estimated``). Replication *r* uses the same seed -- fleet, start
 nodes, task stream -- in every cell (common random numbers).
 
 Per run: traversals per AGV-hour (how much of the time the fleet drives), tasks completed
@@ -15,10 +17,11 @@ traversal. Runs go through the sweep machinery (:func:`agvfleet.sweep.run_many`)
 Part B, floors without PIBT's guarantee: the Open-RMF demo maps (``office``, ``hotel``,
 ``battle_royale``: trees and dead ends) and an openTCS plant (one-way loop), each with a few
 busy AGVs for hours, under both rules: operator lifts per 10,000 traversals, the longest an
-AGV went without progress, tasks per hour.
+AGV went without progress, tasks per hour (``pibt`` and ``reserve``: these floors have no
+lattice for lanes).
 
 Writes ``exp5_traffic.csv`` (every run), ``exp5_traffic.md`` (means with 95 % intervals
-and the PIBT / reserve ratios), ``exp5_traffic.png``, and ``exp5_floors.csv`` (part B).
+and the ratios to ``reserve``), ``exp5_traffic.png``, and ``exp5_floors.csv`` (part B).
 """
 
 from __future__ import annotations
@@ -34,7 +37,11 @@ from agvfleet.sweep import ci95, make_run, run_many
 from experiments.report import require_files
 
 TITLE = "Experiment V - traffic at scale: PIBT against the reservation rule"
-RULES = ("pibt", "reserve")
+#: the traffic variants compared: the rule, and the lanes its fields follow (pibt only)
+VARIANTS = {"pibt+lanes": {"traffic": "pibt", "lanes": "alternating"}, "pibt": {"traffic": "pibt", "lanes": "none"},
+            "reserve": {"traffic": "reserve", "lanes": "none"}}
+RULES = tuple(VARIANTS)
+PIBT_RULES = tuple(r for r in RULES if VARIANTS[r]["traffic"] == "pibt")
 POLICIES = ("euclidean", "estimated")
 #: (fleet sizes, simulated seconds, replications): the quick study and ``--full``
 QUICK = ((50, 250, 500, 1000), 600.0, 1)
@@ -54,13 +61,16 @@ FILES = {
 FLOORS_B = (("office.building.yaml", (3, 5)), ("hotel.building.yaml", (3, 5)),
             ("battle_royale.building.yaml", (3, 5)), ("plant_v6_loop.xml", (2, 3)))
 QUICK_B, FULL_B = (3, 7200.0), (10, 18000.0)
+RULES_B = ("pibt", "reserve")  # (lanes need a lattice: these floors have none)
 TASKS_PER_HOUR_B = 30.0
 METRICS = ("traversals_per_agv_h", "tasks_per_h", "lifts", "deadlocks", "watchdog", "wait_per_traversal_s")
 
 
-def scenario(agvs: int, until_s: float) -> Any:
-    """The warehouse with ``agvs`` AGVs, every one busy, for ``until_s`` simulated seconds."""
+def scenario(agvs: int, until_s: float, variant: str = RULES[0]) -> Any:
+    """The warehouse with ``agvs`` AGVs, every one busy, for ``until_s`` simulated seconds, under
+    the traffic ``variant`` (a key of :data:`VARIANTS`)."""
     base = load_builtin("warehouse").to_dict()
+    base["coordinator"] = dict(base["coordinator"], **VARIANTS[variant])
     base["until"] = until_s
     base["fleet"] = {"count": agvs, "soc": [0.5, 1.0], "type": VEHICLE}
     base["tasks"] = {"generator": {"rate_per_hour": TASKS_PER_AGV_HOUR * agvs, "until": until_s}}
@@ -83,10 +93,10 @@ def run(out_dir: Path, full: bool = False, seed: int = 2016, scheduler: Any = No
     seeds = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(replications)]
     jobs, specs = [], []
     for agvs in sizes:
-        data = scenario(agvs, until_s)
         for rule in RULES:
+            data = scenario(agvs, until_s, rule)
             for policy in POLICIES:
-                cfg = dict(data, coordinator=dict(data["coordinator"], traffic=rule, policy=policy))
+                cfg = dict(data, coordinator=dict(data["coordinator"], policy=policy))
                 base = parse_scenario(cfg, source=f"<exp5 {agvs} {rule} {policy}>")
                 for r, s in enumerate(seeds):
                     jobs.append((agvs, rule, policy, r))
@@ -113,7 +123,7 @@ def run_floors(replications: int, until_s: float, seed: int = 2016) -> pd.DataFr
     for floor, sizes in FLOORS_B:
         for agvs in sizes:
             for r, s in enumerate(seeds):
-                for rule in RULES:
+                for rule in RULES_B:
                     data = {"name": f"exp5b-{floor}", "seed": s, "until": until_s, "floor": {"file": floor},
                             "fleet": {"count": agvs, "soc": [0.6, 1.0]},
                             "tasks": {"generator": {"rate_per_hour": TASKS_PER_HOUR_B, "until": until_s}},
@@ -183,14 +193,16 @@ def _write_md(out_dir: Path, runs: pd.DataFrame, table: pd.DataFrame, until_s: f
     for (agvs, rule, policy), _ in runs.groupby(["agvs", "rule", "policy"], sort=True):
         cells = [_fmt(table, agvs, rule, policy, m) for m in METRICS]
         lines.append(f"| {agvs} | {rule} | {policy} | " + " | ".join(cells) + " |")
-    lines += ["", "Ratio pibt / reserve (same fleet size, policy and seeds):", "",
-              "| AGVs | policy | traversals | tasks completed | lifts (pibt : reserve) |", "|---|---|---|---|---|"]
+    lines += ["", "Ratios to `reserve` (same fleet size, policy and seeds); `pibt+lanes` is PIBT with alternating "
+              "one-way lanes in its cost-to-go fields (`coordinator.lanes`):", "",
+              "| AGVs | policy | rule | traversals | tasks completed | lifts (rule : reserve) |", "|---|---|---|---|---|---|"]
     for agvs in sorted(runs.agvs.unique()):
         for policy in POLICIES:
-            trav = _ratio(table, agvs, policy, "traversals_per_agv_h")
-            tasks = _ratio(table, agvs, policy, "tasks_per_h")
-            lifts = (_mean(table, agvs, "pibt", policy, "lifts"), _mean(table, agvs, "reserve", policy, "lifts"))
-            lines.append(f"| {agvs} | {policy} | {trav} | {tasks} | {lifts[0]:.0f} : {lifts[1]:.0f} |")
+            for rule in PIBT_RULES:
+                trav = _ratio(table, agvs, policy, "traversals_per_agv_h", rule)
+                tasks = _ratio(table, agvs, policy, "tasks_per_h", rule)
+                lifts = (_mean(table, agvs, rule, policy, "lifts"), _mean(table, agvs, "reserve", policy, "lifts"))
+                lines.append(f"| {agvs} | {policy} | {rule} | {trav} | {tasks} | {lifts[0]:.0f} : {lifts[1]:.0f} |")
     lines += [""] + _floors_md(floors)
     (out_dir / "exp5_traffic.md").write_text("\n".join(lines) + "\n")
 
@@ -203,9 +215,9 @@ def _fmt(table: pd.DataFrame, agvs: int, rule: str, policy: str, metric: str) ->
     return f"{r['mean']:.1f}"
 
 
-def _ratio(table: pd.DataFrame, agvs: int, policy: str, metric: str) -> str:
+def _ratio(table: pd.DataFrame, agvs: int, policy: str, metric: str, rule: str = "pibt") -> str:
     old = _mean(table, agvs, "reserve", policy, metric)
-    new = _mean(table, agvs, "pibt", policy, metric)
+    new = _mean(table, agvs, rule, policy, metric)
     return f"{new / old:.2f}" if old > 0 else "n/a"
 
 
@@ -218,7 +230,8 @@ def _figure(out_dir: Path, table: pd.DataFrame) -> None:
     panels = (("traversals_per_agv_h", "traversals per AGV-hour"), ("tasks_per_h", "tasks completed per hour"),
               ("lifts", "operator lifts"), ("wait_per_traversal_s", "mean wait per traversal, s"))
     fig, axes = plt.subplots(2, 2, figsize=(10, 7))
-    styles = {("pibt", "euclidean"): ("#2a6fd0", "-"), ("pibt", "estimated"): ("#2a6fd0", "--"),
+    styles = {("pibt+lanes", "euclidean"): ("#1a9850", "-"), ("pibt+lanes", "estimated"): ("#1a9850", "--"),
+              ("pibt", "euclidean"): ("#2a6fd0", "-"), ("pibt", "estimated"): ("#2a6fd0", "--"),
               ("reserve", "euclidean"): ("#999999", "-"), ("reserve", "estimated"): ("#999999", "--")}
     for ax, (metric, label) in zip(axes.flat, panels):
         for (rule, policy), (colour, dash) in styles.items():
@@ -241,15 +254,18 @@ def summary(out_dir: Path) -> dict:
     runs = pd.read_csv(out_dir / "exp5_traffic.csv")
     table = _table(runs)
     biggest = int(runs.agvs.max())
-    pibt_lifts = int(runs[runs.rule == "pibt"].lifts.sum())
-    old_lifts = int(runs[runs.rule == "reserve"].lifts.sum())
-    lines = [f"Warehouse map, `{VEHICLE}` vehicles, every AGV busy, {len(runs)} runs. Over all runs: {pibt_lifts} operator lifts and "
-             f"{int(runs[runs.rule == 'pibt'].deadlocks.sum())} deadlocks under `pibt`, against {old_lifts} lifts "
-             f"and {int(runs[runs.rule == 'reserve'].deadlocks.sum())} deadlocks under `reserve`.", "",
-             "| AGVs | policy | traversals pibt / reserve | tasks pibt / reserve |", "|---|---|---|---|"]
+    pibt = runs[runs.rule.isin(PIBT_RULES)]
+    old = runs[runs.rule == "reserve"]
+    lines = [f"Warehouse map, `{VEHICLE}` vehicles, every AGV busy, {len(runs)} runs. Over all runs: {int(pibt.lifts.sum())} "
+             f"operator lifts and {int(pibt.deadlocks.sum())} deadlocks under `pibt` (with and without lanes), against "
+             f"{int(old.lifts.sum())} lifts and {int(old.deadlocks.sum())} deadlocks under `reserve`.", "",
+             "| AGVs | policy | traversals pibt+lanes / reserve | pibt / reserve | tasks pibt+lanes / reserve | pibt / reserve |",
+             "|---|---|---|---|---|---|"]
     for agvs in sorted(runs.agvs.unique()):
         for policy in POLICIES:
-            lines.append(f"| {agvs} | {policy} | {_ratio(table, agvs, policy, 'traversals_per_agv_h')} | "
+            lines.append(f"| {agvs} | {policy} | {_ratio(table, agvs, policy, 'traversals_per_agv_h', 'pibt+lanes')} | "
+                         f"{_ratio(table, agvs, policy, 'traversals_per_agv_h')} | "
+                         f"{_ratio(table, agvs, policy, 'tasks_per_h', 'pibt+lanes')} | "
                          f"{_ratio(table, agvs, policy, 'tasks_per_h')} |")
     lines += ["", f"At {biggest} AGVs: see `exp5_traffic.md` for every metric with its interval.", ""]
     floors = pd.read_csv(out_dir / "exp5_floors.csv")

@@ -98,6 +98,8 @@ def test_bad_scenario_exits_2_with_one_line_naming_file_and_field(tmp_path, caps
     (["run", "{bad}", "--seed", "-4"], "--seed"),
     (["run", "{bad}", "--until", "0"], "--until"),
     (["run", "{bad}", "--until", "1e12"], "--until"),
+    (["run", "{bad}", "--lanes", "diagonal"], "--lanes"),
+    (["run", "{bad}", "--traffic", "reserve", "--lanes", "alternating"], "--lanes"),
     (["run", "/nonexistent/scenario.yaml"], "scenario.yaml"),
     (["scenario", "no-such-scenario"], "no-such-scenario"),
     (["experiment", "astrology"], "astrology"),

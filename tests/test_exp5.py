@@ -17,7 +17,7 @@ def test_exp5_tiny(tmp_path):
     assert set(runs.rule) == set(exp5.RULES) and (runs.traversals > 0).all()
     floors = pd.read_csv(tmp_path / "exp5_floors.csv")
     assert set(floors.floor) == {f for f, _ in exp5.FLOORS_B}
-    assert len(floors) == sum(len(sizes) for _, sizes in exp5.FLOORS_B) * len(exp5.RULES)
+    assert len(floors) == sum(len(sizes) for _, sizes in exp5.FLOORS_B) * len(exp5.RULES_B)
     pibt = floors[floors.rule == "pibt"]
     assert pibt.longest_stall_s.notna().all() and floors[floors.rule == "reserve"].longest_stall_s.isna().all()
     assert (floors.traversals > 0).all()

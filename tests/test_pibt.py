@@ -175,7 +175,10 @@ def _random_grid(rng: np.random.Generator, index: int) -> dict:
             "fleet": {"count": agvs, "soc": [float(rng.uniform(0.3, 0.9)), 1.0]},
             "tasks": {"generator": {"rate_per_hour": float(rng.uniform(30, 600)), "until": 400.0}},
             "coordinator": {"policy": str(rng.choice(["euclidean", "static", "estimated"])),
-                            "charge_below": float(rng.choice([0.0, 0.2])), "batch": bool(rng.random() < 0.2)}}
+                            "charge_below": float(rng.choice([0.0, 0.2])), "batch": bool(rng.random() < 0.2),
+                            # every other grid with lanes (soft: the guarantee holds), of any strength
+                            "lanes": ("none", "alternating")[index % 2],
+                            "lane_factor": (2.0, 10.0, 30.0, 1000.0)[index // 2 % 4]}}
 
 
 def test_invariants_on_200_random_grids_at_every_density_no_lift_every_task_done():

@@ -253,6 +253,17 @@ def test_overrides_replace_file_values_and_leave_the_original():
     assert s.with_overrides() == s  # no flags: nothing changes
 
 
+def test_the_lanes_flag_and_the_rule_they_need():
+    w = load_builtin("warehouse")
+    assert w.coordinator.lanes == "alternating"
+    assert w.with_overrides(lanes="none").coordinator.lanes == "none"
+    with pytest.raises(ScenarioError) as info:  # the file's lanes with a rule that has no fields
+        w.with_overrides(traffic="reserve")
+    assert info.value.field == "--traffic" and "--lanes none" in str(info.value)
+    plain = w.with_overrides(traffic="reserve", lanes="none").coordinator
+    assert (plain.traffic, plain.lanes) == ("reserve", "none")
+
+
 @pytest.mark.parametrize("kwargs, field", [
     ({"policy": "fastest"}, "--policy"),
     ({"estimator": "kalman"}, "--estimator"),
@@ -261,6 +272,8 @@ def test_overrides_replace_file_values_and_leave_the_original():
     ({"until_s": 0}, "--until"),
     ({"until_s": float("nan")}, "--until"),
     ({"until_s": 1e12}, "--until"),
+    ({"lanes": "diagonal"}, "--lanes"),
+    ({"traffic": "reserve", "lanes": "alternating"}, "--lanes"),
 ])
 def test_bad_overrides(kwargs, field):
     s = load_builtin("paper-map")

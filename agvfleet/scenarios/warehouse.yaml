@@ -1,7 +1,8 @@
 # The MovingAI warehouse map (warehouse-10-20-10-2-1: 161 x 63 cells, 5,699 free, 1 m cells;
 # shelf blocks 10 x 2 with one-cell aisles), shipped in agvfleet/floors/. 100 AGVs, 200
 # pick/drop ports spread over the cells beside the shelves, 6 chargers, and more tasks than
-# the fleet can serve: every AGV busy. Experiment V runs it at 50 to 1,000 AGVs.
+# the fleet can serve: every AGV busy. Experiment V runs it at 50 to 1,000 AGVs. The PIBT
+# rule's fields follow alternating one-way lanes (soft: every aisle stays two-way).
 name: warehouse
 seed: 1
 until: 600
@@ -13,3 +14,4 @@ coordinator:
   policy: estimated
   estimator: kf
   charge_below: 0.05
+  lanes: alternating

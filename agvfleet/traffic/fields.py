@@ -10,7 +10,8 @@ Fields are cached per goal (at most ``max_bytes`` of them, least recently built
 first out) and rebuilt when the traffic costs have moved since (``traffic_version``),
 at most once per ``refresh_s`` simulated seconds each, so that a burst of learning
 does not rebuild them on every report -- but at once when the L1 comes to believe an arc
-closed, or open again (``closure_version``).
+closed, or open again (``closure_version``). Lanes (:mod:`agvfleet.traffic.lanes`) scale
+each arc's cost in the fields by a fixed factor.
 
 Example
 -------
@@ -46,6 +47,8 @@ class DistanceFields:
         A field is rebuilt for changed costs at most this often (simulated s).
     max_bytes : int
         Memory kept for fields (8 bytes per node each); the oldest go first.
+    guide : numpy float array, optional
+        A fixed factor (>= 1) per arc position on its traffic cost (lanes); None: 1 everywhere.
 
     Attributes
     ----------
@@ -55,8 +58,9 @@ class DistanceFields:
         Per node position, its (successor position, arc position) pairs.
     """
 
-    def __init__(self, costs, refresh_s: float = 30.0, max_bytes: int = 256 * 2**20):
+    def __init__(self, costs, refresh_s: float = 30.0, max_bytes: int = 256 * 2**20, guide=None):
         self.costs = costs
+        self.guide = None if guide is None else np.asarray(guide, dtype=float)
         self.index = costs.node_index
         self.refresh_s = float(refresh_s)
         n = len(costs.nodes)
@@ -88,8 +92,9 @@ class DistanceFields:
     def _sync(self) -> None:
         if self._version != self.costs.traffic_version:
             self._version = self.costs.traffic_version
-            self.arc_s = self.costs.traffic_s.tolist()
-            self._rev.data[:] = self.costs.traffic_s[self._perm]
+            arc_s = self.costs.traffic_s if self.guide is None else self.costs.traffic_s * self.guide
+            self.arc_s = arc_s.tolist()
+            self._rev.data[:] = arc_s[self._perm]
 
     def to_goal(self, goal: int, now_s: float) -> array:
         """Every node's believed time (s) to node position ``goal`` (inf where it cannot reach it)."""

@@ -43,6 +43,8 @@ Departures from the paper, and why
   reaches its goal) needs a biconnected undirected floor with fewer AGVs than nodes;
   elsewhere (one-way lanes, dead ends) the progress watchdog
   (:mod:`agvfleet.traffic.watchdog`) steps in, and an operator lift is its last resort.
+* Lanes (``coordinator.lanes``, :mod:`agvfleet.traffic.lanes`): the fields may weigh arcs
+  driven against a lane's direction up; the floor stays two-way, so the guarantee holds.
 
 The rule is split by what each part does: :class:`PibtRule` (here) is what the AGVs and
 the model talk to -- placing, driving, idling, arriving, being lifted or towed; the
@@ -58,6 +60,7 @@ from typing import Any, Generator
 from agvfleet.domain import DriveEnd, WakeReason
 from agvfleet.traffic.board import Board
 from agvfleet.traffic.fields import DistanceFields
+from agvfleet.traffic.lanes import lane_factors
 from agvfleet.traffic.reservations import Traffic
 from agvfleet.traffic.search import Search
 from agvfleet.traffic.walker import CONTRACTED, EXTENDED, NO_GOAL, RETRY_S, Walker
@@ -95,7 +98,10 @@ class PibtRule:
         self.traffic = Traffic(model.env)  # holder: node id -> AGV; conflicts
         self.stuck: dict[str, str] = {}
         costs = model.coordinator.costs
-        self.board = Board(model.floor.graph, costs, DistanceFields(costs), self.traffic)
+        config = model.config
+        arcs = [(costs.nodes[u], costs.nodes[v]) for u, v in zip(costs.tail_idx.tolist(), costs.head_idx.tolist())]
+        guide = lane_factors(config.lanes, model.floor.graph, arcs, config.lane_factor)
+        self.board = Board(model.floor.graph, costs, DistanceFields(costs, guide=guide), self.traffic)
         self.search = Search(model.env, self.board)
         self.walkers: dict[str, Walker] = {}
         self.watchdog = Watchdog(self)

@@ -1,0 +1,9 @@
+# expect: coordinator.lanes
+name: x
+floor:
+  layout: grid:3x3
+fleet:
+  - {id: AGV1, at: J0_0}
+coordinator:
+  traffic: reserve
+  lanes: alternating
