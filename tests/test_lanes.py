@@ -89,3 +89,39 @@ def test_a_run_with_lanes_drives_with_them_and_keeps_the_guarantee():
         return sum(x == 1.0 for x in moves) / len(moves)
     assert share_with_lanes(res) > 0.85  # nearly every arc driven with its lane ...
     assert share_with_lanes(plain) < 0.65  # ... where without lanes about half are
+
+
+# ------------------------------------------------------------------ ties
+def _two_ways_board():
+    """S to G by two ways of 30 arcs, the B way 1 % longer per arc; an AGV stands on A1."""
+    from agvfleet.traffic.search import Search
+    from agvfleet.traffic.walker import Walker
+
+    nodes = [{"id": "S", "x": 0, "y": 0}, {"id": "G", "x": 1550, "y": 0}]
+    arcs = []
+    for side, y, stretch in (("A", 50, 1.0), ("B", -50, 1.01)):
+        chain = ["S"] + [f"{side}{k}" for k in range(1, 31)] + ["G"]
+        nodes += [{"id": n, "x": 50 * k, "y": y} for k, n in enumerate(chain[1:-1], start=1)]
+        arcs += [{"from": a, "to": b, "length": 50.0 * stretch} for a, b in zip(chain, chain[1:])]
+    floor = ShopFloor.from_spec({"nodes": nodes, "arcs": arcs})
+    costs = CostModel(floor, "euclidean")
+    board = Board(floor.graph, costs, DistanceFields(costs), Traffic(simpy.Environment()))
+    search = Search(simpy.Environment(), board)
+    me, other = Walker(None, 0, board.index["S"]), Walker(None, 1, board.index["A1"])
+    board.occupy(other, other.tail)
+    me.goal = board.index["G"]
+    me.field = board.fields.to_goal(me.goal, 0.0)
+    search.reset(me)
+    return board, me
+
+
+def test_ways_within_one_percent_of_the_way_left_are_ties_and_the_free_one_is_taken(monkeypatch):
+    from agvfleet.traffic import search
+
+    board, me = _two_ways_board()
+    a1, b1 = board.index["A1"], board.index["B1"]
+    gap = me.field[b1] - me.field[a1]  # the B way's extra cost: beyond a tenth of an arc
+    assert gap > 0.1 * board.fields.arc_s[board.arc_pos[me.tail][a1]]
+    assert search.next_node(board, me) == b1  # a tie: to the free node
+    monkeypatch.setattr(search, "TIE_RELATIVE", 0.0)
+    assert search.next_node(board, me) == a1  # without the relative window: the strictly best

@@ -8,8 +8,9 @@ Agents" (AAAI 2021, arXiv 2005.13187). Every AGV holds the node it stands on (it
     Standing on its tail. When ready it picks, among its *candidates* ``C`` (its
     successors not yet *searched* ``S``, and its tail while it has no goal or is at
     it), the one closest to its goal -- the lowest ``arc cost + cost-to-go`` on the
-    policy's costs (:mod:`agvfleet.traffic.fields`), ties to a free node, then to a
-    node with more arcs -- and asks for it: ``requesting``.
+    policy's costs (:mod:`agvfleet.traffic.fields`); ways within ``TIE_FRACTION`` of an
+    arc or ``TIE_RELATIVE`` of the way left are ties, to a free node first -- and asks for
+    it: ``requesting``.
 ``requesting``
     Waits until the node it asks for (its *head*) is free; of the AGVs asking for a
     free node the one of highest priority gets it: ``extended``.

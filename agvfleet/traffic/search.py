@@ -22,7 +22,7 @@ from agvfleet.domain import AgvState, WakeReason
 from agvfleet.traffic.board import Board
 from agvfleet.traffic.giveway import give_way, swap_required
 from agvfleet.traffic.walker import (CONTRACTED, EXTENDED, MAX_ACTIVATIONS, NO_GOAL, REQUESTING, RETRY_S,
-                                     TIE_FRACTION, Walker)
+                                     TIE_FRACTION, TIE_RELATIVE, Walker)
 
 __all__ = ["Search", "next_node"]
 
@@ -356,21 +356,23 @@ def next_node(board: Board, w: Walker) -> int:
             min_arc = a
     if not options:
         return tail
-    # near-ties are ties: ways that differ by less than TIE_FRACTION of an arc (noise in the
-    # characterisation) are equally good, so traffic spreads over them -- to a free node
-    # first, then by a fixed hash of (AGV, node), not always the same way for every AGV
-    cut = best_c + TIE_FRACTION * min_arc
-    tied = [v for c, v in options if c <= cut]
-    if len(tied) == 1:
-        best = tied[0]
-    else:
-        salt = w.index * 40503
-        best = min(tied, key=lambda v: (at[v] is not None, ((v + salt) * 2654435761) & 0xFFFFFFFF, v))
-    # staying beats every move that does not bring it closer (the field alone decides that:
-    # the arc costs may have moved since the field was built)
-    if tail in cands and not field[best] < field[tail]:
+    # near-ties are ties: ways that differ by less than TIE_FRACTION of an arc, or by less than
+    # TIE_RELATIVE of the way left (every arc's cost is a measurement, and their errors add up
+    # along a way: without this a field on measured costs sends every AGV bound for one goal down
+    # the same lane), are equally good, so traffic spreads over them -- to a free node first,
+    # then by a fixed hash of (AGV, node), not always the same way for every AGV. An AGV free to
+    # stay takes only a tie that brings it closer (the field alone decides that: the arc costs
+    # may have moved since the field was built); staying beats every move that does not.
+    here = field[tail]
+    cut = best_c + TIE_FRACTION * min_arc + (TIE_RELATIVE * here if here < math.inf else 0.0)
+    may_stay = tail in cands
+    tied = [v for c, v in options if c <= cut and (not may_stay or field[v] < here)]
+    if not tied:
         return tail
-    return best
+    if len(tied) == 1:
+        return tied[0]
+    salt = w.index * 40503
+    return min(tied, key=lambda v: (at[v] is not None, ((v + salt) * 2654435761) & 0xFFFFFFFF, v))
 
 
 def _long_pin(b: Walker) -> bool:

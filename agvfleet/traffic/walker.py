@@ -15,7 +15,7 @@ from enum import IntEnum
 from typing import Any
 
 __all__ = ["Walker", "Mode", "CONTRACTED", "REQUESTING", "EXTENDED", "NO_GOAL", "RETRY_S", "TIE_FRACTION",
-           "MAX_ACTIVATIONS"]
+           "TIE_RELATIVE", "MAX_ACTIVATIONS"]
 
 
 class Mode(IntEnum):
@@ -30,6 +30,10 @@ CONTRACTED, REQUESTING, EXTENDED = Mode.CONTRACTED, Mode.REQUESTING, Mode.EXTEND
 
 #: Ways to the goal that differ by less than this fraction of an arc's cost count as equally good.
 TIE_FRACTION = 0.1
+#: ... and so do ways that differ by less than this fraction of the way left to the goal: a field
+#: on measured arc costs is no more exact than they are (the warehouse's commissioned costs
+#: scatter 0.6 % about the heuristic; summed over a way, that alone decided between ways).
+TIE_RELATIVE = 0.01
 #: A root that cannot move looks again at the latest after this long (s).
 RETRY_S = 5.0
 #: Activations of one AGV at one instant before it waits ``RETRY_S`` (a bound, not a tuning knob).
