@@ -35,8 +35,8 @@ from typing import Any, Iterable
 
 import pandas as pd
 
-from agvfleet.records import (ASSIGNMENT_COLUMNS, EVENT_COLUMNS, FLOAT_FORMAT, TASK_COLUMNS, TRAVERSAL_COLUMNS,
-                              EnergyErrors, EventRow, RunResult, TaskRow, TraversalRow, frame, seconds_as_float)
+from agvfleet.records import (ASSIGNMENT_COLUMNS, EVENT_COLUMNS, TASK_COLUMNS, TRAVERSAL_COLUMNS, EnergyErrors,
+                              EventRow, RunResult, TaskRow, TraversalRow, csv_text, frame, seconds_as_float)
 
 __all__ = ["FORMATS", "CHUNK_ROWS", "TableWriter", "RecordStream", "OutputFolder", "OutputError", "read_table",
            "TABLES"]
@@ -102,8 +102,7 @@ class TableWriter:
             if first:
                 self._handle = open(self.path, "w", newline="", encoding="utf-8")
             if rows or first:
-                text = seconds_as_float(frame(rows, self.columns)).to_csv(
-                    index=False, header=first, float_format=FLOAT_FORMAT, lineterminator="\n")
+                text = csv_text(seconds_as_float(frame(rows, self.columns)), header=first)
                 self._handle.write(text)
         else:
             import pyarrow as pa

@@ -1,0 +1,51 @@
+"""``records.csv_text``: the run tables' csv, the same bytes as pandas' ``to_csv``, faster."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from agvfleet.model import FleetModel
+from agvfleet.records import FLOAT_FORMAT, TABLE_NAMES, csv_text, seconds_as_float
+from agvfleet.scenario import load_builtin
+
+
+def _pandas(df: pd.DataFrame, header: bool = True) -> str:
+    return df.to_csv(index=False, header=header, float_format=FLOAT_FORMAT, lineterminator="\n")
+
+
+TRICKY = pd.DataFrame({
+    "time_s": [0.0, -0.0, 1e-7, 123456789.123456789, math.inf, -math.inf, math.nan],
+    "count": [0, -1, 2**62, 3, 4, 5, 6],
+    "ok": [True, False, True, True, False, False, True],
+    "text": ['plain', 'a,b', 'say "hi"', "two\nlines", "", None, math.nan],
+    "mixed": [1, "x", 2.5, None, True, "", "é ü"],
+})
+
+
+@pytest.mark.parametrize("header", [True, False])
+def test_tricky_values_come_out_as_pandas_writes_them(header):
+    assert csv_text(TRICKY, header=header) == _pandas(TRICKY, header=header)
+    assert csv_text(TRICKY.iloc[:0]) == _pandas(TRICKY.iloc[:0])  # no rows: the header
+    assert csv_text(TRICKY[["text"]].iloc[4:5]) == _pandas(TRICKY[["text"]].iloc[4:5])  # a lone empty field
+
+
+def test_other_dtypes_go_to_pandas():
+    odd = pd.DataFrame({"n": pd.array([1, None], dtype="Int64"), "c": pd.Categorical(["a", "b"]),
+                        "t": pd.to_datetime(["2026-01-01", "2026-01-02"])})
+    assert csv_text(odd) == _pandas(odd)
+    assert csv_text(pd.DataFrame()) == _pandas(pd.DataFrame())
+
+
+@pytest.mark.parametrize("name", ["paper-map", "disruption", "charging"])
+def test_every_table_of_a_run_is_written_as_pandas_writes_it(name):
+    scenario = load_builtin(name)
+    result = FleetModel(scenario.with_overrides(until_s=min(scenario.until_s or 600.0, 600.0))).run(progress=False)
+    for table in TABLE_NAMES:
+        df = seconds_as_float(result.table(table))
+        assert len(df) > 0 or table == "events"
+        assert csv_text(df) == _pandas(df), table
+    assert np.isfinite(result.summary["sim_time_s"])
