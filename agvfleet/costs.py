@@ -88,7 +88,8 @@ MIN_COST_FRACTION = 0.1
 ARC_GAIN = 0.2
 #: An arc's traffic cost moves when its condition has moved by more than this fraction.
 ARC_REFRESH = 0.25
-__all__ = ["POLICIES", "MIN_COST_FRACTION", "ARC_GAIN", "ARC_REFRESH", "ArcEstimate", "ArcCosts", "CostModel"]
+__all__ = ["POLICIES", "MIN_COST_FRACTION", "ARC_GAIN", "ARC_REFRESH", "ArcEstimate", "ArcCosts", "CostBeliefs",
+           "CostModel"]
 
 
 def check_seconds(name: str, value: Any) -> float:
@@ -220,7 +221,95 @@ class ArcCosts:
             self.closure_version += 1
 
 
-class CostModel(ArcCosts):
+class CostBeliefs(ArcCosts):
+    """The read side of :class:`CostModel`: what the L1 believes an AGV's arcs cost now, from
+    the state :class:`CostModel` keeps (its own estimates, its condition factor, its prior)."""
+
+    def arc_cost_s(self, agv_id: str, u: str, v: str) -> float:
+        """The believed traversal time of ``u -> v`` for this AGV now, s."""
+        i = self._arc(u, v)
+        if not self.agv_dependent:
+            return self._base_list[i]
+        f_now = self._factor.get(agv_id)
+        if f_now is None:
+            return self._prior_factor(agv_id) * self._base_list[i]
+        own = self._own.get(agv_id)
+        if own is not None:
+            entry = own.get(i)
+            if entry is not None:
+                return entry.prediction_s * f_now / entry.factor_at_update
+        return f_now * self._base_list[i]
+
+    def n_own_arcs(self, agv_id: str) -> int:
+        """How many arcs this AGV has its own estimate of."""
+        own = self._own_arrays.get(agv_id)
+        return own.n if own is not None else 0
+
+    def own_arcs(self, agv_id: str) -> tuple[np.ndarray, np.ndarray]:
+        """The arcs this AGV has its own estimate of: their positions (in ``arcs``; a read-only
+        view) and believed costs now (s), as ``agv_weights`` has them."""
+        own = self._own_arrays.get(agv_id)
+        if own is None or not own.n:
+            return _NO_ARCS, _NO_COSTS
+        return own.idx[:own.n], own.ratio[:own.n] * self._factor[agv_id]
+
+    def has_own_estimates(self, agv_id: str) -> bool:
+        """True when some arc cost of this AGV comes from its own estimator (not factor x base)."""
+        return bool(self._own.get(agv_id))
+
+    def agv_weights(self, agv_id: str, out: np.ndarray | None = None) -> np.ndarray:
+        """Every arc's believed cost for this AGV (s), in ``arcs`` order; written into ``out`` if given."""
+        if out is None:
+            out = np.empty(len(self.arcs))
+        if not self.agv_dependent:
+            out[:] = self.base_s
+            return out
+        f_now = self.factor(agv_id)
+        np.multiply(self.base_s, f_now, out=out)
+        own = self._own_arrays.get(agv_id)
+        if own is not None and own.n:
+            out[own.idx[:own.n]] = own.ratio[:own.n] * f_now
+        return out
+
+    def path_cost_s(self, agv_id: str, arcs: np.ndarray) -> float:
+        """The believed cost (s) of driving ``arcs`` (positions in ``arcs``, in order) for this
+        AGV: the sum of what ``agv_weights`` holds for them, without building it (O(path))."""
+        if not self.agv_dependent:
+            believed = self.base_s[arcs]
+        else:
+            f_now = self.factor(agv_id)
+            believed = self.base_s[arcs] * f_now
+            own = self._own.get(agv_id)
+            if own:
+                ratio = self._own_arrays[agv_id].ratio
+                for k, arc in enumerate(arcs.tolist()):
+                    entry = own.get(arc)
+                    if entry is not None:
+                        believed[k] = ratio[entry.slot] * f_now
+        total = 0.0
+        for c in believed.tolist():  # in order, as a search adds them up
+            total += c
+        return total
+
+    def lower_ratio(self, agv_id: str) -> float:
+        """A number rho with believed cost >= rho x base cost on every arc, for this AGV."""
+        if not self.agv_dependent:
+            return 1.0
+        version = self.belief_version(agv_id)
+        hit = self._lower.get(agv_id)
+        if hit is not None and hit[0] == version:
+            return hit[1]
+        f_now = self.factor(agv_id)
+        own = self._own_arrays.get(agv_id)
+        if own is None or not own.n:
+            rho = f_now
+        else:
+            rho = f_now * min(1.0, float(np.min(own.ratio[:own.n] / self.base_s[own.idx[:own.n]])))
+        self._lower[agv_id] = (version, rho)
+        return rho
+
+
+class CostModel(CostBeliefs):
     """What the L1 controller believes each arc costs each AGV, in seconds, under one policy.
 
     Parameters
@@ -481,89 +570,6 @@ class CostModel(ArcCosts):
             return 0.0
         cond = self._cond.get(agv_id)
         return cond.P if cond is not None else ConditionFactor(**self.factor_params).P
-
-    def arc_cost_s(self, agv_id: str, u: str, v: str) -> float:
-        """The believed traversal time of ``u -> v`` for this AGV now, s."""
-        i = self._arc(u, v)
-        if not self.agv_dependent:
-            return self._base_list[i]
-        f_now = self._factor.get(agv_id)
-        if f_now is None:
-            return self._prior_factor(agv_id) * self._base_list[i]
-        own = self._own.get(agv_id)
-        if own is not None:
-            entry = own.get(i)
-            if entry is not None:
-                return entry.prediction_s * f_now / entry.factor_at_update
-        return f_now * self._base_list[i]
-
-    def n_own_arcs(self, agv_id: str) -> int:
-        """How many arcs this AGV has its own estimate of."""
-        own = self._own_arrays.get(agv_id)
-        return own.n if own is not None else 0
-
-    def own_arcs(self, agv_id: str) -> tuple[np.ndarray, np.ndarray]:
-        """The arcs this AGV has its own estimate of: their positions (in ``arcs``; a read-only
-        view) and believed costs now (s), as ``agv_weights`` has them."""
-        own = self._own_arrays.get(agv_id)
-        if own is None or not own.n:
-            return _NO_ARCS, _NO_COSTS
-        return own.idx[:own.n], own.ratio[:own.n] * self._factor[agv_id]
-
-    def has_own_estimates(self, agv_id: str) -> bool:
-        """True when some arc cost of this AGV comes from its own estimator (not factor x base)."""
-        return bool(self._own.get(agv_id))
-
-    def agv_weights(self, agv_id: str, out: np.ndarray | None = None) -> np.ndarray:
-        """Every arc's believed cost for this AGV (s), in ``arcs`` order; written into ``out`` if given."""
-        if out is None:
-            out = np.empty(len(self.arcs))
-        if not self.agv_dependent:
-            out[:] = self.base_s
-            return out
-        f_now = self.factor(agv_id)
-        np.multiply(self.base_s, f_now, out=out)
-        own = self._own_arrays.get(agv_id)
-        if own is not None and own.n:
-            out[own.idx[:own.n]] = own.ratio[:own.n] * f_now
-        return out
-
-    def path_cost_s(self, agv_id: str, arcs: np.ndarray) -> float:
-        """The believed cost (s) of driving ``arcs`` (positions in ``arcs``, in order) for this
-        AGV: the sum of what ``agv_weights`` holds for them, without building it (O(path))."""
-        if not self.agv_dependent:
-            believed = self.base_s[arcs]
-        else:
-            f_now = self.factor(agv_id)
-            believed = self.base_s[arcs] * f_now
-            own = self._own.get(agv_id)
-            if own:
-                ratio = self._own_arrays[agv_id].ratio
-                for k, arc in enumerate(arcs.tolist()):
-                    entry = own.get(arc)
-                    if entry is not None:
-                        believed[k] = ratio[entry.slot] * f_now
-        total = 0.0
-        for c in believed.tolist():  # in order, as a search adds them up
-            total += c
-        return total
-
-    def lower_ratio(self, agv_id: str) -> float:
-        """A number rho with believed cost >= rho x base cost on every arc, for this AGV."""
-        if not self.agv_dependent:
-            return 1.0
-        version = self.belief_version(agv_id)
-        hit = self._lower.get(agv_id)
-        if hit is not None and hit[0] == version:
-            return hit[1]
-        f_now = self.factor(agv_id)
-        own = self._own_arrays.get(agv_id)
-        if own is None or not own.n:
-            rho = f_now
-        else:
-            rho = f_now * min(1.0, float(np.min(own.ratio[:own.n] / self.base_s[own.idx[:own.n]])))
-        self._lower[agv_id] = (version, rho)
-        return rho
 
     def __repr__(self) -> str:
         return (f"CostModel({self.policy!r}, floor={self.floor.name!r}, estimator={self.estimator!r}, "
