@@ -225,6 +225,34 @@ class CostBeliefs(ArcCosts):
     """The read side of :class:`CostModel`: what the L1 believes an AGV's arcs cost now, from
     the state :class:`CostModel` keeps (its own estimates, its condition factor, its prior)."""
 
+    def belief_version(self, agv_id: str) -> int:
+        """A number that changes whenever any believed arc cost of this AGV may have changed
+        (0 before its first report, and always 0 for the AGV-independent policies). Before its
+        first report it includes ``curve.version`` (its prior follows the fleet curve)."""
+        if agv_id in self._soc_bin:
+            return self._version.get(agv_id, 0) + self.curve.version
+        return self._version.get(agv_id, 0)
+
+    def has_reported(self, agv_id: str) -> bool:
+        """The AGV's believed costs rest on reports of its own (always True under euclidean and
+        static, whose costs never depend on reports)."""
+        return not self.agv_dependent or agv_id in self._own
+
+    def factor(self, agv_id: str) -> float:
+        """The AGV's learned condition factor (1.0 for euclidean/static; its prior before any report)."""
+        if not self.agv_dependent:
+            return 1.0
+        f_now = self._factor.get(agv_id)
+        return self._prior_factor(agv_id) if f_now is None else f_now
+
+    def factor_log_var(self, agv_id: str) -> float:
+        """The variance of the log of the AGV's condition factor (0 for euclidean/static; the
+        filter's prior variance before any report): how far its costs may be off, as a log-ratio."""
+        if not self.agv_dependent:
+            return 0.0
+        cond = self._cond.get(agv_id)
+        return cond.P if cond is not None else ConditionFactor(**self.factor_params).P
+
     def arc_cost_s(self, agv_id: str, u: str, v: str) -> float:
         """The believed traversal time of ``u -> v`` for this AGV now, s."""
         i = self._arc(u, v)
@@ -541,35 +569,6 @@ class CostModel(CostBeliefs):
         prior = max(self._type_prior.get(agv_id, 1.0), MIN_COST_FRACTION)
         b = self._soc_bin.get(agv_id)
         return prior if b is None else prior * math.exp(self.curve.value(self._group.get(agv_id, ""), b))
-
-    # ------------------------------------------------------------------ beliefs
-    def belief_version(self, agv_id: str) -> int:
-        """A number that changes whenever any believed arc cost of this AGV may have changed
-        (0 before its first report, and always 0 for the AGV-independent policies). Before its
-        first report it includes ``curve.version`` (its prior follows the fleet curve)."""
-        if agv_id in self._soc_bin:
-            return self._version.get(agv_id, 0) + self.curve.version
-        return self._version.get(agv_id, 0)
-
-    def has_reported(self, agv_id: str) -> bool:
-        """The AGV's believed costs rest on reports of its own (always True under euclidean and
-        static, whose costs never depend on reports)."""
-        return not self.agv_dependent or agv_id in self._own
-
-    def factor(self, agv_id: str) -> float:
-        """The AGV's learned condition factor (1.0 for euclidean/static; its prior before any report)."""
-        if not self.agv_dependent:
-            return 1.0
-        f_now = self._factor.get(agv_id)
-        return self._prior_factor(agv_id) if f_now is None else f_now
-
-    def factor_log_var(self, agv_id: str) -> float:
-        """The variance of the log of the AGV's condition factor (0 for euclidean/static; the
-        filter's prior variance before any report): how far its costs may be off, as a log-ratio."""
-        if not self.agv_dependent:
-            return 0.0
-        cond = self._cond.get(agv_id)
-        return cond.P if cond is not None else ConditionFactor(**self.factor_params).P
 
     def __repr__(self) -> str:
         return (f"CostModel({self.policy!r}, floor={self.floor.name!r}, estimator={self.estimator!r}, "

@@ -63,8 +63,8 @@ from agvfleet.safefile import MAX_SCENARIO_BYTES, read_input_text
 from agvfleet.scenario_config import (MAX_TIME_S, CoordinatorConfig, FleetGenerator, ScenarioError, TaskGenerator,
                                       TaskSpec, VehicleSpec, natural_key, plain)
 from agvfleet.scenario_events import parse_events, parse_faults
-from agvfleet.scenario_parse import (check_estimator, parking_and_ports, parse_coordinator, parse_fleet, parse_floor,
-                                     parse_tasks, parse_vehicle_types)
+from agvfleet.scenario_parse import (check_estimator, check_lanes_rule, parking_and_ports, parse_coordinator,
+                                     parse_fleet, parse_floor, parse_tasks, parse_vehicle_types)
 from agvfleet.scenario_schema import _ScenarioModel, validate
 from agvfleet.traffic import TRAFFIC_RULES
 from agvfleet.traffic.lanes import LANE_LAYOUTS
@@ -216,11 +216,11 @@ class Scenario:
                                                               f"not {traffic!r}")
         if lanes is not None:
             if lanes not in LANE_LAYOUTS:
-                raise ScenarioError(self.source, "--lanes", f"unknown lanes {lanes!r} (expected one of {', '.join(LANE_LAYOUTS)})")
+                raise ScenarioError(self.source, "--lanes",
+                                    f"unknown lanes {lanes!r} (expected one of {', '.join(LANE_LAYOUTS)})")
             coord["lanes"] = lanes
-        if coord.get("lanes", self.coordinator.lanes) != "none" and coord.get("traffic", self.coordinator.traffic) != "pibt":
-            raise ScenarioError(self.source, "--lanes" if lanes is not None else "--traffic",
-                                "lanes steer the pibt rule's fields; with another rule add --lanes none")
+        check_lanes_rule(coord.get("lanes", self.coordinator.lanes), coord.get("traffic", self.coordinator.traffic),
+                         self.source, "--lanes" if lanes is not None else "--traffic", "add --lanes none")
         if estimator is not None:
             check_estimator(estimator, self.source, "--estimator")
             coord["estimator"] = estimator

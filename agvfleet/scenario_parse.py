@@ -278,9 +278,8 @@ def parse_coordinator(c: _CoordinatorModel, source: str) -> CoordinatorConfig:
         reserve_soc=float(c.reserve_soc), charge_to=float(c.charge_to), idle_charge_below=float(c.idle_charge_below),
         confidence_z=float(c.confidence_z), switch_needs_report=c.switch_needs_report,
         fleet_prior=c.fleet_prior, lanes=c.lanes, lane_factor=float(c.lane_factor))
-    if coordinator.lanes != "none" and coordinator.traffic != "pibt":
-        raise ScenarioError(source, "coordinator.lanes", f"lanes steer the pibt rule's cost-to-go fields; "
-                            f"the {coordinator.traffic!r} rule plans without them (set traffic: pibt, or lanes: none)")
+    check_lanes_rule(coordinator.lanes, coordinator.traffic, source, "coordinator.lanes",
+                     "set traffic: pibt, or lanes: none")
     if not coordinator.charge_below < coordinator.charge_to:
         raise ScenarioError(source, "coordinator.charge_below",
                             f"must be below charge_to ({coordinator.charge_to}), got {coordinator.charge_below}")
@@ -288,6 +287,13 @@ def parse_coordinator(c: _CoordinatorModel, source: str) -> CoordinatorConfig:
         raise ScenarioError(source, "coordinator.reserve_soc",
                             f"must be below charge_to ({coordinator.charge_to}), got {coordinator.reserve_soc}")
     return coordinator
+
+
+def check_lanes_rule(lanes: str, traffic: str, source: str, field_name: str, fix: str) -> None:
+    """Lanes steer only the ``pibt`` rule's fields: any other rule with lanes is an error (``fix`` says what to do)."""
+    if lanes != "none" and traffic != "pibt":
+        raise ScenarioError(source, field_name, f"lanes steer the pibt rule's cost-to-go fields; "
+                            f"the {traffic!r} rule plans without them ({fix})")
 
 
 def check_estimator(name: str, source: str, field_name: str) -> None:

@@ -49,20 +49,17 @@ def alternating_lanes(graph: Any, arcs: Iterable[tuple[Any, Any]], against: floa
     nodes = graph.nodes
     x0 = min(d["x"] for _, d in nodes(data=True))
     y0 = min(d["y"] for _, d in nodes(data=True))
-    steps = []  # (dx, dy, u) of each arc
-    lengths = []
+    steps = []  # (dx, dy, length, u) of each arc
     for u, v in arcs:
         dx, dy = nodes[v]["x"] - nodes[u]["x"], nodes[v]["y"] - nodes[u]["y"]
-        steps.append((dx, dy, u))
-        length = math.hypot(dx, dy)
-        if length > 0.0 and min(abs(dx), abs(dy)) <= _AXIS_TOLERANCE * length:
-            lengths.append(length)
+        steps.append((dx, dy, math.hypot(dx, dy), u))
+    lengths = [length for dx, dy, length, _ in steps
+               if length > 0.0 and min(abs(dx), abs(dy)) <= _AXIS_TOLERANCE * length]
     factors = np.ones(len(arcs))
     if not lengths:
         return factors
     pitch = median(lengths)
-    for k, (dx, dy, u) in enumerate(steps):
-        length = math.hypot(dx, dy)
+    for k, (dx, dy, length, u) in enumerate(steps):
         if length == 0.0:
             continue
         if abs(dy) <= _AXIS_TOLERANCE * length:  # east-west: its row decides

@@ -100,8 +100,7 @@ class PibtRule:
         self.stuck: dict[str, str] = {}
         costs = model.coordinator.costs
         config = model.config
-        arcs = [(costs.nodes[u], costs.nodes[v]) for u, v in zip(costs.tail_idx.tolist(), costs.head_idx.tolist())]
-        guide = lane_factors(config.lanes, model.floor.graph, arcs, config.lane_factor)
+        guide = lane_factors(config.lanes, model.floor.graph, costs.arcs, config.lane_factor)
         self.board = Board(model.floor.graph, costs, DistanceFields(costs, guide=guide), self.traffic)
         self.search = Search(model.env, self.board)
         self.walkers: dict[str, Walker] = {}
