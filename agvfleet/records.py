@@ -411,8 +411,8 @@ def seconds_as_float(df: pd.DataFrame) -> pd.DataFrame:
 def csv_text(df: pd.DataFrame, header: bool = True, float_format: str = FLOAT_FORMAT) -> str:
     """``df.to_csv(index=False, header=header, float_format=float_format, lineterminator="\\n")``,
     byte for byte, about 4x faster: each column formatted in one pass, then Python's csv writer
-    (the one pandas uses, same quoting). Columns of other than numpy float, int, bool or object
-    dtype go to pandas.
+    (the one pandas uses, same quoting). Columns of other than numpy float, int, bool, object
+    or pandas string dtype (pandas 3's default for text) go to pandas.
 
     >>> csv_text(pd.DataFrame({"t_s": [1.0, float("nan")], "id": ["a,b", None], "n": [3, 4]}))
     't_s,id,n\\n1.000000,"a,b",3\\n,,4\\n'
@@ -421,13 +421,16 @@ def csv_text(df: pd.DataFrame, header: bool = True, float_format: str = FLOAT_FO
     for name in df.columns:
         col = df[name]
         kind = col.dtype.kind if isinstance(col.dtype, np.dtype) else ""
+        if isinstance(col.dtype, pd.StringDtype):  # missing is NaN or pd.NA, written as ""
+            kind = "O"
         values = col.tolist()
         if kind == "f":
             columns.append(["" if v != v else float_format % v for v in values])
         elif kind in ("i", "u", "b"):
             columns.append([str(v) for v in values])
         elif kind == "O":
-            columns.append(["" if v is None or (type(v) is float and v != v) else str(v) for v in values])
+            columns.append(["" if v is None or v is pd.NA or (type(v) is float and v != v) else str(v)
+                            for v in values])
         else:
             columns = None
             break

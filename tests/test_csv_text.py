@@ -33,6 +33,19 @@ def test_tricky_values_come_out_as_pandas_writes_them(header):
     assert csv_text(TRICKY[["text"]].iloc[4:5]) == _pandas(TRICKY[["text"]].iloc[4:5])  # a lone empty field
 
 
+def test_text_columns_take_the_fast_path(monkeypatch):
+    """pandas 3 gives text columns a string dtype (NaN or pd.NA for missing): written here, not by pandas."""
+    frames = [TRICKY, pd.DataFrame({"s": pd.array(["a,b", None, 'q"'], dtype="string[python]"),
+                                    "x": [1.0, 2.0, math.nan]})]
+    expected = [_pandas(df) for df in frames]
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("went to pandas")
+
+    monkeypatch.setattr(pd.DataFrame, "to_csv", refuse)
+    assert [csv_text(df) for df in frames] == expected
+
+
 def test_other_dtypes_go_to_pandas():
     odd = pd.DataFrame({"n": pd.array([1, None], dtype="Int64"), "c": pd.Categorical(["a", "b"]),
                         "t": pd.to_datetime(["2026-01-01", "2026-01-02"])})
