@@ -17,7 +17,7 @@ from typing import Any, Callable, Iterator, TypeVar
 
 import networkx as nx
 
-__all__ = ["gc_paused", "arcs_of"]
+__all__ = ["gc_paused", "full_collections_rare", "arcs_of", "FULL_COLLECTION_EVERY"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 
@@ -51,6 +51,35 @@ def gc_paused(func: _F) -> _F:
             return func(*args, **kwargs)
 
     return paused  # type: ignore[return-value]
+
+
+#: While a run goes, a full collection at most every this many middle-generation ones (Python's
+#: default is 10): a run's heap grows by long-lived objects (an estimator per AGV and arc, the
+#: record rows) and its full passes find next to no garbage -- 1,000 AGVs on the warehouse for
+#: 600 s: 8 full passes took 2.3 s of 21.8 s and freed 93 objects.
+FULL_COLLECTION_EVERY = 100
+
+
+@contextlib.contextmanager
+def full_collections_rare(every: int = FULL_COLLECTION_EVERY) -> Iterator[None]:
+    """Run the body with Python's full (oldest-generation) collections ``every`` middle-generation
+    collections at most; the young generations are collected as usual, so short-lived garbage
+    cycles (finished simpy processes) still go at once. The thresholds are restored after.
+
+    >>> before = gc.get_threshold()
+    >>> with full_collections_rare(50):
+    ...     gc.get_threshold()[2]
+    50
+    >>> gc.get_threshold() == before
+    True
+    """
+    young, middle, full = gc.get_threshold()
+    gc.set_threshold(young, middle, max(full, every))
+    try:
+        yield
+    finally:
+        now = gc.get_threshold()
+        gc.set_threshold(now[0], now[1], full)
 
 
 def arcs_of(g: nx.DiGraph) -> list[tuple[Any, Any, dict]]:

@@ -526,3 +526,24 @@ def test_invariants_on_random_one_way_floors_with_dense_fleets():
 def test_a_bad_step_is_a_value_error_naming_it(step_s):
     with pytest.raises(ValueError, match="step_s="):
         FleetModel(load_builtin("paper-fig"), step_s=step_s)
+
+
+def test_a_run_collects_the_oldest_generation_rarely_and_restores_the_thresholds():
+    """Full garbage collections find next to nothing in a run (agvfleet.bulk.full_collections_rare):
+    while the model runs they come at most every FULL_COLLECTION_EVERY middle ones; after, as before."""
+    import gc
+
+    from agvfleet.bulk import FULL_COLLECTION_EVERY
+
+    before = gc.get_threshold()
+    model = FleetModel(load_builtin("paper-map").with_overrides(until_s=120.0))
+    seen = []
+
+    def spy(env):
+        yield env.timeout(1.0)
+        seen.append(gc.get_threshold())
+
+    model.env.process(spy(model.env))
+    model.run(progress=False)
+    assert seen and seen[0][2] >= FULL_COLLECTION_EVERY and seen[0][:2] == before[:2]
+    assert gc.get_threshold() == before
