@@ -16,7 +16,7 @@ import pytest
 
 from builders import parsed, run
 from fleet_checks import assert_invariants, assert_records_tell_one_story
-from agvfleet.traffic.joint import MAX_PLAN_STATES, find_moves
+from agvfleet.traffic.joint import MAX_PLAN_STATES, PLAN_WEIGHT, SearchBudget, find_moves
 from agvfleet.traffic.watchdog import LIFT_BY_S, WATCHDOG_S
 
 FLOORS = Path(__file__).parent / "data" / "floors"
@@ -94,7 +94,9 @@ def test_a_swap_in_a_bare_lane_is_impossible():
     assert find_moves(succ, lambda u, v: 1.0, {0, 1, 2}, [0, 2], mover=0, target=2) is None
 
 
-def test_the_search_agrees_with_brute_force_on_random_small_floors():
+@pytest.mark.parametrize("weight", [1.0, PLAN_WEIGHT])
+def test_the_search_agrees_with_brute_force_on_random_small_floors(weight):
+    """Exact A* and the watchdog's weighted search find a plan exactly where one exists."""
     rng = np.random.default_rng(7)
     found = 0
     for _ in range(300):
@@ -105,13 +107,13 @@ def test_the_search_agrees_with_brute_force_on_random_small_floors():
         starts = [int(x) for x in rng.choice(sorted(allowed), agvs, replace=False)]
         target = int(rng.choice(sorted(allowed)))
         cost = {(u, v): float(rng.uniform(1, 5)) for u in range(n) for v in succ[u]}
-        moves = find_moves(succ, lambda u, v: cost[u, v], allowed, starts, 0, target)
+        moves = find_moves(succ, lambda u, v: cost[u, v], allowed, starts, 0, target, weight=weight)
         possible = _oracle(succ, allowed, starts, 0, target)
         assert (moves is not None) == possible, (succ, allowed, starts, target)
         if moves is not None:
             found += 1
             assert _replay_is_legal(succ, allowed, starts, 0, target, moves)
-            if agvs == 1:  # alone, the plan is a shortest path
+            if agvs == 1 and weight == 1.0:  # alone, A*'s plan is a shortest path
                 assert sum(cost[u, v] for _, u, v in moves) == pytest.approx(_shortest(succ, cost, allowed,
                                                                                         starts[0], target))
     assert found > 100
@@ -129,6 +131,60 @@ def test_the_search_gives_up_at_its_bound():
     assert find_moves(succ, lambda u, v: 1.0, set(range(side * side)), starts, 0, side * side - 2,
                       max_states=50) is None
     assert MAX_PLAN_STATES >= 1000
+
+
+def _comb(teeth: int, depth: int) -> list[list[int]]:
+    """A spine 0 .. teeth-1 with a dead-end tooth of ``depth`` nodes below each spine node."""
+    succ: list[list[int]] = [[] for _ in range(teeth * (depth + 1))]
+    for i in range(teeth):
+        if i + 1 < teeth:
+            succ[i].append(i + 1)
+            succ[i + 1].append(i)
+        above = i
+        for d in range(depth):
+            node = teeth + i * depth + d
+            succ[above].append(node)
+            succ[node].append(above)
+            above = node
+    return succ
+
+
+def test_the_weighted_search_needs_far_fewer_states_in_a_crowd_and_keeps_to_its_budget():
+    """A comb (a tree) with the mover at one end of the spine and AGVs on the spine ahead of it:
+    each must step into a tooth. The weighted search finds a legal plan with a fraction of
+    the states exact A* generates; a budget caps the states and is charged with them."""
+    teeth, depth = 9, 2
+    succ = _comb(teeth, depth)
+    allowed = set(range(len(succ)))
+    starts = [0] + list(range(2, teeth))  # the mover, then an AGV on every spine node but one
+    target = teeth - 1
+    used = {}
+    for weight in (1.0, PLAN_WEIGHT):
+        budget = SearchBudget(10**7)
+        moves = find_moves(succ, lambda u, v: 1.0, allowed, starts, 0, target, max_states=10**7, weight=weight,
+                           budget=budget)
+        assert moves is not None and _replay_is_legal(succ, allowed, starts, 0, target, moves)
+        used[weight] = 10**7 - budget.states
+    assert 0 < used[PLAN_WEIGHT] < used[1.0] / 10, used
+    small = SearchBudget(50)
+    assert find_moves(succ, lambda u, v: 1.0, allowed, starts, 0, target, weight=PLAN_WEIGHT, budget=small) is None
+    assert small.states <= 0
+
+
+@pytest.mark.parametrize("floor", ["hotel", "battle_royale"])
+def test_a_third_of_a_tree_map_full_of_busy_agvs_needs_no_lift(floor):
+    """Seven busy AGVs on a 21-node tree-shaped RMF map for an hour: jams that take up to a
+    dozen AGVs to resolve. With joint plans of at most 6 AGVs and exact A* the watchdog lifted
+    9 (hotel) and 6 (battle_royale) times over these seeds; now none."""
+    for seed in (1, 2, 3):
+        data = {"name": f"{floor}-{seed}", "seed": seed, "until": 3600,
+                "floor": {"file": str(FLOORS / f"{floor}.building.yaml")}, "fleet": {"count": 7, "soc": [0.6, 1.0]},
+                "tasks": {"generator": {"rate_per_hour": 70, "until": 3600}},
+                "coordinator": {"policy": "estimated", "charge_below": 0.2}}
+        model, result = run(parsed(data, f"<{floor}>"))
+        assert_invariants(model, result)
+        assert result.summary["lifts"] == 0, result.events[result.events.kind == "watchdog"].detail.tolist()
+        assert model.traffic_rule.longest_stall_s <= LIFT_BY_S + WATCHDOG_S / 4
 
 
 @pytest.mark.parametrize("floor", ["hotel", "battle_royale", "office"])

@@ -41,12 +41,18 @@ if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.traffic.board import Board
     from agvfleet.traffic.pibt import PibtRule
 
-__all__ = ["JointPlan", "NoPlan", "find_moves", "plan_for", "plans_in_the_way", "MAX_PLAN_AGVS", "MAX_PLAN_STATES", "PLAN_RINGS"]
+__all__ = ["JointPlan", "NoPlan", "SearchBudget", "find_moves", "plan_for", "plans_in_the_way", "MAX_PLAN_AGVS",
+           "MAX_PLAN_STATES", "LOOK_STATES", "PLAN_WEIGHT", "PLAN_RINGS"]
 
 #: At most this many AGVs move in one joint plan (the search is exponential in it).
-MAX_PLAN_AGVS = 6
-#: The search gives up after this many expanded states (a bound on one watchdog look).
-MAX_PLAN_STATES = 20_000
+MAX_PLAN_AGVS = 12
+#: One search gives up after generating this many states (about 2 us each) ...
+MAX_PLAN_STATES = 60_000
+#: ... and all the searches of one watchdog look together after this many.
+LOOK_STATES = 100_000
+#: The planner's weighted A*: f = g + PLAN_WEIGHT * (the mover's cost-to-go + a step for each
+#: AGV on its way). Found fast in a crowd; no longer the cheapest plan, which a jam does not need.
+PLAN_WEIGHT = 2.0
 #: The region: the stalled AGV's way and the nodes up to this many arcs (either way) from it.
 PLAN_RINGS = 3
 #: The way is followed at most this many nodes toward the goal.
@@ -57,7 +63,8 @@ OVERRUN = 4.0
 
 def find_moves(succ: list[list[int]], arc_s: Callable[[int, int], float], allowed: set[int],
                starts: list[int], mover: int, target: int,
-               max_states: int = MAX_PLAN_STATES) -> list[tuple[int, int, int]] | None:
+               max_states: int = MAX_PLAN_STATES, weight: float = 1.0,
+               budget: "SearchBudget | None" = None) -> list[tuple[int, int, int]] | None:
     """A cheapest sequence of single moves that brings AGV ``mover`` to ``target``.
 
     Parameters
@@ -73,37 +80,113 @@ def find_moves(succ: list[list[int]], arc_s: Callable[[int, int], float], allowe
     mover, target : int
         Which AGV (an index into ``starts``) must reach which node.
 
+    max_states : int
+        Give up after generating this many states (fewer if ``budget`` has fewer left; the
+        states generated are taken from it).
+    weight : float
+        1: A*, the plan minimises the summed seconds. Above 1: weighted A* whose guide also
+        counts the others standing on the mover's way; faster in a crowd, not the cheapest.
+
     Returns the moves ``(agv, from, to)`` in order -- each to a node free at that point --
-    minimising their summed seconds, or None if there is none within ``max_states``.
+    or None if there is none within the states allowed.
     The other AGVs are told apart only by where they stand (a state is the mover's node and
-    the set of the others'), which keeps the search small.
+    the set of the others', as the bits of one int), which keeps the search small.
     """
+    if budget is not None:
+        max_states = min(max_states, budget.states)
     h = _cost_to_target(succ, arc_s, allowed, target)
     if starts[mover] not in h:
         return None
-    others0 = tuple(sorted(p for i, p in enumerate(starts) if i != mover))
-    start = (starts[mover], others0)
+    # region-local node numbers, in the nodes' order: the others' nodes are one int's bits
+    nodes = sorted(allowed)
+    local = {x: i for i, x in enumerate(nodes)}
+    arcs = [[(local[v], arc_s(u, v)) for v in succ[u] if v in local] for u in nodes]
+    to_target = [h.get(x, math.inf) for x in nodes]
+    others = 0
+    for i, p in enumerate(starts):
+        if i != mover:
+            others |= 1 << local[p]
+    guide = _way_bits(arcs, to_target) if weight != 1.0 else ([0] * len(nodes), 0.0)
+    steps, generated = _astar(arcs, to_target, guide, weight, (local[starts[mover]], others), local[target],
+                              max_states)
+    if budget is not None:
+        budget.states -= generated
+    return None if steps is None else _replay([(nodes[u], nodes[v]) for u, v in steps], starts)
+
+
+class SearchBudget:
+    """The states :func:`find_moves` may still generate (shared by the searches of one watchdog look)."""
+
+    __slots__ = ("states",)
+
+    def __init__(self, states: int):
+        self.states = states
+
+
+def _way_bits(arcs: list[list[tuple[int, float]]], to_target: list[float]) -> tuple[list[int], float]:
+    """The weighted search's guide: per node, the nodes of one way from it to the target (down
+    the cost-to-go) as bits -- an AGV standing on them must step aside at least once -- and the
+    cheapest arc's seconds, the least such a step takes."""
+    step = min((c for out in arcs for _, c in out), default=0.0)
+    way_bits = [0] * len(arcs)
+    for x in sorted(range(len(arcs)), key=lambda i: to_target[i]):
+        nxt = [(to_target[v] + c, v) for v, c in arcs[x] if to_target[v] < to_target[x]]
+        if nxt:
+            v = min(nxt)[1]
+            way_bits[x] = way_bits[v] | (1 << v)
+    return way_bits, step
+
+
+def _astar(arcs: list[list[tuple[int, float]]], to_target: list[float], guide: tuple[list[int], float],
+           weight: float, start: tuple[int, int], goal: int,
+           max_states: int) -> tuple[list[tuple[int, int]] | None, int]:
+    """:func:`find_moves`' search on region-local nodes: a state is (the mover's node, the others'
+    nodes as bits). Returns the moves (from, to) or None, and the states generated."""
+    way_bits, step = guide
     best = {start: 0.0}
-    parent: dict[tuple, tuple] = {}
-    heap = [(h[starts[mover]], 0.0, 0, start)]
-    count = expanded = 0
+    parent: dict[tuple[int, int], tuple[tuple[int, int], int, int]] = {}
+    heap = [(weight * (to_target[start[0]] + step * (start[1] & way_bits[start[0]]).bit_count()), 0.0, 0, start)]
+    push, pop = heapq.heappush, heapq.heappop
+    count = 0
     while heap:
-        f, g, _, state = heapq.heappop(heap)
+        _, g, _, state = pop(heap)
         if g > best[state]:
             continue
-        if state[0] == target:
-            return _replay(state, parent, starts, mover)
-        expanded += 1
-        if expanded > max_states:
-            return None
-        for nstate, cost, move in _single_moves(succ, arc_s, allowed, h, state):
-            ng = g + cost
-            if ng < best.get(nstate, math.inf) - 1e-12:
-                best[nstate] = ng
-                parent[nstate] = (state, move)
-                count += 1
-                heapq.heappush(heap, (ng + h.get(nstate[0], math.inf), ng, count, nstate))
-    return None
+        me, others = state
+        if me == goal:
+            steps = []
+            while state in parent:
+                state, u, v = parent[state]
+                steps.append((u, v))
+            return steps[::-1], count
+        if count > max_states:  # states generated: the work, whatever the branching
+            return None, count
+        taken = others | (1 << me)
+        # every single move of one AGV along one arc to a free node: the mover (only toward
+        # nodes that reach the target) first, then the others by node
+        for v, cost in arcs[me]:
+            if not taken >> v & 1 and to_target[v] < math.inf:
+                nstate, ng = (v, others), g + cost
+                if ng < best.get(nstate, math.inf) - 1e-12:
+                    best[nstate], parent[nstate] = ng, (state, me, v)
+                    count += 1
+                    push(heap, (ng + weight * (to_target[v] + step * (others & way_bits[v]).bit_count()), ng, count,
+                                nstate))
+        rest = others
+        while rest:
+            low = rest & -rest
+            rest ^= low
+            u = low.bit_length() - 1
+            for v, cost in arcs[u]:
+                if not taken >> v & 1:
+                    moved = others ^ low | (1 << v)
+                    nstate, ng = (me, moved), g + cost
+                    if ng < best.get(nstate, math.inf) - 1e-12:
+                        best[nstate], parent[nstate] = ng, (state, u, v)
+                        count += 1
+                        push(heap, (ng + weight * (to_target[me] + step * (moved & way_bits[me]).bit_count()), ng,
+                                    count, nstate))
+    return None, count
 
 
 def _cost_to_target(succ: list[list[int]], arc_s: Callable[[int, int], float], allowed: set[int],
@@ -129,33 +212,8 @@ def _cost_to_target(succ: list[list[int]], arc_s: Callable[[int, int], float], a
     return h
 
 
-def _single_moves(succ: list[list[int]], arc_s: Callable[[int, int], float], allowed: set[int],
-                  h: dict[int, float], state: tuple) -> list[tuple[tuple, float, tuple[int, int]]]:
-    """From ``state`` (the mover's node, the others' sorted nodes): every single move of one AGV
-    along one arc to a free node of ``allowed`` -- the mover only toward nodes that reach the
-    target -- as (next state, its seconds, (from, to))."""
-    me, others = state
-    taken = set(others)
-    taken.add(me)
-    nexts = []
-    for v in succ[me]:
-        if v in allowed and v not in taken and v in h:
-            nexts.append(((v, others), arc_s(me, v), (me, v)))
-    for k, u in enumerate(others):
-        for v in succ[u]:
-            if v in allowed and v not in taken:
-                moved = tuple(sorted(others[:k] + (v,) + others[k + 1:]))
-                nexts.append(((me, moved), arc_s(u, v), (u, v)))
-    return nexts
-
-
-def _replay(state: tuple, parent: dict, starts: list[int], mover: int) -> list[tuple[int, int, int]]:
-    """The moves to ``state``, with the AGV that makes each (followed from where they started)."""
-    steps = []
-    while state in parent:
-        state, move = parent[state]
-        steps.append(move)
-    steps.reverse()
+def _replay(steps: list[tuple[int, int]], starts: list[int]) -> list[tuple[int, int, int]]:
+    """The moves ``(from, to)`` in order, with the AGV that makes each (followed from where they started)."""
     where = {p: i for i, p in enumerate(starts)}
     moves = []
     for u, v in steps:
@@ -351,29 +409,33 @@ class NoPlan:
     grow: bool = False
 
 
-def plan_for(rule: "PibtRule", w: Walker) -> JointPlan | NoPlan:
+def plan_for(rule: "PibtRule", w: Walker, budget: SearchBudget | None = None) -> JointPlan | NoPlan:
     """A joint plan that brings the stalled ``w`` closer to its goal than it has been, or why
     there is none. The region starts ``PLAN_RINGS`` arcs round its way; it shrinks while it
     holds more than ``MAX_PLAN_AGVS`` AGVs and grows (by two rings, twice) while no plan
-    fits in it."""
-    attempt = _attempt(rule, w, PLAN_RINGS)
+    fits in it. The searches take their states from ``budget`` (none left: a plan is looked
+    for again on the watchdog's next look)."""
+    budget = budget if budget is not None else SearchBudget(LOOK_STATES)
+    if budget.states <= 0:
+        return NoPlan("the watchdog's search budget for this look is spent")
+    attempt = _attempt(rule, w, PLAN_RINGS, budget)
     rings = PLAN_RINGS
     while attempt is None and rings > 0:  # too crowded: a smaller region
         rings -= 1
-        attempt = _attempt(rule, w, rings)
+        attempt = _attempt(rule, w, rings, budget)
     if attempt is None:
         return NoPlan(f"more than {MAX_PLAN_AGVS} AGVs next to its way")
     rings = PLAN_RINGS
-    while isinstance(attempt, NoPlan) and attempt.grow and rings < PLAN_RINGS + 4:
+    while isinstance(attempt, NoPlan) and attempt.grow and rings < PLAN_RINGS + 4 and budget.states > 0:
         rings += 2
-        wider = _attempt(rule, w, rings)
+        wider = _attempt(rule, w, rings, budget)
         if wider is None:
             break
         attempt = wider
     return attempt
 
 
-def _attempt(rule: "PibtRule", w: Walker, rings: int) -> JointPlan | NoPlan | None:
+def _attempt(rule: "PibtRule", w: Walker, rings: int, budget: SearchBudget) -> JointPlan | NoPlan | None:
     """:func:`plan_for` in the region of ``rings`` rings; None if it holds too many AGVs."""
     board = rule.board
     # the plain cost-to-go (the search itself goes round the AGVs that cannot move)
@@ -407,10 +469,13 @@ def _attempt(rule: "PibtRule", w: Walker, rings: int) -> JointPlan | NoPlan | No
     where = [b.head if b.mode == EXTENDED else b.tail for b in members]
     targets = [min(better, key=lambda x: (field[x], x)), min(better, key=lambda x: (hops[x], field[x], x))]
     for target in dict.fromkeys(targets):
-        moves = find_moves(succ, cost, allowed, where, 0, target)
-        if moves:
+        moves = find_moves(succ, cost, allowed, where, 0, target, weight=PLAN_WEIGHT, budget=budget)
+        if moves or budget.states <= 0:
             break
     if not moves:
+        if budget.states <= 0:
+            return NoPlan(f"none found among the {len(members)} AGVs near its way within the watchdog's search "
+                          "budget for this look")
         return NoPlan(f"no moves of the {len(members)} AGVs near its way bring it closer", soon=soon, grow=True)
     used = sorted({agv for agv, _, _ in moves})
     renumber = {old: new for new, old in enumerate(used)}

@@ -9,7 +9,10 @@ after its watchdog event is lifted -- both only where the theory gives no guaran
 nearest free node off its way, or it past them along its way, or it to the free node nearby
 closest to its goal (``watchdog`` + ``lift`` events). Progress, or a lift, starts a new
 episode. A lift that is due while the AGV drives waits for it to stop (it holds still); one
-that cannot be made now is looked at again ever more rarely.
+that cannot be made now is looked at again ever more rarely. The joint-plan searches of one
+look share a budget (``joint.LOOK_STATES`` states), the AGV stalled longest first; after a look
+whose searches found nothing the next one has half as many (down to a quarter), until one
+finds a plan again: a crowd without a plan costs little time per look.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Generator
 
-from agvfleet.traffic.joint import NoPlan, plan_for, plans_in_the_way
+from agvfleet.traffic.joint import LOOK_STATES, NoPlan, SearchBudget, plan_for, plans_in_the_way
 from agvfleet.traffic.walker import EXTENDED, NO_GOAL, RETRY_S, Walker
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -56,6 +59,8 @@ class Watchdog:
         self.longest_stall_s = 0.0
         self._guaranteed: bool | None = None
         self._process = None
+        self.budget = SearchBudget(LOOK_STATES)  # the joint-plan searches' states left in this look
+        self._look_states = LOOK_STATES  # ... given at the start of the next look
 
     def start(self) -> None:
         """Watch (again): an AGV has a goal. The watchdog stops when none has."""
@@ -86,6 +91,9 @@ class Watchdog:
             if not driving:
                 self._process = None
                 return
+            self.budget = SearchBudget(self._look_states)
+            plans_before = self.plans
+            due = []  # plans and lifts: the AGV stalled longest first (it has the search budget first)
             for w in driving:
                 if w.mode == EXTENDED and w.field[w.head] < w.best_s - 1e-9:
                     continue  # it drives an arc that brings it closer: progress (counted on arrival)
@@ -94,11 +102,20 @@ class Watchdog:
                     self.longest_stall_s = stalled
                 if w.escalated == 0 and stalled >= WATCHDOG_S:
                     self._escalate(w, stalled)
-                elif w.escalated and not self.guaranteed:
-                    if stalled >= WATCHDOG_S + LIFT_AFTER_S:
-                        self._lift_again(w, w.goal)
-                    elif stalled >= WATCHDOG_S + PLAN_AFTER_S:
-                        self._plan(w, stalled)  # (again on every round until one is found)
+                elif w.escalated and not self.guaranteed and stalled >= WATCHDOG_S + PLAN_AFTER_S:
+                    due.append((w.progress_s, w.index, w))
+            for _, _, w in sorted(due, key=lambda d: d[:2]):
+                if w.plan is not None or not w.alive or w.goal == NO_GOAL:
+                    continue  # a plan for an AGV stalled longer moves it now
+                stalled = now - w.progress_s
+                if stalled >= WATCHDOG_S + LIFT_AFTER_S:
+                    self._lift_again(w, w.goal)
+                elif stalled >= WATCHDOG_S + PLAN_AFTER_S:
+                    self._plan(w, stalled)  # (again on every round until one is found)
+            if self.plans > plans_before:
+                self._look_states = LOOK_STATES
+            elif self.budget.states < self._look_states:  # it searched and found nothing: a crowd
+                self._look_states = max(LOOK_STATES // 4, self._look_states // 2)  # that has no plan now
             self.search.run()
 
     def _escalate(self, w: Walker, stalled_s: float) -> None:
@@ -126,7 +143,7 @@ class Watchdog:
         if self._carried(w):
             return False
         w.escalated = 2
-        plan = plan_for(self.rule, w)
+        plan = plan_for(self.rule, w, self.budget)
         if isinstance(plan, NoPlan):
             self.no_plan[w.index] = plan
             return False
