@@ -15,6 +15,7 @@ the median of repeats is shown.
 from __future__ import annotations
 
 import argparse
+import gc
 import statistics
 import time
 
@@ -130,6 +131,7 @@ def per_traversal_methods() -> list:
 def time_run(agvs: int) -> dict:
     side, until_s = SIZES[agvs]
     model = FleetModel(fleet_scenario(agvs, side, until_s))
+    gc.collect()  # the runs before leave cyclic garbage: not this run's cost
     with DecisionClock() as clock:
         start = time.perf_counter()
         result = model.run(progress=False)

@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import statistics
 import tempfile
 import time
@@ -39,6 +40,7 @@ def warehouse(agvs: int, until_s: float, variant: str):
 
 
 def time_warehouse(agvs: int, until_s: float, traffic: str) -> dict:
+    gc.collect()  # the runs before leave cyclic garbage: not this run's cost
     start = time.perf_counter()
     scenario = warehouse(agvs, until_s, traffic)
     with tempfile.TemporaryDirectory() as out:
@@ -61,6 +63,7 @@ def per_traversal(traffic: str, policy: str) -> float:
     """One run's wall time per traversal, in bare simpy events (timed right before it)."""
     bare = bare_simpy_event_s()
     model = FleetModel(grid_scenario(traffic, policy))
+    gc.collect()  # a 1,000-AGV run before leaves ~1 s of cyclic garbage to the next full collection
     start = time.perf_counter()
     result = model.run(progress=False)
     return (time.perf_counter() - start) / max(result.summary["traversals"], 1) / bare
