@@ -52,7 +52,9 @@ MAX_PLAN_STATES = 60_000
 LOOK_STATES = 100_000
 #: The planner's weighted A*: f = g + PLAN_WEIGHT * (the mover's cost-to-go + a step for each
 #: AGV on its way). Found fast in a crowd; no longer the cheapest plan, which a jam does not need.
-PLAN_WEIGHT = 2.0
+#: (Measured, hotel / battle_royale / office: 1.5 kept the plans of exact A* at 5 AGVs and the
+#: lifts of 2.0 at 9-12; exact A* tried first, within 3,000 states, lifted 4x as often there.)
+PLAN_WEIGHT = 1.5
 #: The region: the stalled AGV's way and the nodes up to this many arcs (either way) from it.
 PLAN_RINGS = 3
 #: The way is followed at most this many nodes toward the goal.
