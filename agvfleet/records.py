@@ -417,7 +417,7 @@ def csv_text(df: pd.DataFrame, header: bool = True, float_format: str = FLOAT_FO
     >>> csv_text(pd.DataFrame({"t_s": [1.0, float("nan")], "id": ["a,b", None], "n": [3, 4]}))
     't_s,id,n\\n1.000000,"a,b",3\\n,,4\\n'
     """
-    columns = []
+    columns, na = [], pd.NA
     for name in df.columns:
         col = df[name]
         kind = col.dtype.kind if isinstance(col.dtype, np.dtype) else ""
@@ -429,7 +429,7 @@ def csv_text(df: pd.DataFrame, header: bool = True, float_format: str = FLOAT_FO
         elif kind in ("i", "u", "b"):
             columns.append([str(v) for v in values])
         elif kind == "O":
-            columns.append(["" if v is None or v is pd.NA or (type(v) is float and v != v) else str(v)
+            columns.append(["" if v is None or v is na or (type(v) is float and v != v) else str(v)
                             for v in values])
         else:
             columns = None

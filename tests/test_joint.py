@@ -16,7 +16,7 @@ import pytest
 
 from builders import parsed, run
 from fleet_checks import assert_invariants, assert_records_tell_one_story
-from agvfleet.traffic.joint import MAX_PLAN_STATES, PLAN_WEIGHT, SearchBudget, find_moves
+from agvfleet.traffic.joint import LOOK_STATES, MAX_PLAN_STATES, PLAN_WEIGHT, SearchBudget, find_moves
 from agvfleet.traffic.watchdog import LIFT_BY_S, WATCHDOG_S
 
 FLOORS = Path(__file__).parent / "data" / "floors"
@@ -171,17 +171,45 @@ def test_the_weighted_search_needs_far_fewer_states_in_a_crowd_and_keeps_to_its_
     assert small.states <= 0
 
 
+def _busy_tree_run(floor: str, seed: int, agvs: int, until_s: float, rate_per_hour: float):
+    """``agvs`` busy AGVs on the shipped RMF map ``floor`` (policy ``estimated``), run to ``until_s``."""
+    data = {"name": f"{floor}-{seed}", "seed": seed, "until": until_s,
+            "floor": {"file": str(FLOORS / f"{floor}.building.yaml")}, "fleet": {"count": agvs, "soc": [0.6, 1.0]},
+            "tasks": {"generator": {"rate_per_hour": rate_per_hour, "until": until_s}},
+            "coordinator": {"policy": "estimated", "charge_below": 0.2}}
+    return run(parsed(data, f"<{floor}>"))
+
+
+def test_the_watchdog_looks_search_within_their_budget_and_halve_it_after_finding_nothing(monkeypatch):
+    """Twelve AGVs on the 21-node hotel map: every look's searches together stay within the
+    look's budget (one expansion over at most); a look that found nothing halves the next
+    one's (down to a quarter), a plan found restores it."""
+    from agvfleet.traffic import watchdog
+
+    budgets = []
+
+    class Recording(SearchBudget):
+        def __init__(self, states: int):
+            super().__init__(states)
+            self.given = states
+            budgets.append(self)
+
+    monkeypatch.setattr(watchdog, "SearchBudget", Recording)
+    _busy_tree_run("hotel", 1, agvs=12, until_s=3600, rate_per_hour=120)
+    assert min(b.states for b in budgets) >= -1_000  # overdrawn by one expansion's successors at most
+    assert any(b.states < b.given for b in budgets)  # (and they did search)
+    given = [b.given for b in budgets]
+    assert set(given) == {LOOK_STATES, LOOK_STATES // 2, LOOK_STATES // 4}
+    assert any(a == LOOK_STATES // 2 and b == LOOK_STATES for a, b in zip(given, given[1:]))  # restored
+
+
 @pytest.mark.parametrize("floor", ["hotel", "battle_royale"])
 def test_a_third_of_a_tree_map_full_of_busy_agvs_needs_no_lift(floor):
     """Seven busy AGVs on a 21-node tree-shaped RMF map for an hour: jams that take up to a
     dozen AGVs to resolve. With joint plans of at most 6 AGVs and exact A* the watchdog lifted
     9 (hotel) and 6 (battle_royale) times over these seeds; now none."""
     for seed in (1, 2, 3):
-        data = {"name": f"{floor}-{seed}", "seed": seed, "until": 3600,
-                "floor": {"file": str(FLOORS / f"{floor}.building.yaml")}, "fleet": {"count": 7, "soc": [0.6, 1.0]},
-                "tasks": {"generator": {"rate_per_hour": 70, "until": 3600}},
-                "coordinator": {"policy": "estimated", "charge_below": 0.2}}
-        model, result = run(parsed(data, f"<{floor}>"))
+        model, result = _busy_tree_run(floor, seed, agvs=7, until_s=3600, rate_per_hour=70)
         assert_invariants(model, result)
         assert result.summary["lifts"] == 0, result.events[result.events.kind == "watchdog"].detail.tolist()
         assert model.traffic_rule.longest_stall_s <= LIFT_BY_S + WATCHDOG_S / 4
@@ -194,11 +222,7 @@ def test_tree_shaped_rmf_maps_run_without_lifts(floor):
     resolve the jams, no AGV waits past the watchdog's hard bound, records stay consistent."""
     plans = traversals = 0
     for seed in (1, 2, 3):
-        data = {"name": f"{floor}-{seed}", "seed": seed, "until": 7200,
-                "floor": {"file": str(FLOORS / f"{floor}.building.yaml")}, "fleet": {"count": 5, "soc": [0.6, 1.0]},
-                "tasks": {"generator": {"rate_per_hour": 30, "until": 7200}},
-                "coordinator": {"policy": "estimated", "charge_below": 0.2}}
-        model, result = run(parsed(data, f"<{floor}>"))
+        model, result = _busy_tree_run(floor, seed, agvs=5, until_s=7200, rate_per_hour=30)
         assert_invariants(model, result)
         assert_records_tell_one_story(result)
         rule = model.traffic_rule

@@ -67,7 +67,7 @@ def find_moves(succ: list[list[int]], arc_s: Callable[[int, int], float], allowe
                starts: list[int], mover: int, target: int,
                max_states: int = MAX_PLAN_STATES, weight: float = 1.0,
                budget: "SearchBudget | None" = None) -> list[tuple[int, int, int]] | None:
-    """A cheapest sequence of single moves that brings AGV ``mover`` to ``target``.
+    """A sequence of single moves that brings AGV ``mover`` to ``target`` (the cheapest at ``weight`` 1).
 
     Parameters
     ----------
@@ -81,13 +81,14 @@ def find_moves(succ: list[list[int]], arc_s: Callable[[int, int], float], allowe
         Where the AGVs stand (distinct nodes of ``allowed``).
     mover, target : int
         Which AGV (an index into ``starts``) must reach which node.
-
     max_states : int
         Give up after generating this many states (fewer if ``budget`` has fewer left; the
         states generated are taken from it).
     weight : float
         1: A*, the plan minimises the summed seconds. Above 1: weighted A* whose guide also
         counts the others standing on the mover's way; faster in a crowd, not the cheapest.
+    budget : SearchBudget or None
+        States shared with other searches (the watchdog's look).
 
     Returns the moves ``(agv, from, to)`` in order -- each to a node free at that point --
     or None if there is none within the states allowed.
