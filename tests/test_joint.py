@@ -8,6 +8,7 @@ used to need an operator lift every ~60 traversals run with none.
 from __future__ import annotations
 
 import itertools
+import re
 from collections import deque
 from pathlib import Path
 
@@ -200,7 +201,7 @@ def test_the_watchdog_looks_search_within_their_budget_and_halve_it_after_findin
     assert any(b.states < b.given for b in budgets)  # (and they did search)
     given = [b.given for b in budgets]
     assert set(given) == {LOOK_STATES, LOOK_STATES // 2, LOOK_STATES // 4}
-    assert any(a == LOOK_STATES // 2 and b == LOOK_STATES for a, b in zip(given, given[1:]))  # restored
+    assert any(a < LOOK_STATES and b == LOOK_STATES for a, b in zip(given, given[1:]))  # restored
 
 
 @pytest.mark.parametrize("floor", ["hotel", "battle_royale"])
@@ -245,3 +246,21 @@ def test_no_joint_plan_where_the_theory_holds():
     model, result = run(parsed(data, "<grid>"))
     assert model.traffic_rule.guaranteed
     assert model.traffic_rule.watchdog.plans == 0 and result.summary["lifts"] == 0
+
+
+def test_a_plan_is_dropped_for_an_agv_stalled_longer_only_when_that_gives_it_a_plan():
+    """Nine busy AGVs on the hotel map: every running plan dropped for an AGV that has been
+    without progress longer makes way for that AGV's own plan, started at the same instant (a
+    plan dropped for nothing undoes moves already made: 46 of 87 were, before this rule)."""
+    preempted = 0
+    for seed in (1, 2, 3):
+        _, result = _busy_tree_run("hotel", seed, agvs=9, until_s=3600, rate_per_hour=90)
+        events = result.events[result.events.kind == "watchdog"]
+        started = {(t, agv) for t, agv, detail in zip(events.time_s, events.agv_id, events.detail)
+                   if ": joint plan of" in detail}
+        for t, detail in zip(events.time_s, events.detail):
+            match = re.search(r"joint plan dropped: (\S+) has been without progress longer", detail)
+            if match:
+                preempted += 1
+                assert (t, match.group(1)) in started, (t, detail)
+    assert preempted > 10  # (the rule was exercised)

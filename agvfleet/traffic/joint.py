@@ -334,15 +334,17 @@ class JointPlan:
         """The last move ended: the AGVs go back to PIBT, the region is free again."""
         self._release()
 
-    def abort(self, why: str) -> None:
-        """Drop the plan (its AGVs go back to PIBT where they stand)."""
+    def abort(self, why: str, search: bool = True) -> None:
+        """Drop the plan (its AGVs go back to PIBT where they stand). ``search=False``: PIBT
+        does not search yet (nobody moves before the caller runs it: a plan made as if this
+        one were dropped, :func:`plan_for` ``without``, still fits)."""
         if self.active:
             stalled = self.walkers[0]
             self.rule.model.record_event("watchdog", stalled.agv, self.rule.board.nodes[stalled.tail],
                                          f"joint plan dropped: {why}")
-            self._release()
+            self._release(search)
 
-    def _release(self) -> None:
+    def _release(self, search: bool = True) -> None:
         self.active = False
         rule = self.rule
         for node in self.region:
@@ -353,7 +355,8 @@ class JointPlan:
                 self._let_go(w)
         for node in self.region:
             rule.search.wake_node(node)
-        rule.search.run()
+        if search:
+            rule.search.run()
 
     def _let_go(self, w: Walker) -> None:
         """``w`` goes back to PIBT where it stands (to work, if that is its goal)."""
@@ -412,44 +415,49 @@ class NoPlan:
     grow: bool = False
 
 
-def plan_for(rule: "PibtRule", w: Walker, budget: SearchBudget | None = None) -> JointPlan | NoPlan:
+def plan_for(rule: "PibtRule", w: Walker, budget: SearchBudget | None = None,
+             without: frozenset["JointPlan"] = frozenset()) -> JointPlan | NoPlan:
     """A joint plan that brings the stalled ``w`` closer to its goal than it has been, or why
     there is none. The region starts ``PLAN_RINGS`` arcs round its way; it shrinks while it
     holds more than ``MAX_PLAN_AGVS`` AGVs and grows (by two rings, twice) while no plan
     fits in it. The searches take their states from ``budget`` (none left: a plan is looked
-    for again on the watchdog's next look)."""
+    for again on the watchdog's next look). ``without``: running plans to plan as if dropped
+    (their nodes free, their AGVs back in PIBT where they stand) -- a trial, to learn whether
+    pre-empting them would help; the plan returned is then not to be started."""
     budget = budget if budget is not None else SearchBudget(LOOK_STATES)
     if budget.states <= 0:
         return NoPlan("the watchdog's search budget for this look is spent")
-    attempt = _attempt(rule, w, PLAN_RINGS, budget)
+    attempt = _attempt(rule, w, PLAN_RINGS, budget, without)
     rings = PLAN_RINGS
     while attempt is None and rings > 0:  # too crowded: a smaller region
         rings -= 1
-        attempt = _attempt(rule, w, rings, budget)
+        attempt = _attempt(rule, w, rings, budget, without)
     if attempt is None:
         return NoPlan(f"more than {MAX_PLAN_AGVS} AGVs next to its way")
     rings = PLAN_RINGS
     while isinstance(attempt, NoPlan) and attempt.grow and rings < PLAN_RINGS + 4 and budget.states > 0:
         rings += 2
-        wider = _attempt(rule, w, rings, budget)
+        wider = _attempt(rule, w, rings, budget, without)
         if wider is None:
             break
         attempt = wider
     return attempt
 
 
-def _attempt(rule: "PibtRule", w: Walker, rings: int, budget: SearchBudget) -> JointPlan | NoPlan | None:
+def _attempt(rule: "PibtRule", w: Walker, rings: int, budget: SearchBudget,
+             without: frozenset["JointPlan"]) -> JointPlan | NoPlan | None:
     """:func:`plan_for` in the region of ``rings`` rings; None if it holds too many AGVs."""
     board = rule.board
+    reserved = [None if plan in without else plan for plan in board.reserved] if without else board.reserved
     # the plain cost-to-go (the search itself goes round the AGVs that cannot move)
     field = board.fields.to_goal(w.goal, rule.env.now)
     start = w.head if w.mode == EXTENDED else w.tail
     region = _region(rule, w, rings)
-    kept = sum(board.reserved[x] is not None for x in region)
+    kept = sum(reserved[x] is not None for x in region)
     # (the node it stands on may be kept by a plan whose part for it is done: no later move
     # of that plan enters it)
-    region = {x for x in region if board.reserved[x] is None or x == start}
-    members, obstacles, moved_by_plans, working = _who_stands(board, w, region)
+    region = {x for x in region if reserved[x] is None or x == start}
+    members, obstacles, moved_by_plans, working = _who_stands(board, w, region, without)
     kept += moved_by_plans
     if len(members) > MAX_PLAN_AGVS:
         return None
@@ -489,11 +497,13 @@ def _attempt(rule: "PibtRule", w: Walker, rings: int, budget: SearchBudget) -> J
     return JointPlan(rule, walkers, moves, region, sum(cost(u, v) for _, u, v in moves))
 
 
-def _who_stands(board: "Board", w: Walker, region: set[int]) -> tuple[list[Walker], set[int], int, int]:
+def _who_stands(board: "Board", w: Walker, region: set[int],
+                without: frozenset["JointPlan"]) -> tuple[list[Walker], set[int], int, int]:
     """Who stands in ``region`` besides ``w``: the plan's members (``w`` first, then the AGVs that
     may move, by node), the obstacles' nodes, how many of those AGVs another plan moves, and how
     many load or unload (or are about to). An AGV that drives an arc counts as standing at its
-    end (the plan waits for it there)."""
+    end (the plan waits for it there). An AGV of a plan in ``without`` counts as PIBT would
+    have it once that plan is dropped (:meth:`JointPlan._let_go`)."""
     members, obstacles, moved_by_plans, working = [w], set(), 0, 0
     for x in sorted(region):
         b = board.at[x]
@@ -504,13 +514,18 @@ def _who_stands(board: "Board", w: Walker, region: set[int]) -> tuple[list[Walke
             if not (driving and b.head in region):
                 obstacles.add(x)  # (the tail of an AGV that drives out of the region)
             continue
+        plan = b.plan
+        movable = b.movable
+        if plan is not None and plan in without:
+            plan = None
+            movable = not (b.goal != NO_GOAL and b.tail == b.goal and b.own_goal)
         # (one held still for an operator is moved by the plan instead)
-        if b.alive and b.plan is None and b.agv.lift_to is None \
-                and (b.movable or driving or b.hold) and (driving or b.agv.node is not None):
+        if b.alive and plan is None and b.agv.lift_to is None \
+                and (movable or driving or b.hold) and (driving or b.agv.node is not None):
             members.append(b)
             continue
         obstacles.add(x)
-        if b.plan is not None:
+        if plan is not None:
             moved_by_plans += 1  # an AGV another plan moves
         elif b.alive and b.agv.state in (AgvState.LOADING, AgvState.UNLOADING) or b.goal == b.tail:
             working += 1  # it loads or unloads, or is about to: it moves on soon

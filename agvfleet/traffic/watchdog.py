@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Generator
 
-from agvfleet.traffic.joint import LOOK_STATES, NoPlan, SearchBudget, plan_for, plans_in_the_way
+from agvfleet.traffic.joint import LOOK_STATES, JointPlan, NoPlan, SearchBudget, plan_for, plans_in_the_way
 from agvfleet.traffic.walker import EXTENDED, NO_GOAL, RETRY_S, Walker
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -111,7 +111,7 @@ class Watchdog:
                 if stalled >= WATCHDOG_S + LIFT_AFTER_S:
                     self._lift_again(w, w.goal)
                 elif stalled >= WATCHDOG_S + PLAN_AFTER_S:
-                    self._plan(w, stalled)  # (again on every round until one is found)
+                    self._plan(w, stalled) or self._preempt(w, stalled)  # (again every round until one is found)
             if self.plans > plans_before:
                 self._look_states = LOOK_STATES
             elif self.budget.states < self._look_states:  # it searched and found nothing: a crowd
@@ -137,13 +137,13 @@ class Watchdog:
                                 f"around {len(still)} AGVs that cannot move")
         self.search.schedule(w)
 
-    def _plan(self, w: Walker, stalled_s: float) -> bool:
+    def _plan(self, w: Walker, stalled_s: float, plan: JointPlan | None = None) -> bool:
         """Start a joint plan with the AGVs round it (:mod:`agvfleet.traffic.joint`), if one
-        exists; else remember why not."""
+        exists (``plan``: one found already); else remember why not."""
         if self._carried(w):
             return False
         w.escalated = 2
-        plan = plan_for(self.rule, w, self.budget)
+        plan = plan if plan is not None else plan_for(self.rule, w, self.budget)
         if isinstance(plan, NoPlan):
             self.no_plan[w.index] = plan
             return False
@@ -156,6 +156,21 @@ class Watchdog:
                                      f"of {len(plan.moves)} moves with {others}")
         plan.start()
         return True
+
+    def _preempt(self, w: Walker, stalled_s: float) -> bool:
+        """``w`` found no plan because other plans keep nodes it needs: plans for AGVs stalled
+        less long give way to one for it -- if, without them, there is one (else they run on,
+        and free its way when done)."""
+        no_plan = self.no_plan.get(w.index)
+        if no_plan is None or not no_plan.soon or self._carried(w):
+            return False
+        younger = plans_in_the_way(self.rule, w)
+        trial = plan_for(self.rule, w, self.budget, frozenset(younger)) if younger else None
+        if not isinstance(trial, JointPlan):
+            return False
+        for plan in younger:  # (nobody moves before the new plan starts: it still fits)
+            plan.abort(f"{w.agv.agv_id} has been without progress longer", search=False)
+        return self._plan(w, stalled_s, trial)
 
     def _lift(self, w: Walker, stalled_s: float) -> None:
         """The last resort: an operator lifts the AGV in its way (on the next node of its way)
@@ -223,15 +238,10 @@ class Watchdog:
         stalled_s = self.rule.env.now - w.progress_s
         if not self._plan(w, stalled_s):
             no_plan = self.no_plan.get(w.index)
-            if no_plan is not None and no_plan.soon:
-                # a lift is due: plans for AGVs stalled less long give way to one for it
-                younger = plans_in_the_way(self.rule, w)
-                for plan in younger:
-                    plan.abort(f"{w.agv.agv_id} has been without progress longer")
-                if younger and self._plan(w, stalled_s):
-                    self.search.run()
-                    return
-                no_plan = self.no_plan.get(w.index)
+            if self._preempt(w, stalled_s):
+                self.search.run()
+                return
+            no_plan = self.no_plan.get(w.index)
             if no_plan is not None and no_plan.soon and stalled_s < LIFT_BY_S:
                 # what blocks it ends soon (older plans, a load): the next round looks again
                 if w.hold:
