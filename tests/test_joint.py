@@ -248,12 +248,17 @@ def test_no_joint_plan_where_the_theory_holds():
     assert model.traffic_rule.watchdog.plans == 0 and result.summary["lifts"] == 0
 
 
-def test_a_plan_is_dropped_for_an_agv_stalled_longer_only_when_that_gives_it_a_plan():
-    """Nine busy AGVs on the hotel map: every running plan dropped for an AGV that has been
-    without progress longer makes way for that AGV's own plan, started at the same instant (a
-    plan dropped for nothing undoes moves already made: 46 of 87 were, before this rule)."""
+def test_nine_busy_agvs_on_the_hotel_map_keep_their_plans_and_need_no_lift():
+    """Nine busy AGVs on the 21-node hotel map (seeds 1-6, an hour each):
+
+    - every running plan dropped for an AGV that has been without progress longer makes way
+      for that AGV's own plan, started at the same instant (a plan dropped for nothing undoes
+      moves already made: 46 of 87 were, seeds 1-3, before this rule);
+    - a search that ran out of the look's budget is tried again on the next looks, up to
+      ``LIFT_BY_S``, before an operator is called (the AGV of seed 5 was lifted after 372 s);
+    - no lift at all (the rules before these two lifted twice)."""
     preempted = 0
-    for seed in (1, 2, 3):
+    for seed in range(1, 7):
         _, result = _busy_tree_run("hotel", seed, agvs=9, until_s=3600, rate_per_hour=90)
         events = result.events[result.events.kind == "watchdog"]
         started = {(t, agv) for t, agv, detail in zip(events.time_s, events.agv_id, events.detail)
@@ -263,4 +268,5 @@ def test_a_plan_is_dropped_for_an_agv_stalled_longer_only_when_that_gives_it_a_p
             if match:
                 preempted += 1
                 assert (t, match.group(1)) in started, (t, detail)
+        assert result.summary["lifts"] == 0, events.detail[events.detail.str.contains("lift")].tolist()
     assert preempted > 10  # (the rule was exercised)

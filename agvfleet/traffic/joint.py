@@ -407,8 +407,8 @@ def plans_in_the_way(rule: "PibtRule", w: Walker) -> list["JointPlan"]:
 @dataclass(frozen=True)
 class NoPlan:
     """Why :func:`plan_for` found no joint plan. ``soon``: what blocks it ends soon (other
-    plans keep nodes it needs, AGVs in its way load or unload): worth waiting for. ``grow``:
-    a wider region might hold a plan."""
+    plans keep nodes it needs, AGVs in its way load or unload) or the search was cut short
+    (the look's budget ran out): worth looking again. ``grow``: a wider region might hold a plan."""
 
     why: str
     soon: bool = False
@@ -426,7 +426,7 @@ def plan_for(rule: "PibtRule", w: Walker, budget: SearchBudget | None = None,
     pre-empting them would help; the plan returned is then not to be started."""
     budget = budget if budget is not None else SearchBudget(LOOK_STATES)
     if budget.states <= 0:
-        return NoPlan("the watchdog's search budget for this look is spent")
+        return NoPlan("the watchdog's search budget for this look is spent", soon=True)
     attempt = _attempt(rule, w, PLAN_RINGS, budget, without)
     rings = PLAN_RINGS
     while attempt is None and rings > 0:  # too crowded: a smaller region
@@ -486,7 +486,7 @@ def _attempt(rule: "PibtRule", w: Walker, rings: int, budget: SearchBudget,
     if not moves:
         if budget.states <= 0:
             return NoPlan(f"none found among the {len(members)} AGVs near its way within the watchdog's search "
-                          "budget for this look")
+                          "budget for this look", soon=True)
         return NoPlan(f"no moves of the {len(members)} AGVs near its way bring it closer", soon=soon, grow=True)
     used = sorted({agv for agv, _, _ in moves})
     renumber = {old: new for new, old in enumerate(used)}

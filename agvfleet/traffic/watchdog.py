@@ -12,7 +12,10 @@ episode. A lift that is due while the AGV drives waits for it to stop (it holds 
 that cannot be made now is looked at again ever more rarely. The joint-plan searches of one
 look share a budget (``joint.LOOK_STATES`` states), the AGV stalled longest first; after a look
 whose searches found nothing the next one has half as many (down to a quarter), until one
-finds a plan again: a crowd without a plan costs little time per look.
+finds a plan again: a crowd without a plan costs little time per look. A search the budget cut
+short, or one that other plans block, is made again on the next looks, up to ``LIFT_BY_S``,
+before an operator is called. A running plan is dropped for an AGV stalled longer only when,
+without it, that AGV has a plan (tried first, started at once).
 """
 
 from __future__ import annotations
