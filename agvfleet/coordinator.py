@@ -231,11 +231,13 @@ class Coordinator(mesa.Agent):
             return
         now = self.model.env.now
         gone: set[Task] = self.dispatcher.pinned(self.pending) if self._pinned_pending else set()
-        if self.idle and len(self.pending) > len(gone):  # an unpinned task needs an idle AGV
+        admission = self.model.traffic_rule.admission  # (None: no cap on the AGVs at work)
+        room = len(self.reports) if admission is None else admission.room(len(self.assigned))
+        if self.idle and len(self.pending) > len(gone) and room > 0:  # an unpinned task needs an idle AGV
             if self.config.batch:
-                gone |= self.dispatcher.batch([t for t in self.pending if t.pinned_agv is None])
+                gone |= self.dispatcher.batch([t for t in self.pending if t.pinned_agv is None], room)
             else:
-                gone |= self.dispatcher.each(self.pending)
+                gone |= self.dispatcher.each(self.pending, room)
         if gone:
             self.pending = [t for t in self.pending if t not in gone]
             self._pinned_pending -= sum(1 for t in gone if t.pinned_agv is not None)

@@ -53,11 +53,14 @@ class Dispatcher:
                 gone.add(task)
         return gone
 
-    def each(self, pending: list[Task]) -> set[Task]:
-        """Unpinned tasks one at a time, oldest first, each to its best idle AGV in range."""
+    def each(self, pending: list[Task], room: int) -> set[Task]:
+        """Unpinned tasks one at a time, oldest first, each to its best idle AGV in range;
+        at most ``room`` of them (the admission cap, :mod:`agvfleet.traffic.admission`)."""
         c = self.c
         gone, out_of_range = set(), 0
         for task in pending:
+            if len(gone) >= room:
+                break
             if task.pinned_agv is not None:
                 continue
             candidates = c.candidates.near(task)
@@ -91,8 +94,9 @@ class Dispatcher:
             if not cands:
                 return Decision(None, math.inf, "range", None)  # every candidate out of range
 
-    def batch(self, unpinned: list[Task]) -> set[Task]:
-        """Assign ``unpinned`` jointly over the available idle AGVs; returns those assigned."""
+    def batch(self, unpinned: list[Task], room: int) -> set[Task]:
+        """Assign ``unpinned`` jointly over the available idle AGVs, at most ``room`` of them
+        (in the batch's order); returns those assigned."""
         c = self.c
         candidates = c.candidates.all_available()
         if not unpinned or not candidates:
@@ -102,6 +106,8 @@ class Dispatcher:
         by_id = {t.task_id: t for t in unpinned}
         assigned = set()
         for task_id, decision in pairs:
+            if len(assigned) >= room:
+                break
             if decision.agv_id is not None and c.range.fits(c.reports[decision.agv_id], by_id[task_id].pickup,
                                                             by_id[task_id].dropoff, task_id):
                 task = by_id[task_id]

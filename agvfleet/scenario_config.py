@@ -138,6 +138,10 @@ class CoordinatorConfig:
     lane_factor : float
         With lanes, an arc driven against its lane costs this many times its traffic cost in
         the rule's cost-to-go fields (> 1; default 30).
+    admission : str
+        ``auto`` (the default): under ``pibt``, on a floor without its guarantee, new tasks go
+        only to as many AGVs at once as the floor circulates without jams, a cap the watchdog
+        cuts on jams and raises when calm (:mod:`agvfleet.traffic.admission`); ``none``: no cap.
     """
 
     policy: str = "estimated"
@@ -158,6 +162,7 @@ class CoordinatorConfig:
     fleet_prior: bool = True
     lanes: str = "none"
     lane_factor: float = 30.0
+    admission: str = "auto"
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,7 @@ from agvfleet.scenario_config import (MAX_TIME_S, CoordinatorConfig, ScenarioErr
                                       default_of)
 from agvfleet.policies import POLICIES
 from agvfleet.traffic import TRAFFIC_RULES
+from agvfleet.traffic.admission import ADMISSION_MODES
 from agvfleet.traffic.lanes import LANE_LAYOUTS
 
 __all__ = ["Id", "StrictModel", "validate", "error_from_pydantic"]
@@ -172,6 +173,7 @@ class _CoordinatorModel(StrictModel):
     fleet_prior: bool = _COORDINATOR.fleet_prior
     lanes: Literal[LANE_LAYOUTS] = _COORDINATOR.lanes
     lane_factor: float = Field(_COORDINATOR.lane_factor, gt=1.0, le=1e6)
+    admission: Literal[ADMISSION_MODES] = _COORDINATOR.admission
 
 
 class _ScenarioModel(StrictModel):

@@ -20,8 +20,14 @@ busy AGVs for hours, under both rules: operator lifts per 10,000 traversals, the
 AGV went without progress, tasks per hour (``pibt`` and ``reserve``: these floors have no
 lattice for lanes).
 
+Part C, admission: fleets larger than a tree-shaped Open-RMF map circulates (9 and 12 AGVs on
+its 21 nodes), every AGV busy, for an hour under ``pibt``, with and without the cap on AGVs
+at work (``coordinator.admission``, :mod:`agvfleet.traffic.admission`): tasks per hour,
+operator lifts, the longest stall.
+
 Writes ``exp5_traffic.csv`` (every run), ``exp5_traffic.md`` (means with 95 % intervals
-and the ratios to ``reserve``), ``exp5_traffic.png``, and ``exp5_floors.csv`` (part B).
+and the ratios to ``reserve``), ``exp5_traffic.png``, ``exp5_floors.csv`` (part B) and
+``exp5_admission.csv`` (part C).
 """
 
 from __future__ import annotations
@@ -56,6 +62,7 @@ FILES = {
     "exp5_traffic.md": "means with 95% intervals per cell and the pibt / reserve ratios",
     "exp5_traffic.png": "traversals per AGV-hour, tasks per hour, lifts and mean wait against fleet size",
     "exp5_floors.csv": "part B, one row per run on a floor without PIBT's guarantee: lifts, longest stall",
+    "exp5_admission.csv": "part C, one row per run of a fleet too large for its tree-shaped floor, admission auto / none",
 }
 #: Part B: (floor file shipped in agvfleet/floors, fleet sizes); then (seeds, simulated s) quick / full
 FLOORS_B = (("office.building.yaml", (3, 5)), ("hotel.building.yaml", (3, 5)),
@@ -63,6 +70,12 @@ FLOORS_B = (("office.building.yaml", (3, 5)), ("hotel.building.yaml", (3, 5)),
 QUICK_B, FULL_B = (3, 7200.0), (10, 18000.0)
 RULES_B = ("pibt", "reserve")  # (lanes need a lattice: these floors have none)
 TASKS_PER_HOUR_B = 30.0
+#: Part C: (floor, fleet sizes past what it circulates); (seeds, simulated s) quick / full
+FLOORS_C = (("hotel.building.yaml", (9, 12)), ("battle_royale.building.yaml", (9, 12)),
+            ("office.building.yaml", (12,)))
+QUICK_C, FULL_C = (6, 3600.0), (16, 3600.0)
+ADMISSION_C = ("auto", "none")
+TASKS_PER_AGV_HOUR_C = 10.0
 METRICS = ("traversals_per_agv_h", "tasks_per_h", "lifts", "deadlocks", "watchdog", "wait_per_traversal_s")
 
 
@@ -80,9 +93,11 @@ def scenario(agvs: int, until_s: float, variant: str = RULES[0]) -> Any:
 
 def run(out_dir: Path, full: bool = False, seed: int = 2016, scheduler: Any = None, workers: int | None = None,
         sizes: tuple[int, ...] | None = None, until_s: float | None = None,
-        replications: int | None = None, floors_plan: tuple[int, float] | None = None) -> list[Path]:
+        replications: int | None = None, floors_plan: tuple[int, float] | None = None,
+        admission_plan: tuple[int, float] | None = None) -> list[Path]:
     """Run Experiment V into ``out_dir`` (``sizes`` / ``until_s`` / ``replications`` override
-    the quick or full plan of part A, ``floors_plan`` = (seeds, simulated s) that of part B)."""
+    the quick or full plan of part A, ``floors_plan`` = (seeds, simulated s) that of part B,
+    ``admission_plan`` that of part C)."""
     from agvfleet.scenario import parse_scenario
 
     out_dir = Path(out_dir)
@@ -106,37 +121,82 @@ def run(out_dir: Path, full: bool = False, seed: int = 2016, scheduler: Any = No
     runs.to_csv(out_dir / "exp5_traffic.csv", index=False, float_format="%.6f", lineterminator="\n")
     floors = run_floors(*(floors_plan or (FULL_B if full else QUICK_B)), seed=seed)
     floors.to_csv(out_dir / "exp5_floors.csv", index=False, float_format="%.6f", lineterminator="\n")
+    admission = run_admission(*(admission_plan or (FULL_C if full else QUICK_C)), seed=seed)
+    admission.to_csv(out_dir / "exp5_admission.csv", index=False, float_format="%.6f", lineterminator="\n")
     table = _table(runs)
-    _write_md(out_dir, runs, table, until_s, floors)
+    _write_md(out_dir, runs, table, until_s, floors, admission)
     _figure(out_dir, table)
     return [out_dir / name for name in FILES]
 
 
 def run_floors(replications: int, until_s: float, seed: int = 2016) -> pd.DataFrame:
     """Part B: every floor of ``FLOORS_B`` at each fleet size under both rules, the same
-    seeds in every cell. In process (the longest stall is the rule's, not in the summary)."""
-    from agvfleet.model import FleetModel
-    from agvfleet.scenario import parse_scenario
-
-    seeds = [int(s.generate_state(1)[0]) % 2**31 for s in np.random.SeedSequence(seed + 1).spawn(replications)]
+    seeds in every cell."""
     rows = []
     for floor, sizes in FLOORS_B:
         for agvs in sizes:
-            for r, s in enumerate(seeds):
+            for r, s in enumerate(_floor_seeds(replications, seed)):
                 for rule in RULES_B:
-                    data = {"name": f"exp5b-{floor}", "seed": s, "until": until_s, "floor": {"file": floor},
-                            "fleet": {"count": agvs, "soc": [0.6, 1.0]},
-                            "tasks": {"generator": {"rate_per_hour": TASKS_PER_HOUR_B, "until": until_s}},
-                            "coordinator": {"policy": "estimated", "charge_below": 0.2, "traffic": rule}}
-                    model = FleetModel(parse_scenario(data, source=f"<exp5b {floor} {agvs} {rule}>"))
-                    summary = model.run(progress=False).summary
-                    stall = getattr(model.traffic_rule, "longest_stall_s", None)
-                    rows.append({"floor": floor, "agvs": agvs, "rule": rule, "replication": r, "seed": s,
-                                 "traversals": summary["traversals"], "lifts": summary["lifts"],
-                                 "deadlocks": summary["deadlocks"], "watchdog": summary["watchdog"],
-                                 "longest_stall_s": stall if stall is not None else float("nan"),
-                                 "tasks_per_h": summary["tasks"]["completed"] / (until_s / 3600.0)})
+                    row = _floor_run(floor, agvs, s, until_s, TASKS_PER_HOUR_B, {"traffic": rule})
+                    rows.append({"floor": floor, "agvs": agvs, "rule": rule, "replication": r, **row})
     return pd.DataFrame(rows)
+
+
+def run_admission(replications: int, until_s: float, seed: int = 2016) -> pd.DataFrame:
+    """Part C: fleets larger than the tree-shaped floors of ``FLOORS_C`` circulate, with and
+    without the admission cap (``coordinator.admission``), the same seeds in every cell."""
+    rows = []
+    for floor, sizes in FLOORS_C:
+        for agvs in sizes:
+            for r, s in enumerate(_floor_seeds(replications, seed)):
+                for mode in ADMISSION_C:
+                    row = _floor_run(floor, agvs, s, until_s, TASKS_PER_AGV_HOUR_C * agvs, {"admission": mode})
+                    rows.append({"floor": floor, "agvs": agvs, "admission": mode, "replication": r, **row})
+    return pd.DataFrame(rows)
+
+
+def _floor_seeds(replications: int, seed: int) -> list[int]:
+    return [int(s.generate_state(1)[0]) % 2**31 for s in np.random.SeedSequence(seed + 1).spawn(replications)]
+
+
+def _floor_run(floor: str, agvs: int, seed: int, until_s: float, tasks_per_h: float,
+               coordinator: dict[str, Any]) -> dict[str, Any]:
+    """One run of ``agvs`` busy AGVs on the shipped ``floor`` (policy ``estimated``), in process
+    (the longest stall is the rule's, not in the summary)."""
+    from agvfleet.model import FleetModel
+    from agvfleet.scenario import parse_scenario
+
+    data = {"name": f"exp5-{floor}", "seed": seed, "until": until_s, "floor": {"file": floor},
+            "fleet": {"count": agvs, "soc": [0.6, 1.0]},
+            "tasks": {"generator": {"rate_per_hour": tasks_per_h, "until": until_s}},
+            "coordinator": {"policy": "estimated", "charge_below": 0.2, **coordinator}}
+    model = FleetModel(parse_scenario(data, source=f"<exp5 {floor} {agvs} {coordinator}>"))
+    summary = model.run(progress=False).summary
+    stall = getattr(model.traffic_rule, "longest_stall_s", None)
+    return {"seed": seed, "traversals": summary["traversals"], "lifts": summary["lifts"],
+            "deadlocks": summary["deadlocks"], "watchdog": summary["watchdog"],
+            "longest_stall_s": stall if stall is not None else float("nan"),
+            "tasks_per_h": summary["tasks"]["completed"] / (until_s / 3600.0)}
+
+
+def _admission_md(admission: pd.DataFrame) -> list[str]:
+    """Part C's table: per floor, fleet size and mode, tasks per hour, lifts and the longest stall."""
+    lines = ["## Part C - admission: fleets larger than the floor circulates", "",
+             f"Open-RMF tree-shaped maps, {TASKS_PER_AGV_HOUR_C:.0f} tasks per AGV-hour, "
+             f"{int(admission.replication.max()) + 1} seeds per cell, `pibt`, policy `estimated`; `auto` caps "
+             "the AGVs given tasks at once (cut on jams, raised when calm), `none` gives every idle AGV a task. "
+             "Means over the seeds (95 % interval); lifts summed.", "",
+             "| floor | AGVs | admission | tasks / h | lifts | longest stall, s | tasks / h auto : none |",
+             "|---|---|---|---|---|---|---|"]
+    for (floor, agvs), g in admission.groupby(["floor", "agvs"], sort=True):
+        means = {mode: g[g.admission == mode].tasks_per_h.mean() for mode in ADMISSION_C}
+        for mode, m in g.groupby("admission", sort=True):
+            mean, lo, hi = ci95(m.tasks_per_h)
+            cell = f"{mean:.1f} [{lo:.1f}, {hi:.1f}]" if np.isfinite(lo) else f"{mean:.1f}"
+            ratio = f"{means['auto'] / means['none']:.2f}" if mode == "auto" and means["none"] > 0 else ""
+            lines.append(f"| {floor} | {agvs} | {mode} | {cell} | {int(m.lifts.sum())} | "
+                         f"{m.longest_stall_s.max():.0f} | {ratio} |")
+    return lines
 
 
 def _floors_md(floors: pd.DataFrame) -> list[str]:
@@ -183,7 +243,8 @@ def _mean(table: pd.DataFrame, agvs: int, rule: str, policy: str, metric: str) -
     return float(sel["mean"].iloc[0])
 
 
-def _write_md(out_dir: Path, runs: pd.DataFrame, table: pd.DataFrame, until_s: float, floors: pd.DataFrame) -> None:
+def _write_md(out_dir: Path, runs: pd.DataFrame, table: pd.DataFrame, until_s: float, floors: pd.DataFrame,
+              admission: pd.DataFrame) -> None:
     reps = int(table.replications.min())
     lines = [f"# {TITLE}", "",
              f"Warehouse map (5,699 cells), `{VEHICLE}` vehicles, every AGV busy, {until_s:.0f} simulated s, {reps} replication(s) "
@@ -203,7 +264,7 @@ def _write_md(out_dir: Path, runs: pd.DataFrame, table: pd.DataFrame, until_s: f
                 tasks = _ratio(table, agvs, policy, "tasks_per_h", rule)
                 lifts = (_mean(table, agvs, rule, policy, "lifts"), _mean(table, agvs, "reserve", policy, "lifts"))
                 lines.append(f"| {agvs} | {policy} | {rule} | {trav} | {tasks} | {lifts[0]:.0f} : {lifts[1]:.0f} |")
-    lines += [""] + _floors_md(floors)
+    lines += [""] + _floors_md(floors) + [""] + _admission_md(admission)
     (out_dir / "exp5_traffic.md").write_text("\n".join(lines) + "\n")
 
 
@@ -275,5 +336,12 @@ def summary(out_dir: Path) -> dict:
                              for rule, (lifts, trav) in sorted(per_rule.items()))
                  + f"; the longest an AGV went without progress under `pibt`: "
                    f"{floors[floors.rule == 'pibt'].longest_stall_s.max():.0f} s.")
+    admission = pd.read_csv(out_dir / "exp5_admission.csv")
+    per_mode = {mode: (g.tasks_per_h.mean(), int(g.lifts.sum()))
+                for mode, g in admission.groupby("admission")}
+    lines += ["", "Fleets larger than a tree-shaped floor circulates (part C, "
+              f"{admission.groupby(['floor', 'agvs']).ngroups} floor and fleet cells): admission `auto` "
+              f"{per_mode['auto'][0]:.1f} tasks per hour on average over the runs and {per_mode['auto'][1]} lifts in all, "
+              f"`none` {per_mode['none'][0]:.1f} and {per_mode['none'][1]}."]
     return {"title": TITLE, "files": dict(FILES), "headline_md": "\n".join(lines), "figures": ["exp5_traffic.png"],
             "command": "agvfleet experiment traffic --out results", "order": 5}

@@ -172,12 +172,12 @@ def test_the_weighted_search_needs_far_fewer_states_in_a_crowd_and_keeps_to_its_
     assert small.states <= 0
 
 
-def _busy_tree_run(floor: str, seed: int, agvs: int, until_s: float, rate_per_hour: float):
+def _busy_tree_run(floor: str, seed: int, agvs: int, until_s: float, rate_per_hour: float, admission: str = "auto"):
     """``agvs`` busy AGVs on the shipped RMF map ``floor`` (policy ``estimated``), run to ``until_s``."""
     data = {"name": f"{floor}-{seed}", "seed": seed, "until": until_s,
             "floor": {"file": str(FLOORS / f"{floor}.building.yaml")}, "fleet": {"count": agvs, "soc": [0.6, 1.0]},
             "tasks": {"generator": {"rate_per_hour": rate_per_hour, "until": until_s}},
-            "coordinator": {"policy": "estimated", "charge_below": 0.2}}
+            "coordinator": {"policy": "estimated", "charge_below": 0.2, "admission": admission}}
     return run(parsed(data, f"<{floor}>"))
 
 
@@ -259,7 +259,7 @@ def test_nine_busy_agvs_on_the_hotel_map_keep_their_plans_and_need_no_lift():
     - no lift at all (the rules before these two lifted twice)."""
     preempted = 0
     for seed in range(1, 7):
-        _, result = _busy_tree_run("hotel", seed, agvs=9, until_s=3600, rate_per_hour=90)
+        _, result = _busy_tree_run("hotel", seed, agvs=9, until_s=3600, rate_per_hour=90, admission="none")
         events = result.events[result.events.kind == "watchdog"]
         started = {(t, agv) for t, agv, detail in zip(events.time_s, events.agv_id, events.detail)
                    if ": joint plan of" in detail}

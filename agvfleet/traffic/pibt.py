@@ -59,6 +59,7 @@ from __future__ import annotations
 from typing import Any, Generator
 
 from agvfleet.domain import DriveEnd, WakeReason
+from agvfleet.traffic.admission import Admission
 from agvfleet.traffic.board import Board
 from agvfleet.traffic.fields import DistanceFields
 from agvfleet.traffic.lanes import lane_factors
@@ -299,6 +300,11 @@ class PibtRule:
         self.search.run()
 
     # --------------------------------------------------------------- queries
+    @property
+    def admission(self) -> "Admission | None":
+        """The cap on AGVs at work (:mod:`agvfleet.traffic.admission`); None while there is none."""
+        return self.watchdog.admission
+
     @property
     def give_ways(self) -> int:
         """PIBT swaps so far (:mod:`agvfleet.traffic.giveway`)."""

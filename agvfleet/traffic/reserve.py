@@ -99,6 +99,7 @@ class ReserveRule:
     """
 
     name = "reserve"
+    admission = None  # no cap on the AGVs at work (agvfleet.traffic.admission)
     #: the AGV plans its pickup -> dropoff leg on the way to the pickup (idle AGVs keep off it)
     plans_legs = True
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Generator
 
+from agvfleet.traffic.admission import CALM_S, Admission
 from agvfleet.traffic.joint import LOOK_STATES, JointPlan, NoPlan, SearchBudget, plan_for, plans_in_the_way
 from agvfleet.traffic.walker import EXTENDED, NO_GOAL, RETRY_S, Walker
 
@@ -64,6 +65,7 @@ class Watchdog:
         self._process = None
         self.budget = SearchBudget(LOOK_STATES)  # the joint-plan searches' states left in this look
         self._look_states = LOOK_STATES  # ... given at the start of the next look
+        self.admission: Admission | None = None  # the cap on AGVs at work, once the floor needs one
 
     def start(self) -> None:
         """Watch (again): an AGV has a goal. The watchdog stops when none has."""
@@ -115,11 +117,30 @@ class Watchdog:
                     self._lift_again(w, w.goal)
                 elif stalled >= WATCHDOG_S + PLAN_AFTER_S:
                     self._plan(w, stalled) or self._preempt(w, stalled)  # (again every round until one is found)
+            self._admit(now, jammed=bool(due))
             if self.plans > plans_before:
                 self._look_states = LOOK_STATES
             elif self.budget.states < self._look_states:  # it searched and found nothing: a crowd
                 self._look_states = max(LOOK_STATES // 4, self._look_states // 2)  # that has no plan now
             self.search.run()
+
+    def _admit(self, now: float, jammed: bool) -> None:
+        """Feed the look to the cap on AGVs at work (:mod:`agvfleet.traffic.admission`), where
+        the floor has no guarantee and the scenario asks for it; a raised cap dispatches."""
+        model = self.rule.model
+        if model.config.admission != "auto" or self.guaranteed:
+            return
+        if self.admission is None:
+            self.admission = Admission(len(self.rule.walkers))
+        coordinator = model.coordinator
+        at_work = len(coordinator.assigned)
+        change = self.admission.look(now, jammed, at_work)
+        if change is not None:
+            why = "an AGV needs a joint plan or a lift" if change == "cut" else f"no jam for {CALM_S:.0f} s"
+            model.record_event("admission", None, "", f"{change}: at most {self.admission.cap} of "
+                               f"{self.admission.fleet_size} AGVs at work ({at_work} now), {why}")
+        if change == "raised":
+            coordinator.dispatch()
 
     def _escalate(self, w: Walker, stalled_s: float) -> None:
         """Top priority, and a way round the AGVs that cannot move (loading, charging, halted)."""

@@ -1,0 +1,93 @@
+"""Admission control: fewer AGVs at work where more of them jam the floor.
+
+On a floor without PIBT's guarantee (a tree-shaped road map, dead ends, one-way lanes) a fleet
+can be larger than the floor can circulate: past some size every AGV more adds jams that joint
+plans and operator lifts must resolve, and the fleet serves fewer tasks, not more. (Open-RMF
+hotel map, 21 nodes, 12 busy AGVs, 8 seeds x 1 h: 67 tasks and 28 lifts; with at most 5 of them
+given tasks, 95 tasks and no lift.) Warehouse controllers cap the vehicles let into a zone;
+here the zone is the floor and the cap follows the jams, as TCP's window follows losses
+(additive increase, multiplicative decrease):
+
+* a watchdog look that finds an AGV the PIBT rule alone cannot help (due a joint plan or a
+  lift) cuts the cap to ``DECREASE`` of the AGVs at work (at least 1), at most once per
+  ``HOLD_S``;
+* every ``CALM_S`` without such a look raises it by one, up to the fleet.
+
+The coordinator gives a new task only while fewer AGVs than the cap have one; the others wait
+idle (parked in bays where there are any). Tasks already given keep their AGV; tasks pinned to
+an AGV are not held back. Where the floor has the guarantee the cap stays off.
+
+>>> cap = Admission(fleet_size=12)
+>>> cap.look(now_s=30.0, jammed=True, at_work=12)
+'cut'
+>>> cap.cap, cap.room(at_work=9)
+(9, 0)
+>>> [cap.look(now_s=t, jammed=False, at_work=9) for t in (60.0, 150.0)]
+[None, 'raised']
+>>> cap.cap
+10
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["Admission", "ADMISSION_MODES", "DECREASE", "HOLD_S", "CALM_S"]
+
+#: ``coordinator.admission``: ``auto`` (the cap above, on floors without the guarantee) or ``none``.
+ADMISSION_MODES = ("auto", "none")
+#: A jam cuts the cap to this fraction of the AGVs at work ...
+DECREASE = 0.75
+#: ... at most once in this long (s): a cut takes effect only as tasks end ...
+HOLD_S = 120.0
+#: ... and this long (s) without a jam raises it by one.
+CALM_S = 120.0
+
+
+class Admission:
+    """The cap on AGVs at work (with a task) on one floor (module docstring).
+
+    Parameters
+    ----------
+    fleet_size : int
+        AGVs in the fleet: the cap starts there (no AGV held back) and never exceeds it.
+
+    Attributes
+    ----------
+    cap : int
+        AGVs that may have a task at once now.
+    cuts, raises : int
+        Changes so far.
+    """
+
+    def __init__(self, fleet_size: int):
+        self.fleet_size = fleet_size
+        self.cap = fleet_size
+        self.cuts = 0
+        self.raises = 0
+        self._cut_s = -math.inf  # when it was last cut
+        self._calm_since_s = 0.0  # the last jam, or the last raise
+
+    def look(self, now_s: float, jammed: bool, at_work: int) -> str | None:
+        """One watchdog look at ``now_s`` (s): ``jammed`` when an AGV needs more than PIBT;
+        ``at_work`` AGVs have a task. Returns ``"cut"``, ``"raised"`` or None (unchanged)."""
+        if jammed:
+            self._calm_since_s = now_s
+            if now_s - self._cut_s >= HOLD_S:
+                cap = max(1, min(self.cap, math.floor(DECREASE * at_work)))
+                self._cut_s = now_s
+                if cap < self.cap:
+                    self.cap = cap
+                    self.cuts += 1
+                    return "cut"
+            return None
+        if self.cap < self.fleet_size and now_s - self._calm_since_s >= CALM_S:
+            self.cap += 1
+            self.raises += 1
+            self._calm_since_s = now_s
+            return "raised"
+        return None
+
+    def room(self, at_work: int) -> int:
+        """How many more AGVs may be given a task now, with ``at_work`` at work."""
+        return max(0, self.cap - at_work)

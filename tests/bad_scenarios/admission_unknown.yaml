@@ -1,0 +1,8 @@
+# expect: coordinator.admission
+name: x
+floor:
+  layout: grid:3x3
+fleet:
+  - {id: AGV1, at: J0_0}
+coordinator:
+  admission: sometimes

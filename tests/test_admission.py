@@ -1,0 +1,81 @@
+"""Admission control (``coordinator.admission``): the cap on AGVs at work where more of them jam."""
+
+from __future__ import annotations
+
+import pytest
+
+from builders import parsed, run
+from fleet_checks import assert_invariants
+from test_joint import FLOORS
+from agvfleet.traffic.admission import CALM_S, DECREASE, HOLD_S, Admission
+
+
+def test_a_jam_cuts_the_cap_at_most_once_per_hold_and_calm_raises_it_one_at_a_time():
+    cap = Admission(fleet_size=12)
+    assert cap.look(0.0, jammed=False, at_work=12) is None and cap.cap == 12  # never above the fleet
+    assert cap.look(30.0, jammed=True, at_work=12) == "cut" and cap.cap == int(DECREASE * 12)
+    assert cap.look(30.0 + HOLD_S / 2, jammed=True, at_work=9) is None and cap.cap == 9  # held
+    assert cap.look(30.0 + HOLD_S, jammed=True, at_work=9) == "cut" and cap.cap == int(DECREASE * 9)
+    jam_s = 30.0 + HOLD_S
+    assert cap.look(jam_s + CALM_S - 1.0, jammed=False, at_work=6) is None  # not calm long enough
+    assert cap.look(jam_s + CALM_S, jammed=False, at_work=6) == "raised" and cap.cap == 7
+    assert cap.look(jam_s + 2 * CALM_S, jammed=False, at_work=6) == "raised" and cap.cap == 8
+    assert cap.room(at_work=6) == 2 and cap.room(at_work=9) == 0
+    for k in range(40):  # jams with few at work never cut it below one AGV
+        cap.look(1e4 + k * HOLD_S, jammed=True, at_work=1)
+    assert cap.cap == 1 and cap.room(at_work=0) == 1
+    assert (cap.cuts, cap.raises) == (3, 2)
+
+
+def _busy(floor: str, agvs: int, seed: int, admission: str, until_s: float = 3600.0):
+    data = {"name": f"{floor}-{seed}", "seed": seed, "until": until_s,
+            "floor": {"file": str(FLOORS / f"{floor}.building.yaml")}, "fleet": {"count": agvs, "soc": [0.6, 1.0]},
+            "tasks": {"generator": {"rate_per_hour": 10.0 * agvs, "until": until_s}},
+            "coordinator": {"policy": "estimated", "charge_below": 0.2, "admission": admission}}
+    return run(parsed(data, f"<{floor}>"))
+
+
+def test_a_tree_map_with_too_many_agvs_serves_more_tasks_with_fewer_at_work(monkeypatch):
+    """Twelve busy AGVs on the 21-node battle_royale map (an hour, seeds 1-8; 55 tasks
+    and 35 lifts without the cap, 77 and 9 with it): with the cap the
+    fleet serves more tasks with fewer lifts; no new task goes to an AGV while the cap's worth
+    of AGVs are at work; every task still ends completed, failed with a reason, or open."""
+    from agvfleet.coordinator import Coordinator
+    from agvfleet.domain import AssignKind
+
+    given_over_cap = []
+    assign = Coordinator.assign
+
+    def checked(self, task, agv, decision, kind, previous):
+        cap = self.model.traffic_rule.admission
+        if cap is not None and kind == AssignKind.ASSIGN and task.pinned_agv is None and len(self.assigned) >= cap.cap:
+            given_over_cap.append((self.model.env.now, task.task_id))
+        return assign(self, task, agv, decision, kind, previous)
+
+    monkeypatch.setattr(Coordinator, "assign", checked)
+    done = {"auto": 0, "none": 0}
+    lifts = dict(done)
+    for seed in range(1, 9):
+        for mode in done:
+            model, result = _busy("battle_royale", 12, seed, mode)
+            assert_invariants(model, result)
+            done[mode] += result.summary["tasks"]["completed"]
+            lifts[mode] += result.summary["lifts"]
+            cap = model.traffic_rule.admission
+            changes = result.events[result.events.kind == "admission"]
+            if mode == "none":
+                assert cap is None and changes.empty
+            else:
+                assert cap.cuts > 0 and len(changes) == cap.cuts + cap.raises
+    assert not given_over_cap
+    assert done["auto"] > done["none"] and lifts["auto"] < lifts["none"], (done, lifts)
+
+
+@pytest.mark.parametrize("layout", ["grid:5x5", "grid:4x7"])
+def test_no_cap_where_the_floor_has_the_guarantee(layout):
+    data = {"name": "g", "seed": 2, "until": 1800, "floor": {"layout": layout},
+            "fleet": {"count": 6}, "tasks": {"generator": {"rate_per_hour": 300, "until": 1800}},
+            "coordinator": {"policy": "estimated"}}
+    model, result = run(parsed(data, "<g>"))
+    assert model.traffic_rule.admission is None
+    assert (result.events.kind == "admission").sum() == 0
