@@ -10,9 +10,10 @@ from test_joint import FLOORS
 from agvfleet.traffic.admission import CALM_S, DECREASE, HOLD_S, Admission
 
 
-def test_a_jam_cuts_the_cap_at_most_once_per_hold_and_calm_raises_it_one_at_a_time():
+def test_recurring_jams_cut_the_cap_at_most_once_per_hold_and_calm_raises_it_one_at_a_time():
     cap = Admission(fleet_size=12)
     assert cap.look(0.0, jammed=False, at_work=12) is None and cap.cap == 12  # never above the fleet
+    assert cap.look(10.0, jammed=True, at_work=12) is None and cap.cap == 12  # one jam: no cut
     assert cap.look(30.0, jammed=True, at_work=12) == "cut" and cap.cap == int(DECREASE * 12)
     assert cap.look(30.0 + HOLD_S / 2, jammed=True, at_work=9) is None and cap.cap == 9  # held
     assert cap.look(30.0 + HOLD_S, jammed=True, at_work=9) == "cut" and cap.cap == int(DECREASE * 9)
@@ -22,7 +23,7 @@ def test_a_jam_cuts_the_cap_at_most_once_per_hold_and_calm_raises_it_one_at_a_ti
     assert cap.look(jam_s + 2 * CALM_S, jammed=False, at_work=6) == "raised" and cap.cap == 8
     assert cap.room(at_work=6) == 2 and cap.room(at_work=9) == 0
     for k in range(40):  # jams with few at work never cut it below one AGV
-        cap.look(1e4 + k * HOLD_S, jammed=True, at_work=1)
+        cap.look(1e4 + k * HOLD_S / 2, jammed=True, at_work=1)
     assert cap.cap == 1 and cap.room(at_work=0) == 1
     assert (cap.cuts, cap.raises) == (3, 2)
 
@@ -37,7 +38,7 @@ def _busy(floor: str, agvs: int, seed: int, admission: str, until_s: float = 360
 
 def test_a_tree_map_with_too_many_agvs_serves_more_tasks_with_fewer_at_work(monkeypatch):
     """Twelve busy AGVs on the 21-node battle_royale map (an hour, seeds 1-8; 55 tasks
-    and 35 lifts without the cap, 77 and 9 with it): with the cap the
+    and 35 lifts without the cap, 65 and 11 with it): with the cap the
     fleet serves more tasks with fewer lifts; no new task goes to an AGV while the cap's worth
     of AGVs are at work; every task still ends completed, failed with a reason, or open."""
     from agvfleet.coordinator import Coordinator

@@ -4,13 +4,13 @@ On a floor without PIBT's guarantee (a tree-shaped road map, dead ends, one-way 
 can be larger than the floor can circulate: past some size every AGV more adds jams that joint
 plans and operator lifts must resolve, and the fleet serves fewer tasks, not more. (Open-RMF
 hotel map, 21 nodes, 12 busy AGVs, 8 seeds x 1 h: 67 tasks and 28 lifts; with at most 5 of them
-given tasks, 95 tasks and no lift.) Warehouse controllers cap the vehicles let into a zone;
+given tasks, 93 tasks and no lift; with this cap, 74 and 9.) Warehouse controllers cap the vehicles let into a zone;
 here the zone is the floor and the cap follows the jams, as TCP's window follows losses
 (additive increase, multiplicative decrease):
 
 * a watchdog look that finds an AGV the PIBT rule alone cannot help (due a joint plan or a
-  lift) cuts the cap to ``DECREASE`` of the AGVs at work (at least 1), at most once per
-  ``HOLD_S``;
+  lift), the second such look within ``HOLD_S``, cuts the cap to ``DECREASE`` of the AGVs at
+  work (at least 1), at most once per ``HOLD_S``;
 * every ``CALM_S`` without such a look raises it by one, up to the fleet.
 
 The coordinator gives a new task only while fewer AGVs than the cap have one; the others wait
@@ -18,6 +18,8 @@ idle (parked in bays where there are any). Tasks already given keep their AGV; t
 an AGV are not held back. Where the floor has the guarantee the cap stays off.
 
 >>> cap = Admission(fleet_size=12)
+>>> cap.look(now_s=0.0, jammed=True, at_work=12) is None  # one jam: no cut yet
+True
 >>> cap.look(now_s=30.0, jammed=True, at_work=12)
 'cut'
 >>> cap.cap, cap.room(at_work=9)
@@ -32,7 +34,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["Admission", "ADMISSION_MODES", "DECREASE", "HOLD_S", "CALM_S"]
+__all__ = ["Admission", "ADMISSION_MODES", "DECREASE", "HOLD_S", "JAMS_TO_CUT", "CALM_S"]
 
 #: ``coordinator.admission``: ``auto`` (the cap above, on floors without the guarantee) or ``none``.
 ADMISSION_MODES = ("auto", "none")
@@ -40,6 +42,10 @@ ADMISSION_MODES = ("auto", "none")
 DECREASE = 0.75
 #: ... at most once in this long (s): a cut takes effect only as tasks end ...
 HOLD_S = 120.0
+#: ... and only when this many looks within ``HOLD_S`` found a jam: one jam a joint plan
+#: resolves at once is no sign of too many AGVs (4 AGVs on ``paper-map``: a cut now and then
+#: made ``estimated``'s lead times 11 % longer, 30 seeds of Experiment III) ...
+JAMS_TO_CUT = 2
 #: ... and this long (s) without a jam raises it by one.
 CALM_S = 120.0
 
@@ -67,13 +73,15 @@ class Admission:
         self.raises = 0
         self._cut_s = -math.inf  # when it was last cut
         self._calm_since_s = 0.0  # the last jam, or the last raise
+        self._jams_s: list[float] = []  # looks that found a jam, within the last HOLD_S
 
     def look(self, now_s: float, jammed: bool, at_work: int) -> str | None:
         """One watchdog look at ``now_s`` (s): ``jammed`` when an AGV needs more than PIBT;
         ``at_work`` AGVs have a task. Returns ``"cut"``, ``"raised"`` or None (unchanged)."""
         if jammed:
             self._calm_since_s = now_s
-            if now_s - self._cut_s >= HOLD_S:
+            self._jams_s = [t for t in self._jams_s if now_s - t < HOLD_S] + [now_s]
+            if now_s - self._cut_s >= HOLD_S and len(self._jams_s) >= JAMS_TO_CUT:
                 cap = max(1, min(self.cap, math.floor(DECREASE * at_work)))
                 self._cut_s = now_s
                 if cap < self.cap:

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Generator
 
-from agvfleet.traffic.admission import CALM_S, Admission
+from agvfleet.traffic.admission import CALM_S, HOLD_S, JAMS_TO_CUT, Admission
 from agvfleet.traffic.joint import LOOK_STATES, JointPlan, NoPlan, SearchBudget, plan_for, plans_in_the_way
 from agvfleet.traffic.walker import EXTENDED, NO_GOAL, RETRY_S, Walker
 
@@ -136,7 +136,8 @@ class Watchdog:
         at_work = len(coordinator.assigned)
         change = self.admission.look(now, jammed, at_work)
         if change is not None:
-            why = "an AGV needs a joint plan or a lift" if change == "cut" else f"no jam for {CALM_S:.0f} s"
+            why = (f"an AGV needed a joint plan or a lift on {JAMS_TO_CUT} looks in {HOLD_S:.0f} s" if change == "cut"
+                   else f"no jam for {CALM_S:.0f} s")
             model.record_event("admission", None, "", f"{change}: at most {self.admission.cap} of "
                                f"{self.admission.fleet_size} AGVs at work ({at_work} now), {why}")
         if change == "raised":
