@@ -7,6 +7,7 @@ import pytest
 from builders import parsed, run
 from fleet_checks import assert_invariants
 from test_joint import FLOORS
+from agvfleet.model import FleetModel
 from agvfleet.traffic.admission import CALM_S, DECREASE, HOLD_S, Admission
 
 
@@ -28,19 +29,17 @@ def test_recurring_jams_cut_the_cap_at_most_once_per_hold_and_calm_raises_it_one
     assert (cap.cuts, cap.raises) == (3, 2)
 
 
-def _busy(floor: str, agvs: int, seed: int, admission: str, until_s: float = 3600.0):
+def _busy(floor: str, agvs: int, seed: int, admission: str, until_s: float = 3600.0, batch: bool = False):
     data = {"name": f"{floor}-{seed}", "seed": seed, "until": until_s,
             "floor": {"file": str(FLOORS / f"{floor}.building.yaml")}, "fleet": {"count": agvs, "soc": [0.6, 1.0]},
             "tasks": {"generator": {"rate_per_hour": 10.0 * agvs, "until": until_s}},
-            "coordinator": {"policy": "estimated", "charge_below": 0.2, "admission": admission}}
+            "coordinator": {"policy": "estimated", "charge_below": 0.2, "admission": admission,
+                            "batch": batch}}
     return run(parsed(data, f"<{floor}>"))
 
 
-def test_a_tree_map_with_too_many_agvs_serves_more_tasks_with_fewer_at_work(monkeypatch):
-    """Twelve busy AGVs on the 21-node battle_royale map (an hour, seeds 1-8; 55 tasks
-    and 35 lifts without the cap, 65 and 11 with it): with the cap the
-    fleet serves more tasks with fewer lifts; no new task goes to an AGV while the cap's worth
-    of AGVs are at work; every task still ends completed, failed with a reason, or open."""
+def _watch_assignments(monkeypatch) -> list:
+    """The (time, task) of every new unpinned task given while the cap's worth of AGVs are at work."""
     from agvfleet.coordinator import Coordinator
     from agvfleet.domain import AssignKind
 
@@ -54,6 +53,15 @@ def test_a_tree_map_with_too_many_agvs_serves_more_tasks_with_fewer_at_work(monk
         return assign(self, task, agv, decision, kind, previous)
 
     monkeypatch.setattr(Coordinator, "assign", checked)
+    return given_over_cap
+
+
+def test_a_tree_map_with_too_many_agvs_serves_more_tasks_with_fewer_at_work(monkeypatch):
+    """Twelve busy AGVs on the 21-node battle_royale map (an hour, seeds 1-8; 55 tasks
+    and 35 lifts without the cap, 65 and 11 with it): with the cap the
+    fleet serves more tasks with fewer lifts; no new task goes to an AGV while the cap's worth
+    of AGVs are at work; every task still ends completed, failed with a reason, or open."""
+    given_over_cap = _watch_assignments(monkeypatch)
     done = {"auto": 0, "none": 0}
     lifts = dict(done)
     for seed in range(1, 9):
@@ -70,6 +78,26 @@ def test_a_tree_map_with_too_many_agvs_serves_more_tasks_with_fewer_at_work(monk
                 assert cap.cuts > 0 and len(changes) == cap.cuts + cap.raises
     assert not given_over_cap
     assert done["auto"] > done["none"] and lifts["auto"] < lifts["none"], (done, lifts)
+
+
+@pytest.mark.parametrize("batch", [False, True])
+def test_a_cap_of_one_gives_two_tasks_released_together_one_after_the_other(batch):
+    """Two idle AGVs, two tasks released together on a small tree (``test_coordinator``'s
+    ``simultaneous`` floor), the cap at one AGV: one by one and in a batch, the second task is
+    given only once the first is done; both are completed."""
+    from test_coordinator import simultaneous
+
+    model = FleetModel(simultaneous(batch))
+    watchdog = model.traffic_rule.watchdog
+    assert not watchdog.guaranteed
+    watchdog.admission = Admission(fleet_size=2)
+    watchdog.admission.cap = 1
+    result = model.run(progress=False)
+    assert (result.tasks.status == "completed").all()
+    first, second = sorted(result.assignments[result.assignments.kind == "assign"].time_s)
+    done = result.tasks.dropoff_s.min()
+    assert first == pytest.approx(5.0) and second >= done - 1e-9
+    assert_invariants(model, result)
 
 
 @pytest.mark.parametrize("layout", ["grid:5x5", "grid:4x7"])
