@@ -2,31 +2,43 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from builders import parsed, run
 from fleet_checks import assert_invariants
 from test_joint import FLOORS
 from agvfleet.model import FleetModel
-from agvfleet.traffic.admission import CALM_S, DECREASE, HOLD_S, Admission
+from agvfleet.traffic.admission import CALM_S, DECREASE, HOLD_S, JAM_SHARE, Admission
 
 
 def test_recurring_jams_cut_the_cap_at_most_once_per_hold_and_calm_raises_it_one_at_a_time():
     cap = Admission(fleet_size=12)
-    assert cap.look(0.0, jammed=False, at_work=12) is None and cap.cap == 12  # never above the fleet
-    assert cap.look(10.0, jammed=True, at_work=12) is None and cap.cap == 12  # one jam: no cut
-    assert cap.look(30.0, jammed=True, at_work=12) == "cut" and cap.cap == int(DECREASE * 12)
-    assert cap.look(30.0 + HOLD_S / 2, jammed=True, at_work=9) is None and cap.cap == 9  # held
-    assert cap.look(30.0 + HOLD_S, jammed=True, at_work=9) == "cut" and cap.cap == int(DECREASE * 9)
+    assert cap.look(0.0, jammed=0, at_work=12) is None and cap.cap == 12  # never above the fleet
+    assert cap.look(10.0, jammed=2, at_work=12) is None and cap.cap == 12  # one jam: no cut
+    assert cap.look(30.0, jammed=2, at_work=12) == "cut" and cap.cap == int(DECREASE * 12)
+    assert cap.look(30.0 + HOLD_S / 2, jammed=1, at_work=9) is None and cap.cap == 9  # held
+    assert cap.look(30.0 + HOLD_S, jammed=1, at_work=9) == "cut" and cap.cap == int(DECREASE * 9)
     jam_s = 30.0 + HOLD_S
-    assert cap.look(jam_s + CALM_S - 1.0, jammed=False, at_work=6) is None  # not calm long enough
-    assert cap.look(jam_s + CALM_S, jammed=False, at_work=6) == "raised" and cap.cap == 7
-    assert cap.look(jam_s + 2 * CALM_S, jammed=False, at_work=6) == "raised" and cap.cap == 8
+    assert cap.look(jam_s + CALM_S - 1.0, jammed=0, at_work=6) is None  # not calm long enough
+    assert cap.look(jam_s + CALM_S, jammed=0, at_work=6) == "raised" and cap.cap == 7
+    assert cap.look(jam_s + 2 * CALM_S, jammed=0, at_work=6) == "raised" and cap.cap == 8
     assert cap.room(at_work=6) == 2 and cap.room(at_work=9) == 0
     for k in range(40):  # jams with few at work never cut it below one AGV
-        cap.look(1e4 + k * HOLD_S / 2, jammed=True, at_work=1)
+        cap.look(1e4 + k * HOLD_S / 2, jammed=1, at_work=1)
     assert cap.cap == 1 and cap.room(at_work=0) == 1
     assert (cap.cuts, cap.raises) == (3, 2)
+
+
+def test_one_jammed_agv_among_many_at_work_is_no_jam():
+    cap = Admission(fleet_size=60)
+    few = math.ceil(JAM_SHARE * 60) - 1
+    for t in (0.0, 30.0, 60.0, 90.0):
+        assert cap.look(t, jammed=few, at_work=60) is None
+    assert cap.cap == 60
+    assert cap.look(120.0, jammed=few + 1, at_work=60) is None  # (the first look that finds a jam)
+    assert cap.look(150.0, jammed=few + 1, at_work=60) == "cut" and cap.cap == 45
 
 
 def _busy(floor: str, agvs: int, seed: int, admission: str, until_s: float = 3600.0, batch: bool = False):
@@ -58,7 +70,7 @@ def _watch_assignments(monkeypatch) -> list:
 
 def test_a_tree_map_with_too_many_agvs_serves_more_tasks_with_fewer_at_work(monkeypatch):
     """Twelve busy AGVs on the 21-node battle_royale map (an hour, seeds 1-8; 55 tasks
-    and 35 lifts without the cap, 65 and 11 with it): with the cap the
+    and 35 lifts without the cap, 70 and 7 with it): with the cap the
     fleet serves more tasks with fewer lifts; no new task goes to an AGV while the cap's worth
     of AGVs are at work; every task still ends completed, failed with a reason, or open."""
     given_over_cap = _watch_assignments(monkeypatch)

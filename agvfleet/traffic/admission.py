@@ -8,9 +8,10 @@ given tasks, 93 tasks and no lift; with this cap, 74 and 9.) Warehouse controlle
 here the zone is the floor and the cap follows the jams, as TCP's window follows losses
 (additive increase, multiplicative decrease):
 
-* a watchdog look that finds an AGV the PIBT rule alone cannot help (due a joint plan or a
-  lift), the second such look within ``HOLD_S``, cuts the cap to ``DECREASE`` of the AGVs at
-  work (at least 1), at most once per ``HOLD_S``;
+* a watchdog look that finds AGVs the PIBT rule alone cannot help (due a joint plan or a
+  lift), at least one and ``JAM_SHARE`` of those at work, the second such look within
+  ``HOLD_S``, cuts the cap to ``DECREASE`` of the AGVs at work (at least 1), at most once per
+  ``HOLD_S``;
 * every ``CALM_S`` without such a look raises it by one, up to the fleet.
 
 The coordinator gives a new task only while fewer AGVs than the cap have one; the others wait
@@ -18,13 +19,13 @@ idle (parked in bays where there are any). Tasks already given keep their AGV; t
 an AGV are not held back. Where the floor has the guarantee the cap stays off.
 
 >>> cap = Admission(fleet_size=12)
->>> cap.look(now_s=0.0, jammed=True, at_work=12) is None  # one jam: no cut yet
+>>> cap.look(now_s=0.0, jammed=2, at_work=12) is None  # one jam: no cut yet
 True
->>> cap.look(now_s=30.0, jammed=True, at_work=12)
+>>> cap.look(now_s=30.0, jammed=2, at_work=12)
 'cut'
 >>> cap.cap, cap.room(at_work=9)
 (9, 0)
->>> [cap.look(now_s=t, jammed=False, at_work=9) for t in (60.0, 150.0)]
+>>> [cap.look(now_s=t, jammed=0, at_work=9) for t in (60.0, 150.0)]
 [None, 'raised']
 >>> cap.cap
 10
@@ -34,7 +35,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["Admission", "ADMISSION_MODES", "DECREASE", "HOLD_S", "JAMS_TO_CUT", "CALM_S"]
+__all__ = ["Admission", "ADMISSION_MODES", "DECREASE", "HOLD_S", "JAMS_TO_CUT", "JAM_SHARE", "CALM_S"]
 
 #: ``coordinator.admission``: ``auto`` (the cap above, on floors without the guarantee) or ``none``.
 ADMISSION_MODES = ("auto", "none")
@@ -46,6 +47,10 @@ HOLD_S = 120.0
 #: resolves at once is no sign of too many AGVs (4 AGVs on ``paper-map``: a cut now and then
 #: made ``estimated``'s lead times 11 % longer, 30 seeds of Experiment III) ...
 JAMS_TO_CUT = 2
+#: A look finds a jam when at least this share of the AGVs at work (and one) is jammed: one
+#: AGV in a jam among 60 is no sign of a full floor (MovingAI random-32-32-10, 60 AGVs, two
+#: seeds: without it the cap fell to 18 and 13 and the fleet served 309 tasks, 324 with it).
+JAM_SHARE = 0.1
 #: ... and this long (s) without a jam raises it by one.
 CALM_S = 120.0
 
@@ -75,10 +80,10 @@ class Admission:
         self._calm_since_s = 0.0  # the last jam, or the last raise
         self._jams_s: list[float] = []  # looks that found a jam, within the last HOLD_S
 
-    def look(self, now_s: float, jammed: bool, at_work: int) -> str | None:
-        """One watchdog look at ``now_s`` (s): ``jammed`` when an AGV needs more than PIBT;
-        ``at_work`` AGVs have a task. Returns ``"cut"``, ``"raised"`` or None (unchanged)."""
-        if jammed:
+    def look(self, now_s: float, jammed: int, at_work: int) -> str | None:
+        """One watchdog look at ``now_s`` (s): ``jammed`` AGVs need more than PIBT; ``at_work``
+        AGVs have a task. Returns ``"cut"``, ``"raised"`` or None (unchanged)."""
+        if jammed > 0 and jammed >= JAM_SHARE * at_work:
             self._calm_since_s = now_s
             self._jams_s = [t for t in self._jams_s if now_s - t < HOLD_S] + [now_s]
             if now_s - self._cut_s >= HOLD_S and len(self._jams_s) >= JAMS_TO_CUT:

@@ -117,14 +117,14 @@ class Watchdog:
                     self._lift_again(w, w.goal)
                 elif stalled >= WATCHDOG_S + PLAN_AFTER_S:
                     self._plan(w, stalled) or self._preempt(w, stalled)  # (again every round until one is found)
-            self._admit(now, jammed=bool(due))
+            self._admit(now, jammed=len(due))
             if self.plans > plans_before:
                 self._look_states = LOOK_STATES
             elif self.budget.states < self._look_states:  # it searched and found nothing: a crowd
                 self._look_states = max(LOOK_STATES // 4, self._look_states // 2)  # that has no plan now
             self.search.run()
 
-    def _admit(self, now: float, jammed: bool) -> None:
+    def _admit(self, now: float, jammed: int) -> None:
         """Feed the look to the cap on AGVs at work (:mod:`agvfleet.traffic.admission`), where
         the floor has no guarantee and the scenario asks for it; a raised cap dispatches."""
         model = self.rule.model
