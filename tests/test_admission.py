@@ -70,7 +70,7 @@ def _watch_assignments(monkeypatch) -> list:
 
 def test_a_tree_map_with_too_many_agvs_serves_more_tasks_with_fewer_at_work(monkeypatch):
     """Twelve busy AGVs on the 21-node battle_royale map (an hour, seeds 1-8; 55 tasks
-    and 35 lifts without the cap, 70 and 7 with it): with the cap the
+    and 35 lifts without the cap, 77 and 7 with it): with the cap the
     fleet serves more tasks with fewer lifts; no new task goes to an AGV while the cap's worth
     of AGVs are at work; every task still ends completed, failed with a reason, or open."""
     given_over_cap = _watch_assignments(monkeypatch)

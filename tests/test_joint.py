@@ -270,3 +270,27 @@ def test_nine_busy_agvs_on_the_hotel_map_keep_their_plans_and_need_no_lift():
                 assert (t, match.group(1)) in started, (t, detail)
         assert result.summary["lifts"] == 0, events.detail[events.detail.str.contains("lift")].tolist()
     assert preempted > 10  # (the rule was exercised)
+
+
+def test_agvs_a_joint_plan_lets_go_are_watched_again(monkeypatch):
+    """The watchdog stops when no AGV with a goal is outside a plan; a plan that ends hands
+    its AGVs back to PIBT, and the watchdog must watch them again (before, 18 of 188 plans
+    on these runs left AGVs with goals unwatched until some AGV got a new goal)."""
+    from agvfleet.traffic import joint
+    from agvfleet.traffic.walker import NO_GOAL
+
+    released, unwatched = [], []
+    release = joint.JointPlan._release
+
+    def checked(self, search=True):
+        release(self, search)
+        released.append(self)
+        back = [w for w in self.rule.walkers.values() if w.goal != NO_GOAL and w.alive and w.plan is None]
+        if back and self.rule.watchdog._process is None:
+            unwatched.append((self.rule.env.now, [w.index for w in back]))
+
+    monkeypatch.setattr(joint.JointPlan, "_release", checked)
+    for floor, agvs in (("hotel", 3), ("hotel", 5), ("battle_royale", 3)):
+        for seed in (1, 2, 3):
+            _busy_tree_run(floor, seed, agvs=agvs, until_s=7200, rate_per_hour=10 * agvs)
+    assert len(released) > 50 and not unwatched, unwatched[:5]

@@ -4,7 +4,7 @@ On a floor without PIBT's guarantee (a tree-shaped road map, dead ends, one-way 
 can be larger than the floor can circulate: past some size every AGV more adds jams that joint
 plans and operator lifts must resolve, and the fleet serves fewer tasks, not more. (Open-RMF
 hotel map, 21 nodes, 12 busy AGVs, 8 seeds x 1 h: 67 tasks and 28 lifts; with at most 5 of them
-given tasks, 93 tasks and no lift; with this cap, 74 and 9.) Warehouse controllers cap the vehicles let into a zone;
+given tasks, 92 tasks and no lift; with this cap, 74 and 9.) Warehouse controllers cap the vehicles let into a zone;
 here the zone is the floor and the cap follows the jams, as TCP's window follows losses
 (additive increase, multiplicative decrease):
 

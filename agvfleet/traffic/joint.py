@@ -355,6 +355,7 @@ class JointPlan:
                 self._let_go(w)
         for node in self.region:
             rule.search.wake_node(node)
+        rule.watchdog.start()  # (it stops when every AGV with a goal is in a plan: they are back)
         if search:
             rule.search.run()
 
