@@ -29,6 +29,8 @@ def test_recurring_jams_cut_the_cap_at_most_once_per_hold_and_calm_raises_it_one
         cap.look(1e4 + k * HOLD_S / 2, jammed=1, at_work=1)
     assert cap.cap == 1 and cap.room(at_work=0) == 1
     assert (cap.cuts, cap.raises) == (3, 2)
+    assert cap.lift() == "raised" and cap.cap == 12 and cap.room(at_work=9) == 3  # the guarantee is back
+    assert cap.lift() is None and cap.raises == 3
 
 
 def test_one_jammed_agv_among_many_at_work_is_no_jam():

@@ -172,6 +172,51 @@ def test_a_refused_arc_is_planned_around_and_retried_later():
     assert_invariants(model, result)
 
 
+def test_a_closure_that_leaves_a_dead_end_on_a_grid_takes_the_guarantee_away():
+    """Closing four arcs of grid:4x4 leaves a two-node dead end (J2_0 - J2_1, port J2_0 at
+    its end) for most of the hour: PIBT's guarantee is gone while the L1 believes them closed,
+    so the watchdog plans. (It used to judge the floor once, before the closure: eight busy
+    AGVs then jammed for the rest of the hour, 6 to 14 tasks done, stalls of 3,000 s.)"""
+    from agvfleet.traffic.watchdog import LIFT_BY_S, WATCHDOG_S
+
+    pairs = [("J2_0", "J1_0"), ("J2_0", "J3_0"), ("J2_1", "J1_1"), ("J2_1", "J3_1")]
+    closed = [[a, b] for a, b in pairs] + [[b, a] for a, b in pairs]
+    for seed in (1, 2, 3):
+        data = {"name": "dead-end", "seed": seed, "until": 3600, "floor": {"layout": "grid:4x4"},
+                "fleet": {"count": 8}, "tasks": {"generator": {"rate_per_hour": 160, "until": 3600}},
+                "coordinator": {"policy": "estimated"}, "events": [{"kind": "close", "at": 60, "until": 3500, "arcs": closed}]}
+        model, result = run(parsed(data, "<dead-end>"))
+        assert_invariants(model, result)
+        watchdog = model.traffic_rule.watchdog
+        assert watchdog.plans > 0  # (it plans only where the guarantee is gone)
+        assert model.traffic_rule.longest_stall_s <= LIFT_BY_S + WATCHDOG_S / 4
+        assert result.summary["tasks"]["completed"] > 60, result.summary["tasks"]
+
+
+def test_an_agv_broken_down_beside_a_corner_takes_the_guarantee_away_until_repaired():
+    """A1 breaks down at once on J1_0 of grid:4x4 for 3,400 s: the corner J0_0 (a charger)
+    is then a dead end, the floor without A1's node not biconnected, and the watchdog plans;
+    a cap on the AGVs at work from that spell goes when A1 is repaired. (Judged once with
+    every AGV movable, the floor kept its guarantee: stalls of 2,400 to 2,600 s, 49 and 58
+    tasks done on seeds 1-2.)"""
+    from agvfleet.traffic.watchdog import LIFT_BY_S, WATCHDOG_S
+
+    starts = ["J0_1", "J2_2", "J3_3", "J1_2", "J2_3", "J3_2", "J1_3"]
+    fleet = [{"id": "A1", "at": "J1_0"}] + [{"id": f"B{i}", "at": at} for i, at in enumerate(starts)]
+    for seed in (1, 2):
+        data = {"name": "corner", "seed": seed, "until": 3600, "floor": {"layout": "grid:4x4"}, "fleet": fleet,
+                "tasks": {"generator": {"rate_per_hour": 160, "until": 3600}}, "coordinator": {"policy": "estimated"},
+                "events": [{"kind": "breakdown", "at": 0, "agv": "A1", "repair_s": 3400}]}
+        model, result = run(parsed(data, "<corner>"))
+        assert_invariants(model, result)
+        watchdog = model.traffic_rule.watchdog
+        assert watchdog.plans > 0 and watchdog.guaranteed  # (planned while A1 stood; repaired by the end)
+        assert model.traffic_rule.longest_stall_s <= LIFT_BY_S + WATCHDOG_S / 4
+        assert result.summary["tasks"]["completed"] > 100, result.summary["tasks"]
+        cap = watchdog.admission
+        assert cap is None or cap.cap == cap.fleet_size
+
+
 def test_a_dead_charger_is_reported_and_avoided():
     s = parse_scenario({"name": "ch", "seed": 1, "floor": {"layout": "paper-map"},
                         "fleet": [{"id": "A1", "at": "P1", "soc": 0.15}], "until": 300,

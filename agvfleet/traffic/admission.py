@@ -16,7 +16,8 @@ here the zone is the floor and the cap follows the jams, as TCP's window follows
 
 The coordinator gives a new task only while fewer AGVs than the cap have one; the others wait
 idle (parked in bays where there are any). Tasks already given keep their AGV; tasks pinned to
-an AGV are not held back. Where the floor has the guarantee the cap stays off.
+an AGV are not held back. Where the floor has the guarantee the cap stays off (and goes
+when a closure or an AGV broken down that took it away is gone).
 
 >>> cap = Admission(fleet_size=12)
 >>> cap.look(now_s=0.0, jammed=2, at_work=12) is None  # one jam: no cut yet
@@ -100,6 +101,14 @@ class Admission:
             self._calm_since_s = now_s
             return "raised"
         return None
+
+    def lift(self) -> str | None:
+        """No cap (the floor has PIBT's guarantee again): ``"raised"``, or None if there was none."""
+        if self.cap == self.fleet_size:
+            return None
+        self.cap = self.fleet_size
+        self.raises += 1
+        return "raised"
 
     def room(self, at_work: int) -> int:
         """How many more AGVs may be given a task now, with ``at_work`` at work."""

@@ -24,7 +24,7 @@ from agvfleet.traffic.giveway import give_way, swap_required
 from agvfleet.traffic.walker import (CONTRACTED, EXTENDED, MAX_ACTIVATIONS, NO_GOAL, REQUESTING, RETRY_S,
                                      TIE_FRACTION, TIE_RELATIVE, Walker)
 
-__all__ = ["Search", "next_node"]
+__all__ = ["Search", "next_node", "long_pin"]
 
 
 class Search:
@@ -343,7 +343,7 @@ def next_node(board: Board, w: Walker) -> int:
         if v == tail:
             continue
         o = at[v]
-        if o is not None and not o.movable and v != goal and _long_pin(o):
+        if o is not None and not o.movable and v != goal and long_pin(o):
             continue
         a = arc_s[pos[v]]
         if a == math.inf:  # believed closed
@@ -375,7 +375,7 @@ def next_node(board: Board, w: Walker) -> int:
     return min(tied, key=lambda v: (at[v] is not None, ((v + salt) * 2654435761) & 0xFFFFFFFF, v))
 
 
-def _long_pin(b: Walker) -> bool:
+def long_pin(b: Walker) -> bool:
     """``b`` will not move for long: it charges, it halted (it waits for the tow) or it broke
     down (it waits for the repair)."""
     state = b.agv.state

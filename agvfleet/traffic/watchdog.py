@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Generator
 
 from agvfleet.traffic.admission import CALM_S, HOLD_S, JAMS_TO_CUT, Admission
 from agvfleet.traffic.joint import LOOK_STATES, JointPlan, NoPlan, SearchBudget, plan_for, plans_in_the_way
+from agvfleet.traffic.search import long_pin
 from agvfleet.traffic.walker import EXTENDED, NO_GOAL, RETRY_S, Walker
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -61,7 +62,7 @@ class Watchdog:
         self.plans = 0
         self.no_plan: dict[int, NoPlan] = {}  # walker index -> why its last look found no joint plan
         self.longest_stall_s = 0.0
-        self._guaranteed: bool | None = None
+        self._guaranteed: tuple | None = None  # ((the closures, the pinned nodes) it was computed for, the answer)
         self._process = None
         self.budget = SearchBudget(LOOK_STATES)  # the joint-plan searches' states left in this look
         self._look_states = LOOK_STATES  # ... given at the start of the next look
@@ -74,16 +75,18 @@ class Watchdog:
 
     @property
     def guaranteed(self) -> bool:
-        """True when the theory guarantees every AGV reaches its goal here: every arc two-way,
-        the floor biconnected, fewer AGVs than nodes. Then the watchdog never lifts."""
-        if self._guaranteed is None:
-            import networkx as nx
-
-            graph = self.rule.model.floor.graph
-            two_way = graph.to_undirected(reciprocal=True)
-            self._guaranteed = (two_way.number_of_edges() * 2 == graph.number_of_edges()
-                                and len(graph) >= 3 and nx.is_biconnected(two_way))
-        return self._guaranteed and len(self.rule.walkers) < len(self.board.nodes)
+        """True when the theory guarantees every AGV reaches its goal here: every arc the L1
+        believes open two-way, the floor they make without the nodes of AGVs that will not
+        move for long (charging, halted, broken down) biconnected, fewer AGVs than nodes. Then
+        the watchdog never plans nor lifts. Looked at again when the L1 learns of an arc
+        closed or open again, or such an AGV comes or goes: a closure, or an AGV broken down
+        beside a corner, can leave a dead end on a grid."""
+        costs = self.board.fields.costs
+        pinned = frozenset(w.tail for w in self.rule.walkers.values() if long_pin(w))
+        key = (costs.closure_version, pinned)
+        if self._guaranteed is None or self._guaranteed[0] != key:
+            self._guaranteed = (key, _biconnected_two_way(costs, pinned))
+        return self._guaranteed[1] and len(self.rule.walkers) < len(self.board.nodes)
 
     def _watch(self) -> Generator:
         """Every ``WATCHDOG_S / 4``: help AGVs that have made no progress toward their goal."""
@@ -107,8 +110,12 @@ class Watchdog:
                     self.longest_stall_s = stalled
                 if w.escalated == 0 and stalled >= WATCHDOG_S:
                     self._escalate(w, stalled)
-                elif w.escalated and not self.guaranteed and stalled >= WATCHDOG_S + PLAN_AFTER_S:
+                elif w.escalated and stalled >= WATCHDOG_S + PLAN_AFTER_S:
                     due.append((w.progress_s, w.index, w))
+            # (judged once a look, and only when it matters: it looks at the whole floor)
+            guaranteed = self.guaranteed if due or self.admission is not None else True
+            if guaranteed:
+                due = []
             for _, _, w in sorted(due, key=lambda d: d[:2]):
                 if w.plan is not None or not w.alive or w.goal == NO_GOAL:
                     continue  # a plan for an AGV stalled longer moves it now
@@ -117,27 +124,31 @@ class Watchdog:
                     self._lift_again(w, w.goal)
                 elif stalled >= WATCHDOG_S + PLAN_AFTER_S:
                     self._plan(w, stalled) or self._preempt(w, stalled)  # (again every round until one is found)
-            self._admit(now, jammed=len(due))
+            self._admit(now, len(due), guaranteed)
             if self.plans > plans_before:
                 self._look_states = LOOK_STATES
             elif self.budget.states < self._look_states:  # it searched and found nothing: a crowd
                 self._look_states = max(LOOK_STATES // 4, self._look_states // 2)  # that has no plan now
             self.search.run()
 
-    def _admit(self, now: float, jammed: int) -> None:
-        """Feed the look to the cap on AGVs at work (:mod:`agvfleet.traffic.admission`), where
-        the floor has no guarantee and the scenario asks for it; a raised cap dispatches."""
+    def _admit(self, now: float, jammed: int, guaranteed: bool) -> None:
+        """Feed the look to the cap on AGVs at work (:mod:`agvfleet.traffic.admission`) where
+        the scenario asks for it and the floor has no guarantee (a cap from a spell without it
+        goes when the guarantee is back); a raised cap dispatches."""
         model = self.rule.model
-        if model.config.admission != "auto" or self.guaranteed:
+        if model.config.admission != "auto" or (guaranteed and self.admission is None):
             return
         if self.admission is None:
             self.admission = Admission(len(self.rule.walkers))
         coordinator = model.coordinator
         at_work = len(coordinator.assigned)
-        change = self.admission.look(now, jammed, at_work)
+        if guaranteed:
+            change = self.admission.lift()
+        else:
+            change = self.admission.look(now, jammed, at_work)
         if change is not None:
             why = (f"an AGV needed a joint plan or a lift on {JAMS_TO_CUT} looks in {HOLD_S:.0f} s" if change == "cut"
-                   else f"no jam for {CALM_S:.0f} s")
+                   else "the floor has its guarantee again" if guaranteed else f"no jam for {CALM_S:.0f} s")
             model.record_event("admission", None, "", f"{change}: at most {self.admission.cap} of "
                                f"{self.admission.fleet_size} AGVs at work ({at_work} now), {why}")
         if change == "raised":
@@ -333,3 +344,19 @@ class Watchdog:
                         found.append((w.field[j], j))
             frontier = nxt
         return min(found)[1] if found else None
+
+
+def _biconnected_two_way(costs, pinned: frozenset[int] = frozenset()) -> bool:
+    """Every arc of ``costs`` (:class:`~agvfleet.costs.ArcCosts`) not believed closed has its
+    reverse open too, and together they make a floor of at least three nodes that is
+    biconnected without the node positions ``pinned``."""
+    import networkx as nx
+
+    closed = costs.closed_arcs
+    graph = nx.DiGraph()
+    graph.add_nodes_from(i for i in range(len(costs.nodes)) if i not in pinned)
+    graph.add_edges_from((u, v) for i, (u, v) in enumerate(zip(costs.tail_idx.tolist(), costs.head_idx.tolist()))
+                         if i not in closed and u not in pinned and v not in pinned)
+    two_way = graph.to_undirected(reciprocal=True)
+    return (two_way.number_of_edges() * 2 == graph.number_of_edges() and len(graph) >= 3
+            and nx.is_biconnected(two_way))
