@@ -62,7 +62,8 @@ class Watchdog:
         self.plans = 0
         self.no_plan: dict[int, NoPlan] = {}  # walker index -> why its last look found no joint plan
         self.longest_stall_s = 0.0
-        self._guaranteed: tuple | None = None  # ((the closures, the pinned nodes) it was computed for, the answer)
+        self._floor_biconnected: tuple[int, bool] | None = None  # (the closures it was judged for, the answer)
+        self._guaranteed: tuple | None = None  # ((the closures, the pinned nodes) it was judged for, the answer)
         self._process = None
         self.budget = SearchBudget(LOOK_STATES)  # the joint-plan searches' states left in this look
         self._look_states = LOOK_STATES  # ... given at the start of the next look
@@ -76,17 +77,25 @@ class Watchdog:
     @property
     def guaranteed(self) -> bool:
         """True when the theory guarantees every AGV reaches its goal here: every arc the L1
-        believes open two-way, the floor they make without the nodes of AGVs that will not
-        move for long (charging, halted, broken down) biconnected, fewer AGVs than nodes. Then
-        the watchdog never plans nor lifts. Looked at again when the L1 learns of an arc
-        closed or open again, or such an AGV comes or goes: a closure, or an AGV broken down
-        beside a corner, can leave a dead end on a grid."""
+        believes open two-way, the floor they make biconnected, and still so without the nodes
+        of AGVs that will not move for long (charging, halted, broken down), fewer AGVs than
+        nodes. Then the watchdog never plans nor lifts. Looked at again when the L1 learns of
+        an arc closed or open again, or such an AGV comes or goes: a closure, or an AGV broken
+        down beside a corner, can leave a dead end on a grid."""
         costs = self.board.fields.costs
+        if len(self.rule.walkers) >= len(self.board.nodes):
+            return False
+        if self._floor_biconnected is None or self._floor_biconnected[0] != costs.closure_version:
+            self._floor_biconnected = (costs.closure_version, _biconnected_two_way(costs))
+        if not self._floor_biconnected[1]:
+            return False  # (no guarantee, whoever stands still: nothing more to look at)
         pinned = frozenset(w.tail for w in self.rule.walkers.values() if long_pin(w))
+        if not pinned:
+            return True
         key = (costs.closure_version, pinned)
         if self._guaranteed is None or self._guaranteed[0] != key:
             self._guaranteed = (key, _biconnected_two_way(costs, pinned))
-        return self._guaranteed[1] and len(self.rule.walkers) < len(self.board.nodes)
+        return self._guaranteed[1]
 
     def _watch(self) -> Generator:
         """Every ``WATCHDOG_S / 4``: help AGVs that have made no progress toward their goal."""
