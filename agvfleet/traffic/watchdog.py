@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Generator
 
 from agvfleet.traffic.admission import CALM_S, HOLD_S, JAMS_TO_CUT, Admission
 from agvfleet.traffic.joint import LOOK_STATES, JointPlan, NoPlan, SearchBudget, plan_for, plans_in_the_way
-from agvfleet.traffic.search import long_pin
+from agvfleet.traffic.guarantee import Guarantee
 from agvfleet.traffic.walker import EXTENDED, NO_GOAL, RETRY_S, Walker
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -62,8 +62,7 @@ class Watchdog:
         self.plans = 0
         self.no_plan: dict[int, NoPlan] = {}  # walker index -> why its last look found no joint plan
         self.longest_stall_s = 0.0
-        self._floor_biconnected: tuple[int, bool] | None = None  # (the closures it was judged for, the answer)
-        self._guaranteed: tuple | None = None  # ((the closures, the pinned nodes) it was judged for, the answer)
+        self._guarantee = Guarantee(self.board.fields.costs)
         self._process = None
         self.budget = SearchBudget(LOOK_STATES)  # the joint-plan searches' states left in this look
         self._look_states = LOOK_STATES  # ... given at the start of the next look
@@ -76,26 +75,10 @@ class Watchdog:
 
     @property
     def guaranteed(self) -> bool:
-        """True when the theory guarantees every AGV reaches its goal here: every arc the L1
-        believes open two-way, the floor they make biconnected, and still so without the nodes
-        of AGVs that will not move for long (charging, halted, broken down), fewer AGVs than
-        nodes. Then the watchdog never plans nor lifts. Looked at again when the L1 learns of
-        an arc closed or open again, or such an AGV comes or goes: a closure, or an AGV broken
-        down beside a corner, can leave a dead end on a grid."""
-        costs = self.board.fields.costs
-        if len(self.rule.walkers) >= len(self.board.nodes):
-            return False
-        if self._floor_biconnected is None or self._floor_biconnected[0] != costs.closure_version:
-            self._floor_biconnected = (costs.closure_version, _biconnected_two_way(costs))
-        if not self._floor_biconnected[1]:
-            return False  # (no guarantee, whoever stands still: nothing more to look at)
-        pinned = frozenset(w.tail for w in self.rule.walkers.values() if long_pin(w))
-        if not pinned:
-            return True
-        key = (costs.closure_version, pinned)
-        if self._guaranteed is None or self._guaranteed[0] != key:
-            self._guaranteed = (key, _biconnected_two_way(costs, pinned))
-        return self._guaranteed[1]
+        """True when the theory guarantees every AGV reaches its goal here, on the floor as the
+        L1 believes it now (:mod:`agvfleet.traffic.guarantee`). Then the watchdog never plans
+        nor lifts."""
+        return self._guarantee.holds(self.rule.walkers.values())
 
     def _watch(self) -> Generator:
         """Every ``WATCHDOG_S / 4``: help AGVs that have made no progress toward their goal."""
@@ -354,18 +337,3 @@ class Watchdog:
             frontier = nxt
         return min(found)[1] if found else None
 
-
-def _biconnected_two_way(costs, pinned: frozenset[int] = frozenset()) -> bool:
-    """Every arc of ``costs`` (:class:`~agvfleet.costs.ArcCosts`) not believed closed has its
-    reverse open too, and together they make a floor of at least three nodes that is
-    biconnected without the node positions ``pinned``."""
-    import networkx as nx
-
-    closed = costs.closed_arcs
-    graph = nx.DiGraph()
-    graph.add_nodes_from(i for i in range(len(costs.nodes)) if i not in pinned)
-    graph.add_edges_from((u, v) for i, (u, v) in enumerate(zip(costs.tail_idx.tolist(), costs.head_idx.tolist()))
-                         if i not in closed and u not in pinned and v not in pinned)
-    two_way = graph.to_undirected(reciprocal=True)
-    return (two_way.number_of_edges() * 2 == graph.number_of_edges() and len(graph) >= 3
-            and nx.is_biconnected(two_way))
