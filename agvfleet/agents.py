@@ -174,6 +174,7 @@ class AGV(mesa.Agent):
         self.traversals = 0
         #: the arc being driven: (from, to, start_s, soc_start, wait_s before it), else None
         self.on_arc: tuple[str, str, float, float, float] | None = None
+        self.arrive_s = 0.0  # when the arc it drives (or drove last) ends: the AGV behind it keeps its distance
         self.fault_s: float | None = None  # a breakdown due (its repair time, s): taken at the next node
         self.failed_charger: str | None = None  # a charger that gave no current, not yet reported
         self._wake: simpy.Event | None = None  # set only while the AGV waits, idle
@@ -385,7 +386,8 @@ class AGV(mesa.Agent):
             self.report()
 
     def traverse(self, u: str, v: str, task: Task | None) -> Generator:
-        """L0.0: drive the arc u -> v (this AGV already holds both nodes); L0.1: report.
+        """L0.0: drive the arc u -> v (this AGV holds u, and v or the right to follow the AGV that
+        drives off it); L0.1: report.
 
         Returns how the drive ended (:class:`DriveEnd`): ``ARRIVED`` at ``v``, ``HALTED`` (its
         battery emptied on the way), or ``REFUSED`` (the arc was closed: it stays on ``u``, see
@@ -404,9 +406,10 @@ class AGV(mesa.Agent):
                 return (yield from _refuse(self, u, v))
             surface = now.surface
             extra_s = obstacle_s(self.physics, self.vehicle, length_cm, now, load)
+        drive = self.physics.drive(self.vehicle, length_cm, surface, model.noise, load=load, obstacle_s=extra_s)
+        yield from _keep_distance(self, drive.duration_s)
         wait_s, self.unreported_wait_s = self.unreported_wait_s, 0.0
         start = env.now
-        drive = self.physics.drive(self.vehicle, length_cm, surface, model.noise, load=load, obstacle_s=extra_s)
         self.wait_s += wait_s  # counted now: the run may stop while the arc is driven
         self.on_arc = (u, v, start, drive.soc_start, wait_s)
         yield env.timeout(drive.duration_s)
@@ -415,6 +418,11 @@ class AGV(mesa.Agent):
             model.record_traversal(self, u, v, start, drive, math.nan, wait_s, task, False)
             _halt(self, u, v)
             return DriveEnd.HALTED
+        entry = model.traffic_rule.entry(self)
+        if entry is not None:  # the AGV it followed halted beyond v: an obstacle until towed
+            stopped_s = env.now
+            yield entry
+            drive.duration_s += env.now - stopped_s  # (what it observes, as with any obstacle)
         self.node = v
         self.traversals += 1
         self.reported_soc = drive.soc_end
@@ -427,6 +435,20 @@ class AGV(mesa.Agent):
 
 
 # ------------------------------------------------------------ sub-behaviours
+def _keep_distance(agv: AGV, drive_s: float) -> Generator:
+    """``agv`` sets off on its arc (``drive_s`` long). Following the AGV that drives off the node it
+    drives to (the traffic rule's platoon), it sets off late enough to arrive after that one has
+    left; the time until then is a wait."""
+    env = agv.model.env
+    ahead = agv.model.traffic_rule.set_off(agv)
+    start = env.now if ahead is None else max(env.now, ahead.arrive_s - drive_s)
+    agv.arrive_s = start + drive_s
+    if start > env.now:
+        agv.waiting_since = env.now
+        yield env.timeout(start - env.now)
+        agv.stop_waiting()
+
+
 def _charge(agv: AGV) -> Generator:
     """The ``charging`` state of ``agv`` on its charger: charge to the SoC the L1 set (else the
     scenario's ``charge_to``), or find after ``CHARGER_CHECK_S`` that no current flows and say so;

@@ -22,7 +22,10 @@ def occupancy(result, fleet_start: dict[str, str]) -> dict[str, list[tuple[float
 
     An AGV holds the node it drives to from the start of that drive, and the node it
     leaves until it has arrived at the next one (block signalling). An operator's lift
-    frees the AGV's node at once and holds the target from then on.
+    frees the AGV's node at once and holds the target from then on. A span is
+    ``(from_s, to_s, agv, entered_s, leaving_s)``: when the drive into the node ended
+    (None: it started there, or was put down), and when the row of the drive off it began,
+    its wait included (None: it did not leave by a drive) -- for :func:`following`.
     """
     spans = defaultdict(list)
     moves = defaultdict(list)  # agv -> (time, order, kind, from, to, row)
@@ -32,23 +35,33 @@ def occupancy(result, fleet_start: dict[str, str]) -> dict[str, list[tuple[float
     for r in lifts.itertuples(index=False):
         moves[r.agv_id].append((r.time_s, 0, "lift", r.node, r.detail.rsplit(" ", 1)[-1], r))
     for agv, start in fleet_start.items():
-        node, since = start, 0.0
+        node, since, entered = start, 0.0, None
         for t, _, kind, frm, to, r in sorted(moves[agv], key=lambda m: (m[0], m[1])):
             assert frm == node, f"{agv} left {frm} at {t:.3f} but was on {node}"
             if kind == "lift":
-                spans[node].append((since, t, agv))
-                node, since = to, t
+                spans[node].append((since, t, agv, entered, None))
+                node, since, entered = to, t, None
             elif r.completed:
-                spans[node].append((since, r.end_s, agv))
-                node, since = to, t
+                spans[node].append((since, r.end_s, agv, entered, r.start_s))
+                node, since, entered = to, t, r.end_s
             else:  # halted mid-arc: holds both ends until towed away
-                spans[node].append((since, r.end_s + TOW_S, agv))
-                spans[to].append((t, r.end_s + TOW_S, agv))
+                spans[node].append((since, r.end_s + TOW_S, agv, entered, r.start_s))
+                spans[to].append((t, r.end_s + TOW_S, agv, r.end_s, None))
                 node = None
                 break
         if node is not None:
-            spans[node].append((since, float("inf"), agv))
+            spans[node].append((since, float("inf"), agv, entered, None))
     return spans
+
+
+def following(before: tuple, after: tuple, eps: float = 1e-9) -> bool:
+    """``after`` drove onto the node behind ``before`` (PIBT's platoon): ``before`` was on its
+    way off it (its next row had begun) when ``after`` set off toward it, and had left it
+    (arrived at its next node) by the time ``after`` arrived."""
+    _, left_s, _, _, leaving_s = before
+    arrived_s = after[3]
+    return leaving_s is not None and arrived_s is not None and leaving_s <= after[0] + eps \
+        and left_s <= arrived_s + eps
 
 
 def assert_invariants(model: FleetModel, result) -> None:
@@ -56,8 +69,8 @@ def assert_invariants(model: FleetModel, result) -> None:
     starts = {v.id: v.at for v in model.vehicle_specs}
     for node, spans in occupancy(result, starts).items():
         spans.sort()
-        for (a0, a1, agv_a), (b0, b1, agv_b) in zip(spans, spans[1:]):
-            assert b0 >= a1 - eps, f"{agv_a} and {agv_b} both on {node} at {b0:.3f}..{a1:.3f}"
+        for a, b in zip(spans, spans[1:]):
+            assert b[0] >= a[1] - eps or following(a, b), f"{a[2]} and {b[2]} both on {node} at {b[0]:.3f}..{a[1]:.3f}"
     drives = defaultdict(list)
     for r in result.traversals.itertuples(index=False):
         drives[frozenset((r._3, r.to))].append((r.end_s - r.observed_s, r.end_s, r._3, r.agv_id))

@@ -89,6 +89,54 @@ def test_idle_agvs_pushed_along_a_lane_move_off_it_where_it_branches():
     assert res.summary["sim_time_s"] < 120
 
 
+def _platoon(lead_soc: float = 1.0) -> dict:
+    """Three AGVs in a lane, each loading where it stands and bound the same way: the front one
+    (A1, at SoC ``lead_soc``) farthest."""
+    ids = ["P3", "P2", "P1", "J1", "J2", "J3", "J4", "Q1", "Q2", "Q3"]
+    return {"name": "platoon", "seed": 1, "floor": line_floor(ids, {"P1", "P2", "P3", "Q1", "Q2", "Q3"}),
+            "fleet": [{"id": "A1", "at": "P1", "soc": lead_soc}, {"id": "A2", "at": "P2"}, {"id": "A3", "at": "P3"}],
+            "tasks": [{"id": "T1", "pickup": "P1", "dropoff": "Q3", "agv": "A1"},
+                      {"id": "T2", "pickup": "P2", "dropoff": "Q2", "agv": "A2"},
+                      {"id": "T3", "pickup": "P3", "dropoff": "Q1", "agv": "A3"}],
+            "coordinator": {"policy": "euclidean", "load_s": 1.0, "charge_below": 0.0}}
+
+
+def test_agvs_in_a_lane_follow_one_another_instead_of_waiting_for_a_free_node():
+    """An AGV behind another sets off toward the node that one is leaving while it is still on its
+    way (a platoon), and arrives no sooner than that one has left: the three drive the lane
+    together, arc by arc, instead of each waiting for the node ahead to be free (half speed)."""
+    _, res = _run(_platoon())
+    assert res.tasks.status.tolist() == ["completed"] * 3 and res.summary["lifts"] == 0
+    t = res.traversals
+    t = t.assign(set_off_s=t.end_s - t.observed_s)
+    followed = 0
+    for row in t[t.agv_id != "A1"].itertuples(index=False):
+        ahead = t[(t["from"] == row.to) & (t.agv_id != row.agv_id) & (t.set_off_s <= row.set_off_s + 1e-9)
+                  & (t.end_s > row.set_off_s + 1e-9)]  # the AGV that drives off its node as it sets off
+        if len(ahead):
+            followed += 1
+            assert row.end_s >= ahead.end_s.max() - 1e-9  # it arrives after that one has left
+    assert followed >= 10
+    arcs = len(t) / 3  # each drives its arcs back to back: about one arc's time each, no waits between
+    assert res.tasks.dropoff_s.max() < 1.0 + (arcs + 1) * t.observed_s.max()
+
+
+def test_an_agv_that_follows_one_which_halts_waits_at_the_arcs_end_until_it_is_towed():
+    """The AGV ahead halts on its arc (battery empty): the ones behind, already under way toward the
+    nodes it was leaving, stop short of them until the tow has cleared the way; that stop is part of
+    the time they observe (an obstacle), and the records still never put two AGVs on a node."""
+    from agvfleet.agents import TOW_S
+
+    _, res = _run(_platoon(lead_soc=0.0004))
+    events = res.events
+    halt_s = float(events[(events.kind == "halt") & (events.agv_id == "A1")].time_s.iloc[0])
+    assert res.tasks.set_index("task_id").status.to_dict() == {"T1": "failed", "T2": "completed", "T3": "completed"}
+    t = res.traversals
+    first = t[t.agv_id != "A1"].groupby("agv_id").first()
+    assert (first.end_s >= halt_s + TOW_S - 1e-6).all()  # both arrived only after the tow
+    assert (first.observed_s > TOW_S / 2).all()  # (their stop is in the time they observed)
+
+
 def test_a_full_single_lane_is_cleared_by_the_watchdog_lifting_the_agvs_in_the_way():
     # no siding at all: R can only get past X and Y by an operator's lifts (the last resort)
     _, res = _run({"name": "lane", "seed": 0, "floor": line_floor(["A", "B", "C", "D", "E"], {"A", "E"}),

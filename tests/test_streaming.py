@@ -326,9 +326,9 @@ def test_a_wait_before_an_arc_in_flight_is_counted():
     assert counted > 0  # one of the stops fell during an arc that followed a wait
     from agvfleet.timeline import state_spans
 
-    result = FleetModel(scenario, until_s=9.0).run(progress=False)
+    result = FleetModel(scenario, until_s=7.0).run(progress=False)
     event = result.events[result.events.detail.str.contains("still on the arc")].iloc[0]
-    spans = state_spans(result.traversals, result.tasks, result.events, 9.0)
+    spans = state_spans(result.traversals, result.tasks, result.events, 7.0)
     waiting = spans[(spans.agv_id == event.agv_id) & (spans.state == "waiting")]
     start_s = result.summary["agvs"][event.agv_id]["on_arc"]["start_s"]
     assert (waiting.end_s - start_s).abs().min() < 1e-6  # the timeline draws the wait before the arc, not at the end

@@ -29,7 +29,7 @@ from typing import Any, Sequence
 from agvfleet.traffic import parking_bays
 from agvfleet.traffic.fields import DistanceFields
 from agvfleet.traffic.reservations import Traffic
-from agvfleet.traffic.walker import NO_GOAL, Walker
+from agvfleet.traffic.walker import EXTENDED, NO_GOAL, Walker
 
 __all__ = ["Board", "WAY_LIMIT"]
 
@@ -55,6 +55,9 @@ class Board:
     ----------
     at : list of Walker or None
         Per node, the AGV holding it (standing on it, or driving into it).
+    behind : list of Walker or None
+        Per node, the AGV that follows the one driving off it: granted the node, it holds it
+        once that one has arrived (:meth:`agvfleet.traffic.search.Search.vacate`).
     req : list of list of Walker
         Per node, the AGVs asking for it.
     watchers : list of list of (Walker, int)
@@ -75,6 +78,7 @@ class Board:
         self.rank = [(graph.nodes[n]["kind"] != "junction", -graph.out_degree(n)) for n in self.nodes]
         n = len(self.nodes)
         self.at: list[Walker | None] = [None] * n
+        self.behind: list[Walker | None] = [None] * n
         self.req: list[list[Walker]] = [[] for _ in range(n)]
         self.watchers: list[list[tuple[Walker, int]]] = [[] for _ in range(n)]
         self.reserved: list[Any] = [None] * n
@@ -87,9 +91,32 @@ class Board:
         self.traffic.holder[self.nodes[node]] = w.agv
 
     def free(self, node: int) -> None:
-        """Nobody holds ``node`` (whoever waits for it is the search's business)."""
+        """Nobody holds ``node`` -- or the AGV that follows the one that left it does, and its wait
+        to enter it ends (:meth:`agvfleet.traffic.pibt.PibtRule.entry`); whoever waits for it is the
+        search's business."""
+        follower = self.behind[node]
+        if follower is not None:
+            self.behind[node] = None
+            self.occupy(follower, node)
+            if follower.entry is not None:
+                follower.entry.succeed()
+                follower.entry = None
+            return
         self.at[node] = None
         self.traffic.holder.pop(self.nodes[node], None)
+
+    def may_follow(self, node: int) -> bool:
+        """An AGV asking for ``node`` may follow the one on it: that one drives off it, under way
+        (it will arrive), and nobody follows it yet."""
+        b = self.at[node]
+        return b.mode == EXTENDED and b.tail == node and b.under_way and self.behind[node] is None
+
+    def unfollow(self, w: Walker, node: int) -> bool:
+        """``w`` no longer follows the AGV driving off ``node`` (False: it did not follow it)."""
+        if self.behind[node] is not w:
+            return False
+        self.behind[node] = None
+        return True
 
     def free_bay(self, port: int) -> int | None:
         """A free parking bay beside ``port`` (:func:`agvfleet.traffic.parking_bays`), if any."""

@@ -506,14 +506,12 @@ def _who_stands(board: "Board", w: Walker, region: set[int],
     end (the plan waits for it there). An AGV of a plan in ``without`` counts as PIBT would
     have it once that plan is dropped (:meth:`JointPlan._let_go`)."""
     members, obstacles, moved_by_plans, working = [w], set(), 0, 0
-    for x in sorted(region):
-        b = board.at[x]
-        if b is None or b is w:
-            continue
+    standing = [(x, b) for x in sorted(region) for b in (board.at[x], board.behind[x]) if b is not None and b is not w]
+    for x, b in standing:  # (the AGV that follows another onto x, too: it stands at x next)
         driving = b.mode == EXTENDED
         if (b.head if driving else b.tail) != x:
-            if not (driving and b.head in region):
-                obstacles.add(x)  # (the tail of an AGV that drives out of the region)
+            if not (driving and b.head in region) and board.behind[x] is None:
+                obstacles.add(x)  # (the tail of an AGV that drives out of the region, no one behind it)
             continue
         plan = b.plan
         movable = b.movable

@@ -2,7 +2,8 @@
 
 After Okumura, Tamura and Défago, "Time-Independent Planning for Multiple Moving
 Agents" (AAAI 2021, arXiv 2005.13187). Every AGV holds the node it stands on (its
-*tail*), and both ends while it drives an arc. Each AGV is in one of three modes:
+*tail*), and both ends while it drives an arc (or follows another, below). Each AGV is in one
+of three modes:
 
 ``contracted``
     Standing on its tail. When ready it picks, among its *candidates* ``C`` (its
@@ -44,6 +45,13 @@ Departures from the paper, and why
   reaches its goal) needs a biconnected undirected floor with fewer AGVs than nodes;
   elsewhere (one-way lanes, dead ends) the progress watchdog
   (:mod:`agvfleet.traffic.watchdog`) steps in, and an operator lift is its last resort.
+* Following (platooning): an AGV may ask for, and be granted, the node of an AGV that has set
+  off from it (:meth:`PibtRule.set_off`): it drives in behind it and holds the node once that one
+  has arrived at its head (:attr:`Board.behind <agvfleet.traffic.board.Board>`); its AGV sets off
+  late enough not to arrive sooner. The paper's agent waits until the node is free: in a lane,
+  every AGV behind another then moves at half the speed of the first. A follow needs the AGV
+  ahead to be under way, which cannot be undone, so follows chain from later grants to earlier
+  ones and never close a cycle.
 * Lanes (``coordinator.lanes``, :mod:`agvfleet.traffic.lanes`): the fields may weigh arcs
   driven against a lane's direction up; the floor stays two-way, so the guarantee holds.
 
@@ -213,7 +221,7 @@ class PibtRule:
         """``agv`` drove ``u -> v``: it is contracted on ``v``; ``u`` is free."""
         w = self.walkers[agv.agv_id]
         old = w.tail
-        w.tail, w.head, w.mode = w.head, -1, CONTRACTED
+        w.tail, w.head, w.mode, w.under_way = w.head, -1, CONTRACTED, False
         self.search.vacate(old)
         if self.stuck:
             self.stuck.pop(agv.agv_id, None)  # it moved: whatever held it has cleared
@@ -246,6 +254,8 @@ class PibtRule:
         for node in {w.tail, w.head} - {-1}:
             if self.board.at[node] is w:
                 search.vacate(node)
+            else:
+                self.board.unfollow(w, node)
         search.run()
 
     def lifted_off(self, agv: Any, node: str, target: str) -> None:
@@ -258,6 +268,29 @@ class PibtRule:
         w.tail = self.board.index[target]
         self.search.reset(w)
         self.search.run()
+
+    def set_off(self, agv: Any) -> Any:
+        """``agv`` sets off on the arc it was granted (it will arrive): AGVs asking for the node it
+        leaves may follow it now. Returns the AGV it follows itself (that drives off the node it
+        drives to, so it must arrive after that one), or None."""
+        w = self.walkers[agv.agv_id]
+        w.under_way = True
+        board = self.board
+        if board.req[w.tail]:
+            self.search.wake_node(w.tail)
+            self.search.run()
+        if board.behind[w.head] is w:
+            return board.at[w.head].agv
+        return None
+
+    def entry(self, agv: Any) -> Any:
+        """None if ``agv``, at the end of its arc, holds the node it drove to; else the event of
+        its holding it (the AGV it followed has not left it: that one halted on its arc)."""
+        w = self.walkers[agv.agv_id]
+        if self.board.at[w.head] is w:
+            return None
+        w.entry = self.env.event()
+        return w.entry
 
     # ------------------------------------------------------------- driving
     def _stop(self, w: Walker, plan_why: str, wait_why: str) -> None:
@@ -288,8 +321,7 @@ class PibtRule:
         fields, nodes = self.board.fields, self.board.nodes
         if w.plan is not None:
             w.plan.abort(f"{w.agv.agv_id} found {nodes[w.tail]}->{nodes[w.head]} closed")
-        head, w.head, w.mode = w.head, -1, CONTRACTED
-        self.search.vacate(head)
+        self.search.ungrant(w, run=False)
         fields.sync()
         if w.goal != NO_GOAL and not w.escalated:
             w.field = fields.to_goal(w.goal, self.env.now)

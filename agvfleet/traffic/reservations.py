@@ -33,6 +33,20 @@ from typing import Any, Callable
 import simpy
 
 
+class BlockSignalling:
+    """The hooks of a rule under which an AGV sets off on an arc only holding both its ends: it
+    follows no one, and holds the node it drove to on arrival (``traffic: pibt`` lets an AGV
+    follow another, :meth:`agvfleet.traffic.pibt.PibtRule.set_off`)."""
+
+    def set_off(self, agv: Any) -> None:
+        """``agv`` sets off on its arc: the AGV it follows (None, no one)."""
+        return None
+
+    def entry(self, agv: Any) -> None:
+        """``agv`` is at the end of its arc: the event of its holding the node (None, it holds it)."""
+        return None
+
+
 class Traffic:
     """Exclusive node reservations for a fleet on one simpy clock.
 

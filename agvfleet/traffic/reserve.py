@@ -32,7 +32,7 @@ import simpy
 
 from agvfleet.domain import AgvState, DriveEnd, WakeReason
 from agvfleet.traffic.places import Places
-from agvfleet.traffic.reservations import Traffic
+from agvfleet.traffic.reservations import BlockSignalling, Traffic
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.domain import Task
@@ -89,7 +89,7 @@ class _Driver:
     waiting: bool = False  # True only while it waits for a node
 
 
-class ReserveRule:
+class ReserveRule(BlockSignalling):
     """Block signalling with back-offs, detours and operator lifts (module docstring).
 
     Parameters

@@ -136,7 +136,8 @@ class Search:
         if board.reserved[h] is not None:
             return  # kept free for a joint plan: wait (woken when the plan ends)
         occupant = board.at[h]
-        if occupant is not None:
+        follow = occupant is not None and board.may_follow(h)  # then h is w's once the occupant arrived
+        if occupant is not None and not follow:
             if occupant.mode != EXTENDED and occupant.parent is not w and occupant.ptmp == w.ptmp:
                 # another AGV of its own tree stands there: the tree has searched that node
                 # (waiting for it could close a cycle inside the tree)
@@ -170,7 +171,10 @@ class Search:
             self.release_children(w)
         contenders.clear()  # only w was left asking for h
         w.mode = EXTENDED
-        board.occupy(w, h)
+        if follow:
+            board.behind[h] = w
+        else:
+            board.occupy(w, h)
         w.agv.wake(WakeReason.MOVE)
 
     def inherit(self, w: Walker) -> None:
@@ -274,16 +278,19 @@ class Search:
             self.board.req[w.head].remove(w)
             w.head, w.mode = -1, CONTRACTED
 
-    def ungrant(self, w: Walker) -> None:
-        """Give back a granted arc not yet driven (its task was taken away meanwhile)."""
+    def ungrant(self, w: Walker, run: bool = True) -> None:
+        """Give back a granted arc not yet driven (its task went, it broke down, the arc is closed):
+        contracted again, its head free (or left to the AGV ahead that it was to follow)."""
         if w.mode == EXTENDED:
-            head, w.head, w.mode = w.head, -1, CONTRACTED
-            self.vacate(head)
-            self.run()
+            head, w.head, w.mode, w.under_way = w.head, -1, CONTRACTED, False
+            if not self.board.unfollow(w, head):
+                self.vacate(head)
+            if run:
+                self.run()
 
     # ---------------------------------------------------------------- waits
     def vacate(self, node: int) -> None:
-        """``node`` is free: whoever asks for it or watches it acts."""
+        """``node`` is free (or the follower's, :meth:`Board.free`): whoever asks for it or watches it acts."""
         board = self.board
         board.free(node)
         self.wake_node(node)

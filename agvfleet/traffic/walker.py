@@ -47,7 +47,7 @@ class Walker:
     __slots__ = ("agv", "index", "mode", "tail", "head", "goal", "parent", "children", "searched", "candidates",
                  "own", "ptmp", "movable", "own_search", "epoch", "instant", "activations", "queued", "field",
                  "best_s", "progress_s", "escalated", "alive", "evacuating", "own_goal", "tree_field", "donor", "hold",
-                 "lift_tries", "plan")
+                 "lift_tries", "plan", "under_way", "entry")
 
     def __init__(self, agv: Any, index: int, tail: int):
         self.agv = agv
@@ -80,6 +80,8 @@ class Walker:
         self.hold = False  # a lift is due: it stops at the end of the arc it drives
         self.lift_tries = 0
         self.plan = None  # the joint plan that moves it now (:mod:`agvfleet.traffic.joint`), if any
+        self.under_way = False  # extended, and its AGV drives (or follows the AGV ahead): it will arrive
+        self.entry = None  # following: the event its AGV waits for at the arc's end, if it came too soon
 
     def idle_priority(self) -> tuple:
         """Its priority without a goal (or at it): below every AGV with one."""
