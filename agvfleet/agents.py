@@ -419,10 +419,11 @@ class AGV(mesa.Agent):
             _halt(self, u, v)
             return DriveEnd.HALTED
         entry = model.traffic_rule.entry(self)
-        if entry is not None:  # the AGV it followed halted beyond v: an obstacle until towed
+        if entry is not None:  # the AGV it followed halted beyond v: it stops short of v until the tow
             stopped_s = env.now
             yield entry
-            drive.duration_s += env.now - stopped_s  # (what it observes, as with any obstacle)
+            stopped_s = env.now - stopped_s  # a wait for v (not the arc's cost: its report is the drive's time)
+            start, wait_s, self.wait_s = start + stopped_s, wait_s + stopped_s, self.wait_s + stopped_s
         self.node = v
         self.traversals += 1
         self.reported_soc = drive.soc_end

@@ -195,10 +195,11 @@ def test_a_closure_that_leaves_a_dead_end_on_a_grid_takes_the_guarantee_away():
 
 def test_an_agv_broken_down_beside_a_corner_takes_the_guarantee_away_until_repaired():
     """A1 breaks down at once on J1_0 of grid:4x4 for 3,400 s: the corner J0_0 (a charger)
-    is then a dead end, the floor without A1's node not biconnected, and the watchdog plans;
+    is then a dead end, the floor without A1's node not biconnected (the watchdog may plan);
     a cap on the AGVs at work from that spell goes when A1 is repaired. (Judged once with
     every AGV movable, the floor kept its guarantee: stalls of 2,400 to 2,600 s, 49 and 58
-    tasks done on seeds 1-2.)"""
+    tasks done on seeds 1-2; judged now, 159 and 148 with joint plans; with no AGV pushed
+    onto A1's node any more, 159 and 165 without a plan.)"""
     from agvfleet.traffic.watchdog import LIFT_BY_S, WATCHDOG_S
 
     starts = ["J0_1", "J2_2", "J3_3", "J1_2", "J2_3", "J3_2", "J1_3"]
@@ -207,12 +208,14 @@ def test_an_agv_broken_down_beside_a_corner_takes_the_guarantee_away_until_repai
         data = {"name": "corner", "seed": seed, "until": 3600, "floor": {"layout": "grid:4x4"}, "fleet": fleet,
                 "tasks": {"generator": {"rate_per_hour": 160, "until": 3600}}, "coordinator": {"policy": "estimated"},
                 "events": [{"kind": "breakdown", "at": 0, "agv": "A1", "repair_s": 3400}]}
+        broken, _ = run(parsed(data, "<corner>"), until_s=1800.0)
+        assert not broken.traffic_rule.guaranteed  # (while A1 stands)
         model, result = run(parsed(data, "<corner>"))
         assert_invariants(model, result)
         watchdog = model.traffic_rule.watchdog
-        assert watchdog.plans > 0 and watchdog.guaranteed  # (planned while A1 stood; repaired by the end)
+        assert watchdog.guaranteed  # (repaired by the end)
         assert model.traffic_rule.longest_stall_s <= LIFT_BY_S + WATCHDOG_S / 4
-        assert result.summary["tasks"]["completed"] > 100, result.summary["tasks"]
+        assert result.summary["tasks"]["completed"] > 140, result.summary["tasks"]
         cap = watchdog.admission
         assert cap is None or cap.cap == cap.fleet_size
 

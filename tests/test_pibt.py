@@ -123,8 +123,9 @@ def test_agvs_in_a_lane_follow_one_another_instead_of_waiting_for_a_free_node():
 
 def test_an_agv_that_follows_one_which_halts_waits_at_the_arcs_end_until_it_is_towed():
     """The AGV ahead halts on its arc (battery empty): the ones behind, already under way toward the
-    nodes it was leaving, stop short of them until the tow has cleared the way; that stop is part of
-    the time they observe (an obstacle), and the records still never put two AGVs on a node."""
+    nodes it was leaving, stop short of them until the tow has cleared the way. That stop is a wait
+    for the node, not the arc's cost: the time they report (and the estimators learn) is the
+    drive's; the records never put two AGVs on a node."""
     from agvfleet.agents import TOW_S
 
     _, res = _run(_platoon(lead_soc=0.0004))
@@ -134,7 +135,27 @@ def test_an_agv_that_follows_one_which_halts_waits_at_the_arcs_end_until_it_is_t
     t = res.traversals
     first = t[t.agv_id != "A1"].groupby("agv_id").first()
     assert (first.end_s >= halt_s + TOW_S - 1e-6).all()  # both arrived only after the tow
-    assert (first.observed_s > TOW_S / 2).all()  # (their stop is in the time they observed)
+    assert (first.wait_s > TOW_S / 2).all() and (first.observed_s < 10.0).all()  # the stop is a wait
+
+
+def test_an_agv_pushed_out_of_the_way_is_never_pushed_onto_a_charging_agv():
+    """X idles on B, in R's way; B's side branch S is a charger where C charges. Pushed, X must go
+    on to D (and park beyond it), not ask for S: it would wait there until C is charged, and R
+    with it (before: R stalled 200 s until the watchdog planned X out; on Experiment III's
+    battery-mixed grid, 5 of 30 replications lost half their tasks to such waits)."""
+    floor = {"nodes": [{"id": "A", "x": 0, "y": 0, "kind": "port"}, {"id": "B", "x": 50, "y": 0},
+                       {"id": "D", "x": 100, "y": 0, "kind": "port"}, {"id": "E", "x": 150, "y": 0},
+                       {"id": "S", "x": 50, "y": 50, "kind": "charger"}],
+             "arcs": [{"from": a, "to": b} for a, b in (("A", "B"), ("B", "D"), ("D", "E"), ("B", "S"))]}
+    _, res = _run({"name": "pinned", "seed": 1, "until": 600, "floor": floor,
+                   "fleet": [{"id": "R", "at": "A"}, {"id": "X", "at": "B"}, {"id": "C", "at": "S", "soc": 0.1}],
+                   "tasks": [{"id": "T1", "pickup": "A", "dropoff": "D", "agv": "R"}],
+                   "coordinator": {"policy": "euclidean", "charge_below": 0.2}})
+    kinds = _kinds(res)
+    assert kinds.get("charge_start") == 1 and "watchdog" not in kinds and "lift" not in kinds
+    t1 = res.tasks.set_index("task_id").loc["T1"]
+    assert t1.status == "completed" and t1.dropoff_s < 30.0
+    assert "S" not in set(res.traversals[res.traversals.agv_id == "X"].to)
 
 
 def test_a_full_single_lane_is_cleared_by_the_watchdog_lifting_the_agvs_in_the_way():

@@ -24,7 +24,7 @@ from agvfleet.traffic.giveway import give_way, swap_required
 from agvfleet.traffic.walker import (CONTRACTED, EXTENDED, MAX_ACTIVATIONS, NO_GOAL, REQUESTING, RETRY_S,
                                      TIE_FRACTION, TIE_RELATIVE, Walker)
 
-__all__ = ["Search", "next_node", "long_pin"]
+__all__ = ["Search", "next_node", "long_pin", "held_long"]
 
 
 class Search:
@@ -89,6 +89,8 @@ class Search:
                 self.wait(w, searched)
                 return
         self.inherit(w)
+        if w.parent is not w and w.candidates:  # pushed: never onto a node it would wait at for long
+            w.candidates = [v for v in w.candidates if not held_long(self.board.at[v])]
         if not w.candidates:
             parent = w.parent
             if parent is not w and parent.head == w.tail:  # back-track: the parent looks elsewhere
@@ -279,8 +281,7 @@ class Search:
             w.head, w.mode = -1, CONTRACTED
 
     def ungrant(self, w: Walker, run: bool = True) -> None:
-        """Give back a granted arc not yet driven (its task went, it broke down, the arc is closed):
-        contracted again, its head free (or left to the AGV ahead that it was to follow)."""
+        """Give back a granted arc not yet driven: its head is free (or the AGV's it was to follow)."""
         if w.mode == EXTENDED:
             head, w.head, w.mode, w.under_way = w.head, -1, CONTRACTED, False
             if not self.board.unfollow(w, head):
@@ -349,8 +350,7 @@ def next_node(board: Board, w: Walker) -> int:
     for v in cands:
         if v == tail:
             continue
-        o = at[v]
-        if o is not None and not o.movable and v != goal and long_pin(o):
+        if v != goal and held_long(at[v]):
             continue
         a = arc_s[pos[v]]
         if a == math.inf:  # believed closed
@@ -380,6 +380,12 @@ def next_node(board: Board, w: Walker) -> int:
         return tied[0]
     salt = w.index * 40503
     return min(tied, key=lambda v: (at[v] is not None, ((v + salt) * 2654435761) & 0xFFFFFFFF, v))
+
+
+def held_long(b: Walker | None) -> bool:
+    """``b`` holds its node and will not move for long (:func:`long_pin`): an AGV asking for the
+    node would wait long."""
+    return b is not None and not b.movable and long_pin(b)
 
 
 def long_pin(b: Walker) -> bool:
