@@ -219,6 +219,8 @@ def run_summary(model: FleetModel, tasks: list[TaskRow]) -> dict[str, Any]:
         "wait_time_s": float(sum(a.wait_s for a in model.agvs.values())),
         "conflicts": model.traffic.conflicts, "deadlocks": len(model.traffic.deadlocks),
         "lifts": records.count("lift"), "watchdog": records.count("watchdog"), "traffic": cfg.traffic,
+        # the longest an AGV with a goal went without progress, as the watchdog saw it (pibt only)
+        "longest_stall_s": getattr(model.traffic_rule, "longest_stall_s", None),
         "reassignments": model.coordinator.reassignments, "traversals": records.completed_traversals(),
         "halts": model.halts, "range_aware": cfg.range_aware and bool(model.floor.chargers),
         "energy": records.energy_errors().summary(),

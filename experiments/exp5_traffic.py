@@ -119,9 +119,11 @@ def run(out_dir: Path, full: bool = False, seed: int = 2016, scheduler: Any = No
     rows = run_many(specs, scheduler=scheduler, workers=workers, desc="exp5 runs")
     runs = pd.DataFrame([_row(job, row, until_s) for job, row in zip(jobs, rows)])
     runs.to_csv(out_dir / "exp5_traffic.csv", index=False, float_format="%.6f", lineterminator="\n")
-    floors = run_floors(*(floors_plan or (FULL_B if full else QUICK_B)), seed=seed)
+    floors = run_floors(*(floors_plan or (FULL_B if full else QUICK_B)), seed=seed, scheduler=scheduler,
+                        workers=workers)
     floors.to_csv(out_dir / "exp5_floors.csv", index=False, float_format="%.6f", lineterminator="\n")
-    admission = run_admission(*(admission_plan or (FULL_C if full else QUICK_C)), seed=seed)
+    admission = run_admission(*(admission_plan or (FULL_C if full else QUICK_C)), seed=seed, scheduler=scheduler,
+                              workers=workers)
     admission.to_csv(out_dir / "exp5_admission.csv", index=False, float_format="%.6f", lineterminator="\n")
     table = _table(runs)
     _write_md(out_dir, runs, table, until_s, floors, admission)
@@ -129,54 +131,57 @@ def run(out_dir: Path, full: bool = False, seed: int = 2016, scheduler: Any = No
     return [out_dir / name for name in FILES]
 
 
-def run_floors(replications: int, until_s: float, seed: int = 2016) -> pd.DataFrame:
+def run_floors(replications: int, until_s: float, seed: int = 2016, scheduler: Any = None,
+               workers: int | None = None) -> pd.DataFrame:
     """Part B: every floor of ``FLOORS_B`` at each fleet size under both rules, the same
     seeds in every cell."""
-    rows = []
-    for floor, sizes in FLOORS_B:
-        for agvs in sizes:
-            for r, s in enumerate(_floor_seeds(replications, seed)):
-                for rule in RULES_B:
-                    row = _floor_run(floor, agvs, s, until_s, TASKS_PER_HOUR_B, {"traffic": rule})
-                    rows.append({"floor": floor, "agvs": agvs, "rule": rule, "replication": r, **row})
-    return pd.DataFrame(rows)
+    jobs = [({"floor": floor, "agvs": agvs, "rule": rule, "replication": r},
+             _floor_scenario(floor, agvs, until_s, TASKS_PER_HOUR_B, {"traffic": rule}), s)
+            for floor, sizes in FLOORS_B for agvs in sizes
+            for r, s in enumerate(_floor_seeds(replications, seed)) for rule in RULES_B]
+    return _floor_runs(jobs, until_s, scheduler, workers, "exp5 part B")
 
 
-def run_admission(replications: int, until_s: float, seed: int = 2016) -> pd.DataFrame:
+def run_admission(replications: int, until_s: float, seed: int = 2016, scheduler: Any = None,
+                  workers: int | None = None) -> pd.DataFrame:
     """Part C: fleets larger than the tree-shaped floors of ``FLOORS_C`` circulate, with and
     without the admission cap (``coordinator.admission``), the same seeds in every cell."""
-    rows = []
-    for floor, sizes in FLOORS_C:
-        for agvs in sizes:
-            for r, s in enumerate(_floor_seeds(replications, seed)):
-                for mode in ADMISSION_C:
-                    row = _floor_run(floor, agvs, s, until_s, TASKS_PER_AGV_HOUR_C * agvs, {"admission": mode})
-                    rows.append({"floor": floor, "agvs": agvs, "admission": mode, "replication": r, **row})
-    return pd.DataFrame(rows)
+    jobs = [({"floor": floor, "agvs": agvs, "admission": mode, "replication": r},
+             _floor_scenario(floor, agvs, until_s, TASKS_PER_AGV_HOUR_C * agvs, {"admission": mode}), s)
+            for floor, sizes in FLOORS_C for agvs in sizes
+            for r, s in enumerate(_floor_seeds(replications, seed)) for mode in ADMISSION_C]
+    return _floor_runs(jobs, until_s, scheduler, workers, "exp5 part C")
 
 
 def _floor_seeds(replications: int, seed: int) -> list[int]:
     return [int(s.generate_state(1)[0]) % 2**31 for s in np.random.SeedSequence(seed + 1).spawn(replications)]
 
 
-def _floor_run(floor: str, agvs: int, seed: int, until_s: float, tasks_per_h: float,
-               coordinator: dict[str, Any]) -> dict[str, Any]:
-    """One run of ``agvs`` busy AGVs on the shipped ``floor`` (policy ``estimated``), in process
-    (the longest stall is the rule's, not in the summary)."""
-    from agvfleet.model import FleetModel
+def _floor_scenario(floor: str, agvs: int, until_s: float, tasks_per_h: float, coordinator: dict[str, Any]) -> Any:
+    """``agvs`` busy AGVs on the shipped ``floor`` (policy ``estimated``) for ``until_s``."""
     from agvfleet.scenario import parse_scenario
 
-    data = {"name": f"exp5-{floor}", "seed": seed, "until": until_s, "floor": {"file": floor},
+    data = {"name": f"exp5-{floor}", "seed": 0, "until": until_s, "floor": {"file": floor},
             "fleet": {"count": agvs, "soc": [0.6, 1.0]},
             "tasks": {"generator": {"rate_per_hour": tasks_per_h, "until": until_s}},
             "coordinator": {"policy": "estimated", "charge_below": 0.2, **coordinator}}
-    model = FleetModel(parse_scenario(data, source=f"<exp5 {floor} {agvs} {coordinator}>"))
-    summary = model.run(progress=False).summary
-    stall = getattr(model.traffic_rule, "longest_stall_s", None)
-    return {"seed": seed, "traversals": summary["traversals"], "lifts": summary["lifts"],
-            "deadlocks": summary["deadlocks"], "watchdog": summary["watchdog"],
-            "longest_stall_s": stall if stall is not None else float("nan"),
-            "tasks_per_h": summary["tasks"]["completed"] / (until_s / 3600.0)}
+    return parse_scenario(data, source=f"<exp5 {floor} {agvs} {coordinator}>")
+
+
+def _floor_runs(jobs: list[tuple[dict[str, Any], Any, int]], until_s: float, scheduler: Any, workers: int | None,
+                desc: str) -> pd.DataFrame:
+    """Parts B and C: the runs of ``jobs`` (row keys, scenario, seed), one row each."""
+    specs = [make_run(scenario, seed, replication=keys["replication"]) for keys, scenario, seed in jobs]
+    rows = []
+    for (keys, _, seed), row in zip(jobs, run_many(specs, scheduler=scheduler, workers=workers, desc=desc)):
+        if row["status"] != "ok":
+            raise RuntimeError(f"{desc} run {keys} failed: {row['error']}")
+        stall = row["longest_stall_s"]
+        rows.append({**keys, "seed": seed, "traversals": row["traversals"], "lifts": row["lifts"],
+                     "deadlocks": row["deadlocks"], "watchdog": row["watchdog"],
+                     "longest_stall_s": stall if stall is not None else float("nan"),
+                     "tasks_per_h": row["tasks.completed"] / (until_s / 3600.0)})
+    return pd.DataFrame(rows)
 
 
 def _admission_md(admission: pd.DataFrame) -> list[str]:
