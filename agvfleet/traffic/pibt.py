@@ -229,14 +229,16 @@ class PibtRule:
             if not w.escalated:  # (an escalated AGV keeps its way round)
                 w.field = self.board.fields.to_goal(w.goal, self.env.now)
             ctg = w.field[w.tail]
-            if ctg < w.best_s - 1e-9:  # progress: the watchdog's episode is over
-                w.best_s, w.progress_s, w.escalated, w.lift_tries = ctg, self.env.now, 0, 0
+            if ctg < w.best_s - 1e-9:  # progress: the watchdog's episode is over (and a lift due with it)
+                w.best_s, w.progress_s, w.escalated, w.lift_tries, w.hold = ctg, self.env.now, 0, 0, False
             if w.tail == w.goal:
                 w.own = w.idle_priority()
                 if w.evacuating:  # out of the way: idle again
                     w.goal, w.field, w.evacuating, w.donor = NO_GOAL, None, False, None
                 elif w.own_goal and w.plan is None:  # it will load, unload or charge here: nobody pushes it off
                     w.movable = False
+        if w.hold:
+            w.movable = False  # it stands still for the operator (not pushed on before it is lifted)
         self.search.reset(w)
         if w.plan is not None:
             w.plan.arrived(w)
