@@ -7,6 +7,8 @@
    robots on this map for 600 s in 268 s of wall time on a 16-core desktop.
 2. End to end, what one traversal costs at 100 AGVs on ``grid:25x25`` (every AGV busy), in
    bare simpy events timed in the same process right before each run; medians of repeats.
+3. Where the floor gives PIBT its guarantee, at scale: 1,000 busy AGVs on ``grid:50x50`` (40 %
+   of its nodes), 600 simulated s -- lifts, ``stuck`` events and failed tasks (all must be 0).
 
     python benchmarks/bench_traffic.py [--repeats 3] [--quick]
 """
@@ -69,6 +71,22 @@ def per_traversal(traffic: str, policy: str) -> float:
     return (time.perf_counter() - start) / max(result.summary["traversals"], 1) / bare
 
 
+def guarantee_at_scale(agvs: int = 1000, side: int = 50, until_s: float = 600.0) -> dict:
+    """``agvs`` busy AGVs on ``grid:{side}x{side}`` under ``pibt``: the guarantee's counts."""
+    scenario = parse_scenario({
+        "name": "bench-guarantee", "seed": 1, "until": until_s, "floor": {"layout": f"grid:{side}x{side}"},
+        "fleet": {"count": agvs, "soc": [0.6, 1.0]},
+        "tasks": {"generator": {"rate_per_hour": agvs * 30.0, "until": until_s}},
+        "coordinator": {"policy": "euclidean", "charge_below": 0.0, "traffic": "pibt"}}, source="<bench guarantee>")
+    model = FleetModel(scenario)
+    start = time.perf_counter()
+    result = model.run(progress=False)
+    s = result.summary
+    return {"agvs": agvs, "nodes": side * side, "wall_s": time.perf_counter() - start, "traversals": s["traversals"],
+            "lifts": s["lifts"], "stuck": int((result.events.kind == "stuck").sum()), "failed": s["tasks"]["failed"],
+            "completed": s["tasks"]["completed"], "guaranteed": model.traffic_rule.guaranteed}
+
+
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=3)
@@ -91,7 +109,12 @@ def main(argv=None) -> dict:
     print(f"one traversal end to end at 100 AGVs on grid:25x25, in bare simpy events (median of {repeats}):")
     for (traffic, policy), x in costs.items():
         print(f"{traffic:>8} {policy:>10} {x:>6.1f}")
-    return {"warehouse": runs, "ratio": ratio, "per_traversal_bare": costs}
+    g = guarantee_at_scale(200, 25, 120.0) if args.quick else guarantee_at_scale()
+    ok = g["guaranteed"] and g["lifts"] == g["stuck"] == g["failed"] == 0
+    print(f"{g['agvs']} busy AGVs on grid ({g['nodes']} nodes), pibt: {g['traversals']} traversals, {g['completed']} "
+          f"tasks done, lifts {g['lifts']}, stuck {g['stuck']}, failed tasks {g['failed']} "
+          f"({'the guarantee holds' if ok else 'NOT as the guarantee says'}; {g['wall_s']:.1f} s wall)")
+    return {"warehouse": runs, "ratio": ratio, "per_traversal_bare": costs, "guarantee": g}
 
 
 if __name__ == "__main__":
