@@ -28,6 +28,7 @@ Example
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import TYPE_CHECKING, Callable, Generator
 
@@ -399,6 +400,7 @@ class AGV(mesa.Agent):
         env = model.env
         length_cm, surface = model.arc_data[u, v]
         load = self.payload if self.carrying else 0.0
+        yield from _keep_distance(self, length_cm, surface, load)
         extra_s = 0.0
         if model.floor_events is not None:  # the floor changes (agvfleet.events: the truth)
             now = model.floor_events.arc_now(u, v, env.now)
@@ -407,9 +409,10 @@ class AGV(mesa.Agent):
             surface = now.surface
             extra_s = obstacle_s(self.physics, self.vehicle, length_cm, now, load)
         drive = self.physics.drive(self.vehicle, length_cm, surface, model.noise, load=load, obstacle_s=extra_s)
-        yield from _keep_distance(self, drive.duration_s)
         wait_s, self.unreported_wait_s = self.unreported_wait_s, 0.0
         start = env.now
+        self.arrive_s = start + drive.duration_s
+        model.traffic_rule.set_off(self)  # under way: an AGV asking for u may follow it now
         self.wait_s += wait_s  # counted now: the run may stop while the arc is driven
         self.on_arc = (u, v, start, drive.soc_start, wait_s)
         yield env.timeout(drive.duration_s)
@@ -418,12 +421,11 @@ class AGV(mesa.Agent):
             model.record_traversal(self, u, v, start, drive, math.nan, wait_s, task, False)
             _halt(self, u, v)
             return DriveEnd.HALTED
+        on_arc_s = drive.duration_s
         entry = model.traffic_rule.entry(self)
-        if entry is not None:  # the AGV it followed halted beyond v: it stops short of v until the tow
-            stopped_s = env.now
+        if entry is not None:  # the AGV ahead has not left v yet (slower than expected, or halted): it stops short
             yield entry
-            stopped_s = env.now - stopped_s  # a wait for v (not the arc's cost: its report is the drive's time)
-            start, wait_s, self.wait_s = start + stopped_s, wait_s + stopped_s, self.wait_s + stopped_s
+            on_arc_s = env.now - start  # (in its row; the L1 hears the drive's own time, not the stop)
         self.node = v
         self.traversals += 1
         self.reported_soc = drive.soc_end
@@ -431,19 +433,22 @@ class AGV(mesa.Agent):
         # L0.1 report: the arc, the observed time, the battery -- never the true cost
         predicted_s = model.coordinator.report(self.make_report(arc=(u, v), observed_s=drive.duration_s,
                                                                 soc_start=drive.soc_start))
+        if on_arc_s != drive.duration_s:
+            drive = dataclasses.replace(drive, duration_s=on_arc_s)
         model.record_traversal(self, u, v, start, drive, predicted_s, wait_s, task, True)
         return DriveEnd.ARRIVED
 
 
 # ------------------------------------------------------------ sub-behaviours
-def _keep_distance(agv: AGV, drive_s: float) -> Generator:
-    """``agv`` sets off on its arc (``drive_s`` long). Following the AGV that drives off the node it
-    drives to (the traffic rule's platoon), it sets off late enough to arrive after that one has
-    left; the time until then is a wait."""
+def _keep_distance(agv: AGV, length_cm: float, surface: float, load: float) -> Generator:
+    """Following the AGV that drives off the node ``agv`` drives to (the traffic rule's platoon),
+    ``agv`` sets off no sooner than it expects (the noise-free drive time of its arc) to arrive after
+    that one has left; the time until then is a wait."""
     env = agv.model.env
-    ahead = agv.model.traffic_rule.set_off(agv)
-    start = env.now if ahead is None else max(env.now, ahead.arrive_s - drive_s)
-    agv.arrive_s = start + drive_s
+    ahead = agv.model.traffic_rule.ahead(agv)
+    if ahead is None:
+        return
+    start = ahead.arrive_s - agv.physics.expected_traversal_s(agv.vehicle, length_cm, surface, load)
     if start > env.now:
         agv.waiting_since = env.now
         yield env.timeout(start - env.now)

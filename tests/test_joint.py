@@ -276,23 +276,6 @@ def test_nine_busy_agvs_on_the_hotel_map_keep_their_plans_and_need_no_lift():
     assert preempted > 10  # (the rule was exercised)
 
 
-def test_a_plan_does_not_move_an_agv_stalled_much_longer_than_the_one_it_is_for():
-    """Experiment V part B's hotel run with five AGVs (seed 1581054898, 2 h): AGV4, 816 s without
-    progress toward its drop-off, was moved off its way as one of 17 moves of a plan for AGV3
-    (stalled 319 s), and kept from its own lift (due at ``LIFT_BY_S``) until 1,159 s. An AGV
-    stalled ``DRAFT_SLACK_S`` longer than the plan's own is an obstacle to that plan, not a member."""
-    from experiments.exp5_traffic import _floor_scenario
-    from agvfleet.model import FleetModel
-    from agvfleet.traffic.watchdog import LIFT_BY_S, WATCHDOG_S
-
-    scenario = _floor_scenario("hotel.building.yaml", 5, 7200.0, 30.0, {"traffic": "pibt"})
-    model = FleetModel(scenario.with_overrides(seed=1581054898))
-    result = model.run(progress=False)
-    assert_invariants(model, result)
-    assert model.traffic_rule.longest_stall_s <= LIFT_BY_S + WATCHDOG_S / 4
-    assert result.summary["lifts"] == 0
-
-
 def test_agvs_a_joint_plan_lets_go_are_watched_again(monkeypatch):
     """The watchdog stops when no AGV with a goal is outside a plan; a plan that ends hands
     its AGVs back to PIBT, and the watchdog must watch them again (before, 18 of 188 plans

@@ -123,19 +123,23 @@ def test_agvs_in_a_lane_follow_one_another_instead_of_waiting_for_a_free_node():
 
 def test_an_agv_that_follows_one_which_halts_waits_at_the_arcs_end_until_it_is_towed():
     """The AGV ahead halts on its arc (battery empty): the ones behind, already under way toward the
-    nodes it was leaving, stop short of them until the tow has cleared the way. That stop is a wait
-    for the node, not the arc's cost: the time they report (and the estimators learn) is the
-    drive's; the records never put two AGVs on a node."""
+    nodes it was leaving, stop short of them until the tow has cleared the way. Their rows hold the
+    stop (time on the arc); the time they report, which the estimators learn, is the drive's own.
+    The records never put two AGVs on a node."""
     from agvfleet.agents import TOW_S
 
-    _, res = _run(_platoon(lead_soc=0.0004))
+    data = _platoon(lead_soc=0.0004)
+    data["coordinator"]["policy"] = "estimated"
+    model, res = _run(data)
     events = res.events
     halt_s = float(events[(events.kind == "halt") & (events.agv_id == "A1")].time_s.iloc[0])
     assert res.tasks.set_index("task_id").status.to_dict() == {"T1": "failed", "T2": "completed", "T3": "completed"}
     t = res.traversals
     first = t[t.agv_id != "A1"].groupby("agv_id").first()
     assert (first.end_s >= halt_s + TOW_S - 1e-6).all()  # both arrived only after the tow
-    assert (first.wait_s > TOW_S / 2).all() and (first.observed_s < 10.0).all()  # the stop is a wait
+    assert (first.observed_s > TOW_S / 2).all()  # the stop, on the arc
+    learned = model.coordinator.costs  # (the L1 heard 2-3 s for each arc, not the stop)
+    assert all(learned.arc_cost_s(agv, frm, to) < 10.0 for agv, frm, to in zip(first.index, first["from"], first.to))
 
 
 def test_an_agv_pushed_out_of_the_way_is_never_pushed_onto_a_charging_agv():

@@ -5,7 +5,7 @@ where to. Every rule keeps node reservations (:class:`Traffic`): a node holds on
 and an AGV enters an arc only while holding both ends (block signalling), so no two
 AGVs ever share a node or drive one arc head-on. Under ``pibt`` an AGV may also follow
 one that has set off from the node it wants, arriving only after that one has left it
-(``rule.set_off(agv)``, ``rule.entry(agv)``; :class:`~agvfleet.traffic.reservations.BlockSignalling`
+(``rule.ahead(agv)``, ``rule.set_off(agv)``, ``rule.entry(agv)``; :class:`~agvfleet.traffic.reservations.BlockSignalling`
 for the rules without it).
 
 ``pibt`` (the default, :mod:`agvfleet.traffic.pibt`)

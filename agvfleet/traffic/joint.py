@@ -59,9 +59,6 @@ PLAN_WEIGHT = 1.5
 PLAN_RINGS = 3
 #: The way is followed at most this many nodes toward the goal.
 WAY_NODES = 64
-#: An AGV stalled this much longer (s) than the one a plan is for is not one of its members: the
-#: watchdog's own look at it (a plan, or its lift by ``LIFT_BY_S``) comes first.
-DRAFT_SLACK_S = 360.0
 #: A plan that has not ended this many times its planned seconds (plus a minute) is dropped.
 OVERRUN = 4.0
 
@@ -522,7 +519,7 @@ def _who_stands(board: "Board", w: Walker, region: set[int],
             plan = None
             movable = not (b.goal != NO_GOAL and b.tail == b.goal and b.own_goal)
         # (one held still for an operator is moved by the plan instead)
-        if b.alive and plan is None and b.agv.lift_to is None and not _stalled_longer(b, w) \
+        if b.alive and plan is None and b.agv.lift_to is None \
                 and (movable or driving or b.hold) and (driving or b.agv.node is not None):
             members.append(b)
             continue
@@ -532,12 +529,6 @@ def _who_stands(board: "Board", w: Walker, region: set[int],
         elif b.alive and b.agv.state in (AgvState.LOADING, AgvState.UNLOADING) or b.goal == b.tail:
             working += 1  # it loads or unloads, or is about to: it moves on soon
     return members, obstacles, moved_by_plans, working
-
-
-def _stalled_longer(b: Walker, w: Walker) -> bool:
-    """``b`` has been without progress ``DRAFT_SLACK_S`` longer than ``w``: a plan for ``w`` does
-    not move it (it would move it off its way, past the time its own lift is due)."""
-    return bool(b.escalated) and b.goal != NO_GOAL and w.progress_s - b.progress_s >= DRAFT_SLACK_S
 
 
 def _hops(succ: list[list[int]], allowed: set[int], start: int) -> dict[int, int]:

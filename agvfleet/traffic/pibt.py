@@ -48,7 +48,7 @@ Departures from the paper, and why
 * Following (platooning): an AGV may ask for, and be granted, the node of an AGV that has set
   off from it (:meth:`PibtRule.set_off`): it drives in behind it and holds the node once that one
   has arrived at its head (:attr:`Board.behind <agvfleet.traffic.board.Board>`); its AGV sets off
-  late enough not to arrive sooner. The paper's agent waits until the node is free: in a lane,
+  late enough not to arrive sooner, as it expects, and stops short of the node if it still does. The paper's agent waits until the node is free: in a lane,
   every AGV behind another then moves at half the speed of the first. A follow needs the AGV
   ahead to be under way, which cannot be undone, so follows chain from later grants to earlier
   ones and never close a cycle.
@@ -271,19 +271,22 @@ class PibtRule:
         self.search.reset(w)
         self.search.run()
 
-    def set_off(self, agv: Any) -> Any:
+    def ahead(self, agv: Any) -> Any:
+        """The AGV that ``agv``, granted the node it drives off, follows (None: no one): ``agv`` must
+        arrive after that one has left."""
+        w = self.walkers[agv.agv_id]
+        if w.head != -1 and self.board.behind[w.head] is w:
+            return self.board.at[w.head].agv
+        return None
+
+    def set_off(self, agv: Any) -> None:
         """``agv`` sets off on the arc it was granted (it will arrive): AGVs asking for the node it
-        leaves may follow it now. Returns the AGV it follows itself (that drives off the node it
-        drives to, so it must arrive after that one), or None."""
+        leaves may follow it now."""
         w = self.walkers[agv.agv_id]
         w.under_way = True
-        board = self.board
-        if board.req[w.tail]:
+        if self.board.req[w.tail]:
             self.search.wake_node(w.tail)
             self.search.run()
-        if board.behind[w.head] is w:
-            return board.at[w.head].agv
-        return None
 
     def entry(self, agv: Any) -> Any:
         """None if ``agv``, at the end of its arc, holds the node it drove to; else the event of

@@ -38,9 +38,12 @@ class BlockSignalling:
     follows no one, and holds the node it drove to on arrival (``traffic: pibt`` lets an AGV
     follow another, :meth:`agvfleet.traffic.pibt.PibtRule.set_off`)."""
 
-    def set_off(self, agv: Any) -> None:
-        """``agv`` sets off on its arc: the AGV it follows (None, no one)."""
+    def ahead(self, agv: Any) -> None:
+        """The AGV that ``agv`` follows onto the node it drives to (None, no one)."""
         return None
+
+    def set_off(self, agv: Any) -> None:
+        """``agv`` sets off on its arc (nothing to do here)."""
 
     def entry(self, agv: Any) -> None:
         """``agv`` is at the end of its arc: the event of its holding the node (None, it holds it)."""
