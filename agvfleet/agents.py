@@ -416,8 +416,8 @@ class AGV(mesa.Agent):
         self.wait_s += wait_s  # counted now: the run may stop while the arc is driven
         self.on_arc = (u, v, start, drive.soc_start, wait_s)
         yield env.timeout(drive.duration_s)
-        self.on_arc = None
         if not drive.completed:
+            self.on_arc = None
             model.record_traversal(self, u, v, start, drive, math.nan, wait_s, task, False)
             _halt(self, u, v)
             return DriveEnd.HALTED
@@ -426,6 +426,7 @@ class AGV(mesa.Agent):
         if entry is not None:  # the AGV ahead has not left v yet (slower than expected, or halted): it stops short
             yield entry
             on_arc_s = env.now - start  # (in its row; the L1 hears the drive's own time, not the stop)
+        self.on_arc = None
         self.node = v
         self.traversals += 1
         self.reported_soc = drive.soc_end

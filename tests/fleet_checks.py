@@ -46,7 +46,7 @@ def occupancy(result, fleet_start: dict[str, str]) -> dict[str, list[tuple[float
                 node, since, entered = to, t, r.end_s
             else:  # halted mid-arc: holds both ends until towed away
                 spans[node].append((since, r.end_s + TOW_S, agv, entered, r.start_s))
-                spans[to].append((t, r.end_s + TOW_S, agv, r.end_s, None))
+                spans[to].append((t, r.end_s + TOW_S, agv, float("inf"), None))  # (it never got there)
                 node = None
                 break
         if node is not None:

@@ -283,8 +283,10 @@ def test_random_events_on_random_floors_keep_the_invariants(data):
     truth = model.floor_events
     tr = result.traversals
     for r in tr.itertuples(index=False):
-        start = r.end_s - r.observed_s
-        assert not truth.closed_during(r._3, r.to, start, start + 1e-9), f"{r.agv_id} drove {r._3}->{r.to} closed"
+        start = r.end_s - r.observed_s  # (closed on both sides of it: a closure that began or ended within
+        # a nanosecond of the set-off is not told apart from the start's rounding)
+        closed = all(truth.arc_now(r._3, r.to, start + d).closed for d in (-1e-9, 1e-9))
+        assert not closed, f"{r.agv_id} drove {r._3}->{r.to} closed"
     ev = result.events
     believed: dict[str, float] = {}
     for r in ev.itertuples(index=False):
