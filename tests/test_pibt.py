@@ -162,6 +162,21 @@ def test_an_agv_pushed_out_of_the_way_is_never_pushed_onto_a_charging_agv():
     assert "S" not in set(res.traversals[res.traversals.agv_id == "X"].to)
 
 
+def test_an_agv_that_asked_for_a_node_whose_agv_then_starts_to_charge_looks_elsewhere():
+    """Experiment III's battery-mixed grid, replication 25, ``estimated``: AGV12 asked for the
+    charger J7_0 as AGV11 drove in to charge there; it went on asking while AGV11 charged, and four
+    AGVs queued behind it waited up to 127 s, until the watchdog. A request for a node whose AGV
+    will not move for long (it charges, halted, broke down) is withdrawn, unless it is the goal."""
+    from experiments.exp3_policies import replication_base
+
+    seeds = np.random.SeedSequence(2016).spawn(30)
+    scenario = replication_base("grid:8x8-bimodal", seeds[25], 25).with_overrides(policy="estimated", estimator="kf")
+    model, res = run(scenario)
+    assert_invariants(model, res)
+    assert res.traversals.wait_s.max() < 60.0 and "watchdog" not in _kinds(res)
+    assert "charge_start" in _kinds(res)  # (the chargers were in use)
+
+
 def test_a_full_single_lane_is_cleared_by_the_watchdog_lifting_the_agvs_in_the_way():
     # no siding at all: R can only get past X and Y by an operator's lifts (the last resort)
     _, res = _run({"name": "lane", "seed": 0, "floor": line_floor(["A", "B", "C", "D", "E"], {"A", "E"}),

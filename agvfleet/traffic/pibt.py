@@ -153,12 +153,13 @@ class PibtRule:
         search.release_children(w)
         search.detach(w)
         search.reset(w)
+        search.wake_node(w.tail)  # who asks for its node looks again (it may not move for long)
         search.run()
 
     def broken(self, agv: Any) -> None:
         """``agv`` broke down where it stands: an immovable obstacle (a granted arc is given back)
         until it is repaired and moves again (``drive_to`` / ``idle`` make it movable)."""
-        self.search.ungrant(self.walkers[agv.agv_id])
+        self._ungrant(self.walkers[agv.agv_id])
         self.busy(agv)
 
     def dropped(self, agv: Any) -> None:
@@ -213,7 +214,7 @@ class PibtRule:
         if w.mode != EXTENDED:
             yield from agv.doze(RETRY_S * 4 if waiting_for_charger else None)
         if w.mode == EXTENDED and agv.fault_s is not None:
-            search.ungrant(w)  # it broke down before it moved
+            self._ungrant(w)  # it broke down before it moved
         elif w.mode == EXTENDED:
             yield from self._drive(w, agv.task)
 
@@ -303,7 +304,7 @@ class PibtRule:
         dropped, a granted arc given back, its waiting so far recorded."""
         if w.plan is not None:
             w.plan.abort(f"{w.agv.agv_id} {plan_why}")
-        self.search.ungrant(w)
+        self._ungrant(w)
         w.agv.end_waits(wait_why)
 
     def _drive(self, w: Walker, task: Any) -> Generator:
@@ -320,13 +321,22 @@ class PibtRule:
             self.search.run()
         return end is DriveEnd.ARRIVED
 
+    def _ungrant(self, w: Walker, run: bool = True) -> None:
+        """Give back a granted arc not yet driven: its head is free (or the AGV's it was to follow)."""
+        if w.mode == EXTENDED:
+            head, w.head, w.mode, w.under_way = w.head, -1, CONTRACTED, False
+            if not self.board.unfollow(w, head):
+                self.search.vacate(head)
+            if run:
+                self.search.run()
+
     def _refused(self, w: Walker) -> None:
         """The AGV found its granted arc closed: it gives the head back and searches afresh on
         the L1's new beliefs (the closed arc's traffic cost is inf: no field leads over it)."""
         fields, nodes = self.board.fields, self.board.nodes
         if w.plan is not None:
             w.plan.abort(f"{w.agv.agv_id} found {nodes[w.tail]}->{nodes[w.head]} closed")
-        self.search.ungrant(w, run=False)
+        self._ungrant(w, run=False)
         fields.sync()
         if w.goal != NO_GOAL and not w.escalated:
             w.field = fields.to_goal(w.goal, self.env.now)

@@ -147,6 +147,10 @@ class Search:
                 w.searched.add(h)
                 self.schedule(w)
                 return
+            if h != w.goal and held_long(occupant):  # it will not move for long (it charges, ...): look elsewhere
+                self.cancel_request(w)
+                self.schedule(w)
+                return
             if occupant.mode != EXTENDED and occupant.ptmp < w.ptmp and occupant.movable:
                 self.schedule(occupant)  # it must inherit this priority and move on
             return  # wait: woken when the node is freed
@@ -279,15 +283,6 @@ class Search:
         if w.mode == REQUESTING:
             self.board.req[w.head].remove(w)
             w.head, w.mode = -1, CONTRACTED
-
-    def ungrant(self, w: Walker, run: bool = True) -> None:
-        """Give back a granted arc not yet driven: its head is free (or the AGV's it was to follow)."""
-        if w.mode == EXTENDED:
-            head, w.head, w.mode, w.under_way = w.head, -1, CONTRACTED, False
-            if not self.board.unfollow(w, head):
-                self.vacate(head)
-            if run:
-                self.run()
 
     # ---------------------------------------------------------------- waits
     def vacate(self, node: int) -> None:
