@@ -258,7 +258,7 @@ def test_nine_busy_agvs_on_the_hotel_map_keep_their_plans_and_need_no_lift():
       ``LIFT_BY_S``, before an operator is called (the AGV of seed 5 was lifted after 372 s);
     - no lift at all under the admission cap (the default). Without the cap (as the first two
       rules are tested: more jams) the rules before these two lifted twice; since AGVs follow
-      one another (platoons) seeds 1 and 6 lift twice each without the cap, none with it."""
+      one another (platoons) a few seeds lift without the cap, none with it."""
     preempted = 0
     for seed in range(1, 7):
         _, result = _busy_tree_run("hotel", seed, agvs=9, until_s=3600, rate_per_hour=90, admission="none")

@@ -138,8 +138,10 @@ def test_an_agv_that_follows_one_which_halts_waits_at_the_arcs_end_until_it_is_t
     first = t[t.agv_id != "A1"].groupby("agv_id").first()
     assert (first.end_s >= halt_s + TOW_S - 1e-6).all()  # both arrived only after the tow
     assert (first.observed_s > TOW_S / 2).all()  # the stop, on the arc
-    learned = model.coordinator.costs  # (the L1 heard 2-3 s for each arc, not the stop)
-    assert all(learned.arc_cost_s(agv, frm, to) < 10.0 for agv, frm, to in zip(first.index, first["from"], first.to))
+    learned = model.coordinator.costs  # the L1 heard the drive's time, not the stop: no more than a plain arc's
+    plain_s = t[(t.agv_id != "A1") & (t.observed_s < 10.0)].groupby("agv_id").observed_s.median()
+    for agv, frm, to in zip(first.index, first["from"], first.to):
+        assert learned.arc_cost_s(agv, frm, to) < 1.2 * plain_s[agv]  # (hearing the stop: 1.6x)
 
 
 def test_an_agv_pushed_out_of_the_way_is_never_pushed_onto_a_charging_agv():

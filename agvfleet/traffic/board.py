@@ -57,7 +57,7 @@ class Board:
         Per node, the AGV holding it (standing on it, or driving into it).
     behind : list of Walker or None
         Per node, the AGV that follows the one driving off it: granted the node, it holds it
-        once that one has arrived (:meth:`agvfleet.traffic.search.Search.vacate`).
+        once that one has arrived (:meth:`Board.free`).
     req : list of list of Walker
         Per node, the AGVs asking for it.
     watchers : list of list of (Walker, int)

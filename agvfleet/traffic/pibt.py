@@ -48,8 +48,9 @@ Departures from the paper, and why
 * Following (platooning): an AGV may ask for, and be granted, the node of an AGV that has set
   off from it (:meth:`PibtRule.set_off`): it drives in behind it and holds the node once that one
   has arrived at its head (:attr:`Board.behind <agvfleet.traffic.board.Board>`); its AGV sets off
-  late enough not to arrive sooner, as it expects, and stops short of the node if it still does. The paper's agent waits until the node is free: in a lane,
-  every AGV behind another then moves at half the speed of the first. A follow needs the AGV
+  late enough not to arrive sooner, as it expects, and stops short of the node if it still does.
+  The paper's agent waits until the node is free: in a lane, every AGV behind another then
+  moves at half the speed of the first. A follow needs the AGV
   ahead to be under way, which cannot be undone, so follows chain from later grants to earlier
   ones and never close a cycle.
 * Lanes (``coordinator.lanes``, :mod:`agvfleet.traffic.lanes`): the fields may weigh arcs
@@ -291,7 +292,8 @@ class PibtRule:
 
     def entry(self, agv: Any) -> Any:
         """None if ``agv``, at the end of its arc, holds the node it drove to; else the event of
-        its holding it (the AGV it followed has not left it: that one halted on its arc)."""
+        its holding it (the AGV it followed has not left it yet: it was slower than expected, or
+        halted on its arc)."""
         w = self.walkers[agv.agv_id]
         if self.board.at[w.head] is w:
             return None
