@@ -89,6 +89,44 @@ def test_idle_agvs_pushed_along_a_lane_move_off_it_where_it_branches():
     assert res.summary["sim_time_s"] < 120
 
 
+#: A lane A - B - C - J ending in a junction J with two dead ends, L1 (on the lane's line) and L2.
+LANE_TO_JUNCTION = {
+    "nodes": [{"id": "A", "x": 0, "y": 0, "kind": "port"}, {"id": "B", "x": 50, "y": 0}, {"id": "C", "x": 100, "y": 0},
+              {"id": "J", "x": 150, "y": 0}, {"id": "L1", "x": 200, "y": 0, "kind": "port"},
+              {"id": "L2", "x": 150, "y": 80, "kind": "port"}],
+    "arcs": [{"from": a, "to": b} for a, b in (("A", "B"), ("B", "C"), ("C", "J"), ("J", "L1"), ("J", "L2"))]}
+
+
+def test_an_agv_pushed_at_a_junction_steps_into_the_branch_off_its_pushers_way():
+    # IN drives up the lane to load at L1, where OUT loads and must then go down the lane to A.
+    # Whichever is pushed at J, with no move that brings it closer, steps into a dead end off the
+    # other's way (L2 or L1), not back down the lane, where it would be pushed on node after node
+    # (that took the watchdog and a joint plan, 210 s; both tasks done after 244 s)
+    _, res = _run({"name": "junction", "seed": 1, "floor": LANE_TO_JUNCTION, "until": 600,
+                   "fleet": [{"id": "IN", "at": "B"}, {"id": "OUT", "at": "L1"}],
+                   "tasks": [{"id": "T1", "pickup": "L1", "dropoff": "L2", "agv": "IN"},
+                             {"id": "T2", "pickup": "L1", "dropoff": "A", "agv": "OUT"}],
+                   "coordinator": {"policy": "euclidean"}})
+    assert res.tasks.status.tolist() == ["completed", "completed"]
+    assert res.tasks.dropoff_s.max() < 60
+    assert "watchdog" not in _kinds(res) and res.summary["lifts"] == 0
+
+
+def test_an_idle_agv_let_out_of_a_dead_end_waits_off_the_lane_not_in_it():
+    # IN carries a load from L1 to A, where OUT idles at the lane's dead end. OUT is let out (the
+    # give-way) to a free node off IN's way and off the lane IN backs down to J to let it by: L1
+    # or L2. (The nearest node off IN's way, C, was back on it once IN had backed off: OUT was
+    # pushed back into A, let out again, ... until the watchdog's joint plan, 242 s.)
+    _, res = _run({"name": "dead-end-lane", "seed": 1, "floor": LANE_TO_JUNCTION,
+                   "fleet": [{"id": "IN", "at": "L1"}, {"id": "OUT", "at": "A"}],
+                   "tasks": [{"id": "T1", "pickup": "L1", "dropoff": "A", "agv": "IN"}],
+                   "coordinator": {"policy": "euclidean"}})
+    assert res.tasks.status.tolist() == ["completed"] and res.tasks.dropoff_s.max() < 60
+    assert "watchdog" not in _kinds(res) and res.summary["lifts"] == 0
+    out = res.traversals[res.traversals.agv_id == "OUT"]
+    assert {"L1", "L2"} & set(out.to)
+
+
 def _platoon(lead_soc: float = 1.0) -> dict:
     """Three AGVs in a lane, each loading where it stands and bound the same way: the front one
     (A1, at SoC ``lead_soc``) farthest."""

@@ -20,7 +20,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.traffic.board import Board
     from agvfleet.traffic.search import Search
 
-__all__ = ["give_way", "swap_required", "has_siding", "evacuation_target"]
+__all__ = ["give_way", "swap_required", "lane_to_siding", "evacuation_target"]
 
 
 def give_way(search: "Search", root: Walker, boxed: Walker) -> None:
@@ -33,10 +33,11 @@ def give_way(search: "Search", root: Walker, boxed: Walker) -> None:
     if not boxed.movable or not boxed.alive or root.ptmp[0] != 1 or root.donor is boxed:
         return  # (a root that only parks does not make others move; no giving way back and forth)
     board = search.board
-    if not has_siding(board, root.tail, boxed.tail):
+    lane = lane_to_siding(board, root.tail, boxed.tail)
+    if lane is None:
         return  # a single lane behind the root: it cannot step aside to let the other by
     if boxed.goal == NO_GOAL:
-        target = evacuation_target(board, boxed, root)
+        target = evacuation_target(board, boxed, root, lane)
         if target is None:
             return
         boxed.goal, boxed.evacuating, boxed.own_goal = target, True, False
@@ -70,24 +71,29 @@ def swap_required(board: "Board", root: Walker, x: Walker, limit: int = 1024) ->
     return True
 
 
-def has_siding(board: "Board", start: int, came_from: int, limit: int = 1024) -> bool:
+def lane_to_siding(board: "Board", start: int, came_from: int, limit: int = 1024) -> list[int] | None:
     """Walking back from ``start`` away from ``came_from`` along a lane (nodes with one way
-    on), is there a branch -- a node with two or more ways on -- where an AGV could step
-    aside? False at a dead end."""
+    on) to a branch -- a node with two or more ways on, where an AGV could step aside: the
+    nodes walked, ``start`` and the branch included; None at a dead end."""
     prev, x = came_from, start
+    lane = [start]
     for _ in range(limit):
         ways = [v for v in board.succ[x] if v != prev]
         if len(ways) >= 2:
-            return True
+            return lane
         if not ways:
-            return False
+            return None
         prev, x = x, ways[0]
-    return True
+        lane.append(x)
+    return lane
 
 
-def evacuation_target(board: "Board", boxed: Walker, root: Walker) -> int | None:
-    """The nearest free node (arcs forward from ``boxed``) off the root's way to its goal."""
-    way = set(board.way(root))
+def evacuation_target(board: "Board", boxed: Walker, root: Walker, lane: list[int]) -> int | None:
+    """The nearest free node (arcs forward from ``boxed``) off the root's way to its goal and
+    off the ``lane`` the root backs down to let ``boxed`` out (its branch included: the root
+    comes back through it). A node in that lane is on the root's way again once it has backed
+    off: ``boxed`` parked there would be pushed back in, and the two would swap for ever."""
+    way = set(board.way(root)).union(lane)
     seen, frontier = {boxed.tail}, [boxed.tail]
     while frontier:
         found, nxt = [], []

@@ -53,6 +53,10 @@ Departures from the paper, and why
   moves at half the speed of the first. A follow needs the AGV
   ahead to be under way, which cannot be undone, so follows chain from later grants to earlier
   ones and never close a cycle.
+* A pushed AGV that no move brings closer to its own goal moves off its pusher's way if it can
+  (to a node that does not bring the pusher closer to its goal); the paper's child takes the
+  candidate closest to its own goal, which at a junction of a tree-shaped floor is often back
+  down the lane the pusher comes up, where it is pushed on again node after node.
 * Lanes (``coordinator.lanes``, :mod:`agvfleet.traffic.lanes`): the fields may weigh arcs
   driven against a lane's direction up; the floor stays two-way, so the guarantee holds.
 

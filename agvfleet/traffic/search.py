@@ -325,7 +325,8 @@ class Search:
 
 
 def next_node(board: Board, w: Walker) -> int:
-    """The candidate closest to its goal (:mod:`agvfleet.traffic.pibt`), or its tail to stay."""
+    """The candidate closest to its goal (:mod:`agvfleet.traffic.pibt`), or its tail to stay; a
+    pushed AGV that no move brings closer takes one off its pusher's way if it has one."""
     cands = w.candidates
     tail = w.tail
     if tail in cands and (w.goal == NO_GOAL or w.goal == tail):
@@ -340,8 +341,7 @@ def next_node(board: Board, w: Walker) -> int:
         here = f[tail]
         return min(cands, key=lambda v: (f[v] < here, at[v] is not None, -round(f[v], 6), rank[v], v))
     field, arc_s, pos, goal = w.field, board.fields.arc_s, board.arc_pos[tail], w.goal
-    options = []  # (cost via v, v), and the cheapest arc among them
-    best_c = min_arc = math.inf
+    options = []  # (cost via v, v, arc cost)
     for v in cands:
         if v == tail:
             continue
@@ -350,14 +350,14 @@ def next_node(board: Board, w: Walker) -> int:
         a = arc_s[pos[v]]
         if a == math.inf:  # believed closed
             continue
-        c = a + field[v]
-        options.append((c, v))
-        if c < best_c:
-            best_c = c
-        if a < min_arc:
-            min_arc = a
+        options.append((a + field[v], v, a))
     if not options:
         return tail
+    here = field[tail]
+    if w.tree_field is not None:
+        options = _off_the_pushers_way(w, options, here)
+    best_c = min(o[0] for o in options)
+    min_arc = min(o[2] for o in options)
     # near-ties are ties: ways that differ by less than TIE_FRACTION of an arc, or by less than
     # TIE_RELATIVE of the way left (every arc's cost is a measurement, and their errors add up
     # along a way: without this a field on measured costs sends every AGV bound for one goal down
@@ -365,16 +365,28 @@ def next_node(board: Board, w: Walker) -> int:
     # then by a fixed hash of (AGV, node), not always the same way for every AGV. An AGV free to
     # stay takes only a tie that brings it closer (the field alone decides that: the arc costs
     # may have moved since the field was built); staying beats every move that does not.
-    here = field[tail]
     cut = best_c + TIE_FRACTION * min_arc + (TIE_RELATIVE * here if here < math.inf else 0.0)
     may_stay = tail in cands
-    tied = [v for c, v in options if c <= cut and (not may_stay or field[v] < here)]
+    tied = [v for c, v, _ in options if c <= cut and (not may_stay or field[v] < here)]
     if not tied:
         return tail
     if len(tied) == 1:
         return tied[0]
     salt = w.index * 40503
     return min(tied, key=lambda v: (at[v] is not None, ((v + salt) * 2654435761) & 0xFFFFFFFF, v))
+
+
+def _off_the_pushers_way(w: Walker, options: list[tuple[float, int, float]], here: float) -> list:
+    """The ``options`` of the pushed ``w`` (cost via v, v, arc cost) that do not bring its pusher
+    closer to its goal, when no option brings ``w`` closer to its own (``here``: its cost-to-go)
+    and some but not all do: moved along the pusher's way it is pushed on again, node after node
+    (back down a whole lane of a tree-shaped floor), where a step aside lets the pusher by at once."""
+    field = w.field
+    if any(field[v] < here for _, v, _ in options):
+        return options
+    pusher, on_way = w.tree_field, w.tree_field[w.tail]
+    off = [o for o in options if not pusher[o[1]] < on_way]
+    return off if off and len(off) < len(options) else options
 
 
 def held_long(b: Walker | None) -> bool:
