@@ -127,6 +127,28 @@ def test_an_idle_agv_let_out_of_a_dead_end_waits_off_the_lane_not_in_it():
     assert {"L1", "L2"} & set(out.to)
 
 
+def test_an_agv_going_round_in_circles_gets_the_watchdogs_help_at_once():
+    # A0 carries a load from P up the lane to Y, a dead end beside X at J; idle AGVs stand in both.
+    # A2 is let out of Y, the lane has no siding, so it is pushed back into Y, let out again, ...:
+    # a livelock no time bound sees early. A0's third arrival at one node without progress gets it
+    # the watchdog's priority and a joint plan at once. (On the time bound alone: 150 and 210 s,
+    # the load delivered after 256 s.)
+    nodes = {"X": (0, 50), "Y": (0, -50), "J": (50, 0), "L1": (100, 0), "L2": (150, 0), "L3": (200, 0),
+             "K": (250, 0), "P": (300, 50), "Q": (300, -50)}
+    floor = {"nodes": [{"id": n, "x": x, "y": y, "kind": "port" if len(n) == 1 and n != "J" and n != "K" else "junction"}
+                       for n, (x, y) in nodes.items()],
+             "arcs": [{"from": a, "to": b} for a, b in (("X", "J"), ("Y", "J"), ("J", "L1"), ("L1", "L2"), ("L2", "L3"),
+                                                        ("L3", "K"), ("K", "P"), ("K", "Q"))]}
+    _, res = _run({"name": "circling", "seed": 1, "floor": floor, "until": 900,
+                   "fleet": [{"id": "A0", "at": "P"}, {"id": "A1", "at": "X"}, {"id": "A2", "at": "Y"}],
+                   "tasks": [{"id": "T1", "pickup": "P", "dropoff": "Y", "agv": "A0"}],
+                   "coordinator": {"policy": "euclidean"}})
+    assert res.tasks.status.tolist() == ["completed"] and res.tasks.dropoff_s.max() < 120
+    watchdog = res.events[res.events.kind == "watchdog"]
+    assert watchdog.detail.str.contains("round in circles").any() and res.summary["lifts"] == 0
+    assert watchdog.time_s.min() < pibt.WATCHDOG_S
+
+
 def _platoon(lead_soc: float = 1.0) -> dict:
     """Three AGVs in a lane, each loading where it stands and bound the same way: the front one
     (A1, at SoC ``lead_soc``) farthest."""
@@ -228,7 +250,13 @@ def test_a_full_single_lane_is_cleared_by_the_watchdog_lifting_the_agvs_in_the_w
     assert len(lifts) >= 1
     explained = watchdog[watchdog.detail.str.contains("operator lift")]
     assert len(explained) == len(lifts) and (explained.time_s.values == lifts.time_s.values).all()
-    assert watchdog.time_s.min() >= pibt.WATCHDOG_S
+    _before_the_bound_only_when_circling(watchdog)
+
+
+def _before_the_bound_only_when_circling(watchdog) -> None:
+    """The watchdog steps in before its time bound only for an AGV that went round in circles."""
+    early = watchdog[watchdog.time_s < pibt.WATCHDOG_S]
+    assert early.detail.str.contains("round in circles").all(), early.detail.tolist()
 
 
 def test_an_idle_agv_on_a_one_way_loop_is_pushed_round_it():
@@ -267,8 +295,7 @@ def test_where_no_move_can_help_the_watchdog_lifts_as_the_last_resort_and_says_w
     watchdog = events[events.kind == "watchdog"]
     assert len(watchdog) >= 2 and watchdog.detail.str.contains("operator lift").any()
     assert res.summary["lifts"] >= 1 and (res.tasks.status == "completed").all()
-    first = watchdog.time_s.min()
-    assert first >= pibt.WATCHDOG_S  # nothing before the watchdog's bound
+    _before_the_bound_only_when_circling(watchdog)
 
 
 def test_a_swap_with_no_free_node_fails_at_the_horizon_saying_why():

@@ -24,7 +24,7 @@ joint plans.
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 from agvfleet.traffic import parking_bays
 from agvfleet.traffic.fields import DistanceFields
@@ -117,6 +117,20 @@ class Board:
             return False
         self.behind[node] = None
         return True
+
+    def rings(self, start: int) -> Iterator[list[int]]:
+        """Breadth first from ``start`` over arcs either way: the nodes 1, 2, ... arcs away, a ring at a time."""
+        seen, frontier = {start}, [start]
+        while frontier:
+            ring = []
+            for i in frontier:
+                for j in self.adjacent[i]:
+                    if j not in seen:
+                        seen.add(j)
+                        ring.append(j)
+            if ring:
+                yield ring
+            frontier = ring
 
     def free_bay(self, port: int) -> int | None:
         """A free parking bay beside ``port`` (:func:`agvfleet.traffic.parking_bays`), if any."""

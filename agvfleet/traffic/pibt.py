@@ -237,6 +237,8 @@ class PibtRule:
             ctg = w.field[w.tail]
             if ctg < w.best_s - 1e-9:  # progress: the watchdog's episode is over (and a lift due with it)
                 w.best_s, w.progress_s, w.escalated, w.lift_tries, w.hold = ctg, self.env.now, 0, 0, False
+            elif w.plan is None:
+                w.arrived_in_vain()
             if w.tail == w.goal:
                 w.own = w.idle_priority()
                 if w.evacuating:  # out of the way: idle again

@@ -47,7 +47,7 @@ class Walker:
     __slots__ = ("agv", "index", "mode", "tail", "head", "goal", "parent", "children", "searched", "candidates",
                  "own", "ptmp", "movable", "own_search", "epoch", "instant", "activations", "queued", "field",
                  "best_s", "progress_s", "escalated", "alive", "evacuating", "own_goal", "tree_field", "donor", "hold",
-                 "lift_tries", "plan", "under_way", "entry")
+                 "lift_tries", "plan", "under_way", "entry", "visits", "visits_since", "revisits")
 
     def __init__(self, agv: Any, index: int, tail: int):
         self.agv = agv
@@ -82,6 +82,23 @@ class Walker:
         self.plan = None  # the joint plan that moves it now (:mod:`agvfleet.traffic.joint`), if any
         self.under_way = False  # extended, and its AGV drives (or follows the AGV ahead): it will arrive
         self.entry = None  # following: the event its AGV waits for at the arc's end, if it came too soon
+        self.visits: dict[int, int] = {}  # arrivals at each node without progress, in the episode since ...
+        self.visits_since = -1.0  # ... this ``progress_s`` (a new episode starts them afresh)
+        self.revisits = 0  # the most arrivals at one node in that episode
+
+    def arrived_in_vain(self) -> None:
+        """It arrived at its tail without progress toward its goal: one more visit there."""
+        if self.visits_since != self.progress_s:
+            self.visits, self.visits_since, self.revisits = {}, self.progress_s, 0
+        n = self.visits.get(self.tail, 0) + 1
+        self.visits[self.tail] = n
+        if n > self.revisits:
+            self.revisits = n
+
+    def circling(self, visits: int) -> bool:
+        """It arrived at one node ``visits`` times since it last made progress: it goes round in
+        circles (a livelock), however short the time."""
+        return self.revisits >= visits and self.visits_since == self.progress_s
 
     def idle_priority(self) -> tuple:
         """Its priority without a goal (or at it): below every AGV with one."""

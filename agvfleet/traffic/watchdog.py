@@ -7,8 +7,10 @@ event. One still without progress ``PLAN_AFTER_S`` later gets a joint plan with 
 round it (:mod:`agvfleet.traffic.joint`), and one still without progress ``LIFT_AFTER_S``
 after its watchdog event is lifted -- both only where the theory gives no guarantee (:attr:`Watchdog.guaranteed`): an operator lifts the AGV in its way to the
 nearest free node off its way, or it past them along its way, or it to the free node nearby
-closest to its goal (``watchdog`` + ``lift`` events). Progress, or a lift, starts a new
-episode. A lift that is due while the AGV drives waits for it to stop (it holds still); one
+closest to its goal (``watchdog`` + ``lift`` events). Where there is no guarantee, an AGV that
+arrives at one node ``CIRCLING_VISITS`` times without progress (it goes round in circles: a
+livelock, which a time bound sees late) gets the priority and is due a plan at once. Progress,
+or a lift, starts a new episode. A lift that is due while the AGV drives waits for it to stop (it holds still); one
 that cannot be made now is looked at again ever more rarely. The joint-plan searches of one
 look share a budget (``joint.LOOK_STATES`` states), the AGV stalled longest first; after a look
 whose searches found nothing the next one has half as many (down to a quarter), until one
@@ -31,7 +33,7 @@ from agvfleet.traffic.walker import EXTENDED, NO_GOAL, RETRY_S, Walker
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.traffic.pibt import PibtRule
 
-__all__ = ["Watchdog", "WATCHDOG_S", "PLAN_AFTER_S", "LIFT_AFTER_S", "LIFT_BY_S"]
+__all__ = ["Watchdog", "WATCHDOG_S", "PLAN_AFTER_S", "LIFT_AFTER_S", "LIFT_BY_S", "CIRCLING_VISITS"]
 
 #: An AGV with a goal whose cost-to-go has not fallen for this long (s) gets the watchdog's help.
 WATCHDOG_S = 120.0
@@ -41,6 +43,10 @@ PLAN_AFTER_S = 60.0
 #: plan for an AGV stalled longer keeps what it needs; but never later than ``LIFT_BY_S`` (s).
 LIFT_AFTER_S = 240.0
 LIFT_BY_S = 3 * (WATCHDOG_S + LIFT_AFTER_S)
+#: An AGV that arrives at one node this often without progress toward its goal goes round in
+#: circles: on a floor without the guarantee it gets the watchdog's help (priority, then a joint
+#: plan) at once, whatever the time. Backing down a lane and coming back visits each node twice.
+CIRCLING_VISITS = 3
 
 
 class Watchdog:
@@ -94,18 +100,23 @@ class Watchdog:
             self.budget = SearchBudget(self._look_states)
             plans_before = self.plans
             due = []  # plans and lifts: the AGV stalled longest first (it has the search budget first)
+            guaranteed = None  # (judged once a look, and only when it matters: it looks at the whole floor)
             for w in driving:
                 if w.mode == EXTENDED and w.field[w.head] < w.best_s - 1e-9:
                     continue  # it drives an arc that brings it closer: progress (counted on arrival)
                 stalled = now - w.progress_s
                 if stalled > self.longest_stall_s:
                     self.longest_stall_s = stalled
-                if w.escalated == 0 and stalled >= WATCHDOG_S:
+                circling = w.circling(CIRCLING_VISITS)
+                if circling and guaranteed is None:
+                    guaranteed = self.guaranteed
+                circling = circling and not guaranteed
+                if w.escalated == 0 and (stalled >= WATCHDOG_S or circling):
                     self._escalate(w, stalled)
-                elif w.escalated and stalled >= WATCHDOG_S + PLAN_AFTER_S:
+                if w.escalated and (stalled >= WATCHDOG_S + PLAN_AFTER_S or circling):
                     due.append((w.progress_s, w.index, w))
-            # (judged once a look, and only when it matters: it looks at the whole floor)
-            guaranteed = self.guaranteed if due or self.admission is not None else True
+            if guaranteed is None:
+                guaranteed = self.guaranteed if due or self.admission is not None else True
             if guaranteed:
                 due = []
             for _, _, w in sorted(due, key=lambda d: d[:2]):
@@ -114,7 +125,7 @@ class Watchdog:
                 stalled = now - w.progress_s
                 if stalled >= WATCHDOG_S + LIFT_AFTER_S:
                     self._lift_again(w, w.goal)
-                elif stalled >= WATCHDOG_S + PLAN_AFTER_S:
+                else:
                     self._plan(w, stalled) or self._preempt(w, stalled)  # (again every round until one is found)
             self._admit(now, len(due), guaranteed)
             if self.plans > plans_before:
@@ -161,9 +172,16 @@ class Watchdog:
         if w.ptmp < w.own and w.parent is w:
             w.ptmp = w.own
         self.rule.model.record_event("watchdog", w.agv, self.board.nodes[w.tail],
-                                f"no progress toward {self.board.nodes[w.goal]} for {stalled_s:.0f} s: top priority, "
-                                f"around {len(still)} AGVs that cannot move")
+                                     f"{self._no_progress(w, stalled_s)}: top priority, around {len(still)} AGVs "
+                                     "that cannot move")
         self.search.schedule(w)
+
+    def _no_progress(self, w: Walker, stalled_s: float) -> str:
+        """Why ``w`` gets help: how long it made no progress, and whether it went round in circles."""
+        why = f"no progress toward {self.board.nodes[w.goal]} for {stalled_s:.0f} s"
+        if stalled_s < WATCHDOG_S and w.circling(CIRCLING_VISITS):
+            why += f", round in circles ({w.revisits} arrivals at one node)"
+        return why
 
     def _plan(self, w: Walker, stalled_s: float, plan: JointPlan | None = None) -> bool:
         """Start a joint plan with the AGVs round it (:mod:`agvfleet.traffic.joint`), if one
@@ -180,8 +198,8 @@ class Watchdog:
         self.plans += 1
         others = ", ".join(b.agv.agv_id for b in plan.walkers[1:]) or "no other AGV"
         self.rule.model.record_event("watchdog", w.agv, self.board.nodes[w.tail],
-                                     f"no progress toward {self.board.nodes[w.goal]} for {stalled_s:.0f} s: joint plan "
-                                     f"of {len(plan.moves)} moves with {others}")
+                                     f"{self._no_progress(w, stalled_s)}: joint plan of {len(plan.moves)} moves "
+                                     f"with {others}")
         plan.start()
         return True
 
@@ -282,22 +300,12 @@ class Watchdog:
 
     def _nearest_free(self, start: int, banned: set[int]) -> int | None:
         """The nearest free node (arcs either way) from ``start`` outside ``banned``: junctions first."""
-        graph = self.rule.model.floor.graph
-        seen, frontier = {start}, [start]
-        while frontier:
-            found, nxt = [], []
-            for i in frontier:
-                name = self.board.nodes[i]
-                for m in sorted(set(graph.successors(name)) | set(graph.predecessors(name))):
-                    j = self.board.index[m]
-                    if j not in seen:
-                        seen.add(j)
-                        nxt.append(j)
-                        if self.board.at[j] is None and self.board.reserved[j] is None and j not in banned:
-                            found.append((self.board.rank[j], j))
+        board = self.board
+        for ring in board.rings(start):
+            found = [(board.rank[j], j) for j in ring
+                     if board.at[j] is None and board.reserved[j] is None and j not in banned]
             if found:
                 return min(found)[1]
-            frontier = nxt
         return None
 
     @staticmethod
@@ -320,20 +328,10 @@ class Watchdog:
 
     def _lift_target(self, w: Walker) -> int | None:
         """The free node closest to the goal among the nearest free ones (breadth first, 3 rings)."""
-        graph = self.rule.model.floor.graph
-        seen, frontier, found = {w.tail}, [w.tail], []
-        while frontier and len(found) < 3:
-            nxt = []
-            for i in frontier:
-                name = self.board.nodes[i]
-                for m in sorted(set(graph.successors(name)) | set(graph.predecessors(name))):
-                    j = self.board.index[m]
-                    if j in seen:
-                        continue
-                    seen.add(j)
-                    nxt.append(j)
-                    if self.board.at[j] is None and self.board.reserved[j] is None and math.isfinite(w.field[j]):
-                        found.append((w.field[j], j))
-            frontier = nxt
+        board, found = self.board, []
+        for ring in board.rings(w.tail):
+            found += [(w.field[j], j) for j in ring
+                      if board.at[j] is None and board.reserved[j] is None and math.isfinite(w.field[j])]
+            if len(found) >= 3:
+                break
         return min(found)[1] if found else None
-
