@@ -341,7 +341,8 @@ def next_node(board: Board, w: Walker) -> int:
         here = f[tail]
         return min(cands, key=lambda v: (f[v] < here, at[v] is not None, -round(f[v], 6), rank[v], v))
     field, arc_s, pos, goal = w.field, board.fields.arc_s, board.arc_pos[tail], w.goal
-    options = []  # (cost via v, v, arc cost)
+    options = []  # (cost via v, v, arc cost), and the cheapest of each among them
+    best_c = min_arc = math.inf
     for v in cands:
         if v == tail:
             continue
@@ -350,14 +351,21 @@ def next_node(board: Board, w: Walker) -> int:
         a = arc_s[pos[v]]
         if a == math.inf:  # believed closed
             continue
-        options.append((a + field[v], v, a))
+        c = a + field[v]
+        options.append((c, v, a))
+        if c < best_c:
+            best_c = c
+        if a < min_arc:
+            min_arc = a
     if not options:
         return tail
     here = field[tail]
-    if w.tree_field is not None:
-        options = _off_the_pushers_way(w, options, here)
-    best_c = min(o[0] for o in options)
-    min_arc = min(o[2] for o in options)
+    if w.tree_field is not None and len(options) > 1:
+        off = _off_the_pushers_way(w, options, here)
+        if off is not options:
+            options = off
+            best_c = min(o[0] for o in off)
+            min_arc = min(o[2] for o in off)
     # near-ties are ties: ways that differ by less than TIE_FRACTION of an arc, or by less than
     # TIE_RELATIVE of the way left (every arc's cost is a measurement, and their errors add up
     # along a way: without this a field on measured costs sends every AGV bound for one goal down
