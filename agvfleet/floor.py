@@ -71,6 +71,9 @@ class FloorError(ValueError):
         self.field = field
         self.message = message
 
+    def __reduce__(self):  # rebuilt from its parts in the process a worker sends it to
+        return type(self), (self.field, self.message)
+
 
 class ShopFloor:
     """A validated shop-floor graph.

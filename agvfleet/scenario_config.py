@@ -57,6 +57,9 @@ class ScenarioError(ValueError):
     def __str__(self) -> str:
         return f"{self.source}: {self.field}: {self.message}"
 
+    def __reduce__(self):  # rebuilt from its parts in the process a sweep's worker sends it to
+        return type(self), (self.source, self.field, self.message)
+
 
 # ============================================================ public records
 @dataclass(frozen=True)

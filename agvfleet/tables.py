@@ -75,6 +75,9 @@ class TableError(ValueError):
         self.message = message
         super().__init__(" ".join(f"{self.source}: {cell}: {message}".split()))
 
+    def __reduce__(self):  # rebuilt from its parts in the process a worker sends it to
+        return type(self), (self.source, self.cell, self.message)
+
 
 # ------------------------------------------------------------------ reading
 def _read_csv_text(path: str | Path | io.StringIO, source: str) -> pd.DataFrame:

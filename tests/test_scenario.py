@@ -10,11 +10,14 @@ import networkx as nx
 import numpy as np
 import pytest
 
+from agvfleet.floor import FloorError
+from agvfleet.importers._build import FloorFileError
 from agvfleet.physics import DEFAULT_PAYLOAD
 from agvfleet.scenario import (
     POLICIES, CoordinatorConfig, Scenario, ScenarioError, TaskSpec, VehicleSpec,
     builtin_names, builtin_yaml, load_builtin, load_scenario, parse_scenario,
 )
+from agvfleet.tables import TableError
 
 BAD_DIR = Path(__file__).parent / "bad_scenarios"
 BAD_FILES = sorted(BAD_DIR.glob("*.yaml"))
@@ -443,3 +446,19 @@ def test_a_scenario_or_sweep_file_that_is_not_utf8_is_named(tmp_path):
     directory.mkdir()
     with pytest.raises(ScenarioError, match="is a directory, not a scenario file"):
         load_scenario(directory)
+
+
+@pytest.mark.parametrize("make", [
+    lambda: ScenarioError("plant.yaml", "tasks.generator", "needs at least two ports"),
+    lambda: FloorError("floor.nodes[3]", "no such node"),
+    lambda: FloorFileError("hotel.building.yaml", "levels.L1.lanes[4]", "unknown vertex", option=True),
+    lambda: TableError("t1.csv", "row 2, column soc_70_s", "not a number"),
+])
+def test_input_errors_survive_pickling_to_another_process(make):
+    # a worker of a user's process pool that raises one sends it pickled; an error that cannot be
+    # rebuilt from its pickle hangs or breaks the pool instead of saying what is wrong
+    import pickle
+
+    err = make()
+    back = pickle.loads(pickle.dumps(err))
+    assert type(back) is type(err) and str(back) == str(err) and vars(back) == vars(err)

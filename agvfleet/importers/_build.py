@@ -59,6 +59,9 @@ class FloorFileError(FloorError):
     def __str__(self) -> str:
         return f"{self.source}: {self.field}: {self.message}"
 
+    def __reduce__(self):  # rebuilt from its parts in the process a worker sends it to
+        return type(self), (self.source, self.field, self.message, self.option)
+
 
 @dataclass
 class RawFloor:
