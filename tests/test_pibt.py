@@ -382,6 +382,41 @@ def test_invariants_on_random_biconnected_floors():
         assert (res.tasks.status == "completed").all(), data
 
 
+def _random_tree_floor(rng: np.random.Generator, index: int) -> dict:
+    """A random tree of 12 nodes with a branch (not a single line), its dead ends ports; three
+    AGVs and eight tasks between random ports, released over ten minutes."""
+    import networkx as nx
+
+    while True:
+        tree = nx.random_labeled_tree(12, seed=int(rng.integers(1 << 30)))
+        if max(d for _, d in tree.degree()) >= 3:
+            break
+    pos = nx.kamada_kawai_layout(tree)
+    leaves = [v for v in tree if tree.degree(v) == 1]
+    nodes = [{"id": f"N{v}", "x": float(pos[v][0] * 300), "y": float(pos[v][1] * 300),
+              "kind": "port" if v in leaves else "junction"} for v in tree]
+    tasks = []
+    for t in range(8):
+        p, d = rng.choice(leaves, size=2, replace=False)
+        tasks.append({"id": f"T{t}", "pickup": f"N{p}", "dropoff": f"N{d}", "release": float(rng.uniform(0, 600))})
+    return {"name": f"tree-{index}", "seed": index, "until": 3600, "tasks": tasks,
+            "floor": {"nodes": nodes, "arcs": [{"from": f"N{a}", "to": f"N{b}"} for a, b in tree.edges()]},
+            "fleet": [{"id": f"A{i}", "at": f"N{s}"} for i, s in enumerate(rng.choice(12, size=3, replace=False))],
+            "coordinator": {"policy": "euclidean", "charge_below": 0.0}}
+
+
+def test_three_agvs_on_random_trees_do_every_task_without_a_lift():
+    # trees give PIBT no guarantee: the swaps at junctions, the give-way and the watchdog's
+    # plans must get three AGVs through every task on a tree with a branch, without an operator
+    # (a single line cannot: two AGVs there never pass)
+    rng = np.random.default_rng(11)
+    for i in range(40):
+        data = _random_tree_floor(rng, i)
+        _, res = _run(data)
+        assert (res.tasks.status == "completed").all(), data["name"]
+        assert res.summary["lifts"] == 0, data["name"]
+
+
 def test_on_random_one_way_floors_lifts_are_rare_and_every_stall_is_bounded():
     """Dense random floors with one-way arcs, dead ends and pass-through chargers: no theory
     holds, some jams are physically impossible. Lifts stay the last resort (a small fraction
