@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 
 from agvfleet.assignment import Candidate, Decision
 from agvfleet.domain import AgvState, AssignKind, Task
+from agvfleet.traffic.admission import bound_for
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.coordinator import Coordinator
@@ -58,11 +59,18 @@ class Dispatcher:
         at most ``room`` of them (the admission cap, :mod:`agvfleet.traffic.admission`)."""
         c = self.c
         gone, out_of_range = set(), 0
+        limits = c.port_limits()
+        bound, room_at = None, 0
+        if limits is not None:
+            bound = bound_for(c.assigned.values())
+            room_at = sum(1 for p, cap in limits.items() if bound[p] < cap)  # ports that may take one more
         for task in pending:
-            if len(gone) >= room:
+            if len(gone) >= room or (bound is not None and not room_at):
                 break
             if task.pinned_agv is not None:
                 continue
+            if bound is not None and bound[task.pickup] >= limits[task.pickup]:
+                continue  # (its port has as many AGVs bound for it as it may: the task waits)
             candidates = c.candidates.near(task)
             if not candidates:  # no idle AGV is available: the rest waits too
                 break
@@ -75,6 +83,10 @@ class Dispatcher:
                 continue
             c.assign(task, c.reports[decision.agv_id], decision, AssignKind.ASSIGN, None)
             gone.add(task)
+            if bound is not None:
+                bound[task.pickup] += 1
+                if bound[task.pickup] == limits[task.pickup]:
+                    room_at -= 1
         return gone
 
     def _choose_in_range(self, task: Task, candidates: list[Candidate]) -> Decision:
@@ -99,6 +111,15 @@ class Dispatcher:
         (in the batch's order); returns those assigned."""
         c = self.c
         candidates = c.candidates.all_available()
+        limits = c.port_limits()
+        if limits is not None:  # at most as many per pickup as its port may still take
+            bound = bound_for(c.assigned.values())
+            allowed = []
+            for task in unpinned:
+                if bound[task.pickup] < limits[task.pickup]:
+                    bound[task.pickup] += 1
+                    allowed.append(task)
+            unpinned = allowed
         if not unpinned or not candidates:
             return set()
         pairs = c.planner.assign_batch([(t.task_id, t.pickup, t.dropoff) for t in unpinned], candidates,

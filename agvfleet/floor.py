@@ -68,8 +68,7 @@ class FloorError(ValueError):
 
     def __init__(self, field: str, message: str):
         super().__init__(f"{field}: {message}")
-        self.field = field
-        self.message = message
+        self.field, self.message = field, message
 
     def __reduce__(self):  # rebuilt from its parts in the process a worker sends it to
         return type(self), (self.field, self.message)

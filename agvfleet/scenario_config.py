@@ -145,6 +145,11 @@ class CoordinatorConfig:
         ``auto`` (the default): under ``pibt``, on a floor without its guarantee, new tasks go
         only to as many AGVs at once as the floor circulates without jams, a cap the watchdog
         cuts on jams and raises when calm (:mod:`agvfleet.traffic.admission`); ``none``: no cap.
+    port_cap : str or int
+        At most so many AGVs bound for one port at once (to load, or loaded to unload there): ``auto``
+        (the default) half the nodes within two arcs of the port, under ``pibt`` on a floor
+        without its guarantee; ``always`` the same on every floor; a whole number: that many
+        for every port; ``none``: no cap (:mod:`agvfleet.traffic.admission`).
     """
 
     policy: str = "estimated"
@@ -166,6 +171,7 @@ class CoordinatorConfig:
     lanes: str = "none"
     lane_factor: float = 30.0
     admission: str = "auto"
+    port_cap: str | int = "auto"
 
 
 @dataclass(frozen=True)

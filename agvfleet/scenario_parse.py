@@ -277,7 +277,8 @@ def parse_coordinator(c: _CoordinatorModel, source: str) -> CoordinatorConfig:
         load_s=float(c.load_s), unload_s=float(c.unload_s), traffic=c.traffic, range_aware=c.range_aware,
         reserve_soc=float(c.reserve_soc), charge_to=float(c.charge_to), idle_charge_below=float(c.idle_charge_below),
         confidence_z=float(c.confidence_z), switch_needs_report=c.switch_needs_report,
-        fleet_prior=c.fleet_prior, lanes=c.lanes, lane_factor=float(c.lane_factor), admission=c.admission)
+        fleet_prior=c.fleet_prior, lanes=c.lanes, lane_factor=float(c.lane_factor), admission=c.admission,
+        port_cap=c.port_cap)
     check_lanes_rule(coordinator.lanes, coordinator.traffic, source, "coordinator.lanes",
                      "set traffic: pibt, or lanes: none")
     if not coordinator.charge_below < coordinator.charge_to:

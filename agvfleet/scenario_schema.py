@@ -30,7 +30,7 @@ from agvfleet.scenario_config import (MAX_TIME_S, CoordinatorConfig, ScenarioErr
                                       default_of)
 from agvfleet.policies import POLICIES
 from agvfleet.traffic import TRAFFIC_RULES
-from agvfleet.traffic.admission import ADMISSION_MODES
+from agvfleet.traffic.admission import ADMISSION_MODES, PORT_CAP_MODES
 from agvfleet.traffic.lanes import LANE_LAYOUTS
 
 __all__ = ["Id", "StrictModel", "validate", "error_from_pydantic"]
@@ -73,6 +73,16 @@ def _range(lo_bound: float, hi_bound: float, hi_open: bool = False):
         return (lo, hi)
 
     return BeforeValidator(check)
+
+
+def _port_cap(value: Any) -> str | int:
+    """``coordinator.port_cap``: one of PORT_CAP_MODES, or a whole number of AGVs >= 1."""
+    if isinstance(value, str) and value in PORT_CAP_MODES:
+        return value
+    if is_whole(value) and 1 <= value <= 1_000_000:
+        return int(value)
+    raise ValueError(f"must be {', '.join(PORT_CAP_MODES)} or a whole number of AGVs from 1 to 1000000, "
+                     f"got {show_value(value)}")
 
 
 #: The coordinator's defaults (CoordinatorConfig's) and the file's defaults for an AGV and a task.
@@ -174,6 +184,7 @@ class _CoordinatorModel(StrictModel):
     lanes: Literal[LANE_LAYOUTS] = _COORDINATOR.lanes
     lane_factor: float = Field(_COORDINATOR.lane_factor, gt=1.0, le=1e6)
     admission: Literal[ADMISSION_MODES] = _COORDINATOR.admission
+    port_cap: Annotated[str | int, BeforeValidator(_port_cap)] = _COORDINATOR.port_cap
 
 
 class _ScenarioModel(StrictModel):

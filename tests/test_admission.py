@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import pandas as pd
 import pytest
 
 from builders import parsed, run
@@ -122,3 +123,78 @@ def test_no_cap_where_the_floor_has_the_guarantee(layout):
     model, result = run(parsed(data, "<g>"))
     assert model.traffic_rule.admission is None
     assert (result.events.kind == "admission").sum() == 0
+
+
+# ------------------------------------------------------------------ the cap per port
+def _lane_port_floor() -> dict:
+    """A 4 x 4 lattice (ports at three corners) with a one-node-wide lane of three nodes off its
+    corner G03 to the port X at its dead end."""
+    nodes, arcs = [], []
+    for r in range(4):
+        for c in range(4):
+            kind = "port" if (r, c) in ((0, 0), (3, 0), (3, 3)) else "junction"
+            nodes.append({"id": f"G{r}{c}", "x": 50 * c, "y": 50 * r, "kind": kind})
+            arcs += [{"from": f"G{r}{c - 1}", "to": f"G{r}{c}"}] if c else []
+            arcs += [{"from": f"G{r - 1}{c}", "to": f"G{r}{c}"}] if r else []
+    lane = ["G03", "L1", "L2", "L3", "X"]
+    nodes += [{"id": n, "x": 150 + 50 * k, "y": 0, "kind": "port" if n == "X" else "junction"}
+              for k, n in enumerate(lane[1:], start=1)]
+    arcs += [{"from": a, "to": b} for a, b in zip(lane, lane[1:])]
+    return {"nodes": nodes, "arcs": arcs}
+
+
+def _to_and_from_x(seed: int, port_cap) -> dict:
+    """Eight AGVs, 40 tasks every 10 s, every one loading or unloading at X."""
+    tasks = []
+    for i in range(40):
+        other = ("G00", "G30", "G33")[i % 3]
+        pickup, dropoff = ("X", other) if i % 2 == 0 else (other, "X")
+        tasks.append({"id": f"T{i}", "pickup": pickup, "dropoff": dropoff, "release": 10.0 * i})
+    return {"name": "lane-port", "seed": seed, "until": 3600, "floor": _lane_port_floor(), "fleet": {"count": 8},
+            "tasks": tasks, "coordinator": {"policy": "euclidean", "port_cap": port_cap}}
+
+
+def _bound_for_at(tasks, port: str, t: float) -> int:
+    """AGVs bound for ``port`` at ``t`` (``tasks``: the run's tasks with their pickup and dropoff),
+    once what ended at ``t`` has: to load there (assigned before, not loaded yet) or to unload
+    there (loaded, not unloaded yet)."""
+    to_load = (tasks.pickup == port) & (tasks.assigned_s < t) & ~(tasks.pickup_s <= t)
+    to_unload = (tasks.dropoff == port) & (tasks.pickup_s <= t) & ~(tasks.dropoff_s <= t)
+    return int(to_load.sum() + to_unload.sum())
+
+
+def test_a_port_at_the_end_of_a_lane_gets_one_agv_at_a_time_and_no_crowd():
+    # X's cap under auto: half of the two nodes within two arcs of it, 1. A task loading at X is
+    # given only while no AGV is bound for X; without the cap AGVs crowd into the lane, the
+    # watchdog steps in 32-48 times an hour and seed 3 needs 8 operator lifts
+    lifts = {}
+    for port_cap in ("auto", "none"):
+        for seed in (1, 2, 3):
+            data = _to_and_from_x(seed, port_cap)
+            model, res = run(parsed(data, "<lane-port>"))
+            assert_invariants(model, res)
+            assert (res.tasks.status == "completed").all()
+            lifts[port_cap, seed] = res.summary["lifts"]
+            if port_cap == "auto":
+                assert model.coordinator.port_limits()["X"] == 1
+                ends = pd.DataFrame(data["tasks"])[["id", "pickup", "dropoff"]].rename(columns={"id": "task_id"})
+                tasks = res.tasks.merge(ends, on="task_id")
+                for t in tasks[tasks.pickup == "X"].assigned_s:
+                    assert _bound_for_at(tasks, "X", t) < 1
+            else:
+                assert model.coordinator.port_limits() is None
+    assert all(lifts["auto", s] == 0 for s in (1, 2, 3)) and sum(lifts["none", s] for s in (1, 2, 3)) > 0
+
+
+@pytest.mark.parametrize("port_cap, layout, expect", [("auto", "grid:4x4", None), ("always", "grid:4x4", 3),
+                                                      (3, "grid:4x4", 3), ("none", "paper-map", None)])
+def test_port_caps_by_mode(port_cap, layout, expect):
+    # auto caps nowhere where the floor has the guarantee; always caps by the ports' room (a
+    # grid:4x4 border port: 7 nodes within two arcs, cap 3); a number caps every port
+    model = FleetModel(parsed({"name": "caps", "floor": {"layout": layout}, "fleet": {"count": 2}, "tasks": [],
+                               "coordinator": {"port_cap": port_cap}}, "<caps>"))
+    limits = model.coordinator.port_limits()
+    if expect is None:
+        assert limits is None
+    else:
+        assert set(limits) == set(model.floor.ports) and limits["J0_2"] == expect

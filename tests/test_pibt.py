@@ -279,7 +279,7 @@ def test_an_idle_agv_in_a_dead_end_gives_way_to_the_agv_that_must_load_there():
                        "fleet": [{"id": "R", "at": "P1"}, {"id": "X", "at": "P3"}],
                        "tasks": [{"id": "T1", "pickup": "P3", "dropoff": "P1", "agv": "R"}]})
     assert res.tasks.status.tolist() == ["completed"] and res.summary["lifts"] == 0
-    assert model.traffic_rule.give_ways >= 1
+    assert model.traffic_rule.search.give_ways >= 1
     assert "J1" in set(res.traversals[res.traversals.agv_id == "X"].to)  # X came out of the spur
     assert res.summary["sim_time_s"] < 120
 

@@ -30,16 +30,40 @@ True
 [None, 'raised']
 >>> cap.cap
 10
+
+A second cap, per port (``coordinator.port_cap``): at most so many AGVs bound for one port at
+once -- driving to load there, or loaded and driving to unload there. A task whose pickup has
+that many waits, however many AGVs are idle. Without it, a port all tasks converge on (a port at
+the end of a one-cell lane, a few ports for a large fleet) gathers a crowd no plan can sort out:
+MovingAI maze-32-32-4 with 100 AGVs, 30 min, two seeds, 146 tasks and 75 lifts; with the caps,
+84 tasks and none. ``auto`` caps each port at half the nodes within two arcs of it
+(:func:`port_caps`: room for as many AGVs to wait near it as to come out past them), on floors
+without PIBT's guarantee; ``always`` everywhere; a whole number caps every port at that many.
+
+>>> import networkx as nx
+>>> lane = nx.DiGraph(); nx.add_path(lane, ["P", "A", "B", "C"]); nx.add_path(lane, ["C", "B", "A", "P"])
+>>> port_caps(lane, ["P", "C"])
+{'P': 1, 'C': 1}
+>>> sorted(bound_for([Task("T1", "P", "C", 0.0), Task("T2", "C", "P", 0.0, pickup_s=5.0)]).items())
+[('P', 2)]
 """
 
 from __future__ import annotations
 
 import math
+from collections import Counter
+from typing import Any, Iterable
 
-__all__ = ["Admission", "ADMISSION_MODES", "DECREASE", "HOLD_S", "JAMS_TO_CUT", "JAM_SHARE", "CALM_S"]
+from agvfleet.domain import Task
+
+__all__ = ["Admission", "ADMISSION_MODES", "DECREASE", "HOLD_S", "JAMS_TO_CUT", "JAM_SHARE", "CALM_S",
+           "PORT_CAP_MODES", "port_caps", "bound_for"]
 
 #: ``coordinator.admission``: ``auto`` (the cap above, on floors without the guarantee) or ``none``.
 ADMISSION_MODES = ("auto", "none")
+#: ``coordinator.port_cap``: ``auto`` (caps per port on floors without the guarantee),
+#: ``always`` (everywhere), ``none``; or a whole number >= 1 (every port, everywhere).
+PORT_CAP_MODES = ("auto", "always", "none")
 #: A jam cuts the cap to this fraction of the AGVs at work ...
 DECREASE = 0.75
 #: ... at most once in this long (s): a cut takes effect only as tasks end ...
@@ -113,3 +137,18 @@ class Admission:
     def room(self, at_work: int) -> int:
         """How many more AGVs may be given a task now, with ``at_work`` at work."""
         return max(0, self.cap - at_work)
+
+
+def port_caps(graph: Any, ports: Iterable[str]) -> dict[str, int]:
+    """Per port of ``graph`` (the floor, arcs either way): half the nodes within two arcs of it,
+    at least one -- the AGVs ``port_cap: auto`` lets be bound for it at once."""
+    import networkx as nx
+
+    around = graph.to_undirected(as_view=True)
+    return {p: max(1, (len(nx.single_source_shortest_path_length(around, p, cutoff=2)) - 1) // 2) for p in ports}
+
+
+def bound_for(tasks: Iterable[Task]) -> Counter:
+    """Per port, the given tasks whose AGV drives there now: to its pickup until it has loaded,
+    then to its dropoff."""
+    return Counter(t.dropoff if t.pickup_s is not None else t.pickup for t in tasks)

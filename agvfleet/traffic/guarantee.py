@@ -32,15 +32,21 @@ class Guarantee:
         self._floor: tuple[int, bool] | None = None  # (the closures it was judged for, the answer)
         self._pinned: tuple | None = None  # ((the closures, the pinned nodes) it was judged for, the answer)
 
+    def floor_holds(self, fleet_size: int) -> bool:
+        """The guarantee on the floor without regard to AGVs that stand still: arcs both ways,
+        biconnected without the arcs believed closed, fewer AGVs than nodes."""
+        costs = self.costs
+        if fleet_size >= len(costs.nodes):
+            return False
+        if self._floor is None or self._floor[0] != costs.closure_version:
+            self._floor = (costs.closure_version, biconnected_two_way(costs))
+        return self._floor[1]
+
     def holds(self, walkers: Iterable[Walker]) -> bool:
         """True when the theory guarantees every one of ``walkers`` (the fleet) reaches its goal."""
         walkers = list(walkers)
         costs = self.costs
-        if len(walkers) >= len(costs.nodes):
-            return False
-        if self._floor is None or self._floor[0] != costs.closure_version:
-            self._floor = (costs.closure_version, biconnected_two_way(costs))
-        if not self._floor[1]:
+        if not self.floor_holds(len(walkers)):
             return False  # (no guarantee, whoever stands still: nothing more to look at)
         pinned = frozenset(w.tail for w in walkers if long_pin(w))
         if not pinned:

@@ -361,11 +361,6 @@ class PibtRule:
         return self.watchdog.admission
 
     @property
-    def give_ways(self) -> int:
-        """PIBT swaps so far (:mod:`agvfleet.traffic.giveway`)."""
-        return self.search.give_ways
-
-    @property
     def longest_stall_s(self) -> float:
         """The longest time (s) an AGV with a goal went without progress, as the watchdog saw it."""
         return self.watchdog.longest_stall_s
@@ -374,6 +369,11 @@ class PibtRule:
     def guaranteed(self) -> bool:
         """True where the theory guarantees every AGV reaches its goal (see :class:`Watchdog`)."""
         return self.watchdog.guaranteed
+
+    @property
+    def floor_guaranteed(self) -> bool:
+        """The guarantee on the floor alone (its closures, not AGVs standing still)."""
+        return self.watchdog.floor_guaranteed
 
     def note_stuck(self, agv: Any, why: str) -> None:
         """Record that an AGV waits where nothing can clear the way (once, until it moves)."""

@@ -100,6 +100,7 @@ class ReserveRule(BlockSignalling):
 
     name = "reserve"
     admission = None  # no cap on the AGVs at work (agvfleet.traffic.admission)
+    floor_guaranteed = True  # (``port_cap: auto`` caps no port: the rule stays as it was)
     #: the AGV plans its pickup -> dropoff leg on the way to the pickup (idle AGVs keep off it)
     plans_legs = True
 

@@ -86,6 +86,11 @@ class Watchdog:
         nor lifts."""
         return self._guarantee.holds(self.rule.walkers.values())
 
+    @property
+    def floor_guaranteed(self) -> bool:
+        """The guarantee judged on the floor alone (its closures, not the AGVs standing still)."""
+        return self._guarantee.floor_holds(len(self.rule.walkers))
+
     def _watch(self) -> Generator:
         """Every ``WATCHDOG_S / 4``: help AGVs that have made no progress toward their goal."""
         env = self.rule.env
