@@ -38,12 +38,11 @@ from agvfleet.assignment import Decision, Planner
 from agvfleet.candidates import IdleCandidates
 from agvfleet.charging import ChargerDispatch, RangeGuard
 from agvfleet.closures import Refusals
-from agvfleet.dispatch import Dispatcher
+from agvfleet.dispatch import Dispatcher, PortGate
 from agvfleet.costs import CostModel
 from agvfleet.domain import AgvState, AssignKind, Report, Task, TaskStatus
 from agvfleet.energy import EnergyModel
 from agvfleet.reassignment import Reassigner
-from agvfleet.traffic.admission import port_caps
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.model import FleetModel
@@ -102,7 +101,7 @@ class Coordinator(mesa.Agent):
                                  model.record_event(kind, None, where, detail), self.chargers.chargers_back)
         self.candidates = IdleCandidates(self)
         self.dispatcher = Dispatcher(self)
-        self._port_caps: dict[str, int] | None = None  # per port (``port_cap``), once needed
+        self.port_caps = PortGate(self)  # the caps per port (``port_cap``)
 
     @property
     def reassignments(self) -> int:
@@ -248,18 +247,6 @@ class Coordinator(mesa.Agent):
         if self.pending:
             self.model.check_starvation(now)
 
-    def port_limits(self) -> dict[str, int] | None:
-        """Per port, the AGVs that may be bound for it at once (``coordinator.port_cap``,
-        :mod:`agvfleet.traffic.admission`); None: no cap now."""
-        cap = self.config.port_cap
-        if cap == "none" or (cap == "auto" and self.model.traffic_rule.floor_guaranteed):
-            return None
-        if self._port_caps is None:
-            floor = self.model.floor
-            self._port_caps = ({p: cap for p in floor.ports} if isinstance(cap, int)
-                               else port_caps(floor.graph, floor.ports))
-        return self._port_caps
-
     def _add_pending(self, task: Task) -> None:
         """Queue a released or returned task, kept in release order."""
         if self.pending and (self.pending[-1].release_s, self.pending[-1].task_id) > (task.release_s, task.task_id):
@@ -301,7 +288,7 @@ class Coordinator(mesa.Agent):
         task.pickup_s = self.model.env.now
         task.status = TaskStatus.LOADED
         self.drop_unloaded(task)
-        if self.pending and self.port_limits() is not None:
+        if self.pending and self.port_caps.limits() is not None:
             self.dispatch()  # its pickup has one AGV less bound for it: a task may wait for that
 
     def task_completed(self, task: Task) -> None:

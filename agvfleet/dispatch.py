@@ -10,16 +10,17 @@ range does not fit a task is passed over for it (:class:`agvfleet.charging.Range
 from __future__ import annotations
 
 import math
+from collections import Counter
 from typing import TYPE_CHECKING
 
 from agvfleet.assignment import Candidate, Decision
 from agvfleet.domain import AgvState, AssignKind, Task
-from agvfleet.traffic.admission import bound_for
+from agvfleet.traffic.admission import PortCaps, bound_for, port_room
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.coordinator import Coordinator
 
-__all__ = ["Dispatcher", "RANGE_FAILED_TASKS"]
+__all__ = ["Dispatcher", "PortGate", "RANGE_FAILED_TASKS"]
 
 HALTED = AgvState.HALTED
 
@@ -59,7 +60,7 @@ class Dispatcher:
         at most ``room`` of them (the admission cap, :mod:`agvfleet.traffic.admission`)."""
         c = self.c
         gone, out_of_range = set(), 0
-        limits = c.port_limits()
+        limits = c.port_caps.limits()
         bound, room_at = None, 0
         if limits is not None:
             bound = bound_for(c.assigned.values())
@@ -111,7 +112,7 @@ class Dispatcher:
         (in the batch's order); returns those assigned."""
         c = self.c
         candidates = c.candidates.all_available()
-        limits = c.port_limits()
+        limits = c.port_caps.limits()
         if limits is not None:  # at most as many per pickup as its port may still take
             bound = bound_for(c.assigned.values())
             allowed = []
@@ -135,3 +136,39 @@ class Dispatcher:
                 c.assign(task, c.reports[decision.agv_id], decision, AssignKind.ASSIGN, None)
                 assigned.add(task)
         return assigned
+
+
+class PortGate:
+    """The caps on AGVs bound for each port of one coordinator (``coordinator.port_cap``,
+    :mod:`agvfleet.traffic.admission`): which apply now, and what the watchdog's jams do to them."""
+
+    def __init__(self, coordinator: "Coordinator") -> None:
+        self.c = coordinator
+        self._caps: PortCaps | None = None  # made when first needed
+
+    def limits(self) -> dict[str, int] | None:
+        """Per port, the AGVs that may be bound for it at once; None: no cap now."""
+        c = self.c
+        cap = c.config.port_cap
+        if cap == "none" or (cap == "auto" and c.model.traffic_rule.floor_guaranteed):
+            return None
+        if self._caps is None:
+            floor = c.model.floor
+            self._caps = PortCaps({p: cap for p in floor.ports} if isinstance(cap, int)
+                                  else port_room(floor.graph, floor.ports))
+        return self._caps.cap
+
+    def jams(self, now: float, goals: list[str]) -> None:
+        """A watchdog look found AGVs driving to ``goals`` due a joint plan or a lift: the caps
+        follow the jams (``auto`` or ``always``; ``port_cap`` events); a raised one dispatches."""
+        c = self.c
+        if not isinstance(c.config.port_cap, str) or self.limits() is None:
+            return
+        bound = bound_for(c.assigned.values())
+        changes = self._caps.look(now, Counter(goals), bound)
+        for port, change in changes:
+            why = "AGVs bound for it jammed on 2 looks in 120 s" if change == "cut" else "no jam there for 120 s"
+            c.model.record_event("port_cap", None, port, f"{change}: at most {self._caps.cap[port]} AGVs "
+                                 f"bound for it ({bound[port]} now), {why}")
+        if any(change == "raised" for _, change in changes):
+            c.dispatch()

@@ -11,7 +11,7 @@ from builders import parsed, run
 from fleet_checks import assert_invariants
 from test_joint import FLOORS
 from agvfleet.model import FleetModel
-from agvfleet.traffic.admission import CALM_S, DECREASE, HOLD_S, JAM_SHARE, Admission
+from agvfleet.traffic.admission import CALM_S, DECREASE, HOLD_S, JAM_SHARE, Admission, PortCaps
 
 
 def test_recurring_jams_cut_the_cap_at_most_once_per_hold_and_calm_raises_it_one_at_a_time():
@@ -163,10 +163,10 @@ def _bound_for_at(tasks, port: str, t: float) -> int:
     return int(to_load.sum() + to_unload.sum())
 
 
-def test_a_port_at_the_end_of_a_lane_gets_one_agv_at_a_time_and_no_crowd():
-    # X's cap under auto: half of the two nodes within two arcs of it, 1. A task loading at X is
-    # given only while no AGV is bound for X; without the cap AGVs crowd into the lane, the
-    # watchdog steps in 32-48 times an hour and seed 3 needs 8 operator lifts
+def test_a_port_at_the_end_of_a_lane_takes_few_agvs_at_a_time_and_no_crowd():
+    # X's room under auto: the two lane nodes within two arcs of it; jams there cut its cap to 1.
+    # A task loading at X is given only while fewer AGVs than its cap are bound for X; without the
+    # cap AGVs crowd into the lane, the watchdog steps in 32-48 times an hour, seed 3 needs 8 lifts
     lifts = {}
     for port_cap in ("auto", "none"):
         for seed in (1, 2, 3):
@@ -176,25 +176,40 @@ def test_a_port_at_the_end_of_a_lane_gets_one_agv_at_a_time_and_no_crowd():
             assert (res.tasks.status == "completed").all()
             lifts[port_cap, seed] = res.summary["lifts"]
             if port_cap == "auto":
-                assert model.coordinator.port_limits()["X"] == 1
+                assert 1 <= model.coordinator.port_caps.limits()["X"] <= 2
                 ends = pd.DataFrame(data["tasks"])[["id", "pickup", "dropoff"]].rename(columns={"id": "task_id"})
                 tasks = res.tasks.merge(ends, on="task_id")
                 for t in tasks[tasks.pickup == "X"].assigned_s:
-                    assert _bound_for_at(tasks, "X", t) < 1
+                    assert _bound_for_at(tasks, "X", t) < 2
             else:
-                assert model.coordinator.port_limits() is None
+                assert model.coordinator.port_caps.limits() is None
     assert all(lifts["auto", s] == 0 for s in (1, 2, 3)) and sum(lifts["none", s] for s in (1, 2, 3)) > 0
 
 
-@pytest.mark.parametrize("port_cap, layout, expect", [("auto", "grid:4x4", None), ("always", "grid:4x4", 3),
+@pytest.mark.parametrize("port_cap, layout, expect", [("auto", "grid:4x4", None), ("always", "grid:4x4", 7),
                                                       (3, "grid:4x4", 3), ("none", "paper-map", None)])
 def test_port_caps_by_mode(port_cap, layout, expect):
-    # auto caps nowhere where the floor has the guarantee; always caps by the ports' room (a
-    # grid:4x4 border port: 7 nodes within two arcs, cap 3); a number caps every port
+    # auto caps nowhere where the floor has the guarantee; always caps at the ports' room (a
+    # grid:4x4 border port: 7 nodes within two arcs); a number caps every port
     model = FleetModel(parsed({"name": "caps", "floor": {"layout": layout}, "fleet": {"count": 2}, "tasks": [],
                                "coordinator": {"port_cap": port_cap}}, "<caps>"))
-    limits = model.coordinator.port_limits()
+    limits = model.coordinator.port_caps.limits()
     if expect is None:
         assert limits is None
     else:
         assert set(limits) == set(model.floor.ports) and limits["J0_2"] == expect
+
+
+def test_port_caps_are_cut_on_jams_there_and_raised_when_calm():
+    from collections import Counter
+
+    caps = PortCaps({"X": 6, "Y": 4})
+    assert caps.look(0.0, Counter({"X": 1}), Counter({"X": 6})) == []  # one jam: no cut
+    assert caps.look(30.0, Counter({"X": 2}), Counter({"X": 6})) == [("X", "cut")] and caps.cap == {"X": 4, "Y": 4}
+    assert caps.look(60.0, Counter({"X": 1}), Counter({"X": 4})) == []  # at most once per HOLD_S
+    assert caps.look(30.0 + HOLD_S, Counter({"X": 1}), Counter({"X": 4})) == [("X", "cut")] and caps.cap["X"] == 3
+    assert caps.look(30.0 + HOLD_S + CALM_S, Counter(), Counter()) == [("X", "raised")] and caps.cap["X"] == 4
+    for k in range(2, 4):
+        caps.look(30.0 + HOLD_S + k * CALM_S, Counter(), Counter())
+    assert caps.cap["X"] == 6 and caps.look(1e4, Counter(), Counter()) == []  # never above its room
+    assert caps.look(2e4, Counter({"Z": 3}), Counter({"Z": 3})) == []  # not a port: nothing to cap

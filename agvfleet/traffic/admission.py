@@ -35,15 +35,24 @@ A second cap, per port (``coordinator.port_cap``): at most so many AGVs bound fo
 once -- driving to load there, or loaded and driving to unload there. A task whose pickup has
 that many waits, however many AGVs are idle. Without it, a port all tasks converge on (a port at
 the end of a one-cell lane, a few ports for a large fleet) gathers a crowd no plan can sort out:
-MovingAI maze-32-32-4 with 100 AGVs, 30 min, two seeds, 146 tasks and 75 lifts; with the caps,
-84 tasks and none. ``auto`` caps each port at half the nodes within two arcs of it
-(:func:`port_caps`: room for as many AGVs to wait near it as to come out past them), on floors
-without PIBT's guarantee; ``always`` everywhere; a whole number caps every port at that many.
+MovingAI random-32-32-10 with 200 AGVs, 30 min, two seeds, 350 tasks and 60 lifts; with the caps,
+831 tasks and none (maze-32-32-4 with 100 AGVs: 146 tasks and 75 lifts, 131 and 19). ``auto``, on floors without PIBT's guarantee, starts each port's cap at its room -- the
+nodes within two arcs of it (:func:`port_room`) -- and follows the jams there as the cap on AGVs
+at work does (:class:`PortCaps`): a watchdog look finding AGVs bound for the port due a joint
+plan or a lift, the second such look within ``HOLD_S``, cuts its cap to ``DECREASE`` of the AGVs
+bound for it (at least 1, at most once per ``HOLD_S``); ``CALM_S`` without a jam there raises
+it by one, up to its room. ``always`` caps every port at its room on every floor (and follows
+the jams where the watchdog watches); a whole number caps every port at that many.
 
 >>> import networkx as nx
 >>> lane = nx.DiGraph(); nx.add_path(lane, ["P", "A", "B", "C"]); nx.add_path(lane, ["C", "B", "A", "P"])
->>> port_caps(lane, ["P", "C"])
-{'P': 1, 'C': 1}
+>>> port_room(lane, ["P", "C"])
+{'P': 2, 'C': 2}
+>>> caps = PortCaps({"P": 2, "C": 2})
+>>> caps.look(0.0, Counter({"P": 1}), Counter({"P": 2})), caps.look(30.0, Counter({"P": 1}), Counter({"P": 2}))
+([], [('P', 'cut')])
+>>> caps.cap["P"], caps.look(150.0, Counter(), Counter()), caps.cap["P"]
+(1, [('P', 'raised')], 2)
 >>> sorted(bound_for([Task("T1", "P", "C", 0.0), Task("T2", "C", "P", 0.0, pickup_s=5.0)]).items())
 [('P', 2)]
 """
@@ -57,7 +66,7 @@ from typing import Any, Iterable
 from agvfleet.domain import Task
 
 __all__ = ["Admission", "ADMISSION_MODES", "DECREASE", "HOLD_S", "JAMS_TO_CUT", "JAM_SHARE", "CALM_S",
-           "PORT_CAP_MODES", "port_caps", "bound_for"]
+           "PORT_CAP_MODES", "PortCaps", "port_room", "bound_for"]
 
 #: ``coordinator.admission``: ``auto`` (the cap above, on floors without the guarantee) or ``none``.
 ADMISSION_MODES = ("auto", "none")
@@ -139,13 +148,62 @@ class Admission:
         return max(0, self.cap - at_work)
 
 
-def port_caps(graph: Any, ports: Iterable[str]) -> dict[str, int]:
-    """Per port of ``graph`` (the floor, arcs either way): half the nodes within two arcs of it,
-    at least one -- the AGVs ``port_cap: auto`` lets be bound for it at once."""
+def port_room(graph: Any, ports: Iterable[str]) -> dict[str, int]:
+    """Per port of ``graph`` (the floor, arcs either way): the nodes within two arcs of it, at
+    least one -- where AGVs bound for it can wait and pass -- the cap ``port_cap: auto`` starts at."""
     import networkx as nx
 
     around = graph.to_undirected(as_view=True)
-    return {p: max(1, (len(nx.single_source_shortest_path_length(around, p, cutoff=2)) - 1) // 2) for p in ports}
+    return {p: max(1, len(nx.single_source_shortest_path_length(around, p, cutoff=2)) - 1) for p in ports}
+
+
+class PortCaps:
+    """The caps on AGVs bound for each port (module docstring), cut on jams there and raised
+    when calm.
+
+    Parameters
+    ----------
+    room : dict
+        Per port, its cap to start with and the most it is raised to (:func:`port_room`).
+
+    Attributes
+    ----------
+    cap : dict
+        Per port, the AGVs that may be bound for it at once now.
+    """
+
+    def __init__(self, room: dict[str, int]):
+        self.room = dict(room)
+        self.cap = dict(room)
+        self._jams_s: dict[str, list[float]] = {}  # per port, looks that found a jam within HOLD_S
+        self._cut_s: dict[str, float] = {}
+        self._calm_since_s: dict[str, float] = {}
+        self._lowered: set[str] = set()  # ports below their room
+
+    def look(self, now_s: float, jammed: Counter, bound: Counter) -> list[tuple[str, str]]:
+        """One watchdog look at ``now_s`` (s): per port, ``jammed`` AGVs bound for it due a joint
+        plan or a lift and ``bound`` AGVs bound for it. Returns the changes, (port, ``"cut"`` or
+        ``"raised"``), in port order."""
+        changes = []
+        for port in sorted(p for p in jammed if p in self.cap):
+            self._calm_since_s[port] = now_s
+            jams = [t for t in self._jams_s.get(port, ()) if now_s - t < HOLD_S] + [now_s]
+            self._jams_s[port] = jams
+            if now_s - self._cut_s.get(port, -math.inf) >= HOLD_S and len(jams) >= JAMS_TO_CUT:
+                self._cut_s[port] = now_s
+                cap = max(1, min(self.cap[port], math.floor(DECREASE * bound[port])))
+                if cap < self.cap[port]:
+                    self.cap[port] = cap
+                    self._lowered.add(port)
+                    changes.append((port, "cut"))
+        for port in sorted(self._lowered - set(jammed)):
+            if now_s - self._calm_since_s.get(port, 0.0) >= CALM_S:
+                self.cap[port] += 1
+                self._calm_since_s[port] = now_s
+                if self.cap[port] >= self.room[port]:
+                    self._lowered.discard(port)
+                changes.append((port, "raised"))
+        return changes
 
 
 def bound_for(tasks: Iterable[Task]) -> Counter:
