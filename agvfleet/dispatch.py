@@ -60,11 +60,8 @@ class Dispatcher:
         at most ``room`` of them (the admission cap, :mod:`agvfleet.traffic.admission`)."""
         c = self.c
         gone, out_of_range = set(), 0
-        limits = c.port_caps.limits()
-        bound, room_at = None, 0
-        if limits is not None:
-            bound = bound_for(c.assigned.values())
-            room_at = sum(1 for p, cap in limits.items() if bound[p] < cap)  # ports that may take one more
+        limits, bound = self._port_bound()
+        room_at = sum(1 for p, cap in limits.items() if bound[p] < cap) if limits else 0  # ports that may take one more
         for task in pending:
             if len(gone) >= room or (bound is not None and not room_at):
                 break
@@ -90,6 +87,12 @@ class Dispatcher:
                     room_at -= 1
         return gone
 
+    def _port_bound(self) -> tuple[dict[str, int] | None, Counter | None]:
+        """The caps per port now (:class:`PortGate`; None: no cap) and, under them, the AGVs
+        bound for each port."""
+        limits = self.c.port_caps.limits()
+        return limits, (bound_for(self.c.assigned.values()) if limits is not None else None)
+
     def _choose_in_range(self, task: Task, candidates: list[Candidate]) -> Decision:
         """``Planner.choose`` among the candidates whose range fits the task (the best is
         checked; one that does not fit is passed over, and charges first when that helps)."""
@@ -112,9 +115,8 @@ class Dispatcher:
         (in the batch's order); returns those assigned."""
         c = self.c
         candidates = c.candidates.all_available()
-        limits = c.port_caps.limits()
+        limits, bound = self._port_bound()
         if limits is not None:  # at most as many per pickup as its port may still take
-            bound = bound_for(c.assigned.values())
             allowed = []
             for task in unpinned:
                 if bound[task.pickup] < limits[task.pickup]:

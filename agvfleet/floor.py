@@ -127,8 +127,7 @@ class ShopFloor:
         return dict(self._named)
 
     def __repr__(self) -> str:
-        g = self.graph
-        return f"ShopFloor({self.name!r}, nodes={g.number_of_nodes()}, arcs={g.number_of_edges()})"
+        return f"ShopFloor({self.name!r}, nodes={self.graph.number_of_nodes()}, arcs={self.graph.number_of_edges()})"
 
     # --------------------------------------------------------------- validation
     def validate(self) -> None:

@@ -36,7 +36,9 @@ once -- driving to load there, or loaded and driving to unload there. A task who
 that many waits, however many AGVs are idle. Without it, a port all tasks converge on (a port at
 the end of a one-cell lane, a few ports for a large fleet) gathers a crowd no plan can sort out:
 MovingAI random-32-32-10 with 200 AGVs, 30 min, two seeds, 350 tasks and 60 lifts; with the caps,
-831 tasks and none (maze-32-32-4 with 100 AGVs: 146 tasks and 75 lifts, 131 and 19). ``auto``, on floors without PIBT's guarantee, starts each port's cap at its room -- the
+831 tasks and none (maze-32-32-4 with 100 AGVs: 146 tasks and 75 lifts, 131 and 19).
+
+``auto``, on floors without PIBT's guarantee, starts each port's cap at its room -- the
 nodes within two arcs of it (:func:`port_room`) -- and follows the jams there as the cap on AGVs
 at work does (:class:`PortCaps`): a watchdog look finding AGVs bound for the port due a joint
 plan or a lift, the second such look within ``HOLD_S``, cuts its cap to ``DECREASE`` of the AGVs
