@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 from agvfleet.assignment import Candidate, Decision
 from agvfleet.domain import AgvState, AssignKind, Task
-from agvfleet.traffic.admission import PortCaps, bound_for, port_room
+from agvfleet.traffic.admission import PortCaps, bound_for, dead_end_ports, port_room, ports_held
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.coordinator import Coordinator
@@ -67,8 +67,9 @@ class Dispatcher:
                 break
             if task.pinned_agv is not None:
                 continue
-            if bound is not None and bound[task.pickup] >= limits[task.pickup]:
-                continue  # (its port has as many AGVs bound for it as it may: the task waits)
+            held = ports_held(task, c.port_caps.dead_ends) if bound is not None else ()
+            if any(bound[p] >= limits[p] for p in held):
+                continue  # (a port of it has as many AGVs bound for it as it may: the task waits)
             candidates = c.candidates.near(task)
             if not candidates:  # no idle AGV is available: the rest waits too
                 break
@@ -81,17 +82,18 @@ class Dispatcher:
                 continue
             c.assign(task, c.reports[decision.agv_id], decision, AssignKind.ASSIGN, None)
             gone.add(task)
-            if bound is not None:
-                bound[task.pickup] += 1
-                if bound[task.pickup] == limits[task.pickup]:
+            for p in held:
+                bound[p] += 1
+                if bound[p] == limits[p]:
                     room_at -= 1
         return gone
 
     def _port_bound(self) -> tuple[dict[str, int] | None, Counter | None]:
         """The caps per port now (:class:`PortGate`; None: no cap) and, under them, the AGVs
         bound for each port."""
-        limits = self.c.port_caps.limits()
-        return limits, (bound_for(self.c.assigned.values()) if limits is not None else None)
+        gate = self.c.port_caps
+        limits = gate.limits()
+        return limits, (bound_for(self.c.assigned.values(), gate.dead_ends) if limits is not None else None)
 
     def _choose_in_range(self, task: Task, candidates: list[Candidate]) -> Decision:
         """``Planner.choose`` among the candidates whose range fits the task (the best is
@@ -116,11 +118,12 @@ class Dispatcher:
         c = self.c
         candidates = c.candidates.all_available()
         limits, bound = self._port_bound()
-        if limits is not None:  # at most as many per pickup as its port may still take
+        if limits is not None:  # at most as many per port as it may still take
             allowed = []
             for task in unpinned:
-                if bound[task.pickup] < limits[task.pickup]:
-                    bound[task.pickup] += 1
+                held = ports_held(task, c.port_caps.dead_ends)
+                if all(bound[p] < limits[p] for p in held):
+                    bound.update(held)
                     allowed.append(task)
             unpinned = allowed
         if not unpinned or not candidates:
@@ -147,6 +150,7 @@ class PortGate:
     def __init__(self, coordinator: "Coordinator") -> None:
         self.c = coordinator
         self._caps: PortCaps | None = None  # made when first needed
+        self.dead_ends: frozenset[str] = frozenset()  # ports held from when a task is given (ports_held)
 
     def limits(self) -> dict[str, int] | None:
         """Per port, the AGVs that may be bound for it at once; None: no cap now."""
@@ -156,6 +160,7 @@ class PortGate:
             return None
         if self._caps is None:
             floor = c.model.floor
+            self.dead_ends = dead_end_ports(floor.graph, floor.ports)
             self._caps = PortCaps({p: cap for p in floor.ports} if isinstance(cap, int)
                                   else port_room(floor.graph, floor.ports))
         return self._caps.cap
@@ -166,7 +171,7 @@ class PortGate:
         c = self.c
         if not isinstance(c.config.port_cap, str) or self.limits() is None:
             return
-        bound = bound_for(c.assigned.values())
+        bound = bound_for(c.assigned.values(), self.dead_ends)
         changes = self._caps.look(now, Counter(goals), bound)
         for port, change in changes:
             why = "AGVs bound for it jammed on 2 looks in 120 s" if change == "cut" else "no jam there for 120 s"

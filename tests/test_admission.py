@@ -44,12 +44,13 @@ def test_one_jammed_agv_among_many_at_work_is_no_jam():
     assert cap.look(150.0, jammed=few + 1, at_work=60) == "cut" and cap.cap == 45
 
 
-def _busy(floor: str, agvs: int, seed: int, admission: str, until_s: float = 3600.0, batch: bool = False):
+def _busy(floor: str, agvs: int, seed: int, admission: str, until_s: float = 3600.0, batch: bool = False,
+          port_cap: str = "auto"):
     data = {"name": f"{floor}-{seed}", "seed": seed, "until": until_s,
             "floor": {"file": str(FLOORS / f"{floor}.building.yaml")}, "fleet": {"count": agvs, "soc": [0.6, 1.0]},
             "tasks": {"generator": {"rate_per_hour": 10.0 * agvs, "until": until_s}},
             "coordinator": {"policy": "estimated", "charge_below": 0.2, "admission": admission,
-                            "batch": batch}}
+                            "batch": batch, "port_cap": port_cap}}
     return run(parsed(data, f"<{floor}>"))
 
 
@@ -72,8 +73,8 @@ def _watch_assignments(monkeypatch) -> list:
 
 
 def test_a_tree_map_with_too_many_agvs_serves_more_tasks_with_fewer_at_work(monkeypatch):
-    """Twelve busy AGVs on the 21-node battle_royale map (an hour, seeds 1-8; 55 tasks
-    and 35 lifts without the cap, 77 and 7 with it): with the cap the
+    """Twelve busy AGVs on the 21-node battle_royale map (an hour, seeds 1-8, the cap per port
+    off; 77 tasks and 41 lifts without the cap, 82 and 17 with it): with the cap the
     fleet serves more tasks with fewer lifts; no new task goes to an AGV while the cap's worth
     of AGVs are at work; every task still ends completed, failed with a reason, or open."""
     given_over_cap = _watch_assignments(monkeypatch)
@@ -81,7 +82,7 @@ def test_a_tree_map_with_too_many_agvs_serves_more_tasks_with_fewer_at_work(monk
     lifts = dict(done)
     for seed in range(1, 9):
         for mode in done:
-            model, result = _busy("battle_royale", 12, seed, mode)
+            model, result = _busy("battle_royale", 12, seed, mode, port_cap="none")
             assert_invariants(model, result)
             done[mode] += result.summary["tasks"]["completed"]
             lifts[mode] += result.summary["lifts"]
@@ -154,19 +155,19 @@ def _to_and_from_x(seed: int, port_cap) -> dict:
             "tasks": tasks, "coordinator": {"policy": "euclidean", "port_cap": port_cap}}
 
 
-def _bound_for_at(tasks, port: str, t: float) -> int:
-    """AGVs bound for ``port`` at ``t`` (``tasks``: the run's tasks with their pickup and dropoff),
-    once what ended at ``t`` has: to load there (assigned before, not loaded yet) or to unload
-    there (loaded, not unloaded yet)."""
-    to_load = (tasks.pickup == port) & (tasks.assigned_s < t) & ~(tasks.pickup_s <= t)
-    to_unload = (tasks.dropoff == port) & (tasks.pickup_s <= t) & ~(tasks.dropoff_s <= t)
-    return int(to_load.sum() + to_unload.sum())
+def _held_at(tasks, port: str, task_id: str, t: float) -> int:
+    """Tasks other than ``task_id`` that hold ``port`` at ``t``: given before, and not loaded yet
+    there or not unloaded yet there."""
+    given = (tasks.assigned_s <= t) & (tasks.task_id != task_id)
+    to_load = (tasks.pickup == port) & ~(tasks.pickup_s <= t)
+    to_unload = (tasks.dropoff == port) & ~(tasks.dropoff_s <= t)
+    return int((given & (to_load | to_unload)).sum())
 
 
-def test_a_port_at_the_end_of_a_lane_takes_few_agvs_at_a_time_and_no_crowd():
-    # X's room under auto: the two lane nodes within two arcs of it; jams there cut its cap to 1.
-    # A task loading at X is given only while fewer AGVs than its cap are bound for X; without the
-    # cap AGVs crowd into the lane, the watchdog steps in 32-48 times an hour, seed 3 needs 8 lifts
+def test_a_port_at_the_end_of_a_lane_takes_one_task_at_a_time_and_no_crowd():
+    # X is at a dead end: under auto its cap is 1 and a task holds it from when it is given, to
+    # load or to unload there: no task at X is given while another holds it. Without the cap AGVs
+    # crowd into the lane, the watchdog steps in 32-48 times an hour, seed 3 needs 8 lifts
     lifts = {}
     for port_cap in ("auto", "none"):
         for seed in (1, 2, 3):
@@ -176,11 +177,14 @@ def test_a_port_at_the_end_of_a_lane_takes_few_agvs_at_a_time_and_no_crowd():
             assert (res.tasks.status == "completed").all()
             lifts[port_cap, seed] = res.summary["lifts"]
             if port_cap == "auto":
-                assert 1 <= model.coordinator.port_caps.limits()["X"] <= 2
+                assert model.coordinator.port_caps.limits()["X"] == 1
+                assert model.coordinator.port_caps.dead_ends == {"X"}
                 ends = pd.DataFrame(data["tasks"])[["id", "pickup", "dropoff"]].rename(columns={"id": "task_id"})
                 tasks = res.tasks.merge(ends, on="task_id")
-                for t in tasks[tasks.pickup == "X"].assigned_s:
-                    assert _bound_for_at(tasks, "X", t) < 2
+                at_x = tasks[(tasks.pickup == "X") | (tasks.dropoff == "X")]
+                assert len(at_x) == 40
+                for task_id, t in zip(at_x.task_id, at_x.assigned_s):
+                    assert _held_at(tasks, "X", task_id, t) == 0, (seed, task_id, t)
             else:
                 assert model.coordinator.port_caps.limits() is None
     assert all(lifts["auto", s] == 0 for s in (1, 2, 3)) and sum(lifts["none", s] for s in (1, 2, 3)) > 0

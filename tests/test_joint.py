@@ -172,12 +172,14 @@ def test_the_weighted_search_needs_far_fewer_states_in_a_crowd_and_keeps_to_its_
     assert small.states <= 0
 
 
-def _busy_tree_run(floor: str, seed: int, agvs: int, until_s: float, rate_per_hour: float, admission: str = "auto"):
+def _busy_tree_run(floor: str, seed: int, agvs: int, until_s: float, rate_per_hour: float, admission: str = "auto",
+                   port_cap: str = "auto"):
     """``agvs`` busy AGVs on the shipped RMF map ``floor`` (policy ``estimated``), run to ``until_s``."""
     data = {"name": f"{floor}-{seed}", "seed": seed, "until": until_s,
             "floor": {"file": str(FLOORS / f"{floor}.building.yaml")}, "fleet": {"count": agvs, "soc": [0.6, 1.0]},
             "tasks": {"generator": {"rate_per_hour": rate_per_hour, "until": until_s}},
-            "coordinator": {"policy": "estimated", "charge_below": 0.2, "admission": admission}}
+            "coordinator": {"policy": "estimated", "charge_below": 0.2, "admission": admission,
+                            "port_cap": port_cap}}
     return run(parsed(data, f"<{floor}>"))
 
 
@@ -279,7 +281,8 @@ def test_nine_busy_agvs_on_the_hotel_map_keep_their_plans_and_need_no_lift():
 def test_agvs_a_joint_plan_lets_go_are_watched_again(monkeypatch):
     """The watchdog stops when no AGV with a goal is outside a plan; a plan that ends hands
     its AGVs back to PIBT, and the watchdog must watch them again (before, 18 of 188 plans
-    on these runs left AGVs with goals unwatched until some AGV got a new goal)."""
+    on these runs left AGVs with goals unwatched until some AGV got a new goal). The cap per
+    port is off: with it these runs jam less (38 plans)."""
     from agvfleet.traffic import joint
     from agvfleet.traffic.walker import NO_GOAL
 
@@ -296,5 +299,5 @@ def test_agvs_a_joint_plan_lets_go_are_watched_again(monkeypatch):
     monkeypatch.setattr(joint.JointPlan, "_release", checked)
     for floor, agvs in (("hotel", 3), ("hotel", 5), ("battle_royale", 3)):
         for seed in (1, 2, 3):
-            _busy_tree_run(floor, seed, agvs=agvs, until_s=7200, rate_per_hour=10 * agvs)
+            _busy_tree_run(floor, seed, agvs=agvs, until_s=7200, rate_per_hour=10 * agvs, port_cap="none")
     assert len(released) > 50 and not unwatched, unwatched[:5]

@@ -46,17 +46,26 @@ bound for it (at least 1, at most once per ``HOLD_S``); ``CALM_S`` without a jam
 it by one, up to its room. ``always`` caps every port at its room on every floor (and follows
 the jams where the watchdog watches); a whole number caps every port at that many.
 
+A port at a dead end (one neighbour: the end of a lane, as the goals of Open-RMF's road maps
+are) has room for one, and a task holds it from when it is given, whether the AGV is to load or
+to unload there (:func:`ports_held`): a task waits while another AGV has a task at its pickup or
+at its dead-end dropoff. (Experiment V part C, 16 seeds, 10 tasks per AGV-hour: battle_royale
+with 12 AGVs, 10.7 tasks/h and 35 lifts with dead ends counted as other ports, 17.2 and 1 so;
+hotel with 12, 12.2 and 20, 15.0 and 0; office with 12, 54.6 and 0, 67.3 and 0. With 5 AGVs on
+battle_royale, whose four ports are all dead ends, 22.3 -> 20.5: two tasks at once at most.)
+
 >>> import networkx as nx
 >>> lane = nx.DiGraph(); nx.add_path(lane, ["P", "A", "B", "C"]); nx.add_path(lane, ["C", "B", "A", "P"])
->>> port_room(lane, ["P", "C"])
-{'P': 2, 'C': 2}
->>> caps = PortCaps({"P": 2, "C": 2})
->>> caps.look(0.0, Counter({"P": 1}), Counter({"P": 2})), caps.look(30.0, Counter({"P": 1}), Counter({"P": 2}))
-([], [('P', 'cut')])
->>> caps.cap["P"], caps.look(150.0, Counter(), Counter()), caps.cap["P"]
-(1, [('P', 'raised')], 2)
->>> sorted(bound_for([Task("T1", "P", "C", 0.0), Task("T2", "C", "P", 0.0, pickup_s=5.0)]).items())
-[('P', 2)]
+>>> port_room(lane, ["P", "B"])
+{'P': 1, 'B': 3}
+>>> caps = PortCaps({"B": 3})
+>>> caps.look(0.0, Counter({"B": 1}), Counter({"B": 3})), caps.look(30.0, Counter({"B": 1}), Counter({"B": 3}))
+([], [('B', 'cut')])
+>>> caps.cap["B"], caps.look(150.0, Counter(), Counter()), caps.cap["B"]
+(2, [('B', 'raised')], 3)
+>>> given = [Task("T1", "B", "P", 0.0), Task("T2", "P", "B", 0.0, pickup_s=5.0)]
+>>> sorted(bound_for(given).items()), sorted(bound_for(given, frozenset({"P"})).items())
+([('B', 2)], [('B', 2), ('P', 1)])
 """
 
 from __future__ import annotations
@@ -68,7 +77,7 @@ from typing import Any, Iterable
 from agvfleet.domain import Task
 
 __all__ = ["Admission", "ADMISSION_MODES", "DECREASE", "HOLD_S", "JAMS_TO_CUT", "JAM_SHARE", "CALM_S",
-           "PORT_CAP_MODES", "PortCaps", "port_room", "bound_for"]
+           "PORT_CAP_MODES", "PortCaps", "port_room", "dead_end_ports", "bound_for", "ports_held"]
 
 #: ``coordinator.admission``: ``auto`` (the cap above, on floors without the guarantee) or ``none``.
 ADMISSION_MODES = ("auto", "none")
@@ -150,13 +159,29 @@ class Admission:
         return max(0, self.cap - at_work)
 
 
+def dead_end_ports(graph: Any, ports: Iterable[str]) -> frozenset[str]:
+    """The ports of ``graph`` (the floor) at a dead end: with one neighbour, arcs either way.
+
+    >>> import networkx as nx
+    >>> dead_end_ports(nx.path_graph(["P", "A", "C"]).to_directed(), ["P", "A"])
+    frozenset({'P'})
+    """
+    around = graph.to_undirected(as_view=True)
+    return frozenset(p for p in ports if around.degree(p) == 1)
+
+
 def port_room(graph: Any, ports: Iterable[str]) -> dict[str, int]:
     """Per port of ``graph`` (the floor, arcs either way): the nodes within two arcs of it, at
-    least one -- where AGVs bound for it can wait and pass -- the cap ``port_cap: auto`` starts at."""
+    least one -- where AGVs bound for it can wait and pass -- the cap ``port_cap: auto`` starts at;
+    one for a port at a dead end (:func:`dead_end_ports`): an AGV waiting for it stands on its
+    only way out."""
     import networkx as nx
 
     around = graph.to_undirected(as_view=True)
-    return {p: max(1, len(nx.single_source_shortest_path_length(around, p, cutoff=2)) - 1) for p in ports}
+    ports = list(ports)
+    dead = dead_end_ports(graph, ports)
+    return {p: 1 if p in dead else max(1, len(nx.single_source_shortest_path_length(around, p, cutoff=2)) - 1)
+            for p in ports}
 
 
 class PortCaps:
@@ -208,7 +233,19 @@ class PortCaps:
         return changes
 
 
-def bound_for(tasks: Iterable[Task]) -> Counter:
+def bound_for(tasks: Iterable[Task], dead_ends: frozenset[str] = frozenset()) -> Counter:
     """Per port, the given tasks whose AGV drives there now: to its pickup until it has loaded,
-    then to its dropoff."""
-    return Counter(t.dropoff if t.pickup_s is not None else t.pickup for t in tasks)
+    then to its dropoff. A port in ``dead_ends`` also counts the tasks to unload there from when
+    they are given (:func:`ports_held`)."""
+    tasks = list(tasks)
+    bound = Counter(t.dropoff if t.pickup_s is not None else t.pickup for t in tasks)
+    bound.update(t.dropoff for t in tasks if t.pickup_s is None and t.dropoff in dead_ends)
+    return bound
+
+
+def ports_held(task: Task, dead_ends: frozenset[str]) -> tuple[str, ...]:
+    """The ports a task given now counts for (:func:`bound_for`): its pickup, and its dropoff
+    too when that is a dead end. A dead-end port is held for a task from when it is given, as
+    openTCS's single-vehicle blocks are: an AGV sent to unload there while another works there
+    waits on its only way out, and the two can pass only by backing out of the lane."""
+    return (task.pickup, task.dropoff) if task.dropoff in dead_ends else (task.pickup,)
