@@ -268,7 +268,7 @@ def _id_list(ids: set[str]) -> str:
 # =============================================================== coordinator
 def parse_coordinator(c: _CoordinatorModel, source: str) -> CoordinatorConfig:
     """The validated ``coordinator:`` section as a :class:`CoordinatorConfig` (the estimator
-    must be known and accept its parameters; ``charge_below`` and ``reserve_soc`` below ``charge_to``)."""
+    must be known and accept its parameters; ``charge_below``, ``reserve_soc`` and ``idle_charge_below`` below ``charge_to``)."""
     check_estimator(c.estimator, source, "coordinator.estimator")
     _check_estimator_params(c.estimator, plain(c.estimator_params), source)
     coordinator = CoordinatorConfig(
@@ -287,6 +287,9 @@ def parse_coordinator(c: _CoordinatorModel, source: str) -> CoordinatorConfig:
     if not coordinator.reserve_soc < coordinator.charge_to:
         raise ScenarioError(source, "coordinator.reserve_soc",
                             f"must be below charge_to ({coordinator.charge_to}), got {coordinator.reserve_soc}")
+    if not coordinator.idle_charge_below < coordinator.charge_to:  # (else an idle AGV charges for ever)
+        raise ScenarioError(source, "coordinator.idle_charge_below",
+                            f"must be below charge_to ({coordinator.charge_to}), got {coordinator.idle_charge_below}")
     return coordinator
 
 

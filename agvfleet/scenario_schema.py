@@ -167,7 +167,7 @@ class _CoordinatorModel(StrictModel):
     policy: Literal[POLICIES] = _COORDINATOR.policy
     estimator: str = _COORDINATOR.estimator
     estimator_params: dict[str, Any] = _COORDINATOR.estimator_params
-    reassign_margin: float = Field(_COORDINATOR.reassign_margin, ge=0.0)
+    reassign_margin: float = Field(_COORDINATOR.reassign_margin, ge=0.0, lt=1.0)  # a fraction of the cost
     # below charge_to (checked), else charging never ends
     charge_below: float = Field(_COORDINATOR.charge_below, ge=0.0, lt=1.0)
     batch: bool = _COORDINATOR.batch

@@ -34,8 +34,10 @@ FLOORS = {"office.building.yaml": 4, "hotel.building.yaml": 3, "battle_royale.bu
 
 
 def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal: bool,
-         extra: dict | None = None, rate_per_agv_h: float = 25.0, max_wear: float = 0.0) -> float:
-    """The mean lead time (s) of one run: ``floor`` with ``agvs`` paper robots under ``policy``."""
+         extra: dict | None = None, rate_per_agv_h: float = 25.0, max_wear: float = 0.0,
+         censored: bool = False) -> float:
+    """The mean lead time (s) of one run: ``floor`` with ``agvs`` paper robots under ``policy``.
+    ``censored``: over every task released, one not delivered by ``until_s`` counted to then."""
     rng = np.random.default_rng(seed)
     if bimodal:
         socs = [float(rng.uniform(0.04, 0.08)) if i % 2 == 0 else float(rng.uniform(0.95, 1.0)) for i in range(agvs)]
@@ -50,8 +52,12 @@ def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal:
     wear = [float(x) for x in rng.uniform(0.0, max_wear, size=agvs)] if max_wear > 0 else [0.0] * agvs
     data["fleet"] = [{"id": f"AGV{i + 1}", "at": at, "soc": soc, "tyre_wear": w}
                      for i, (at, soc, w) in enumerate(zip(starts, socs, wear))]
-    summary = FleetModel(parse_scenario(data, "lead.yaml")).run(progress=False).summary
-    return summary["mean_lead_time_s"] or math.nan
+    result = FleetModel(parse_scenario(data, "lead.yaml")).run(progress=False)
+    if censored:
+        tasks = result.tasks
+        delivered = tasks.dropoff_s.where(tasks.status == "completed", until_s)
+        return float((delivered - tasks.release_s).mean()) if len(tasks) else math.nan
+    return result.summary["mean_lead_time_s"] or math.nan
 
 
 def gmean_ci(ratios: list[float]) -> tuple[float, float, float]:
@@ -69,6 +75,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--rate", type=float, default=25.0, help="tasks per AGV-hour (default 25)")
     parser.add_argument("--wear", type=float, default=0.0, help="tyre wear of each AGV drawn in [0, WEAR) (default 0)")
     parser.add_argument("--coordinator", type=json.loads, default={}, help="more coordinator keys, JSON")
+    parser.add_argument("--censored", action="store_true",
+                        help="lead time over every task released, one not delivered counted to --until")
     args = parser.parse_args(argv)
     seeds, until_s, bimodal, extra = args.seeds, args.until, args.bimodal, args.coordinator
     every = []
@@ -76,8 +84,8 @@ def main(argv: list[str] | None = None) -> None:
         ratios = []
         for k in range(seeds):
             seed = 1000 + k
-            e = lead(floor, agvs, seed, "estimated", until_s, bimodal, extra, args.rate, args.wear)
-            u = lead(floor, agvs, seed, "euclidean", until_s, bimodal, extra, args.rate, args.wear)
+            e = lead(floor, agvs, seed, "estimated", until_s, bimodal, extra, args.rate, args.wear, args.censored)
+            u = lead(floor, agvs, seed, "euclidean", until_s, bimodal, extra, args.rate, args.wear, args.censored)
             if math.isfinite(e) and math.isfinite(u) and u > 0:
                 ratios.append(e / u)
         every += ratios

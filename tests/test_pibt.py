@@ -460,3 +460,41 @@ def test_the_controller_never_imports_the_physics():
             "bad = sorted(m for m in sys.modules if m == 'agvfleet.physics'); print(bad); sys.exit(bool(bad))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_progress_is_judged_on_the_field_the_agv_follows_now(monkeypatch):
+    """A field built anew when the estimates move judges progress from where the AGV came
+    closest, on the new field: one AGV drives 59 arcs (about 200 s) of a line while the believed
+    costs rise at every arrival; every arc is progress, so the watchdog never steps in (judged
+    against the best of the field before, no arc was, and it did at 120 s)."""
+    from array import array
+
+    from agvfleet.traffic.fields import DistanceFields
+    from agvfleet.traffic.walker import Walker
+
+    w = Walker(None, 0, 2)
+    w.field, w.best_s, w.best_node = array("d", [3.0, 2.0, 1.0, 0.0]), 2.0, 1
+    rising = array("d", [6.0, 4.0, 2.0, 0.0])
+    w.follow(rising)
+    assert w.field is rising and w.best_s == 4.0 and w.field[w.tail] < w.best_s
+    w.best_s = 2.0
+    w.follow(rising)  # the same field: nothing to judge afresh
+    assert w.best_s == 2.0
+
+    to_goal = DistanceFields.to_goal
+    calls = []
+
+    def rising_costs(self, goal, now_s):
+        calls.append(now_s)
+        return array("d", [x * (1.0 + 0.5 * len(calls)) for x in to_goal(self, goal, now_s)])
+
+    monkeypatch.setattr(DistanceFields, "to_goal", rising_costs)
+    ids = [f"N{k}" for k in range(60)]
+    data = {"name": "rising", "seed": 1, "until": 1200, "floor": line_floor(ids, {"N0", "N59"}),
+            "fleet": [{"id": "AGV1", "at": "N0", "soc": 0.8}],
+            "tasks": [{"id": "T1", "pickup": "N59", "dropoff": "N0", "release": 0.0}],
+            "coordinator": {"policy": "estimated"}}
+    model, result = _run(data)
+    assert len(calls) > 100 and (result.tasks.status == "completed").all()
+    assert result.tasks.pickup_s.iloc[0] > 150.0  # (longer than the watchdog's bound)
+    assert "watchdog" not in _kinds(result)

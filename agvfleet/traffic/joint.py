@@ -367,7 +367,8 @@ class JointPlan:
         if w.goal != NO_GOAL and not at_goal and w.best_s <= 0.0:
             # the plan took it off the goal it had reached: a new episode from here
             now = self.rule.env.now
-            w.best_s, w.progress_s, w.escalated = self.rule.board.fields.to_goal(w.goal, now)[w.tail], now, 0
+            w.best_s, w.best_node, w.progress_s, w.escalated = \
+                self.rule.board.fields.to_goal(w.goal, now)[w.tail], w.tail, now, 0
         if w.mode != EXTENDED:
             self.rule.search.reset(w)
         self.rule.search.schedule(w)

@@ -233,10 +233,11 @@ class PibtRule:
             self.stuck.pop(agv.agv_id, None)  # it moved: whatever held it has cleared
         if w.goal != NO_GOAL:
             if not w.escalated:  # (an escalated AGV keeps its way round)
-                w.field = self.board.fields.to_goal(w.goal, self.env.now)
+                w.follow(self.board.fields.to_goal(w.goal, self.env.now))
             ctg = w.field[w.tail]
             if ctg < w.best_s - 1e-9:  # progress: the watchdog's episode is over (and a lift due with it)
-                w.best_s, w.progress_s, w.escalated, w.lift_tries, w.hold = ctg, self.env.now, 0, 0, False
+                w.best_s, w.best_node, w.progress_s, w.escalated, w.lift_tries, w.hold = \
+                    ctg, w.tail, self.env.now, 0, 0, False
             elif w.plan is None:
                 w.arrived_in_vain()
             if w.tail == w.goal:

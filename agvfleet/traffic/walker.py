@@ -46,7 +46,7 @@ class Walker:
 
     __slots__ = ("agv", "index", "mode", "tail", "head", "goal", "parent", "children", "searched", "candidates",
                  "own", "ptmp", "movable", "own_search", "epoch", "instant", "activations", "queued", "field",
-                 "best_s", "progress_s", "escalated", "alive", "evacuating", "own_goal", "tree_field", "donor", "hold",
+                 "best_s", "best_node", "progress_s", "escalated", "alive", "evacuating", "own_goal", "tree_field", "donor", "hold",
                  "lift_tries", "plan", "under_way", "entry", "visits", "visits_since", "revisits")
 
     def __init__(self, agv: Any, index: int, tail: int):
@@ -69,7 +69,8 @@ class Walker:
         self.activations = 0
         self.queued = False
         self.field = None  # cost-to-go toward its goal (array), None without a goal
-        self.best_s = math.inf  # lowest cost-to-go reached toward the current goal
+        self.best_s = math.inf  # lowest cost-to-go reached toward the current goal ...
+        self.best_node = -1  # ... at this node (on the field it follows now: see ``PibtRule.arrived``)
         self.progress_s = 0.0  # when it last fell
         self.escalated = 0  # watchdog level for the current goal
         self.alive = True
@@ -85,6 +86,14 @@ class Walker:
         self.visits: dict[int, int] = {}  # arrivals at each node without progress, in the episode since ...
         self.visits_since = -1.0  # ... this ``progress_s`` (a new episode starts them afresh)
         self.revisits = 0  # the most arrivals at one node in that episode
+
+    def follow(self, field: Any) -> None:
+        """Steer by ``field`` toward its goal from now on. A field built anew (the estimates
+        moved) judges progress afresh from where the AGV came closest: costs ahead that rose
+        are no stall, costs that fell no progress."""
+        if field is not self.field and self.best_node >= 0:
+            self.best_s = field[self.best_node]
+        self.field = field
 
     def arrived_in_vain(self) -> None:
         """It arrived at its tail without progress toward its goal: one more visit there."""

@@ -276,8 +276,9 @@ class Watchdog:
             self.search.schedule(w)
         w.escalated, w.progress_s, w.hold, w.lift_tries = 0, self.rule.env.now, False, 0
         if w.goal != NO_GOAL:
-            w.field = self.board.fields.to_goal(w.goal, self.rule.env.now)
-            w.best_s = min(w.best_s, w.field[w.tail])
+            w.follow(self.board.fields.to_goal(w.goal, self.rule.env.now))
+            if w.field[w.tail] < w.best_s:
+                w.best_s, w.best_node = w.field[w.tail], w.tail
 
     def _lift_again(self, w: Walker, goal: int) -> None:
         """A lift is due for ``w``: now, or as soon as it stands still (not while it drives)."""
