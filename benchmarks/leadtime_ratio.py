@@ -8,13 +8,17 @@ lead(estimated) / lead(euclidean) with its 95 % interval (Student t on the log r
 
     python benchmarks/leadtime_ratio.py [--seeds 10] [--until 3600] [--rate 25] [--wear 0] [--bimodal]
                                         [--coordinator '{"confidence_z": 2}']
+                                        [--censored] [--half-worn 0.9] [--floor grid:6x6:4 ...]
 
 ``--rate``: tasks per AGV-hour (default 25, beyond what these fleets serve: queues grow all
 hour and the lead time is mostly queueing; 10 leaves them busy but keeping up).
 ``--wear W``: each AGV's tyre wear drawn in [0, W) -- AGVs that stay slower than the reference
 all run, by an amount the L1 can only learn from their reports. ``--bimodal``: half the fleet in the knee of the battery curve (SoC 0.04-0.08, no charging),
 half full -- costs that really differ. ``--coordinator``: more coordinator keys
-(JSON) for both policies, e.g. the confidence-aware re-assignment.
+(JSON) for both policies, e.g. the confidence-aware re-assignment. ``--censored``: the mean
+over every task released, one not delivered by ``--until`` counted to then (a fleet that falls
+behind completes older tasks the more of its backlog it clears). ``--half-worn W``: every
+second AGV's tyres worn to W, the others new. ``--floor FLOOR:AGVS``: other floors.
 """
 
 from __future__ import annotations
@@ -35,21 +39,25 @@ FLOORS = {"office.building.yaml": 4, "hotel.building.yaml": 3, "battle_royale.bu
 
 def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal: bool,
          extra: dict | None = None, rate_per_agv_h: float = 25.0, max_wear: float = 0.0,
-         censored: bool = False) -> float:
-    """The mean lead time (s) of one run: ``floor`` with ``agvs`` paper robots under ``policy``.
-    ``censored``: over every task released, one not delivered by ``until_s`` counted to then."""
+         censored: bool = False, half_worn: float = 0.0) -> float:
+    """The mean lead time (s) of one run: ``floor`` (a file, or a ``grid:`` layout) with ``agvs``
+    paper robots under ``policy``. ``censored``: over every task released, one not delivered by
+    ``until_s`` counted to then. ``half_worn``: every second AGV's tyre wear (the others new)."""
     rng = np.random.default_rng(seed)
     if bimodal:
         socs = [float(rng.uniform(0.04, 0.08)) if i % 2 == 0 else float(rng.uniform(0.95, 1.0)) for i in range(agvs)]
     else:
         socs = [float(x) for x in rng.uniform(0.15, 1.0, size=agvs)]
-    data = {"name": "lead", "seed": seed, "until": until_s, "floor": {"file": floor},
+    data = {"name": "lead", "seed": seed, "until": until_s,
+            "floor": {"layout": floor} if floor.startswith("grid:") else {"file": floor},
             "fleet": {"count": agvs, "soc": [0.5, 0.5]},
             "tasks": {"generator": {"rate_per_hour": rate_per_agv_h * agvs, "until": until_s}},
             "coordinator": {"policy": policy, "charge_below": 0.0 if bimodal else 0.1, **(extra or {})}}
     s = parse_scenario(data, "lead.yaml")
     starts = [v.at for v in s.vehicles(np.random.default_rng(seed + 1))]
     wear = [float(x) for x in rng.uniform(0.0, max_wear, size=agvs)] if max_wear > 0 else [0.0] * agvs
+    if half_worn > 0:
+        wear = [half_worn if i % 2 else w for i, w in enumerate(wear)]
     data["fleet"] = [{"id": f"AGV{i + 1}", "at": at, "soc": soc, "tyre_wear": w}
                      for i, (at, soc, w) in enumerate(zip(starts, socs, wear))]
     result = FleetModel(parse_scenario(data, "lead.yaml")).run(progress=False)
@@ -75,17 +83,22 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--rate", type=float, default=25.0, help="tasks per AGV-hour (default 25)")
     parser.add_argument("--wear", type=float, default=0.0, help="tyre wear of each AGV drawn in [0, WEAR) (default 0)")
     parser.add_argument("--coordinator", type=json.loads, default={}, help="more coordinator keys, JSON")
+    parser.add_argument("--half-worn", type=float, default=0.0, metavar="W",
+                        help="every second AGV's tyre wear is W (0.9: 1.8 times slower), the others new")
+    parser.add_argument("--floor", action="append", default=None, metavar="FLOOR:AGVS",
+                        help="a floor (a shipped file or a grid: layout) and its fleet, instead of the four (repeatable)")
     parser.add_argument("--censored", action="store_true",
                         help="lead time over every task released, one not delivered counted to --until")
     args = parser.parse_args(argv)
     seeds, until_s, bimodal, extra = args.seeds, args.until, args.bimodal, args.coordinator
+    floors = FLOORS if not args.floor else {f.rsplit(":", 1)[0]: int(f.rsplit(":", 1)[1]) for f in args.floor}
     every = []
-    for floor, agvs in FLOORS.items():
+    for floor, agvs in floors.items():
         ratios = []
         for k in range(seeds):
             seed = 1000 + k
-            e = lead(floor, agvs, seed, "estimated", until_s, bimodal, extra, args.rate, args.wear, args.censored)
-            u = lead(floor, agvs, seed, "euclidean", until_s, bimodal, extra, args.rate, args.wear, args.censored)
+            e, u = (lead(floor, agvs, seed, policy, until_s, bimodal, extra, args.rate, args.wear, args.censored,
+                         args.half_worn) for policy in ("estimated", "euclidean"))
             if math.isfinite(e) and math.isfinite(u) and u > 0:
                 ratios.append(e / u)
         every += ratios
