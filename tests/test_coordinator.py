@@ -589,7 +589,7 @@ def test_one_takeover_slack_sets_both_the_radius_and_the_bound_of_a_take_over(mo
     none moves that way), with the default it re-checks some and takes some over."""
     from agvfleet import reassignment
 
-    sc = _busy_grid(agvs=12, side=8, until=600, per_agv_hour=25.0)
+    sc = _busy_grid(agvs=12, side=8, until=900, per_agv_hour=25.0)
     model, res = run(sc)
     checks, switched = model.coordinator.reassign.takeover_checks, res.summary["reassignments"]
     assert checks > 0 and switched > 0

@@ -13,7 +13,7 @@ import sys
 import numpy as np
 import pytest
 
-from builders import line_floor, parsed, run
+from builders import arcs, line_floor, node, parsed, run
 from fleet_checks import assert_invariants
 from agvfleet.scenario import parse_scenario
 from agvfleet.traffic import pibt
@@ -127,12 +127,17 @@ def test_an_idle_agv_let_out_of_a_dead_end_waits_off_the_lane_not_in_it():
     assert {"L1", "L2"} & set(out.to)
 
 
-def test_an_agv_going_round_in_circles_gets_the_watchdogs_help_at_once():
+def test_an_agv_going_round_in_circles_gets_the_watchdogs_help_at_once(monkeypatch):
     # A0 carries a load from P up the lane to Y, a dead end beside X at J; idle AGVs stand in both.
     # A2 is let out of Y, the lane has no siding, so it is pushed back into Y, let out again, ...:
     # a livelock no time bound sees early. A0's third arrival at one node without progress gets it
     # the watchdog's priority and a joint plan at once. (On the time bound alone: 150 and 210 s,
-    # the load delivered after 256 s.)
+    # the load delivered after 256 s.) The give-way now sees that X, held by an idle AGV, is no
+    # branch at J and lets A2 out past L3 (as in the side-node test below): the livelock is made here by taking
+    # that back, to test the watchdog's net for the livelocks the give-way still misses.
+    from agvfleet.traffic import giveway
+
+    monkeypatch.setattr(giveway, "ways_on", lambda board, node, came_from: [v for v in board.succ[node] if v != came_from])
     nodes = {"X": (0, 50), "Y": (0, -50), "J": (50, 0), "L1": (100, 0), "L2": (150, 0), "L3": (200, 0),
              "K": (250, 0), "P": (300, 50), "Q": (300, -50)}
     floor = {"nodes": [{"id": n, "x": x, "y": y, "kind": "port" if len(n) == 1 and n != "J" and n != "K" else "junction"}
@@ -498,3 +503,24 @@ def test_progress_is_judged_on_the_field_the_agv_follows_now(monkeypatch):
     assert len(calls) > 100 and (result.tasks.status == "completed").all()
     assert result.tasks.pickup_s.iloc[0] > 150.0  # (longer than the watchdog's bound)
     assert "watchdog" not in _kinds(result)
+
+
+def test_a_side_node_an_agv_parks_in_at_a_dead_end_is_no_branch_to_step_aside_into():
+    """An idle AGV stands on the dead-end port X that a loaded AGV brings its load to; the
+    only side node on the way out, S, holds another idle AGV (as a charger does on the RMF
+    battle_royale map). S makes no branch: the lane the loaded AGV backs down runs to C, and
+    the idle AGV from X waits off it (D2 or beyond) -- before, it waited at B, inside that lane,
+    was pushed back into X by the loaded AGV, and the two swapped until the watchdog's joint plan."""
+    nodes = [node("X", 0, 0, "port"), node("A", 100, 0), node("S", 100, 100), node("B", 200, 0), node("C", 300, 0),
+             node("D1", 400, 0), node("P", 500, 0, "port"), node("D2", 300, 100), node("Q", 300, 200, "port")]
+    floor = {"nodes": nodes, "arcs": arcs("X-A", "A-S", "A-B", "B-C", "C-D1", "D1-P", "C-D2", "D2-Q")}
+    data = {"name": "side", "seed": 1, "until": 1200, "floor": floor,
+            "fleet": [{"id": "AGV1", "at": "P", "soc": 0.8}, {"id": "AGV2", "at": "X", "soc": 0.8},
+                      {"id": "AGV3", "at": "S", "soc": 0.8}],
+            "tasks": [{"id": "T1", "pickup": "P", "dropoff": "X", "release": 0.0}],
+            "coordinator": {"policy": "euclidean"}}
+    model, result = _run(data)
+    assert (result.tasks.status == "completed").all()
+    assert "watchdog" not in _kinds(result), result.events.to_string()
+    carry_s = float(result.tasks.dropoff_s.iloc[0] - result.tasks.pickup_s.iloc[0])
+    assert carry_s < 120.0, carry_s

@@ -20,7 +20,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.traffic.board import Board
     from agvfleet.traffic.search import Search
 
-__all__ = ["give_way", "swap_required", "lane_to_siding", "evacuation_target"]
+__all__ = ["give_way", "swap_required", "lane_to_siding", "ways_on", "evacuation_target"]
 
 
 def give_way(search: "Search", root: Walker, boxed: Walker) -> None:
@@ -62,7 +62,7 @@ def swap_required(board: "Board", root: Walker, x: Walker, limit: int = 1024) ->
     for _ in range(limit):
         if not field[puller] < field[pusher]:  # past the root's way
             break
-        ahead = [v for v in board.succ[puller] if v != pusher]
+        ahead = ways_on(board, puller, pusher)
         if len(ahead) >= 2:
             return False  # a branch: x can be pushed aside there
         if not ahead:
@@ -78,7 +78,7 @@ def lane_to_siding(board: "Board", start: int, came_from: int, limit: int = 1024
     prev, x = came_from, start
     lane = [start]
     for _ in range(limit):
-        ways = [v for v in board.succ[x] if v != prev]
+        ways = ways_on(board, x, prev)
         if len(ways) >= 2:
             return lane
         if not ways:
@@ -86,6 +86,15 @@ def lane_to_siding(board: "Board", start: int, came_from: int, limit: int = 1024
         prev, x = x, ways[0]
         lane.append(x)
     return lane
+
+
+def ways_on(board: "Board", node: int, came_from: int) -> list[int]:
+    """The nodes next to ``node`` (arcs forward) other than ``came_from`` that an AGV could
+    step into: free, or held by an AGV that can move on from there. A dead-end side node
+    another AGV holds (one parked on a charger) is no way on, so it makes no branch."""
+    at, succ = board.at, board.succ
+    return [v for v in succ[node] if v != came_from and (
+        at[v] is None or (at[v].movable and any(u != node for u in succ[v])))]
 
 
 def evacuation_target(board: "Board", boxed: Walker, root: Walker, lane: list[int]) -> int | None:
