@@ -133,11 +133,13 @@ def test_an_agv_going_round_in_circles_gets_the_watchdogs_help_at_once(monkeypat
     # a livelock no time bound sees early. A0's third arrival at one node without progress gets it
     # the watchdog's priority and a joint plan at once. (On the time bound alone: 150 and 210 s,
     # the load delivered after 256 s.) The give-way now sees that X, held by an idle AGV, is no
-    # branch at J and lets A2 out past L3 (as in the side-node test below): the livelock is made here by taking
-    # that back, to test the watchdog's net for the livelocks the give-way still misses.
-    from agvfleet.traffic import giveway
+    # branch at J and lets A2 out past L3, and A2 leaves Y as soon as A0 is bound there (the
+    # side-node and dead-end tests below): the livelock is made here by taking both back, to
+    # test the watchdog's net for the livelocks the give-way still misses.
+    from agvfleet.traffic import giveway, search
 
     monkeypatch.setattr(giveway, "ways_on", lambda board, node, came_from: [v for v in board.succ[node] if v != came_from])
+    monkeypatch.setattr(search, "clear_dead_end", lambda search, w: None)
     nodes = {"X": (0, 50), "Y": (0, -50), "J": (50, 0), "L1": (100, 0), "L2": (150, 0), "L3": (200, 0),
              "K": (250, 0), "P": (300, 50), "Q": (300, -50)}
     floor = {"nodes": [{"id": n, "x": x, "y": y, "kind": "port" if len(n) == 1 and n != "J" and n != "K" else "junction"}
@@ -524,3 +526,27 @@ def test_a_side_node_an_agv_parks_in_at_a_dead_end_is_no_branch_to_step_aside_in
     assert "watchdog" not in _kinds(result), result.events.to_string()
     carry_s = float(result.tasks.dropoff_s.iloc[0] - result.tasks.pickup_s.iloc[0])
     assert carry_s < 120.0, carry_s
+
+
+def test_an_idle_agv_on_a_dead_end_another_agv_is_sent_to_leaves_at_once():
+    """An idle AGV stands on the dead-end port X when another sets off to unload there: it leaves
+    X at once, for a free node off the lane to X (D1, D2 or Q beyond the branch at C), not when
+    the loaded AGV stands in front of it, and the two pass at the branch, with no watchdog.
+    (Before, it was let out when the other arrived: on the RMF battle_royale map, four AGVs at
+    light load, such swaps made mean lead times 316 s and 353 s; 261 s since.)"""
+    nodes = [node("X", 0, 0, "port"), node("A", 100, 0), node("B", 200, 0), node("C", 300, 0),
+             node("D1", 400, 0), node("P", 500, 0, "port"), node("D2", 300, 100), node("Q", 300, 200, "port")]
+    floor = {"nodes": nodes, "arcs": arcs("X-A", "A-B", "B-C", "C-D1", "D1-P", "C-D2", "D2-Q")}
+    data = {"name": "dead-end", "seed": 1, "until": 1200, "floor": floor,
+            "fleet": [{"id": "AGV1", "at": "P", "soc": 0.8}, {"id": "AGV2", "at": "X", "soc": 0.8}],
+            "tasks": [{"id": "T1", "pickup": "P", "dropoff": "X", "release": 10.0, "agv": "AGV1"}],
+            "coordinator": {"policy": "euclidean"}}
+    model, result = _run(data)
+    assert (result.tasks.status == "completed").all()
+    moves = result.traversals
+    out_of_x = moves[(moves.agv_id == "AGV2") & (moves["from"] == "X")]
+    loaded_s = float(result.tasks.pickup_s.iloc[0])
+    assert len(out_of_x) == 1 and out_of_x.start_s.iloc[0] <= loaded_s + 1e-6  # as AGV1 sets off
+    parked = moves[moves.agv_id == "AGV2"]["to"].iloc[-1]
+    assert parked in {"D1", "D2", "Q"}, parked  # off the lane X-A-B-C
+    assert "watchdog" not in _kinds(result)

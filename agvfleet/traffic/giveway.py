@@ -20,7 +20,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.traffic.board import Board
     from agvfleet.traffic.search import Search
 
-__all__ = ["give_way", "swap_required", "lane_to_siding", "ways_on", "evacuation_target"]
+__all__ = ["give_way", "clear_dead_end", "swap_required", "lane_to_siding", "ways_on", "evacuation_target"]
 
 
 def give_way(search: "Search", root: Walker, boxed: Walker) -> None:
@@ -50,6 +50,29 @@ def give_way(search: "Search", root: Walker, boxed: Walker) -> None:
     boxed.donor = root
     search.reset(boxed)
     search.schedule(boxed)
+
+
+def clear_dead_end(search: "Search", w: Walker) -> None:
+    """``w`` got a goal at a dead end where an idle AGV stands: that one leaves now, for the
+    nearest free node off the lane to the dead end and off ``w``'s way, rather than be let out
+    when ``w`` arrives in front of it (a swap in a lane with ``w`` backing down it)."""
+    board, goal = search.board, w.goal
+    idle = board.at[goal]
+    if (idle is None or idle is w or idle.goal != NO_GOAL or not idle.movable or not idle.alive
+            or idle.plan is not None or len(board.succ[goal]) != 1):
+        return
+    lane = lane_to_siding(board, board.succ[goal][0], goal)
+    target = evacuation_target(board, idle, w, [goal] + (lane or []))
+    if target is None:
+        return
+    now = search.env.now
+    idle.goal, idle.evacuating, idle.own_goal = target, True, False
+    idle.field = board.fields.to_goal(target, now)
+    idle.best_s, idle.best_node, idle.progress_s = idle.field[idle.tail], idle.tail, now
+    search.detach(idle)
+    idle.own = (1, 0, -now, -idle.index)  # as an AGV given a goal now
+    search.reset(idle)
+    search.schedule(idle)
 
 
 def swap_required(board: "Board", root: Walker, x: Walker, limit: int = 1024) -> bool:

@@ -20,7 +20,7 @@ from typing import Any
 
 from agvfleet.domain import AgvState, WakeReason
 from agvfleet.traffic.board import Board
-from agvfleet.traffic.giveway import give_way, swap_required
+from agvfleet.traffic.giveway import clear_dead_end, give_way, swap_required
 from agvfleet.traffic.walker import (CONTRACTED, EXTENDED, MAX_ACTIVATIONS, NO_GOAL, REQUESTING, RETRY_S,
                                      TIE_FRACTION, TIE_RELATIVE, Walker)
 
@@ -229,6 +229,8 @@ class Search:
         if w.mode != EXTENDED and w.parent is w:
             self.restart(w)
         self.schedule(w)
+        if not parking:
+            clear_dead_end(self, w)
         self.run()
 
     def clear_goal(self, w: Walker) -> None:
