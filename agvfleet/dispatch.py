@@ -61,14 +61,18 @@ class Dispatcher:
         c = self.c
         gone, out_of_range = set(), 0
         limits, bound = self._port_bound()
-        room_at = sum(1 for p, cap in limits.items() if bound[p] < cap) if limits else 0  # ports that may take one more
-        for task in pending:
-            if len(gone) >= room or (bound is not None and not room_at):
+        dead = c.port_caps.dead_ends
+        todo = pending
+        if bound is not None:  # the tasks whose pickup may take one more (ports only fill here)
+            open_ports = {p for p, cap in limits.items() if bound[p] < cap}
+            todo = [t for t in pending if t.pickup in open_ports]
+        for task in todo:
+            if len(gone) >= room:
                 break
             if task.pinned_agv is not None:
                 continue
-            held = ports_held(task, c.port_caps.dead_ends) if bound is not None else ()
-            if any(bound[p] >= limits[p] for p in held):
+            if bound is not None and (bound[task.pickup] >= limits[task.pickup] or (
+                    task.dropoff in dead and bound[task.dropoff] >= limits[task.dropoff])):
                 continue  # (a port of it has as many AGVs bound for it as it may: the task waits)
             candidates = c.candidates.near(task)
             if not candidates:  # no idle AGV is available: the rest waits too
@@ -82,10 +86,8 @@ class Dispatcher:
                 continue
             c.assign(task, c.reports[decision.agv_id], decision, AssignKind.ASSIGN, None)
             gone.add(task)
-            for p in held:
-                bound[p] += 1
-                if bound[p] == limits[p]:
-                    room_at -= 1
+            if bound is not None:
+                bound.update(ports_held(task, dead))
         return gone
 
     def _port_bound(self) -> tuple[dict[str, int] | None, Counter | None]:
@@ -156,7 +158,7 @@ class PortGate:
         """Per port, the AGVs that may be bound for it at once; None: no cap now."""
         c = self.c
         cap = c.config.port_cap
-        if cap == "none" or (cap == "auto" and c.model.traffic_rule.floor_guaranteed):
+        if cap == "none" or (cap == "auto" and c.model.traffic_rule.name != "pibt"):
             return None
         if self._caps is None:
             floor = c.model.floor

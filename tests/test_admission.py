@@ -190,13 +190,14 @@ def test_a_port_at_the_end_of_a_lane_takes_one_task_at_a_time_and_no_crowd():
     assert all(lifts["auto", s] == 0 for s in (1, 2, 3)) and sum(lifts["none", s] for s in (1, 2, 3)) > 0
 
 
-@pytest.mark.parametrize("port_cap, layout, expect", [("auto", "grid:4x4", None), ("always", "grid:4x4", 7),
-                                                      (3, "grid:4x4", 3), ("none", "paper-map", None)])
-def test_port_caps_by_mode(port_cap, layout, expect):
-    # auto caps nowhere where the floor has the guarantee; always caps at the ports' room (a
-    # grid:4x4 border port: 7 nodes within two arcs); a number caps every port
+@pytest.mark.parametrize("port_cap, traffic, layout, expect", [
+    ("auto", "pibt", "grid:4x4", 7), ("auto", "reserve", "grid:4x4", None), ("always", "reserve", "grid:4x4", 7),
+    (3, "pibt", "grid:4x4", 3), ("none", "pibt", "paper-map", None)])
+def test_port_caps_by_mode(port_cap, traffic, layout, expect):
+    # auto caps every port under pibt, at its room (a grid:4x4 border port: 7 nodes within two
+    # arcs), and none under reserve; always caps them under either; a number caps every port
     model = FleetModel(parsed({"name": "caps", "floor": {"layout": layout}, "fleet": {"count": 2}, "tasks": [],
-                               "coordinator": {"port_cap": port_cap}}, "<caps>"))
+                               "coordinator": {"port_cap": port_cap, "traffic": traffic}}, "<caps>"))
     limits = model.coordinator.port_caps.limits()
     if expect is None:
         assert limits is None

@@ -38,13 +38,16 @@ the end of a one-cell lane, a few ports for a large fleet) gathers a crowd no pl
 MovingAI random-32-32-10 with 200 AGVs, 30 min, two seeds, 350 tasks and 60 lifts; with the caps,
 831 tasks and none (maze-32-32-4 with 100 AGVs: 146 tasks and 75 lifts, 131 and 19).
 
-``auto``, on floors without PIBT's guarantee, starts each port's cap at its room -- the
+``auto``, under the PIBT rule, starts each port's cap at its room -- the
 nodes within two arcs of it (:func:`port_room`) -- and follows the jams there as the cap on AGVs
 at work does (:class:`PortCaps`): a watchdog look finding AGVs bound for the port due a joint
 plan or a lift, the second such look within ``HOLD_S``, cuts its cap to ``DECREASE`` of the AGVs
 bound for it (at least 1, at most once per ``HOLD_S``); ``CALM_S`` without a jam there raises
-it by one, up to its room. ``always`` caps every port at its room on every floor (and follows
-the jams where the watchdog watches); a whole number caps every port at that many.
+it by one, up to its room. The watchdog sees jams only where the floor has no guarantee; where
+it has one the caps stay at the room, and bind only where many AGVs converge on few ports (the
+warehouse bench, 1,000 AGVs: 1,209 tasks in 600 s with no cap there, 1,662 with it; grids of
+Experiment III: no change). ``always`` caps every port under either rule; a whole number caps
+every port at that many.
 
 A port at a dead end (one neighbour: the end of a lane, as the goals of Open-RMF's road maps
 are) has room for one, and a task holds it from when it is given, whether the AGV is to load or
@@ -81,7 +84,7 @@ __all__ = ["Admission", "ADMISSION_MODES", "DECREASE", "HOLD_S", "JAMS_TO_CUT", 
 
 #: ``coordinator.admission``: ``auto`` (the cap above, on floors without the guarantee) or ``none``.
 ADMISSION_MODES = ("auto", "none")
-#: ``coordinator.port_cap``: ``auto`` (caps per port on floors without the guarantee),
+#: ``coordinator.port_cap``: ``auto`` (caps per port under the PIBT rule),
 #: ``always`` (everywhere), ``none``; or a whole number >= 1 (every port, everywhere).
 PORT_CAP_MODES = ("auto", "always", "none")
 #: A jam cuts the cap to this fraction of the AGVs at work ...
