@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 from agvfleet.assignment import Candidate, Decision
 from agvfleet.domain import AgvState, AssignKind, Task
-from agvfleet.traffic.admission import PortCaps, bound_for, dead_end_ports, port_room, ports_held
+from agvfleet.traffic.admission import PortCaps, bound_for, dead_end_ports, has_room, port_room, ports_held
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.coordinator import Coordinator
@@ -71,8 +71,7 @@ class Dispatcher:
                 break
             if task.pinned_agv is not None:
                 continue
-            if bound is not None and (bound[task.pickup] >= limits[task.pickup] or (
-                    task.dropoff in dead and bound[task.dropoff] >= limits[task.dropoff])):
+            if bound is not None and not has_room(task, limits, bound, dead):
                 continue  # (a port of it has as many AGVs bound for it as it may: the task waits)
             candidates = c.candidates.near(task)
             if not candidates:  # no idle AGV is available: the rest waits too
@@ -122,10 +121,10 @@ class Dispatcher:
         limits, bound = self._port_bound()
         if limits is not None:  # at most as many per port as it may still take
             allowed = []
+            dead = c.port_caps.dead_ends
             for task in unpinned:
-                held = ports_held(task, c.port_caps.dead_ends)
-                if all(bound[p] < limits[p] for p in held):
-                    bound.update(held)
+                if has_room(task, limits, bound, dead):
+                    bound.update(ports_held(task, dead))
                     allowed.append(task)
             unpinned = allowed
         if not unpinned or not candidates:

@@ -80,7 +80,7 @@ from typing import Any, Iterable
 from agvfleet.domain import Task
 
 __all__ = ["Admission", "ADMISSION_MODES", "DECREASE", "HOLD_S", "JAMS_TO_CUT", "JAM_SHARE", "CALM_S",
-           "PORT_CAP_MODES", "PortCaps", "port_room", "dead_end_ports", "bound_for", "ports_held"]
+           "PORT_CAP_MODES", "PortCaps", "port_room", "dead_end_ports", "bound_for", "has_room", "ports_held"]
 
 #: ``coordinator.admission``: ``auto`` (the cap above, on floors without the guarantee) or ``none``.
 ADMISSION_MODES = ("auto", "none")
@@ -244,6 +244,13 @@ def bound_for(tasks: Iterable[Task], dead_ends: frozenset[str] = frozenset()) ->
     bound = Counter(t.dropoff if t.pickup_s is not None else t.pickup for t in tasks)
     bound.update(t.dropoff for t in tasks if t.pickup_s is None and t.dropoff in dead_ends)
     return bound
+
+
+def has_room(task: Task, cap: dict[str, int], bound: Counter, dead_ends: frozenset[str]) -> bool:
+    """True when every port ``task`` would hold (:func:`ports_held`) has fewer than its ``cap``
+    of tasks ``bound`` for it: the task may be given now."""
+    return bound[task.pickup] < cap[task.pickup] and (
+        task.dropoff not in dead_ends or bound[task.dropoff] < cap[task.dropoff])
 
 
 def ports_held(task: Task, dead_ends: frozenset[str]) -> tuple[str, ...]:

@@ -40,8 +40,7 @@ def give_way(search: "Search", root: Walker, boxed: Walker) -> None:
         target = evacuation_target(board, boxed, root, lane)
         if target is None:
             return
-        boxed.goal, boxed.evacuating, boxed.own_goal = target, True, False
-        boxed.field = board.fields.to_goal(target, search.env.now)
+        _send_off(board, boxed, target, search.env.now)
     elif not boxed.field[root.tail] < boxed.field[boxed.tail]:
         return
     search.give_ways += 1
@@ -66,13 +65,19 @@ def clear_dead_end(search: "Search", w: Walker) -> None:
     if target is None:
         return
     now = search.env.now
-    idle.goal, idle.evacuating, idle.own_goal = target, True, False
-    idle.field = board.fields.to_goal(target, now)
+    _send_off(board, idle, target, now)
     idle.best_s, idle.best_node, idle.progress_s = idle.field[idle.tail], idle.tail, now
     search.detach(idle)
     idle.own = (1, 0, -now, -idle.index)  # as an AGV given a goal now
     search.reset(idle)
     search.schedule(idle)
+
+
+def _send_off(board: "Board", w: Walker, target: int, now_s: float) -> None:
+    """``w``, idle, drives out of another's way to node ``target``: a temporary goal (it is idle
+    again there, :meth:`PibtRule.arrived <agvfleet.traffic.pibt.PibtRule.arrived>`)."""
+    w.goal, w.evacuating, w.own_goal = target, True, False
+    w.field = board.fields.to_goal(target, now_s)
 
 
 def swap_required(board: "Board", root: Walker, x: Walker, limit: int = 1024) -> bool:

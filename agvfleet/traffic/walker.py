@@ -46,8 +46,8 @@ class Walker:
 
     __slots__ = ("agv", "index", "mode", "tail", "head", "goal", "parent", "children", "searched", "candidates",
                  "own", "ptmp", "movable", "own_search", "epoch", "instant", "activations", "queued", "field",
-                 "best_s", "best_node", "progress_s", "escalated", "alive", "evacuating", "own_goal", "tree_field", "donor", "hold",
-                 "lift_tries", "plan", "under_way", "entry", "visits", "visits_since", "revisits")
+                 "best_s", "best_node", "progress_s", "escalated", "alive", "evacuating", "own_goal", "tree_field",
+                 "donor", "hold", "lift_tries", "plan", "under_way", "entry", "visits", "visits_since", "revisits")
 
     def __init__(self, agv: Any, index: int, tail: int):
         self.agv = agv
