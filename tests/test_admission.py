@@ -167,8 +167,9 @@ def _held_at(tasks, port: str, task_id: str, t: float) -> int:
 def test_a_port_at_the_end_of_a_lane_takes_one_task_at_a_time_and_no_crowd():
     # X is at a dead end: under auto its cap is 1 and a task holds it from when it is given, to
     # load or to unload there: no task at X is given while another holds it. Without the cap AGVs
-    # crowd into the lane, the watchdog steps in 32-48 times an hour, seed 3 needs 8 lifts
-    lifts = {}
+    # crowd into the lane: the watchdog steps in 32-37 times an hour, and the mean lead time is
+    # 465-944 s against 168-173 s
+    lifts, helped, lead = {}, {}, {}
     for port_cap in ("auto", "none"):
         for seed in (1, 2, 3):
             data = _to_and_from_x(seed, port_cap)
@@ -176,6 +177,8 @@ def test_a_port_at_the_end_of_a_lane_takes_one_task_at_a_time_and_no_crowd():
             assert_invariants(model, res)
             assert (res.tasks.status == "completed").all()
             lifts[port_cap, seed] = res.summary["lifts"]
+            helped[port_cap, seed] = int((res.events.kind == "watchdog").sum())
+            lead[port_cap, seed] = res.summary["mean_lead_time_s"]
             if port_cap == "auto":
                 assert model.coordinator.port_caps.limits()["X"] == 1
                 assert model.coordinator.port_caps.dead_ends == {"X"}
@@ -187,7 +190,9 @@ def test_a_port_at_the_end_of_a_lane_takes_one_task_at_a_time_and_no_crowd():
                     assert _held_at(tasks, "X", task_id, t) == 0, (seed, task_id, t)
             else:
                 assert model.coordinator.port_caps.limits() is None
-    assert all(lifts["auto", s] == 0 for s in (1, 2, 3)) and sum(lifts["none", s] for s in (1, 2, 3)) > 0
+    for s in (1, 2, 3):
+        assert lifts["auto", s] == helped["auto", s] == 0 < helped["none", s]
+        assert lead["auto", s] < 0.5 * lead["none", s]
 
 
 @pytest.mark.parametrize("port_cap, traffic, layout, expect", [

@@ -550,3 +550,84 @@ def test_an_idle_agv_on_a_dead_end_another_agv_is_sent_to_leaves_at_once():
     parked = moves[moves.agv_id == "AGV2"]["to"].iloc[-1]
     assert parked in {"D1", "D2", "Q"}, parked  # off the lane X-A-B-C
     assert "watchdog" not in _kinds(result)
+
+
+def test_agvs_the_watchdog_helps_rank_in_the_order_it_helped_them():
+    """The watchdog's top priority keeps the order in which it was given: an AGV helped later
+    ranks below one helped before, whatever the age of its goal (ranked by goal age, a newly
+    helped AGV with an older goal took the lead, and two crowds in a one-wide corridor pushed
+    each other back and forth; maze-32-32-4, 40-200 AGVs: 57 lifts in 10 runs, 15 since)."""
+    from agvfleet.model import FleetModel
+
+    data = {"name": "order", "seed": 1, "until": 600, "floor": {"layout": "grid:4x4"},
+            "fleet": [{"id": "OLD", "at": "J0_0"}, {"id": "NEW", "at": "J3_3"}],
+            "tasks": [{"id": "T1", "pickup": "J3_1", "dropoff": "J0_2", "release": 0.0, "agv": "OLD"},
+                      {"id": "T2", "pickup": "J0_2", "dropoff": "J3_1", "release": 5.0, "agv": "NEW"}]}
+    model = FleetModel(parsed(data, "<order>"))
+    rule = model.traffic_rule
+    model.env.run(until=6.0)
+    old, new = rule.walkers["OLD"], rule.walkers["NEW"]
+    assert old.own > new.own  # the older goal first
+    rule.watchdog._escalate(new, 130.0)
+    model.env.run(until=8.0)
+    rule.watchdog._escalate(old, 130.0)
+    assert old.own[:2] == new.own[:2] == (1, 1)
+    assert new.own > old.own  # helped first, it stays first
+    assert new.ptmp >= new.own
+
+
+def test_an_agv_regaining_ground_counts_its_arrivals_downhill():
+    """Each arrival closer to the goal than the node before adds one to ``downhill``, any other
+    arrival starts it again; ``descending`` (no plan nor lift is due) needs ``DESCENT_ARCS`` of
+    them, the last one recent."""
+    from agvfleet.traffic.walker import Walker
+    from agvfleet.traffic.watchdog import DESCENT_ARCS, WATCHDOG_S
+
+    ids = [f"N{k}" for k in range(8)]
+    data = {"name": "downhill", "seed": 1, "until": 600, "floor": line_floor(ids, {"N0", "N7"}),
+            "fleet": [{"id": "AGV1", "at": "N3", "soc": 0.9}],
+            "tasks": [{"id": "T1", "pickup": "N7", "dropoff": "N0", "release": 0.0}]}
+    seen = []
+    arrived = pibt.PibtRule.arrived
+
+    def spy(self, agv, u, v):
+        arrived(self, agv, u, v)
+        w = self.walkers[agv.agv_id]
+        seen.append((v, w.downhill, w.arrived_s == self.env.now))
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(pibt.PibtRule, "arrived", spy)
+    try:
+        _model, result = _run(data)
+    finally:
+        mp.undo()
+    assert (result.tasks.status == "completed").all()
+    # to N7 (4 arcs), at N7 a new goal (N0): the first arc back is downhill on the new field
+    assert [d for _v, d, _ in seen] == [1, 2, 3, 4, 1, 2, 3, 4, 5, 6, 7] and all(ok for *_, ok in seen)
+    w = Walker(None, 0, 0)
+    w.downhill, w.arrived_s = DESCENT_ARCS, 100.0
+    assert w.descending(100.0 + WATCHDOG_S / 4, DESCENT_ARCS, WATCHDOG_S / 4)
+    assert not w.descending(101.0 + WATCHDOG_S / 4, DESCENT_ARCS, WATCHDOG_S / 4)
+    w.downhill = DESCENT_ARCS - 1
+    assert not w.descending(100.0, DESCENT_ARCS, WATCHDOG_S / 4)
+
+
+def test_no_plan_nor_lift_is_due_for_an_agv_that_drives_toward_its_goal():
+    """An AGV whose arrivals keep bringing it closer is not due a joint plan or a lift, however
+    long since its best (here made unreachable): the watchdog gives it priority at 120 s, and
+    nothing more while it drives (without the rule: an operator lift at 360 s)."""
+    ids = [f"N{k}" for k in range(100)]
+    data = {"name": "regain", "seed": 1, "until": 900, "floor": line_floor(ids, {"N0", "N99"}, spacing_cm=200.0),
+            "fleet": [{"id": "AGV1", "at": "N0", "soc": 0.9}],
+            "tasks": [{"id": "T1", "pickup": "N99", "dropoff": "N0", "release": 0.0}]}
+    from agvfleet.model import FleetModel
+
+    model = FleetModel(parsed(data, "<regain>"))
+    model.env.run(until=1.0)
+    w = model.traffic_rule.walkers["AGV1"]
+    assert w.goal == model.traffic_rule.board.index["N99"]
+    w.best_s = -1.0  # no arrival is progress
+    model.env.run(until=500.0)
+    details = " ".join(e.detail for e in model.records.events if e.kind == "watchdog")
+    assert "top priority" in details and "joint plan" not in details and "lift" not in details, details
+    assert w.downhill > 40

@@ -66,7 +66,7 @@ def clear_dead_end(search: "Search", w: Walker) -> None:
         return
     now = search.env.now
     _send_off(board, idle, target, now)
-    idle.best_s, idle.best_node, idle.progress_s = idle.field[idle.tail], idle.tail, now
+    idle.best_s, idle.best_node, idle.progress_s, idle.downhill = idle.field[idle.tail], idle.tail, now, 0
     search.detach(idle)
     idle.own = (1, 0, -now, -idle.index)  # as an AGV given a goal now
     search.reset(idle)

@@ -231,10 +231,12 @@ class PibtRule:
         self.search.vacate(old)
         if self.stuck:
             self.stuck.pop(agv.agv_id, None)  # it moved: whatever held it has cleared
+        w.arrived_s = self.env.now
         if w.goal != NO_GOAL:
             if not w.escalated:  # (an escalated AGV keeps its way round)
                 w.follow(self.board.fields.to_goal(w.goal, self.env.now))
             ctg = w.field[w.tail]
+            w.downhill = w.downhill + 1 if ctg < w.field[old] - 1e-9 else 0
             if ctg < w.best_s - 1e-9:  # progress: the watchdog's episode is over (and a lift due with it)
                 w.best_s, w.best_node, w.progress_s, w.escalated, w.lift_tries, w.hold = \
                     ctg, w.tail, self.env.now, 0, 0, False

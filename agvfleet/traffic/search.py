@@ -226,6 +226,7 @@ class Search:
         if w.ptmp < w.own and w.parent is w:  # (a child keeps its tree's priority until released)
             w.ptmp = w.own
         w.best_s, w.best_node, w.progress_s, w.escalated, w.lift_tries = w.field[w.tail], w.tail, now, 0, 0
+        w.downhill = 0
         if w.mode != EXTENDED and w.parent is w:
             self.restart(w)
         self.schedule(w)

@@ -47,7 +47,8 @@ class Walker:
     __slots__ = ("agv", "index", "mode", "tail", "head", "goal", "parent", "children", "searched", "candidates",
                  "own", "ptmp", "movable", "own_search", "epoch", "instant", "activations", "queued", "field",
                  "best_s", "best_node", "progress_s", "escalated", "alive", "evacuating", "own_goal", "tree_field",
-                 "donor", "hold", "lift_tries", "plan", "under_way", "entry", "visits", "visits_since", "revisits")
+                 "donor", "hold", "lift_tries", "plan", "under_way", "entry", "visits", "visits_since", "revisits",
+                 "downhill", "arrived_s")
 
     def __init__(self, agv: Any, index: int, tail: int):
         self.agv = agv
@@ -60,7 +61,7 @@ class Walker:
         self.children: list[Walker] = []
         self.searched: set[int] = set()
         self.candidates: list[int] = []
-        self.own = (0, 0, 0.0, -index)  # (has goal, watchdog boost, -goal since s, -index): higher first
+        self.own = (0, 0, 0.0, -index)  # (has goal, watchdog boost, -goal (or boost) since s, -index): higher first
         self.ptmp = self.own
         self.movable = True
         self.own_search = False  # its candidates are from its own search as a root
@@ -86,6 +87,8 @@ class Walker:
         self.visits: dict[int, int] = {}  # arrivals at each node without progress, in the episode since ...
         self.visits_since = -1.0  # ... this ``progress_s`` (a new episode starts them afresh)
         self.revisits = 0  # the most arrivals at one node in that episode
+        self.downhill = 0  # arrivals in a row, each closer to its goal than the node before
+        self.arrived_s = 0.0  # when it last arrived at a node (s)
 
     def follow(self, field: Any) -> None:
         """Steer by ``field`` toward its goal from now on. A field built anew (the estimates
@@ -103,6 +106,11 @@ class Walker:
         self.visits[self.tail] = n
         if n > self.revisits:
             self.revisits = n
+
+    def descending(self, now_s: float, arcs: int, within_s: float) -> bool:
+        """It drives toward its goal now: its last ``arcs`` arrivals each brought it closer, the
+        last within ``within_s`` -- regaining ground it was pushed off, not stalled."""
+        return self.downhill >= arcs and now_s - self.arrived_s <= within_s
 
     def circling(self, visits: int) -> bool:
         """It arrived at one node ``visits`` times since it last made progress: it goes round in

@@ -3,7 +3,9 @@
 Every ``WATCHDOG_S / 4`` it looks at each AGV with a goal. One whose cost-to-go has not
 fallen for ``WATCHDOG_S`` gets the top priority and a private cost-to-go field round the
 AGVs that cannot move (loading, unloading, charging, halted), recorded as a ``watchdog``
-event. One still without progress ``PLAN_AFTER_S`` later gets a joint plan with the AGVs
+event; the AGVs it helped rank by when it did, the first highest, so the order among them never
+flips (PIBT brings its top AGV to its goal only while it stays on top). One whose last
+``DESCENT_ARCS`` arrivals each brought it closer regains ground: no plan nor lift is due for it. One still without progress ``PLAN_AFTER_S`` later gets a joint plan with the AGVs
 round it (:mod:`agvfleet.traffic.joint`), and one still without progress ``LIFT_AFTER_S``
 after its watchdog event is lifted -- both only where the theory gives no guarantee (:attr:`Watchdog.guaranteed`): an operator lifts the AGV in its way to the
 nearest free node off its way, or it past them along its way, or it to the free node nearby
@@ -47,6 +49,9 @@ LIFT_BY_S = 3 * (WATCHDOG_S + LIFT_AFTER_S)
 #: circles: on a floor without the guarantee it gets the watchdog's help (priority, then a joint
 #: plan) at once, whatever the time. Backing down a lane and coming back visits each node twice.
 CIRCLING_VISITS = 3
+#: An AGV whose last this many arrivals each brought it closer to its goal is regaining ground
+#: (pushed back by one of higher priority, say): no plan nor lift is due for it while it does.
+DESCENT_ARCS = 3
 
 
 class Watchdog:
@@ -118,8 +123,9 @@ class Watchdog:
                 circling = circling and not guaranteed
                 if w.escalated == 0 and (stalled >= WATCHDOG_S or circling):
                     self._escalate(w, stalled)
-                if w.escalated and (stalled >= WATCHDOG_S + PLAN_AFTER_S or circling):
-                    due.append((w.progress_s, w.index, w))
+                if w.escalated and (stalled >= WATCHDOG_S + PLAN_AFTER_S or circling) and (
+                        circling or not w.descending(now, DESCENT_ARCS, WATCHDOG_S / 4)):
+                    due.append((w.progress_s, w.index, w))  # (one driving back toward its goal now is not due)
             if guaranteed is None:
                 guaranteed = self.guaranteed if due or self.admission is not None else True
             if guaranteed:
@@ -172,7 +178,7 @@ class Watchdog:
         w.field = self.board.fields.avoiding(w.goal, still)
         if not math.isfinite(w.field[w.tail]):
             w.field = self.board.fields.to_goal(w.goal, self.rule.env.now)
-        w.own = (1, 1) + w.own[2:]
+        w.own = (1, 1, -self.rule.env.now, -w.index)  # below the AGVs it helped before: no flips
         if w.mode != EXTENDED:
             self.search.detach(w)  # with a priority above its tree's, it is a root of its own
             self.search.restart(w)  # choose again on the new field
