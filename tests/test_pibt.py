@@ -556,7 +556,7 @@ def test_agvs_the_watchdog_helps_rank_in_the_order_it_helped_them():
     """The watchdog's top priority keeps the order in which it was given: an AGV helped later
     ranks below one helped before, whatever the age of its goal (ranked by goal age, a newly
     helped AGV with an older goal took the lead, and two crowds in a one-wide corridor pushed
-    each other back and forth; maze-32-32-4, 40-200 AGVs: 57 lifts in 10 runs, 15 since)."""
+    each other back and forth; maze-32-32-4, 40-200 AGVs: 57 lifts in 10 runs, 14 since)."""
     from agvfleet.model import FleetModel
 
     data = {"name": "order", "seed": 1, "until": 600, "floor": {"layout": "grid:4x4"},
