@@ -41,6 +41,8 @@ BAD = [
     ("no_position.xml", PLANT.replace('positionX="10000" positionY="8000" positionZ="0"', 'positionZ="0"', 1)
      .replace('<pointLayout positionX="10000" positionY="8000"', '<pointLayout', 1), [], "point[P3]: no position"),
     ("notamodel.xml", "<graphml><graph/></graphml>", [], "the root element is <graphml>"),
+    ("encoding.xml", PLANT.replace("<?xml version=\"1.0\" encoding=\"UTF-8\"", "<?xml version=\"1.0\" encoding=\"UTFnull\"", 1),
+     [], "names an encoding that cannot be read (unknown encoding: UTFnull)"),
     ("empty.xml", "", [], "the file is empty"),
     # MovingAI
     ("header.map", "type tile\nheight 3\nwidth 4\nmap\n....\n....\n....\n", [], "map type must be octile"),

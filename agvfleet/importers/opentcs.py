@@ -84,6 +84,8 @@ def _root(data: bytes, source: str) -> ET.Element:
         line, column = getattr(err, "position", (0, 0))
         raise FloorFileError(source, "xml", f"not well-formed XML at line {line}, column {column + 1} "
                              "(a truncated or damaged file?)") from None
+    except LookupError as err:  # <?xml ... encoding="..."?> names one Python has no codec for
+        raise FloorFileError(source, "xml", f"the XML declaration names an encoding that cannot be read ({err})") from None
     if _tag(root) != "model":
         raise FloorFileError(source, "xml", f"the root element is <{_tag(root)}>, an openTCS plant model's is <model>")
     return root
