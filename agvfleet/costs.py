@@ -31,7 +31,8 @@ Staleness rule
     where ``factor_at_last_update`` is the AGV's factor right after that update. A fresh
     estimate (factor unchanged since) is used as is; one learned 100 reports ago, before
     the battery sagged, is scaled by how much the AGV has slowed since. Resetting the
-    factor after a charge (:meth:`CostModel.reset_condition`) rescales every old
+    factor after a charge (:meth:`CostModel.reset_condition`; the coordinator restarts it at
+    the learned factor times the fleet curve's ratio across the charge) rescales every old
     estimate of that AGV at once.
 
 Fleet prior (``fleet_prior``)

@@ -180,3 +180,28 @@ def test_a_task_stays_with_its_agv_when_the_fleet_says_the_other_is_as_drained()
     assert list(rows(fleet, "T").kind) == ["assign"] and list(rows(fleet, "T").agv_id) == ["D"]
     assert task(fleet, "T").status == "completed"
     assert task(fleet, "T").dropoff_s < task(paper, "T").dropoff_s
+
+
+def test_after_a_charge_an_agv_keeps_what_is_not_the_charge(monkeypatch):
+    """A worn AGV (tyres at 0.9: about 1.8 times slower) charges: its condition factor restarts
+    at what it learned, times the fleet curve's ratio between the charges after and before --
+    not at its type's prior (1.0), which made it look as fast as a new one after every charge."""
+    restarts = []
+    reset = CostModel.reset_condition
+
+    def spy(self, agv_id, factor=1.0):
+        restarts.append((agv_id, factor, self.factor(agv_id) if self.has_reported(agv_id) else None))
+        return reset(self, agv_id, factor)
+
+    monkeypatch.setattr(CostModel, "reset_condition", spy)
+    data = {"name": "recharge", "seed": 3, "until": 5400, "floor": {"layout": "grid:4x4"},
+            "fleet": [{"id": "W", "at": "J1_1", "soc": 0.3, "tyre_wear": 0.9}],
+            "tasks": {"generator": {"rate_per_hour": 40.0, "until": 5400}},
+            "coordinator": {"policy": "estimated", "charge_below": 0.25, "charge_to": 0.9}}
+    model, result = run(parsed(data, "<recharge>"))
+    assert (result.events.kind == "charge_end").any()
+    after = [(f, learned) for agv, f, learned in restarts if agv == "W" and learned is not None]
+    assert after, restarts
+    assert model.coordinator.costs.curve.version > 0
+    for factor, learned in after:
+        assert factor > 1.4 and 0.5 < factor / learned < 1.5  # what it learned, give or take the charge

@@ -95,6 +95,11 @@ class FleetCurve:
                 published[j] = value
                 self.version += 1
 
+    def ratio(self, group: str, soc_from: float, soc_to: float) -> float:
+        """How much slower (> 1) or faster (< 1) an AGV of type ``group`` is believed at ``soc_to``
+        than at ``soc_from``: exp(value(soc_to) - value(soc_from))."""
+        return math.exp(self.value(group, soc_to) - self.value(group, soc_from))
+
     def value(self, group: str, soc_or_bin: float) -> float:
         """The published log-ratio (>= 0) of type ``group`` at a SoC (a float) or a bin (an int)."""
         published = self._published.get(group)
