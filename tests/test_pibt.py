@@ -631,3 +631,22 @@ def test_no_plan_nor_lift_is_due_for_an_agv_that_drives_toward_its_goal():
     details = " ".join(e.detail for e in model.records.events if e.kind == "watchdog")
     assert "top priority" in details and "joint plan" not in details and "lift" not in details, details
     assert w.downhill > 40
+
+
+def test_on_a_maze_the_agvs_behind_one_the_watchdog_helps_wait_their_turn_without_a_lift():
+    """maze-32-32-4 (MovingAI; shipped), 100 busy AGVs for 30 min: crowds meet in its one-cell
+    corridor along the bottom edge. The AGVs the watchdog helps go through one after another,
+    the first first; one behind waits while one ranked above it makes progress, and is lifted
+    only at ``LIFT_BY_S``: no lift (4 at 54b9c46, 10 at 35af9ae), every stall bounded."""
+    from agvfleet.traffic.watchdog import LIFT_BY_S, WATCHDOG_S
+
+    data = {"name": "maze", "seed": 1, "until": 1800, "floor": {"file": "maze-32-32-4.map"},
+            "fleet": {"count": 100, "soc": [0.6, 1.0]},
+            "tasks": {"generator": {"rate_per_hour": 1000.0, "until": 1800}},
+            "coordinator": {"policy": "estimated"}}
+    model, result = _run(data)
+    kinds = _kinds(result)
+    assert kinds.get("watchdog", 0) > 10  # the corridor jams: the watchdog helps, again and again
+    assert result.summary["lifts"] == 0 and "lift" not in kinds
+    assert result.summary["tasks"]["completed"] > 50 and result.summary["tasks"]["failed"] == 0
+    assert model.traffic_rule.watchdog.longest_stall_s <= LIFT_BY_S + WATCHDOG_S

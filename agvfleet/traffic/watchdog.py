@@ -5,7 +5,10 @@ fallen for ``WATCHDOG_S`` gets the top priority and a private cost-to-go field r
 AGVs that cannot move (loading, unloading, charging, halted), recorded as a ``watchdog``
 event; the AGVs it helped rank by when it did, the first highest, so the order among them never
 flips (PIBT brings its top AGV to its goal only while it stays on top). One whose last
-``DESCENT_ARCS`` arrivals each brought it closer regains ground: no plan nor lift is due for it. One still without progress ``PLAN_AFTER_S`` later gets a joint plan with the AGVs
+``DESCENT_ARCS`` arrivals each brought it closer regains ground: no plan nor lift is due for it.
+And no lift is due while an AGV it helped before (ranked above) makes progress: that one gets
+through first, as PIBT's top does, and the AGVs behind it wait their turn -- a queue at a
+bottleneck is no deadlock (up to ``LIFT_BY_S``). One still without progress ``PLAN_AFTER_S`` later gets a joint plan with the AGVs
 round it (:mod:`agvfleet.traffic.joint`), and one still without progress ``LIFT_AFTER_S``
 after its watchdog event is lifted -- both only where the theory gives no guarantee (:attr:`Watchdog.guaranteed`): an operator lifts the AGV in its way to the
 nearest free node off its way, or it past them along its way, or it to the free node nearby
@@ -52,6 +55,13 @@ CIRCLING_VISITS = 3
 #: An AGV whose last this many arrivals each brought it closer to its goal is regaining ground
 #: (pushed back by one of higher priority, say): no plan nor lift is due for it while it does.
 DESCENT_ARCS = 3
+
+
+def _moving_top(driving: list[Walker], now: float) -> tuple:
+    """The highest priority among the AGVs the watchdog helps that made progress in the last
+    ``WATCHDOG_S / 2`` or drive an arc that brings them closer (``()``: none)."""
+    return max((w.own for w in driving if w.own[1] and (now - w.progress_s < WATCHDOG_S / 2 or (
+        w.mode == EXTENDED and w.field[w.head] < w.best_s - 1e-9))), default=())
 
 
 class Watchdog:
@@ -111,6 +121,7 @@ class Watchdog:
             plans_before = self.plans
             due = []  # plans and lifts: the AGV stalled longest first (it has the search budget first)
             guaranteed = None  # (judged once a look, and only when it matters: it looks at the whole floor)
+            moving = _moving_top(driving, now)
             for w in driving:
                 if w.mode == EXTENDED and w.field[w.head] < w.best_s - 1e-9:
                     continue  # it drives an arc that brings it closer: progress (counted on arrival)
@@ -134,8 +145,8 @@ class Watchdog:
                 if w.plan is not None or not w.alive or w.goal == NO_GOAL:
                     continue  # a plan for an AGV stalled longer moves it now
                 stalled = now - w.progress_s
-                if stalled >= WATCHDOG_S + LIFT_AFTER_S:
-                    self._lift_again(w, w.goal)
+                if stalled >= WATCHDOG_S + LIFT_AFTER_S and (stalled >= LIFT_BY_S or not moving > w.own):
+                    self._lift_again(w, w.goal)  # (while one the watchdog helped before moves on, it waits its turn)
                 else:
                     self._plan(w, stalled) or self._preempt(w, stalled)  # (again every round until one is found)
             self._admit(now, len(due), guaranteed)
