@@ -8,7 +8,7 @@ lead(estimated) / lead(euclidean) with its 95 % interval (Student t on the log r
 
     python benchmarks/leadtime_ratio.py [--seeds 10] [--until 3600] [--rate 25] [--wear 0] [--bimodal]
                                         [--coordinator '{"confidence_z": 2}']
-                                        [--censored] [--half-worn 0.9] [--floor grid:6x6:4 ...]
+                                        [--censored] [--half-worn 0.9] [--floor grid:6x6:4 ...] [--rough 3]
 
 ``--rate``: tasks per AGV-hour (default 25, beyond what these fleets serve: queues grow all
 hour and the lead time is mostly queueing; 10 leaves them busy but keeping up).
@@ -37,12 +37,29 @@ FLOORS = {"office.building.yaml": 4, "hotel.building.yaml": 3, "battle_royale.bu
           "plant_v6_loop.xml": 3}
 
 
+def rough_zone(scenario, rng: np.random.Generator, surface: float) -> dict:
+    """A ``surface`` event from the start: the arcs with both ends within a quarter of the floor's
+    diagonal of a node drawn by ``rng`` (at least that node's own arcs) get friction ``surface``
+    -- a rough or wet area the commissioning run did not see."""
+    g = scenario.floor.graph
+    pos = {n: (d["x"], d["y"]) for n, d in g.nodes(data=True)}
+    xs, ys = zip(*pos.values())
+    radius = 0.25 * math.hypot(max(xs) - min(xs), max(ys) - min(ys))
+    nodes = sorted(g.nodes)
+    cx, cy = pos[nodes[int(rng.integers(len(nodes)))]]
+    near = {n for n, (x, y) in pos.items() if math.hypot(x - cx, y - cy) <= radius}
+    arcs = [[u, v] for u, v in g.edges if u in near and v in near] or \
+        [[u, v] for u, v in g.edges if pos[u] == (cx, cy) or pos[v] == (cx, cy)]
+    return {"kind": "surface", "at": 0.0, "arcs": sorted(arcs), "surface": surface}
+
+
 def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal: bool,
          extra: dict | None = None, rate_per_agv_h: float = 25.0, max_wear: float = 0.0,
-         censored: bool = False, half_worn: float = 0.0) -> float:
+         censored: bool = False, half_worn: float = 0.0, rough: float = 0.0) -> float:
     """The mean lead time (s) of one run: ``floor`` (a file, or a ``grid:`` layout) with ``agvs``
     paper robots under ``policy``. ``censored``: over every task released, one not delivered by
-    ``until_s`` counted to then. ``half_worn``: every second AGV's tyre wear (the others new)."""
+    ``until_s`` counted to then. ``half_worn``: every second AGV's tyre wear (the others new).
+    ``rough``: the friction of a rough zone (:func:`rough_zone`; 0: none)."""
     rng = np.random.default_rng(seed)
     if bimodal:
         socs = [float(rng.uniform(0.04, 0.08)) if i % 2 == 0 else float(rng.uniform(0.95, 1.0)) for i in range(agvs)]
@@ -60,6 +77,8 @@ def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal:
         wear = [half_worn if i % 2 else w for i, w in enumerate(wear)]
     data["fleet"] = [{"id": f"AGV{i + 1}", "at": at, "soc": soc, "tyre_wear": w}
                      for i, (at, soc, w) in enumerate(zip(starts, socs, wear))]
+    if rough > 0:
+        data["events"] = [rough_zone(s, np.random.default_rng(seed + 2), rough)]
     result = FleetModel(parse_scenario(data, "lead.yaml")).run(progress=False)
     if censored:
         tasks = result.tasks
@@ -87,6 +106,8 @@ def main(argv: list[str] | None = None) -> None:
                         help="every second AGV's tyre wear is W (0.9: 1.8 times slower), the others new")
     parser.add_argument("--floor", action="append", default=None, metavar="FLOOR:AGVS",
                         help="a floor (a shipped file or a grid: layout) and its fleet, instead of the four (repeatable)")
+    parser.add_argument("--rough", type=float, default=0.0, metavar="SURFACE",
+                        help="a rough zone (a quarter of the floor's box, placed per seed) of this friction from the start")
     parser.add_argument("--censored", action="store_true",
                         help="lead time over every task released, one not delivered counted to --until")
     args = parser.parse_args(argv)
@@ -98,7 +119,7 @@ def main(argv: list[str] | None = None) -> None:
         for k in range(seeds):
             seed = 1000 + k
             e, u = (lead(floor, agvs, seed, policy, until_s, bimodal, extra, args.rate, args.wear, args.censored,
-                         args.half_worn) for policy in ("estimated", "euclidean"))
+                         args.half_worn, args.rough) for policy in ("estimated", "euclidean"))
             if math.isfinite(e) and math.isfinite(u) and u > 0:
                 ratios.append(e / u)
         every += ratios

@@ -89,3 +89,22 @@ def test_takeover_slack_study_runs_and_restores_the_slack(monkeypatch, capsys):
     assert set(table["tiny"]) == {1.5, 1.0}
     assert all(done > 0 for done, *_ in table["tiny"].values())
     assert "tiny" in capsys.readouterr().out
+
+
+def test_leadtime_ratio_rough_zone_slows_a_patch_of_the_floor_from_the_start():
+    """``leadtime_ratio.py --rough S``: a ``surface`` event at 0 s on the arcs near a node drawn
+    per seed (never none), the same for both policies, and the run slower for it."""
+    import numpy as np
+
+    from agvfleet.scenario import parse_scenario
+
+    ratio = _load("leadtime_ratio")
+    scenario = parse_scenario({"name": "r", "floor": {"layout": "grid:6x6"}, "fleet": {"count": 2}}, "r.yaml")
+    zone = ratio.rough_zone(scenario, np.random.default_rng(1), 1.3)
+    again = ratio.rough_zone(scenario, np.random.default_rng(1), 1.3)
+    arcs = {tuple(a) for a in zone["arcs"]}
+    assert zone == again and zone["kind"] == "surface" and zone["at"] == 0.0 and zone["surface"] == 1.3
+    assert 0 < len(arcs) < scenario.floor.graph.number_of_edges() and arcs <= set(scenario.floor.graph.edges)
+    smooth = ratio.lead("grid:6x6", 3, 1000, "euclidean", 1800.0, False, rate_per_agv_h=10.0)
+    rough = ratio.lead("grid:6x6", 3, 1000, "euclidean", 1800.0, False, rate_per_agv_h=10.0, rough=1.3)
+    assert rough > smooth
