@@ -108,3 +108,12 @@ def test_leadtime_ratio_rough_zone_slows_a_patch_of_the_floor_from_the_start():
     smooth = ratio.lead("grid:6x6", 3, 1000, "euclidean", 1800.0, False, rate_per_agv_h=10.0)
     rough = ratio.lead("grid:6x6", 3, 1000, "euclidean", 1800.0, False, rate_per_agv_h=10.0, rough=1.3)
     assert rough > smooth
+
+
+def test_movingai_lifts_counts_lifts_per_map_and_fleet(capsys):
+    bench = _load("movingai_lifts")
+    rows = bench.main(["--cell", "maze-32-32-4.map:12", "--cell", "random-32-32-10.map:12", "--until", "120",
+                       "--seeds", "1", "--workers", "1"])
+    assert [(r["map"], r["agvs"]) for r in rows] == [("maze-32-32-4.map", 12), ("random-32-32-10.map", 12)]
+    assert all(r["traversals"] > 0 and r["failed"] == 0 for r in rows)
+    assert "/10k trav" in capsys.readouterr().out
