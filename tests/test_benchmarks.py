@@ -117,3 +117,8 @@ def test_movingai_lifts_counts_lifts_per_map_and_fleet(capsys):
     assert [(r["map"], r["agvs"]) for r in rows] == [("maze-32-32-4.map", 12), ("random-32-32-10.map", 12)]
     assert all(r["traversals"] > 0 and r["failed"] == 0 for r in rows)
     assert "/10k trav" in capsys.readouterr().out
+
+
+def test_fuzz_inputs_finds_no_traceback_in_a_few_mutants(capsys):
+    failed = _load("fuzz_inputs").main(["--floors", "30", "--scenarios", "6", "--seed", "3"])
+    assert failed == {"floors": 0, "scenarios": 0}, capsys.readouterr().out
