@@ -101,7 +101,7 @@ def parse_events(raw: Any, floor: ShopFloor, vehicle_ids: list[str], traffic: st
         if not isinstance(entry, dict):
             raise ScenarioError(source, where, f"must be a mapping with a kind, got {show_value(entry)}")
         kind = entry.get("kind")
-        if kind not in _MODELS:
+        if not isinstance(kind, str) or kind not in _MODELS:  # (a list or a mapping is no kind, nor hashable)
             raise ScenarioError(source, f"{where}.kind",
                                 f"must be one of {', '.join(EVENT_KINDS)}, got {show_value(kind)}")
         m = validate(_MODELS[kind], entry, source, where)
