@@ -32,6 +32,30 @@ ROOT = Path(__file__).resolve().parent.parent
 FLOORS = sorted(p for p in (ROOT / "agvfleet" / "floors").iterdir() if p.suffix in (".yaml", ".xml", ".map")
                 and "warehouse" not in p.name)
 SCENARIOS = sorted(p for p in (ROOT / "agvfleet" / "scenarios").glob("*.yaml") if p.stem != "warehouse")
+#: A scenario with every section (vehicle types, typed fleet entries, a task list and a generator,
+#: most coordinator keys, every kind of event, faults): the built-ins leave many of them out.
+RICH = {
+    "name": "rich", "seed": 4, "until": 900,
+    "floor": {"layout": "grid:4x4"},
+    "vehicles": {"big": {"battery_mah": 20000, "cells": 20, "nominal_v": 24.0, "max_speed_cm_s": 100.0,
+                         "payload_kg": 50.0, "idle_current_a": 1.0, "drive_current_a": 5.0, "charge_c_rate": 1.0}},
+    "fleet": [{"id": "AGV1", "at": "J1_1", "soc": 0.5}, {"id": "AGV2", "at": "J2_2", "type": "big", "soc": 0.3},
+              {"id": "AGV3", "at": "J1_2", "type": "warehouse", "soc": 0.9, "tyre_wear": 0.2}],
+    "tasks": {"list": [{"id": "T1", "pickup": "J0_2", "dropoff": "J3_1", "release": 10, "agv": "AGV1"},
+                       {"id": "T2", "pickup": "J2_0", "dropoff": "J1_3", "release": 20, "load": 0.5}],
+              "generator": {"rate_per_hour": 60.0, "until": 900}},
+    "coordinator": {"policy": "estimated", "estimator": "kf-adaptive", "estimator_params": {"q": 1e-6},
+                    "reassign_margin": 0.1, "charge_below": 0.2, "batch": False, "load_s": 2.0, "unload_s": 2.0,
+                    "traffic": "pibt", "range_aware": True, "reserve_soc": 0.1, "charge_to": 0.95,
+                    "idle_charge_below": 0.3, "confidence_z": 1.0, "switch_needs_report": False, "fleet_prior": True,
+                    "lanes": "none", "lane_factor": 30, "admission": "auto", "port_cap": "auto"},
+    "events": [{"kind": "slow", "at": 100, "until": 300, "arcs": [["J1_1", "J1_2"]], "factor": 2.0},
+               {"kind": "surface", "at": 200, "region": {"x": [0, 200], "y": [0, 200]}, "surface": 1.2},
+               {"kind": "close", "at": 300, "until": 500, "arcs": [["J2_1", "J2_2"]]},
+               {"kind": "breakdown", "at": 400, "agv": "AGV3", "repair_s": 60},
+               {"kind": "charger_out", "at": 0, "until": 600, "charger": "J0_0"}],
+    "faults": {"mtbf_h": 5.0, "mttr_s": 60.0},
+}
 NUMBER = re.compile(r"-?\d+\.?\d*(e-?\d+)?")
 VALUES = [None, True, False, 0, -1, 1, 0.5, -0.5, 1e300, -1e300, float("nan"), float("inf"), "", "x", "nan", [],
           {}, [1], {"a": 1}, "1e400", 10 ** 30, "grid:0x0", "grid:2x2", "P1", "AGV1"]
@@ -134,9 +158,10 @@ def main(argv: list[str] | None = None) -> dict:
                     args.keep.mkdir(parents=True, exist_ok=True)
                     shutil.copy(path, args.keep / path.name)
         for k in range(args.scenarios):
-            src = rng.choice(SCENARIOS)
+            src = rng.choice(SCENARIOS + [None])  # (None: RICH)
+            base = RICH if src is None else yaml.safe_load(src.read_text())
             try:
-                text = yaml.safe_dump(mutate_data(yaml.safe_load(src.read_text()), rng), sort_keys=False)
+                text = yaml.safe_dump(mutate_data(base, rng), sort_keys=False)
             except yaml.YAMLError:
                 continue
             path = work / f"scenario{k}.yaml"
@@ -146,7 +171,7 @@ def main(argv: list[str] | None = None) -> dict:
             shutil.rmtree(work / f"out{k}", ignore_errors=True)
             if why:
                 failed["scenarios"] += 1
-                print(f"scenario {src.name} mutant {k}: {why}")
+                print(f"scenario {'rich' if src is None else src.name} mutant {k}: {why}")
                 if args.keep:
                     args.keep.mkdir(parents=True, exist_ok=True)
                     shutil.copy(path, args.keep / path.name)
