@@ -17,8 +17,8 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.sparse.csgraph import dijkstra
 
-from .checks import is_number, within_rounding
-from .costs import CostModel, check_seconds
+from .checks import check_seconds, is_number, within_rounding
+from .costs import CostModel
 from .floor import ShopFloor
 from .routing import Router
 

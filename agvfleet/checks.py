@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["is_number", "is_finite_number", "is_whole", "rounded_up", "within_rounding"]
+__all__ = ["is_number", "is_finite_number", "is_whole", "rounded_up", "within_rounding", "check_seconds"]
 
 _REAL = (int, float, np.integer, np.floating)
 
@@ -55,3 +55,10 @@ def within_rounding(value: float, bound: float) -> bool:
     (True, False)
     """
     return value <= rounded_up(bound)
+
+
+def check_seconds(name: str, value: Any) -> float:
+    """A finite, non-negative duration in s, or ValueError naming it."""
+    if not is_number(value) or not math.isfinite(value) or value < 0:
+        raise ValueError(f"{name}={value!r} must be a finite number of seconds >= 0")
+    return float(value)

@@ -88,7 +88,6 @@ class Coordinator(mesa.Agent):
         self.range = RangeGuard(self)
         self.chargers = ChargerDispatch(self)
         self._prior: dict[str, float] = {}  # agv -> the time condition factor of its type before reports
-        self._types: dict[str, str] = {}  # agv -> the name of its vehicle type
         self._reference_type = model.scenario.vehicle_type(model.scenario.reference_type)
         self.pending: list[Task] = []  # released, not yet assigned, in release order
         self._pinned_pending = 0  # how many of them are pinned to an AGV
@@ -135,7 +134,6 @@ class Coordinator(mesa.Agent):
         prior = self._reference_type.max_speed_cm_s / vtype.max_speed_cm_s
         if prior != 1.0:
             self._prior[report.agv_id] = prior
-        self._types[report.agv_id] = vtype.name
         self.costs.register(report.agv_id, prior, vtype.name)
         self.costs.note_soc(report.agv_id, report.soc)
         self.energy.register(report.agv_id, vtype, prior * ENERGY_PRIOR_FACTOR)
@@ -184,21 +182,12 @@ class Coordinator(mesa.Agent):
                 self.task_completed(self.assigned.pop(agv_id))
             elif prev.state == CHARGING:
                 if r.failed_charger is None:
-                    self.costs.reset_condition(agv_id, self._recharged_factor(agv_id, prev.soc, r.soc))
+                    self.costs.recharged(agv_id, prev.soc, r.soc, self._prior.get(agv_id, 1.0))
                     if agv_id in chargers.of:
                         self.refusals.charger_worked(chargers.of[agv_id])
                 chargers.release(agv_id)
             elif prev.state == TO_CHARGER:
                 chargers.release(agv_id)
-
-    def _recharged_factor(self, agv_id: str, soc_before: float, soc_after: float) -> float:
-        """An AGV's condition factor after a charge from ``soc_before`` to ``soc_after``: what it
-        learned, less what its fleet's curve puts down to the charge (``fleet_prior``; the rest --
-        tyres, floor, the reference's own error -- stays), else its type's prior."""
-        costs = self.costs
-        if not (costs.fleet_prior and costs.has_reported(agv_id)):
-            return self._prior.get(agv_id, 1.0)
-        return costs.factor(agv_id) * costs.curve.ratio(self._types[agv_id], soc_before, soc_after)
 
     def _ready(self, r: Report) -> None:
         """An idle AGV asks for work: a charger if it is low (or queued for one), else a task."""

@@ -31,9 +31,8 @@ Staleness rule
     where ``factor_at_last_update`` is the AGV's factor right after that update. A fresh
     estimate (factor unchanged since) is used as is; one learned 100 reports ago, before
     the battery sagged, is scaled by how much the AGV has slowed since. Resetting the
-    factor after a charge (:meth:`CostModel.reset_condition`; the coordinator restarts it at
-    the learned factor times the fleet curve's ratio across the charge) rescales every old
-    estimate of that AGV at once.
+    factor after a charge (:meth:`CostModel.recharged`) rescales every old estimate of that
+    AGV at once.
 
 Fleet prior (``fleet_prior``)
     An AGV that has not reported yet is believed at its type's reference (the speed ratio of
@@ -91,13 +90,6 @@ ARC_GAIN = 0.2
 ARC_REFRESH = 0.25
 __all__ = ["POLICIES", "MIN_COST_FRACTION", "ARC_GAIN", "ARC_REFRESH", "ArcEstimate", "ArcCosts", "CostBeliefs",
            "CostModel"]
-
-
-def check_seconds(name: str, value: Any) -> float:
-    """A finite, non-negative duration in s, or ValueError naming it."""
-    if not is_number(value) or not math.isfinite(value) or value < 0:
-        raise ValueError(f"{name}={value!r} must be a finite number of seconds >= 0")
-    return float(value)
 
 
 @dataclass(slots=True)
@@ -547,6 +539,14 @@ class CostModel(CostBeliefs):
             self._cond[agv_id] = ConditionFactor(**params)
             self._factor[agv_id] = max(self._cond[agv_id].factor, MIN_COST_FRACTION)
             self.fleet_min_factor = min(self.fleet_min_factor, self._factor[agv_id])
+
+    def recharged(self, agv_id: str, soc_before: float, soc_after: float, prior: float = 1.0) -> None:
+        """After a charge from ``soc_before`` to ``soc_after``: the condition factor restarts at what
+        it learned less what its type's fleet curve puts down to the charge (tyres, floor, the
+        reference's error stay); without ``fleet_prior`` or a report of its own, at ``prior``."""
+        if self.fleet_prior and agv_id in self._own:
+            prior = self._factor[agv_id] * self.curve.ratio(self._group.get(agv_id, ""), soc_before, soc_after)
+        self.reset_condition(agv_id, prior)
 
     def register(self, agv_id: str, prior: float = 1.0, group: str = "") -> None:
         """An AGV joins: its condition factor before any report (its type's speed ratio) and the

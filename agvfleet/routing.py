@@ -31,8 +31,8 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from .cache import FifoCache
-from .checks import within_rounding
-from .costs import CostModel, check_seconds
+from .checks import check_seconds, within_rounding
+from .costs import CostModel
 from .floor import ShopFloor
 
 #: searches toward a target stop at this multiple of its estimated cost first

@@ -135,6 +135,17 @@ def check(argv: list[str]) -> str | None:
     return None
 
 
+def _failed(failed: dict, kind: str, label: str, why: str | None, path: Path, keep: Path | None) -> None:
+    """Count and print a mutant that failed (``why`` not None), and keep a copy in ``keep``."""
+    if why is None:
+        return
+    failed[kind] += 1
+    print(f"{label}: {why}")
+    if keep:
+        keep.mkdir(parents=True, exist_ok=True)
+        shutil.copy(path, keep / path.name)
+
+
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--floors", type=int, default=300, help="mutated floor files")
@@ -150,13 +161,7 @@ def main(argv: list[str] | None = None) -> dict:
             src = rng.choice(FLOORS)
             path = work / f"floor{k}{''.join(src.suffixes)}"
             path.write_text(mutate_text(src.read_text(), rng))
-            why = check(["floor", "info", str(path)])
-            if why:
-                failed["floors"] += 1
-                print(f"floor {src.name} mutant {k}: {why}")
-                if args.keep:
-                    args.keep.mkdir(parents=True, exist_ok=True)
-                    shutil.copy(path, args.keep / path.name)
+            _failed(failed, "floors", f"floor {src.name} mutant {k}", check(["floor", "info", str(path)]), path, args.keep)
         for k in range(args.scenarios):
             src = rng.choice(SCENARIOS + [None])  # (None: RICH)
             base = RICH if src is None else yaml.safe_load(src.read_text())
@@ -169,12 +174,7 @@ def main(argv: list[str] | None = None) -> dict:
             why = check(["run", str(path), "--out", str(work / f"out{k}"), "--until", "300", "--no-figures",
                          "--no-progress"])
             shutil.rmtree(work / f"out{k}", ignore_errors=True)
-            if why:
-                failed["scenarios"] += 1
-                print(f"scenario {'rich' if src is None else src.name} mutant {k}: {why}")
-                if args.keep:
-                    args.keep.mkdir(parents=True, exist_ok=True)
-                    shutil.copy(path, args.keep / path.name)
+            _failed(failed, "scenarios", f"scenario {'rich' if src is None else src.name} mutant {k}", why, path, args.keep)
     print(f"floors: {failed['floors']} of {args.floors} mutants failed; scenarios: {failed['scenarios']} of "
           f"{args.scenarios}")
     return failed

@@ -46,10 +46,11 @@ def rough_zone(scenario, rng: np.random.Generator, surface: float) -> dict:
     xs, ys = zip(*pos.values())
     radius = 0.25 * math.hypot(max(xs) - min(xs), max(ys) - min(ys))
     nodes = sorted(g.nodes)
-    cx, cy = pos[nodes[int(rng.integers(len(nodes)))]]
+    centre = nodes[int(rng.integers(len(nodes)))]
+    cx, cy = pos[centre]
     near = {n for n, (x, y) in pos.items() if math.hypot(x - cx, y - cy) <= radius}
     arcs = [[u, v] for u, v in g.edges if u in near and v in near] or \
-        [[u, v] for u, v in g.edges if pos[u] == (cx, cy) or pos[v] == (cx, cy)]
+        [[u, v] for u, v in g.edges if centre in (u, v)]
     return {"kind": "surface", "at": 0.0, "arcs": sorted(arcs), "surface": surface}
 
 

@@ -576,7 +576,7 @@ def test_agvs_the_watchdog_helps_rank_in_the_order_it_helped_them():
     assert new.ptmp >= new.own
 
 
-def test_an_agv_regaining_ground_counts_its_arrivals_downhill():
+def test_an_agv_regaining_ground_counts_its_arrivals_downhill(monkeypatch):
     """Each arrival closer to the goal than the node before adds one to ``downhill``, any other
     arrival starts it again; ``descending`` (no plan nor lift is due) needs ``DESCENT_ARCS`` of
     them, the last one recent."""
@@ -595,12 +595,8 @@ def test_an_agv_regaining_ground_counts_its_arrivals_downhill():
         w = self.walkers[agv.agv_id]
         seen.append((v, w.downhill, w.arrived_s == self.env.now))
 
-    mp = pytest.MonkeyPatch()
-    mp.setattr(pibt.PibtRule, "arrived", spy)
-    try:
-        _model, result = _run(data)
-    finally:
-        mp.undo()
+    monkeypatch.setattr(pibt.PibtRule, "arrived", spy)
+    _model, result = _run(data)
     assert (result.tasks.status == "completed").all()
     # to N7 (4 arcs), at N7 a new goal (N0): the first arc back is downhill on the new field
     assert [d for _v, d, _ in seen] == [1, 2, 3, 4, 1, 2, 3, 4, 5, 6, 7] and all(ok for *_, ok in seen)
