@@ -484,12 +484,9 @@ def _charge(agv: AGV) -> Generator:
     queued = model.coordinator.queue_wait_s.get(agv.agv_id, 0.0)
     model.record_event("charge_start", agv, agv.charger, f"soc={battery.soc:.4f}, queued {queued:.1f} s")
     agv.unplug_why = None
-    if model.config.charge_enough is None:
-        yield env.timeout(duration)
-    else:  # the L1 may take it off early: doze until the stop (a timeout: None), or until unplugged
-        end = start + duration
-        while (yield from agv.doze(end - env.now)) is not None and agv.unplug_why is None:
-            pass  # woken for something else: charge on
+    end = start + duration  # the L1 may take it off early: doze until the stop (a timeout: None), or until unplugged
+    while (yield from agv.doze(end - env.now)) is not None and agv.unplug_why is None:
+        pass  # woken for something else: charge on
     # the charger itself (L0) stops at charge_to
     battery.charge(duration if agv.unplug_why is None else env.now - start)
     agv.reported_soc = battery.soc

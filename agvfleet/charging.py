@@ -22,7 +22,7 @@ The rules (defaults in :class:`agvfleet.scenario.CoordinatorConfig`):
 * **When to charge**: below ``charge_below`` (0.20) by its last report (to ``charge_to``);
   after failing a range check that a charge would fix (a detour: to the task's charge +
   ``reserve_soc`` + ``CHARGE_FIRST_TOPUP`` (0.25), at most ``charge_to``); idle with nothing to do below
-  ``idle_charge_below`` (0.30, opportunity charging). A charger stops at ``charge_to``
+  ``idle_charge_below`` (opportunity charging, off by default). A charger stops at ``charge_to``
   (0.95).
 * **Stranded**: an AGV whose predicted charge to every charger exceeds its reported SoC is
   not sent to one (it would halt on the way): it stays where it is (an event says so).
@@ -31,7 +31,10 @@ The rules (defaults in :class:`agvfleet.scenario.CoordinatorConfig`):
   the charge plus its type's rated charger rate times the time since, which an aged pack
   beats -- is taken off its charger when a task waits that no idle AGV took and its range fits
   (of the first ``UNPLUG_LOOKS`` pending), or when another AGV queues for a charger with less
-  than that (two above it would take turns on the charger for ever).
+  than that (two above it would take turns on the charger for ever). Without it, an AGV that
+  charges by opportunity is sufficiently charged at ``charge_below``, the SoC it may work at
+  anyway: a task that waits takes it off its charger (else a fleet that charges while no task
+  waits has no AGV for the tasks that come: all of it charges to ``charge_to``).
 
 Records: ``charge_queue`` events (an AGV joins the queue), ``charge_start`` with the queue
 wait, ``charge_end``; ``range`` events (an AGV passed over for a task, and why);
@@ -193,6 +196,7 @@ class ChargerDispatch:
         self._rate: dict[str, float] = {}  # agv -> its type's rated charger rate, SoC per s
         self._stop_at: dict[str, float] = {}  # agv -> the SoC its charger was set to stop at
         self._unplugged: set[str] = set()  # taken off their charger, not yet idle
+        self._opportunity: set[str] = set()  # charging by opportunity (idle_charge_below)
 
     def register(self, agv_id: str, charge_c_rate: float) -> None:
         """An AGV whose type's charger adds ``charge_c_rate`` C (its rated capacity per hour)."""
@@ -204,27 +208,35 @@ class ChargerDispatch:
         stop = self._stop_at.get(r.agv_id, self.c.config.charge_to)
         return min(stop, max(r.soc, r.soc + self._rate.get(r.agv_id, 0.0) * (now_s - r.time_s)))
 
+    def enough_soc(self, agv_id: str) -> float | None:
+        """The SoC at which the AGV, charging, is sufficiently charged: ``charge_enough``, else
+        ``charge_below`` for a charge by opportunity (None: it charges to its stop)."""
+        enough = self.c.config.charge_enough
+        if enough is None and agv_id in self._opportunity:
+            return self.c.config.charge_below
+        return enough
+
     def plugged(self, r: Report) -> None:
-        """``r`` (charging) began to charge: under ``charge_enough``, look again when it is believed
-        sufficiently charged."""
-        enough, rate = self.c.config.charge_enough, self._rate.get(r.agv_id, 0.0)
+        """``r`` (charging) began to charge: look again when it is believed sufficiently charged
+        (:meth:`enough_soc`)."""
+        enough, rate = self.enough_soc(r.agv_id), self._rate.get(r.agv_id, 0.0)
         if enough is None or rate <= 0.0 or self._stop_at.get(r.agv_id, self.c.config.charge_to) <= enough:
             return
         env = self.c.model.env
         env.timeout(max(enough - r.soc, UNPLUG_GAIN) / rate + 1e-6).callbacks.append(lambda _: self.unplug_due())
 
     def unplug_due(self) -> None:
-        """Under ``charge_enough``: take charging AGVs believed sufficiently charged off their
+        """Take charging AGVs believed sufficiently charged (:meth:`enough_soc`) off their
         charger when another AGV queues for one, or a pending task no idle AGV took fits them."""
         c = self.c
-        enough = c.config.charge_enough
-        if enough is None or not self.of:
+        if not self.of or (c.config.charge_enough is None and not self._opportunity):
             return
         now = c.model.env.now
         tasks: list | None = None  # the pending tasks that could be given now, found when needed
         for agv_id in list(self.of):
             r = c.reports[agv_id]
-            if r.state != AgvState.CHARGING or agv_id in self._unplugged:
+            enough = self.enough_soc(agv_id)
+            if enough is None or r.state != AgvState.CHARGING or agv_id in self._unplugged:
                 continue
             soc = self.believed_soc(r, now)
             if soc < enough - 1e-9 or soc - r.soc < UNPLUG_GAIN - 1e-9:
@@ -293,6 +305,8 @@ class ChargerDispatch:
             return False
         if self.go_charge(agv):
             self.c.idle.pop(agv.agv_id, None)
+            if agv.agv_id not in self.charge_first:
+                self._opportunity.add(agv.agv_id)
             return True
         if agv.agv_id not in self.charge_first:  # opportunity only: no queueing for it
             self.waiters.pop(agv.agv_id, None)
@@ -374,6 +388,7 @@ class ChargerDispatch:
         """The AGV is done with (or never reached) its charger: the waiters look again."""
         charger = self.of.pop(agv_id, None)
         self._unplugged.discard(agv_id)
+        self._opportunity.discard(agv_id)
         if charger is not None:
             self.holder.pop(charger, None)
         for waiter in list(self.waiters):

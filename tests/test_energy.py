@@ -202,6 +202,28 @@ def test_a_sufficiently_charged_agv_is_taken_off_its_charger_for_a_waiting_task(
     assert early.summary["halts"] == 0
 
 
+def test_an_agv_charging_by_opportunity_leaves_its_charger_for_a_task():
+    # A (0.5) has nothing to do below idle_charge_below 0.6: it goes to charge. T1 comes at
+    # 1,200 s. It used to charge on to 0.95 (about 3,200 s at 0.5 C) while T1 waited, and a
+    # whole fleet that charged so before the first tasks did none for an hour. A charge by
+    # opportunity is sufficiently charged at charge_below: T1 takes it off its charger at once.
+    data = {"name": "opportunity", "until": 9000, "floor": {"layout": "paper-map"},
+            "fleet": [{"id": "A", "at": "J1", "soc": 0.5}],
+            "tasks": [{"id": "T1", "pickup": "P5", "dropoff": "P16", "release": 1200}],
+            "coordinator": {"charge_below": 0.2, "idle_charge_below": 0.6}}
+    _, result = run(parsed(data, "opportunity.yaml"))
+    ev = result.events
+    starts, ends = ev[ev.kind == "charge_start"], ev[ev.kind == "charge_end"]
+    assert starts.time_s.iloc[0] < 1200.0 and "taken off: T1 waits" in ends.detail.iloc[0]
+    assert 1200.0 <= ends.time_s.iloc[0] < 1210.0
+    assert (result.tasks.status == "completed").all() and result.tasks.pickup_s.iloc[0] < 2000.0
+    # one that charges because it is low charges on (without charge_enough): T1 waits
+    data["fleet"][0]["soc"] = 0.15
+    _, low = run(parsed(data, "low.yaml"))
+    assert "taken off" not in low.events[low.events.kind == "charge_end"].detail.iloc[0]
+    assert low.tasks.pickup_s.iloc[0] > 4000.0
+
+
 def test_a_sufficiently_charged_agv_makes_room_for_the_next_in_the_charger_queue():
     data = {"name": "queue", "until": 20000, "floor": {"layout": "paper-map"},
             "fleet": [{"id": "A1", "at": "J1", "soc": 0.15}, {"id": "A2", "at": "J2", "soc": 0.12},
