@@ -394,11 +394,9 @@ class AGV(mesa.Agent):
 
     def traverse(self, u: str, v: str, task: Task | None) -> Generator:
         """L0.0: drive the arc u -> v (this AGV holds u, and v or the right to follow the AGV that
-        drives off it); L0.1: report.
-
-        Returns how the drive ended (:class:`DriveEnd`): ``ARRIVED`` at ``v``, ``HALTED`` (its
-        battery emptied on the way), or ``REFUSED`` (the arc was closed: it stays on ``u``, see
-        :func:`_refuse`).
+        drives off it); L0.1: report. Returns how the drive ended (:class:`DriveEnd`): ``ARRIVED``
+        at ``v``, ``HALTED`` (its battery emptied on the way), or ``REFUSED`` (the arc was closed,
+        or its motors cannot move it over the arc's floor: it stays on ``u``, see :func:`_refuse`).
 
         The traversal's ``wait_s`` is all the waiting for nodes since the last one (also
         attempts that ended in a detour, a back-off or a dropped task)."""
@@ -414,6 +412,8 @@ class AGV(mesa.Agent):
                 return (yield from _refuse(self, u, v))
             surface = now.surface
             extra_s = obstacle_s(self.physics, self.vehicle, length_cm, now, load)
+        if model.config.traffic == "pibt" and self.physics.stalls(self.vehicle, surface, load):
+            return (yield from _refuse(self, u, v, stalled_on=surface, load=load))
         drive = self.physics.drive(self.vehicle, length_cm, surface, model.noise, load=load, obstacle_s=extra_s)
         wait_s, self.unreported_wait_s = self.unreported_wait_s, 0.0
         start = env.now
@@ -515,13 +515,23 @@ def _broken(agv: AGV) -> Generator:
     agv.state = IDLE  # it reports on its next round, right away
 
 
-def _refuse(agv: AGV, u: str, v: str) -> Generator:
+def _refuse(agv: AGV, u: str, v: str, stalled_on: float | None = None, load: float = 0.0) -> Generator:
     """The arc ``u -> v`` is closed: ``agv`` sees it at the tail, does not drive it, and reports
-    it (``REFUSED``: still on ``u``; the ``REFUSE_S`` spent looking count as waiting)."""
+    it (``REFUSED``: still on ``u``; the ``REFUSE_S`` spent looking count as waiting).
+
+    ``stalled_on``: the arc's friction, which its motors cannot move it over now (with ``load``
+    kg): it pushes in place, drawing the stall current, until its stall detection stops it
+    after ``REFUSE_S``, and reports the arc refused as if closed (under ``pibt``, which routes
+    round a refused arc; under ``reserve`` it pushes on until its pack is flat, as it always did)."""
     env = agv.model.env
     yield env.timeout(REFUSE_S)
     agv.unreported_wait_s += REFUSE_S
-    agv.model.record_event("arc_refused", agv, f"{u}->{v}", "closed: not driven")
+    if stalled_on is None:
+        agv.model.record_event("arc_refused", agv, f"{u}->{v}", "closed: not driven")
+    else:
+        agv.reported_soc = agv.physics.push_stalled(agv.vehicle, stalled_on, REFUSE_S, load)
+        agv.model.record_event("stalled", agv, f"{u}->{v}", f"its motors cannot move it over friction "
+                               f"{stalled_on:g}: stopped on {u} after {REFUSE_S:g} s, soc={agv.reported_soc:.4f}")
     agv.model.coordinator.report(agv.make_report(refused_arc=(u, v)))
     return DriveEnd.REFUSED
 

@@ -9,6 +9,9 @@ not import). It learns:
   again and lets the next AGV whose way leads over it try it. The retry time starts at
   ``RETRY_CLOSED_S`` and doubles each time the arc is refused again after a retry (at most
   ``RETRY_CLOSED_MAX_S``); an AGV reporting a traversal of the arc resets it.
+  While it believes arcs closed, a node they cut off from a task's pickup (or the pickup from
+  its dropoff) cannot serve it (:meth:`Refusals.cut_off`): such a task waits, and one given
+  to an AGV so cut off goes back to the queue (:mod:`agvfleet.dispatch`).
 * a **charger that gave no current** -- an AGV reports it left a charger uncharged: no AGV
   is sent there for a retry time (the same doubling rule, reset by a charge that worked).
 * a **fault** -- an AGV reports ``broken``: its task goes back to the queue (in
@@ -41,16 +44,20 @@ class Refusals:
         Where an arc's closure is believed (:meth:`CostModel.close_arc` / ``reopen_arc``).
     record : callable(kind, node, detail)
         Writes an event record.
-    on_charger_back : callable()
-        Called when a charger is believed usable again (AGVs waiting for one look again).
+    on_charger_back, on_arc_back : callable()
+        Called when a charger (an arc) is believed usable again (AGVs waiting for one look again;
+        tasks it cut off may be given).
     """
 
     def __init__(self, env: Any, costs: Any, record: Callable[[str, str, str], None],
-                 on_charger_back: Callable[[], None]):
+                 on_charger_back: Callable[[], None], on_arc_back: Callable[[], None] = lambda: None):
         self.env = env
         self.costs = costs
         self.record = record
         self.on_charger_back = on_charger_back
+        self.on_arc_back = on_arc_back
+        self._reach: dict[str, frozenset[str]] = {}  # node -> the nodes that reach it, open arcs only
+        self._reach_version = -1  # ... for this closure_version of the costs
         self._retry_s: dict[Any, float] = {}  # arc or charger -> its next retry time (s)
         self.avoided: dict[Any, float] = {}  # arc (u, v) or charger -> believed out until (s)
         self.refusals = 0
@@ -63,7 +70,33 @@ class Refusals:
         if arc in self.avoided:  # (a second AGV that was already at the tail)
             return
         self.costs.close_arc(u, v)
-        self._avoid(arc, f"{u}->{v}", "arc", lambda: self.costs.reopen_arc(u, v))
+        self._avoid(arc, f"{u}->{v}", "arc", lambda: (self.costs.reopen_arc(u, v), self.on_arc_back()))
+
+    def reaching(self, node: str) -> frozenset[str] | None:
+        """The nodes from which the L1 believes ``node`` reachable over arcs it does not believe
+        closed (None while it believes none closed: the floor as it is)."""
+        closed = self.costs.closed_arcs
+        if not closed:
+            return None
+        if self._reach_version != self.costs.closure_version:
+            self._reach, self._reach_version = {}, self.costs.closure_version
+        reach = self._reach.get(node)
+        if reach is None:
+            graph, index = self.costs.floor.graph, self.costs.arc_index
+            seen, todo = {node}, [node]
+            while todo:
+                v = todo.pop()
+                for u in graph.predecessors(v):
+                    if u not in seen and index[u, v] not in closed:
+                        seen.add(u)
+                        todo.append(u)
+            reach = self._reach[node] = frozenset(seen)
+        return reach
+
+    def cut_off(self, src: str, dst: str) -> bool:
+        """True when arcs the L1 believes closed leave no way ``src -> dst``."""
+        reach = self.reaching(dst)
+        return reach is not None and src not in reach
 
     def arc_passed(self, u: str, v: str) -> None:
         """An AGV drove ``u -> v``: it is open, the next closure starts from the first retry time."""

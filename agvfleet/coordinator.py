@@ -99,7 +99,8 @@ class Coordinator(mesa.Agent):
         self.reassign = Reassigner(self)
         self.has_chargers = bool(model.floor.chargers)
         self.refusals = Refusals(model.env, self.costs, lambda kind, where, detail:
-                                 model.record_event(kind, None, where, detail), self.chargers.chargers_back)
+                                 model.record_event(kind, None, where, detail), self.chargers.chargers_back,
+                                 lambda: self.dispatch())
         self.candidates = IdleCandidates(self)
         self.clearing = PortClearing(self)  # the waits for idle AGVs to clear dead-end ports
         self.dispatcher = Dispatcher(self)
@@ -153,6 +154,7 @@ class Coordinator(mesa.Agent):
             return self._traversed(r)
         if r.refused_arc is not None:
             self.refusals.arc_refused(*r.refused_arc)
+            self.dispatcher.give_back_cut_off()
             return None
         if r.failed_charger is not None:
             self.refusals.charger_failed(r.failed_charger)

@@ -14,7 +14,7 @@ from collections import Counter
 from typing import TYPE_CHECKING
 
 from agvfleet.assignment import Candidate, Decision
-from agvfleet.domain import AgvState, AssignKind, Task
+from agvfleet.domain import AgvState, AssignKind, Task, TaskStatus
 from agvfleet.traffic.admission import PortCaps, bound_for, dead_end_ports, has_room, port_room, ports_held
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -47,7 +47,7 @@ class Dispatcher:
             agv = c.reports[task.pinned_agv]
             if agv.state == HALTED:
                 c.model.fail_task(task, f"pinned AGV {agv.agv_id} halted")
-            elif agv.agv_id in c.idle and c.available(agv) and \
+            elif agv.agv_id in c.idle and c.available(agv) and self._reachable(task, [agv]) and \
                     c.range.fits(agv, task.pickup, task.dropoff, task.task_id):
                 cost = c.planner.completion_s(agv.agv_id, agv.node, task.pickup, task.dropoff, 0.0,
                                               c.config.load_s, c.config.unload_s)
@@ -76,6 +76,9 @@ class Dispatcher:
             candidates = c.candidates.near(task, c.clearing.slack_s(task))
             if not candidates:  # no idle AGV is available: the rest waits too
                 break
+            candidates = self._reachable(task, candidates)
+            if not candidates:  # cut off by arcs believed closed: it waits
+                continue
             decision = self._choose_in_range(task, candidates)
             if decision.agv_id is None:  # no idle AGV can reach this pickup (yet), or in range
                 if decision.runner_up_agv_id == "range":
@@ -88,6 +91,39 @@ class Dispatcher:
             if bound is not None:
                 bound.update(ports_held(task, dead))
         return gone
+
+    def _reachable(self, task: Task, candidates: list) -> list:
+        """The ``candidates`` (with a ``node``) not cut off from ``task``'s pickup by arcs the L1
+        believes closed, or none when its pickup is cut off from its dropoff; while it believes
+        an arc closed, a local candidate set is widened to every available AGV first."""
+        refusals = self.c.refusals
+        reach = refusals.reaching(task.pickup)
+        if reach is None:
+            return candidates
+        if refusals.cut_off(task.pickup, task.dropoff):
+            return []
+        if candidates and isinstance(candidates[0], Candidate):
+            candidates = self.c.candidates.all_available()
+        return [x for x in candidates if x.node in reach]
+
+    def give_back_cut_off(self) -> None:
+        """After an arc is believed closed: a task not yet loaded whose AGV it cuts off from the
+        pickup (or the pickup from the dropoff) goes back to the queue, to wait for an AGV that
+        can reach it; its AGV stops at its next node, free for a task it can reach."""
+        c = self.c
+        back = [(agv_id, task) for agv_id, task in c.assigned.items()
+                if task.status == TaskStatus.ASSIGNED and task.task_id in c.reassign.unloaded
+                and c.reports[agv_id].node is not None and not self._reachable(task, [c.reports[agv_id]])]
+        for agv_id, task in back:
+            del c.assigned[agv_id]
+            c.links[agv_id].withdraw(task)
+            c.drop_unloaded(task)
+            task.status, task.agv_id = TaskStatus.PENDING, None
+            c.model.record_event("task_returned", c.reports[agv_id], task.pickup,
+                                 f"{task.task_id}: cut off from {agv_id} by arcs believed closed")
+            c._add_pending(task)
+        if back:
+            c.dispatch()
 
     def givable(self, tasks: list[Task]) -> list[Task]:
         """Those of ``tasks`` an AGV could be given now: under the admission cap, their ports with room."""
@@ -120,7 +156,8 @@ class Dispatcher:
                 return decision
             failed.add(decision.agv_id)
             # a local candidate set (``candidates.near``) holds the best few only: go on among all
-            cands = c.clearing.apply(task, [cand for cand in c.candidates.all_available() if cand.agv_id not in failed])
+            cands = c.clearing.apply(task, [cand for cand in self._reachable(task, c.candidates.all_available())
+                                            if cand.agv_id not in failed])
             if not cands:
                 return Decision(None, math.inf, "range", None)  # every candidate out of range
 

@@ -510,6 +510,20 @@ class Physics:
         _check_arc(length_cm, surface, load, obstacle_s)
         return self._motion(veh, veh.battery.voltage_v, length_cm, surface, load)[0] + obstacle_s
 
+    def stalls(self, veh: Vehicle, surface: float, load: float = 0.0) -> bool:
+        """True when the motors cannot move ``veh`` over a floor of friction ``surface`` now, its
+        battery not empty (the cruise speed would be <= 0: a drive would push in place)."""
+        _check_arc(0.0, surface, load, 0.0)
+        return veh.battery.soc > 0.0 and self._motion(veh, veh.battery.voltage_v, 0.0, surface, load)[1] <= 0.0
+
+    def push_stalled(self, veh: Vehicle, surface: float, seconds: float, load: float = 0.0) -> float:
+        """``veh`` pushes against a floor its motors cannot move it over for ``seconds`` (until its
+        stall detection stops it): drains the stall current; returns its SoC after."""
+        _check_arc(0.0, surface, load, 0.0)
+        bat = veh.battery
+        bat.soc = max(0.0, bat.soc - self._motion(veh, bat.voltage_v, 0.0, surface, load)[2] * seconds / bat.capacity_as)
+        return bat.soc
+
     def energy_fraction(self, veh: Vehicle, length_cm: float, surface: float, load: float = 0.0) -> float:
         """Expected charge fraction one traversal draws (``inf`` when stalled)."""
         _check_arc(length_cm, surface, load, 0.0)

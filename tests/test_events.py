@@ -315,3 +315,50 @@ def test_the_controller_never_imports_the_events_truth():
             "print(bad); sys.exit(bool(bad))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def _rough_crossing(surface: float) -> dict:
+    """Two sides joined by one short arc A2-B1 of friction ``surface``; X waits at A2, next to
+    it, Y far off on the B side; T1 from B1 to B2, the nearest AGV X."""
+    nodes = [{"id": "A1", "x": -3000, "y": 0, "kind": "port"}, {"id": "A2", "x": 0, "y": 0, "kind": "port"},
+             {"id": "B1", "x": 100, "y": 0, "kind": "port"}, {"id": "B2", "x": 3000, "y": 0, "kind": "port"},
+             {"id": "B3", "x": 8000, "y": 0}]
+    arcs = [{"from": "A1", "to": "A2"}, {"from": "A2", "to": "B1", "surface": surface},
+            {"from": "B1", "to": "B2"}, {"from": "B2", "to": "B3"}]
+    return {"name": "rough", "until": 3000, "floor": {"nodes": nodes, "arcs": arcs},
+            "fleet": [{"id": "X", "at": "A2"}, {"id": "Y", "at": "B3"}],
+            "tasks": [{"id": "T1", "pickup": "B1", "dropoff": "B2", "release": 1}],
+            "coordinator": {"policy": "euclidean", "charge_below": 0.0}}
+
+
+def test_an_agv_whose_motors_stall_on_an_arc_stops_and_the_task_goes_to_one_that_can_reach_it():
+    # The paper robot's motors cannot move it over friction 3 (speed <= 0). It used to push in
+    # place until its pack was flat (and halt there, T1 failed). Now its stall detection stops it
+    # after REFUSE_S and it reports the arc refused; the arc believed closed cuts it off from
+    # T1's pickup, so T1 goes back to the queue and Y, which can reach it, does it. No lift.
+    model, result = run(parsed(_rough_crossing(3.0), "rough.yaml"))
+    ev = result.events
+    stalls = ev[ev.kind == "stalled"]
+    assert len(stalls) >= 1 and (stalls.agv_id == "X").all() and (stalls.node == "A2->B1").all()
+    assert "task_returned" in set(ev.kind) and result.summary["lifts"] == 0
+    assert result.summary["halts"] == 0 and model.agvs["X"].vehicle.battery.soc > 0.9
+    assert list(result.tasks.status) == ["completed"] and list(result.tasks.agv_id) == ["Y"]
+    t = result.traversals
+    assert not ((t["from"] == "A2") & (t["to"] == "B1")).any()  # nobody drove the arc
+    # on a floor its motors can move it over, X does T1 as before
+    _, smooth = run(parsed(_rough_crossing(1.0), "smooth.yaml"))
+    assert list(smooth.tasks.agv_id) == ["X"] and "stalled" not in set(smooth.events.kind)
+
+
+def test_an_agv_cut_off_from_its_goal_by_an_arc_it_cannot_drive_waits_without_a_lift():
+    # X loads T1 at A1 for B1, over the rough arc it cannot drive: the load stays on board and
+    # no other way leads there. The watchdog used to see no progress and have an operator lift
+    # X over the arc; cut off on the L1's beliefs, X now waits, trying the arc again on each retry.
+    data = _rough_crossing(3.0)
+    data["fleet"] = [{"id": "X", "at": "A2"}]
+    data["tasks"] = [{"id": "T1", "pickup": "A1", "dropoff": "B1", "release": 1}]
+    model, result = run(parsed(data, "cut.yaml"))
+    ev = result.events
+    assert result.summary["lifts"] == 0 and "watchdog" not in set(ev.kind)
+    assert (ev.kind == "stalled").sum() >= 3 and list(result.tasks.status) == ["open"]
+    assert model.agvs["X"].carrying and result.summary["halts"] == 0

@@ -306,7 +306,8 @@ def test_repro_totals_equal_a_hand_count(tmp_path, name, traffic):
 
 
 def test_an_arc_in_flight_at_the_stop_is_reported_as_such(tmp_path):
-    result = FleetModel(load_scenario(REPRO / "s1m_stall.yaml")).run(progress=False)
+    # under reserve the stalled AGV pushes on over the arc (under pibt it stops and reports the arc refused)
+    result = FleetModel(load_scenario(REPRO / "s1m_stall.yaml").with_overrides(traffic="reserve")).run(progress=False)
     agv = result.summary["agvs"]["A"]
     assert agv["on_arc"] == {"from": "P1", "to": "P2", "start_s": pytest.approx(2.0)}
     assert agv["soc"] == pytest.approx(1.0)  # the SoC it started the arc with, not the drained one

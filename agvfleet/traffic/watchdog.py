@@ -125,6 +125,9 @@ class Watchdog:
             for w in driving:
                 if w.mode == EXTENDED and w.field[w.head] < w.best_s - 1e-9:
                     continue  # it drives an arc that brings it closer: progress (counted on arrival)
+                if self.board.fields.to_goal(w.goal, now)[w.tail] == math.inf:  # cut off by arcs believed
+                    w.progress_s = now  # closed: no stall, it waits for the L1 to believe one open again
+                    continue
                 stalled = now - w.progress_s
                 if stalled > self.longest_stall_s:
                     self.longest_stall_s = stalled
