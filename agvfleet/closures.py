@@ -74,7 +74,19 @@ class Refusals:
 
     def reaching(self, node: str) -> frozenset[str] | None:
         """The nodes from which the L1 believes ``node`` reachable over arcs it does not believe
-        closed (None while it believes none closed: the floor as it is)."""
+        closed (None while it believes none closed: the floor as it is).
+
+        >>> import simpy
+        >>> from agvfleet.costs import CostModel
+        >>> from agvfleet.floor import ShopFloor
+        >>> costs = CostModel(ShopFloor.builtin("grid:1x3"), "euclidean")
+        >>> refusals = Refusals(simpy.Environment(), costs, lambda *record: None, lambda: None)
+        >>> refusals.reaching("J0_2") is None
+        True
+        >>> refusals.arc_refused("J0_1", "J0_2")
+        >>> sorted(refusals.reaching("J0_2")), refusals.cut_off("J0_0", "J0_2"), refusals.cut_off("J0_2", "J0_0")
+        (['J0_2'], True, False)
+        """
         closed = self.costs.closed_arcs
         if not closed:
             return None
