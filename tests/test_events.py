@@ -345,6 +345,7 @@ def test_an_agv_whose_motors_stall_on_an_arc_stops_and_the_task_goes_to_one_that
     assert list(result.tasks.status) == ["completed"] and list(result.tasks.agv_id) == ["Y"]
     t = result.traversals
     assert not ((t["from"] == "A2") & (t["to"] == "B1")).any()  # nobody drove the arc
+    assert_invariants(model, result)
     # on a floor its motors can move it over, X does T1 as before
     _, smooth = run(parsed(_rough_crossing(1.0), "smooth.yaml"))
     assert list(smooth.tasks.agv_id) == ["X"] and "stalled" not in set(smooth.events.kind)
@@ -362,3 +363,4 @@ def test_an_agv_cut_off_from_its_goal_by_an_arc_it_cannot_drive_waits_without_a_
     assert result.summary["lifts"] == 0 and "watchdog" not in set(ev.kind)
     assert (ev.kind == "stalled").sum() >= 3 and list(result.tasks.status) == ["open"]
     assert model.agvs["X"].carrying and result.summary["halts"] == 0
+    assert_invariants(model, result)
