@@ -135,7 +135,7 @@ class Link:
         self._agv.charge_wait = True
 
     def unplug(self, why: str) -> None:
-        """Charged enough (``charge_enough``): stop charging now and be idle (``why`` for the record)."""
+        """Charged enough (``charge_enough``, or by opportunity): stop charging now and be idle (``why`` for the record)."""
         agv = self._agv
         agv.unplug_why = why
         agv.wake(WakeReason.UNPLUG)

@@ -249,9 +249,11 @@ class ChargerDispatch:
             else:
                 if tasks is None:
                     tasks = [t for t in c.dispatcher.givable(c.pending[:UNPLUG_LOOKS]) if t.pinned_agv is None]
-                if tasks and soc - c.range.need_soc(dataclasses.replace(r, soc=soc), tasks[0].pickup,
-                                                    tasks[0].dropoff) >= c.config.reserve_soc + UNPLUG_GAIN:
-                    why = f"{tasks.pop(0).task_id} waits (believed soc {soc:.4f})"
+                task = next((t for t in tasks if c.dispatcher.reachable(t, r)), None)  # (not cut off from it)
+                if task is not None and soc - c.range.need_soc(dataclasses.replace(r, soc=soc), task.pickup,
+                                                               task.dropoff) >= c.config.reserve_soc + UNPLUG_GAIN:
+                    tasks.remove(task)
+                    why = f"{task.task_id} waits (believed soc {soc:.4f})"
             if why is not None:
                 self._unplugged.add(agv_id)
                 c.links[agv_id].unplug(why)

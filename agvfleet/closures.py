@@ -141,7 +141,7 @@ class Refusals:
 
         def retry(_event: Any) -> None:
             self.avoided.pop(key, None)
-            reopen()
             self.record(f"{what}_retry", where, f"believed usable again after {wait:.0f} s")
+            reopen()
 
         self.env.timeout(wait).callbacks.append(retry)

@@ -100,7 +100,7 @@ class Coordinator(mesa.Agent):
         self.has_chargers = bool(model.floor.chargers)
         self.refusals = Refusals(model.env, self.costs, lambda kind, where, detail:
                                  model.record_event(kind, None, where, detail), self.chargers.chargers_back,
-                                 lambda: self.dispatch())
+                                 lambda: (model.traffic_rule.arcs_reopened(), self.dispatch()))
         self.candidates = IdleCandidates(self)
         self.clearing = PortClearing(self)  # the waits for idle AGVs to clear dead-end ports
         self.dispatcher = Dispatcher(self)

@@ -14,7 +14,7 @@ from collections import Counter
 from typing import TYPE_CHECKING
 
 from agvfleet.assignment import Candidate, Decision
-from agvfleet.domain import AgvState, AssignKind, Task, TaskStatus
+from agvfleet.domain import AgvState, AssignKind, Report, Task, TaskStatus
 from agvfleet.traffic.admission import PortCaps, bound_for, dead_end_ports, has_room, port_room, ports_held
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -47,7 +47,7 @@ class Dispatcher:
             agv = c.reports[task.pinned_agv]
             if agv.state == HALTED:
                 c.model.fail_task(task, f"pinned AGV {agv.agv_id} halted")
-            elif agv.agv_id in c.idle and c.available(agv) and self._reachable(task, [agv]) and \
+            elif agv.agv_id in c.idle and c.available(agv) and self.reachable(task, agv) and \
                     c.range.fits(agv, task.pickup, task.dropoff, task.task_id):
                 cost = c.planner.completion_s(agv.agv_id, agv.node, task.pickup, task.dropoff, 0.0,
                                               c.config.load_s, c.config.unload_s)
@@ -106,6 +106,10 @@ class Dispatcher:
             candidates = self.c.candidates.all_available()
         return [x for x in candidates if x.node in reach]
 
+    def reachable(self, task: Task, agv: Report) -> bool:
+        """``agv`` is not cut off from ``task`` by arcs the L1 believes closed (:meth:`_reachable`)."""
+        return bool(self._reachable(task, [agv]))
+
     def give_back_cut_off(self) -> None:
         """After an arc is believed closed: a task not yet loaded whose AGV it cuts off from the
         pickup (or the pickup from the dropoff) goes back to the queue, to wait for an AGV that
@@ -113,7 +117,7 @@ class Dispatcher:
         c = self.c
         back = [(agv_id, task) for agv_id, task in c.assigned.items()
                 if task.status == TaskStatus.ASSIGNED and task.task_id in c.reassign.unloaded
-                and c.reports[agv_id].node is not None and not self._reachable(task, [c.reports[agv_id]])]
+                and c.reports[agv_id].node is not None and not self.reachable(task, c.reports[agv_id])]
         for agv_id, task in back:
             del c.assigned[agv_id]
             c.links[agv_id].withdraw(task)
@@ -163,7 +167,8 @@ class Dispatcher:
 
     def batch(self, unpinned: list[Task], room: int) -> set[Task]:
         """Assign ``unpinned`` jointly over the available idle AGVs, at most ``room`` of them
-        (in the batch's order); returns those assigned."""
+        (in the batch's order; a pair cut off by arcs believed closed is not made, and the task
+        waits); returns those assigned."""
         c = self.c
         candidates = c.candidates.all_available()
         limits, bound = self._port_bound()
@@ -175,6 +180,7 @@ class Dispatcher:
                     bound.update(ports_held(task, dead))
                     allowed.append(task)
             unpinned = allowed
+        unpinned = [t for t in unpinned if not c.refusals.cut_off(t.pickup, t.dropoff)]  # (those wait)
         if not unpinned or not candidates:
             return set()
         pairs = c.planner.assign_batch([(t.task_id, t.pickup, t.dropoff) for t in unpinned], candidates,
@@ -184,9 +190,9 @@ class Dispatcher:
         for task_id, decision in pairs:
             if len(assigned) >= room:
                 break
-            if decision.agv_id is not None and c.range.fits(c.reports[decision.agv_id], by_id[task_id].pickup,
-                                                            by_id[task_id].dropoff, task_id):
-                task = by_id[task_id]
+            task = by_id[task_id]
+            if decision.agv_id is not None and self.reachable(task, c.reports[decision.agv_id]) and \
+                    c.range.fits(c.reports[decision.agv_id], task.pickup, task.dropoff, task_id):
                 c.assign(task, c.reports[decision.agv_id], decision, AssignKind.ASSIGN, None)
                 assigned.add(task)
         return assigned

@@ -324,8 +324,8 @@ class Reassigner:
         """Move ``task`` from ``current`` to ``switch_to`` (if its range fits the task)."""
         c = self.c
         new = c.reports[switch_to]
-        if not c.range.fits(new, task.pickup, task.dropoff, task.task_id):
-            return
+        if not c.dispatcher.reachable(task, new) or not c.range.fits(new, task.pickup, task.dropoff, task.task_id):
+            return  # (cut off from it by arcs believed closed, or out of range)
         new_cost = best.cost_s if best.agv_id == switch_to else best.runner_up_cost_s
         decision = Decision(switch_to, new_cost, current.agv_id, current_cost)
         del c.assigned[current.agv_id]

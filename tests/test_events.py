@@ -364,3 +364,23 @@ def test_an_agv_cut_off_from_its_goal_by_an_arc_it_cannot_drive_waits_without_a_
     assert (ev.kind == "stalled").sum() >= 3 and list(result.tasks.status) == ["open"]
     assert model.agvs["X"].carrying and result.summary["halts"] == 0
     assert_invariants(model, result)
+    # it tries again as soon as the arc is believed open (REFUSE_S later), not at a later watchdog look
+    retries, stalls = ev[ev.kind == "arc_retry"].time_s.tolist(), ev[ev.kind == "stalled"].time_s.tolist()
+    for t in retries:
+        assert any(t < s <= t + REFUSE_S + 1e-6 for s in stalls), (t, stalls)
+
+
+def test_no_task_moves_to_an_agv_cut_off_from_it():
+    # Z, on X's side of the rough arc, comes free after its pinned T0 while Y drives to T1: the
+    # take-over used to move T1 to Z, which is just as cut off from B1 as X was (Z then held it
+    # until its own refusal gave it back).
+    data = _rough_crossing(3.0)
+    data["floor"]["nodes"].append({"id": "A0", "x": -6000, "y": 0, "kind": "port"})
+    data["floor"]["arcs"].append({"from": "A0", "to": "A1"})
+    data["fleet"].append({"id": "Z", "at": "A0"})
+    data["tasks"].append({"id": "T0", "pickup": "A0", "dropoff": "A1", "release": 1, "agv": "Z"})
+    model, result = run(parsed(data, "takeover.yaml"))
+    moves = result.assignments[result.assignments.task_id == "T1"]
+    assert list(moves.agv_id) == ["X", "Y"] and (result.tasks.status == "completed").all()
+    assert result.summary["lifts"] == 0
+    assert_invariants(model, result)

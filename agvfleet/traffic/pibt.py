@@ -77,7 +77,7 @@ from agvfleet.traffic.board import Board
 from agvfleet.traffic.fields import DistanceFields
 from agvfleet.traffic.lanes import lane_factors
 from agvfleet.traffic.reservations import Traffic
-from agvfleet.traffic.search import Search
+from agvfleet.traffic.search import Search, refresh_fields
 from agvfleet.traffic.walker import CONTRACTED, EXTENDED, NO_GOAL, RETRY_S, Walker
 from agvfleet.traffic.watchdog import LIFT_AFTER_S, WATCHDOG_S, Watchdog
 
@@ -132,13 +132,11 @@ class PibtRule:
 
     def holder_id(self, node: str) -> str | None:
         """The AGV holding ``node`` (standing on it, or driving into it), if any."""
-        agv = self.traffic.holder.get(node)
-        return agv.agv_id if agv is not None else None
+        return getattr(self.traffic.holder.get(node), "agv_id", None)
 
     def way(self, agv_id: str, limit: int = 256) -> list[str]:
-        """The nodes the AGV means to take toward its goal, from where it is: PIBT plans no
-        route ahead, so this is the descent along its cost-to-go field (from the head of the arc
-        it drives, if it drives one); ``[]`` when it is off the floor. For pictures (the live page)."""
+        """The nodes the AGV means to take toward its goal (the descent along its cost-to-go field,
+        from the head of the arc it drives, if any); ``[]`` off the floor. For the live page."""
         w = self.walkers.get(agv_id)
         if w is None or not w.alive or w.agv.node is None:
             return []
@@ -162,10 +160,13 @@ class PibtRule:
         search.run()
 
     def broken(self, agv: Any) -> None:
-        """``agv`` broke down where it stands: an immovable obstacle (a granted arc is given back)
-        until it is repaired and moves again (``drive_to`` / ``idle`` make it movable)."""
+        """``agv`` broke down: an obstacle (its granted arc given back) until it moves again."""
         self._ungrant(self.walkers[agv.agv_id])
         self.busy(agv)
+
+    def arcs_reopened(self) -> None:
+        """The L1 believes an arc open again: :func:`~agvfleet.traffic.search.refresh_fields`."""
+        refresh_fields(self.search, self.walkers.values())
 
     def dropped(self, agv: Any) -> None:
         """The L1 took ``agv``'s task away: it stops where it is (or at the node it drives to)."""

@@ -49,6 +49,9 @@ class BlockSignalling:
         """``agv`` is at the end of its arc: the event of its holding the node (None, it holds it)."""
         return None
 
+    def arcs_reopened(self) -> None:
+        """The L1 believes an arc open again (nothing to do here: routes are planned on demand)."""
+
 
 class Traffic:
     """Exclusive node reservations for a fleet on one simpy clock.

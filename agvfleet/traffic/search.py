@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Any
+from typing import Any, Iterable
 
 from agvfleet.domain import AgvState, WakeReason
 from agvfleet.traffic.board import Board
@@ -24,7 +24,7 @@ from agvfleet.traffic.giveway import clear_dead_end, give_way, swap_required
 from agvfleet.traffic.walker import (CONTRACTED, EXTENDED, MAX_ACTIVATIONS, NO_GOAL, REQUESTING, RETRY_S,
                                      TIE_FRACTION, TIE_RELATIVE, Walker)
 
-__all__ = ["Search", "next_node", "long_pin", "held_long"]
+__all__ = ["Search", "next_node", "long_pin", "held_long", "refresh_fields"]
 
 
 class Search:
@@ -325,6 +325,21 @@ class Search:
         if w.epoch == epoch and w.alive:
             self.schedule(w)
             self.run()
+
+
+def refresh_fields(search: Search, walkers: Iterable[Walker]) -> None:
+    """The L1 believes an arc open again: each of ``walkers`` with a goal (and no joint plan nor
+    private way round) takes the new cost-to-go toward it and looks again -- one that arcs
+    believed closed had cut off may move now."""
+    fields = search.board.fields
+    fields.sync()
+    for w in walkers:
+        if w.goal != NO_GOAL and w.alive and not w.escalated and w.plan is None:
+            w.field = fields.to_goal(w.goal, search.env.now)
+            if w.mode != EXTENDED and w.parent is w:
+                search.restart(w)
+            search.schedule(w)
+    search.run()
 
 
 def next_node(board: Board, w: Walker) -> int:

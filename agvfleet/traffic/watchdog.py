@@ -117,16 +117,17 @@ class Watchdog:
             if not driving:
                 self._process = None
                 return
-            self.budget = SearchBudget(self._look_states)
-            plans_before = self.plans
+            self.budget, plans_before = SearchBudget(self._look_states), self.plans
             due = []  # plans and lifts: the AGV stalled longest first (it has the search budget first)
             guaranteed = None  # (judged once a look, and only when it matters: it looks at the whole floor)
-            moving = _moving_top(driving, now)
+            fields = self.board.fields  # cut off by arcs believed closed: no stall, no move; it waits for one open
+            cut = {w.index for w in driving if fields.closed and fields.to_goal(w.goal, now)[w.tail] == math.inf}
+            moving = _moving_top([w for w in driving if w.index not in cut], now)
             for w in driving:
                 if w.mode == EXTENDED and w.field[w.head] < w.best_s - 1e-9:
                     continue  # it drives an arc that brings it closer: progress (counted on arrival)
-                if self.board.fields.to_goal(w.goal, now)[w.tail] == math.inf:  # cut off by arcs believed
-                    w.progress_s = now  # closed: no stall, it waits for the L1 to believe one open again
+                if w.index in cut:  # (no stall counted)
+                    w.progress_s = now
                     continue
                 stalled = now - w.progress_s
                 if stalled > self.longest_stall_s:
