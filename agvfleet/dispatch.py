@@ -110,6 +110,24 @@ class Dispatcher:
         """``agv`` is not cut off from ``task`` by arcs the L1 believes closed (:meth:`_reachable`)."""
         return bool(self._reachable(task, [agv]))
 
+    def cut_off_why(self, task: Task) -> str | None:
+        """Why arcs the L1 believes closed keep ``task`` from being done now (None: they do not)."""
+        c, refusals = self.c, self.c.refusals
+        if refusals.reaching(task.dropoff) is None:
+            return None
+        closed = ", ".join(sorted(f"{k[0]}->{k[1]}" for k in refusals.avoided if isinstance(k, tuple)))
+        if task.agv_id is not None:
+            node = c.reports[task.agv_id].node
+            goal = task.dropoff if task.status == TaskStatus.LOADED else task.pickup
+            if node is not None and refusals.cut_off(node, goal):
+                return f"its AGV {task.agv_id} is cut off from {goal} by arcs believed closed ({closed})"
+        elif refusals.cut_off(task.pickup, task.dropoff):
+            return f"its dropoff is cut off from its pickup by arcs believed closed ({closed})"
+        elif all(r.node is None or refusals.cut_off(r.node, task.pickup) for r in c.reports.values()
+                 if r.state != AgvState.HALTED):
+            return f"every AGV is cut off from its pickup by arcs believed closed ({closed})"
+        return None
+
     def give_back_cut_off(self) -> None:
         """After an arc is believed closed: a task not yet loaded whose AGV it cuts off from the
         pickup (or the pickup from the dropoff) goes back to the queue, to wait for an AGV that

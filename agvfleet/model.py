@@ -151,7 +151,10 @@ class FleetModel(mesa.Model):
         if self.until_s is None and self.env.now >= self.last_release_s + HORIZON_AFTER_LAST_RELEASE_S:
             for task in self.tasks:
                 if not task.ended:
-                    if task.agv_id:
+                    cut_off = self.coordinator.dispatcher.cut_off_why(task)
+                    if cut_off is not None:
+                        detail = f" ({cut_off})"
+                    elif task.agv_id:
                         why = self.traffic_rule.stuck.get(task.agv_id)
                         detail = f" (its AGV {task.agv_id} is stuck: {why})" if why else ""
                     else:
@@ -267,9 +270,12 @@ class FleetModel(mesa.Model):
                                                   "still on the arc at the end of the run")
         for task in self.tasks:
             if not task.ended:
+                why = self.coordinator.dispatcher.cut_off_why(task) if task.release_s <= now else None
                 task.status = TaskStatus.OPEN
                 if task.release_s > now:
                     task.reason = "released after the end of the run"
+                elif why is not None:
+                    task.reason = why
         tasks = [TaskRow.of(t) for t in self.tasks]
         return self.records.finish(tasks, run_summary(self, tasks), self.floor)
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from agvfleet.cli import main
@@ -273,6 +273,10 @@ def _random_run(draw):
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(_random_run())
+@example({"name": "rnd", "seed": 0, "floor": {"layout": "grid:2x3"}, "fleet": {"count": 2, "soc": [0.12, 1.0]},
+          "tasks": {"generator": {"rate_per_hour": 30.0, "until": 900}},
+          "events": [{"kind": "close", "at": 0.0, "until": 210.0, "arcs": [["J0_0", "J0_1"], ["J0_0", "J1_0"]]}],
+          "coordinator": {"policy": "euclidean", "charge_below": 0.15}})  # an AGV sets off at the retry's instant
 def test_random_events_on_random_floors_keep_the_invariants(data):
     scenario = parse_scenario(data, "random")
     model, result = run(scenario)
@@ -288,19 +292,23 @@ def test_random_events_on_random_floors_keep_the_invariants(data):
         closed = all(truth.arc_now(r._3, r.to, start + d).closed for d in (-1e-9, 1e-9))
         assert not closed, f"{r.agv_id} drove {r._3}->{r.to} closed"
     ev = result.events
-    believed: dict[str, float] = {}
+    # the spans the L1 believed each arc closed: from its arc_avoided to its arc_retry (whose time is
+    # exact; the detail's "until" has 3 decimals, and an AGV may set off at the retry's instant)
+    spans: dict[str, list[list[float]]] = {}
     for r in ev.itertuples(index=False):
         if r.kind == "arc_refused":
-            assert r.time_s - REFUSE_S >= believed.get(r.node, -math.inf) - 1e-6, \
-                f"{r.agv_id} tried {r.node}, believed closed until {believed[r.node]}"
+            last = spans.get(r.node, [[-math.inf, -math.inf]])[-1]
+            assert not (last[0] < r.time_s - REFUSE_S < last[1] - 1e-6), \
+                f"{r.agv_id} tried {r.node}, believed closed until {last[1]}"
         elif r.kind == "arc_avoided":
-            believed[r.node] = float(r.detail.split()[1])
+            spans.setdefault(r.node, []).append([r.time_s, float(r.detail.split()[1]) + 5e-4])
+        elif r.kind == "arc_retry":
+            spans[r.node][-1][1] = r.time_s
     for r in tr.itertuples(index=False):
         start = r.end_s - r.observed_s
         key = f"{r._3}->{r.to}"
-        spans = ev[(ev.kind == "arc_avoided") & (ev.node == key)]
-        for t, detail in zip(spans.time_s, spans.detail):
-            assert not (t < start < float(detail.split()[1])), f"{r.agv_id} drove {key}, believed closed"
+        for t, until in spans.get(key, []):
+            assert not (t < start < until - 1e-6), f"{r.agv_id} drove {key}, believed closed"
 
 
 def test_the_controller_never_imports_the_events_truth():
@@ -362,6 +370,9 @@ def test_an_agv_cut_off_from_its_goal_by_an_arc_it_cannot_drive_waits_without_a_
     ev = result.events
     assert result.summary["lifts"] == 0 and "watchdog" not in set(ev.kind)
     assert (ev.kind == "stalled").sum() >= 3 and list(result.tasks.status) == ["open"]
+    why = result.tasks.reason.iloc[0]  # (or believed open just now: the retry has come)
+    assert why.startswith("its AGV X is cut off from B1 by arcs believed closed (A2->B1)") or \
+        ev[ev.kind.isin(["arc_retry", "arc_avoided"])].kind.iloc[-1] == "arc_retry"
     assert model.agvs["X"].carrying and result.summary["halts"] == 0
     assert_invariants(model, result)
     # it tries again as soon as the arc is believed open (REFUSE_S later), not at a later watchdog look
@@ -384,3 +395,19 @@ def test_no_task_moves_to_an_agv_cut_off_from_it():
     assert list(moves.agv_id) == ["X", "Y"] and (result.tasks.status == "completed").all()
     assert result.summary["lifts"] == 0
     assert_invariants(model, result)
+
+
+def test_a_task_cut_off_for_good_fails_at_the_horizon_saying_why():
+    # s1m_stall without until: A loads T1 at P1 and cannot drive the only arc to P2. It used to
+    # push until its pack was flat; now it retries the arc for the day and T1 fails at the horizon
+    # with the reason: what the L1 believes closed.
+    data = {"name": "s1m", "seed": 1, "floor": {"nodes": [{"id": "P1", "x": 0, "y": 0, "kind": "port"},
+                                                          {"id": "P2", "x": 50, "y": 0, "kind": "port"}],
+                                                "arcs": [{"from": "P1", "to": "P2", "surface": 3.0}]},
+            "fleet": [{"id": "A", "at": "P1"}], "tasks": [{"id": "T1", "pickup": "P1", "dropoff": "P2", "agv": "A"}]}
+    model, result = run(parsed(data, "s1m.yaml"))
+    row = result.tasks.iloc[0]
+    assert row.status == "failed" and result.summary["halts"] == 0
+    assert row.reason.startswith("not served by the horizon (its AGV A is cut off from P2 by arcs believed "
+                                 "closed (P1->P2))")
+    assert model.agvs["A"].vehicle.battery.soc > 0.5  # (each try draws 5 s of stall current)
