@@ -76,7 +76,7 @@ class Dispatcher:
             candidates = c.candidates.near(task, c.clearing.slack_s(task))
             if not candidates:  # no idle AGV is available: the rest waits too
                 break
-            candidates = self._reachable(task, candidates)
+            candidates = self._reachable(task, candidates, widen=True)
             if not candidates:  # cut off by arcs believed closed: it waits
                 continue
             decision = self._choose_in_range(task, candidates)
@@ -92,17 +92,18 @@ class Dispatcher:
                 bound.update(ports_held(task, dead))
         return gone
 
-    def _reachable(self, task: Task, candidates: list) -> list:
+    def _reachable(self, task: Task, candidates: list, widen: bool = False) -> list:
         """The ``candidates`` (with a ``node``) not cut off from ``task``'s pickup by arcs the L1
-        believes closed, or none when its pickup is cut off from its dropoff; while it believes
-        an arc closed, a local candidate set is widened to every available AGV first."""
+        believes closed, or none when its pickup is cut off from its dropoff. ``widen``: while it
+        believes an arc closed, a local candidate set (``candidates.near``) is widened to every
+        available AGV first (its nearest few may all be cut off)."""
         refusals = self.c.refusals
         reach = refusals.reaching(task.pickup)
         if reach is None:
             return candidates
         if refusals.cut_off(task.pickup, task.dropoff):
             return []
-        if candidates and isinstance(candidates[0], Candidate):
+        if widen:
             candidates = self.c.candidates.all_available()
         return [x for x in candidates if x.node in reach]
 

@@ -270,12 +270,11 @@ class FleetModel(mesa.Model):
                                                   "still on the arc at the end of the run")
         for task in self.tasks:
             if not task.ended:
-                why = self.coordinator.dispatcher.cut_off_why(task) if task.release_s <= now else None
-                task.status = TaskStatus.OPEN
                 if task.release_s > now:
                     task.reason = "released after the end of the run"
-                elif why is not None:
-                    task.reason = why
+                else:  # (asked before the status is open: a loaded task's AGV is cut off from its dropoff)
+                    task.reason = self.coordinator.dispatcher.cut_off_why(task) or task.reason
+                task.status = TaskStatus.OPEN
         tasks = [TaskRow.of(t) for t in self.tasks]
         return self.records.finish(tasks, run_summary(self, tasks), self.floor)
 
