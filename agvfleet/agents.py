@@ -437,9 +437,9 @@ class AGV(mesa.Agent):
         self.traversals += 1
         self.reported_soc = drive.soc_end
         model.traffic_rule.arrived(self, u, v)
-        # L0.1 report: the arc, the observed time, the battery -- never the true cost
+        # L0.1 report: the arc, the observed time, the battery, the load -- never the true cost
         predicted_s = model.coordinator.report(self.make_report(arc=(u, v), observed_s=drive.duration_s,
-                                                                soc_start=drive.soc_start))
+                                                                soc_start=drive.soc_start, load=load))
         if on_arc_s != drive.duration_s:
             drive = dataclasses.replace(drive, duration_s=on_arc_s)
         model.record_traversal(self, u, v, start, drive, predicted_s, wait_s, task, True)

@@ -60,8 +60,9 @@ class Planner(Router):
     reversed. ``choose`` runs one reversed Dijkstra from the pickup (every node's base
     time to the pickup) and one forward (base pickup -> dropoff), estimates each
     candidate's completion as
-    ``ready + f_a * base_to_pickup[node_a] + load + f_a * base_pickup_to_dropoff + unload``
-    (f_a = the AGV's condition factor; exact when the AGV's costs are f_a x base, an
+    ``ready + f_a * base_to_pickup[node_a] + load + m_a * f_a * base_pickup_to_dropoff + unload``
+    (f_a = the AGV's condition factor, m_a its type's learned cost with the task's payload over
+    empty, :meth:`CostModel.load_multiplier`; exact when the AGV's costs are f_a x base, an
     approximation once it has its own per-arc estimates), vectorised over the
     candidates, then refines the best ``max(refine, 2)`` with exact per-AGV searches
     (:meth:`completion_s`) and picks among those. The runner-up is therefore always an
@@ -125,20 +126,27 @@ class Planner(Router):
         factor = self.costs.factor
         return np.fromiter((factor(a) for a in ids), dtype=float, count=len(ids))
 
+    def _loaded(self, ids: list[str], load: float) -> np.ndarray | float:
+        """The candidates' believed cost carrying ``load`` over empty (1.0 when no AGV's type has learned one)."""
+        if not self.costs.loads.by_type:
+            return 1.0
+        multiplier = self.costs.load_multiplier
+        return np.fromiter((multiplier(a, load) for a in ids), dtype=float, count=len(ids))
+
     def _estimates(self, p: int, d: int, nodes: np.ndarray, ready: np.ndarray, factors: np.ndarray,
-                   handling_s: float, want: int = 1) -> tuple[np.ndarray, np.ndarray]:
+                   handling_s: float, want: int = 1, loaded: np.ndarray | float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         """Vectorised completion estimates of all candidates for one task, and their
-        base times to the pickup.
+        base times to the pickup (``loaded``: the candidates' load multipliers of the second leg).
 
         The base times come from the pickup's cached base tree. When the cache is full of
         other targets, a reversed search from the pickup stops at a radius (scipy
         ``limit``) that widens until the ``want`` best candidates inside provably beat
         everyone outside (an outside candidate needs at least ``min factor x radius``).
         """
-        pickup_to_dropoff = self._leg_base(p, d)
-        if not math.isfinite(pickup_to_dropoff):
+        if not math.isfinite(self._leg_base(p, d)):
             raise ValueError(f"dropoff={self.costs.nodes[d]!r} cannot be reached from "
                              f"pickup={self.costs.nodes[p]!r}")
+        pickup_to_dropoff = loaded * self._leg_base(p, d)  # (1.0 x t is t: unloaded costs unchanged)
         tree = self._cached_tree(p)
         if tree is not None:  # every candidate's base time to the pickup, at once
             approach = tree[nodes]
@@ -159,15 +167,16 @@ class Planner(Router):
                 return est, to_pickup[nodes]
             if inside.sum() >= want:
                 kth = np.partition(est[inside], want - 1)[want - 1]
-                outside_bound = float(ready[~inside].min()) + handling_s + f_min * (reach + pickup_to_dropoff)
+                outside_bound = float(ready[~inside].min()) + handling_s + f_min * (reach + np.min(pickup_to_dropoff))
                 if kth <= outside_bound:
                     return est, to_pickup[nodes]
             reach = reach * 4.0 if reach < 1e7 else math.inf
             to_pickup = None
 
     def choose(self, pickup: str, dropoff: str, candidates: Sequence[Candidate], load_s: float,
-               unload_s: float, beat_s: float = math.inf) -> Decision:
-        """The candidate with the earliest believed completion of ``pickup -> dropoff``, and the runner-up.
+               unload_s: float, beat_s: float = math.inf, load: float = 0.0) -> Decision:
+        """The candidate with the earliest believed completion of ``pickup -> dropoff`` carrying
+        payload fraction ``load``, and the runner-up.
 
         Ties (equal cost) go to the smaller ``agv_id``. With no candidate, or none able
         to reach the pickup, the decision is ``Decision(None, inf, None, None)``.
@@ -185,9 +194,9 @@ class Planner(Router):
         if not candidates:
             return NO_DECISION
         ids, nodes, ready = self._candidate_arrays(candidates)
-        factors = self._factors(ids)
+        factors, loaded = self._factors(ids), self._loaded(ids, load)
         k = min(len(ids), max(self.refine, 2))
-        est, approach = self._estimates(p, d, nodes, ready, factors, handling, want=k)
+        est, approach = self._estimates(p, d, nodes, ready, factors, handling, want=k, loaded=loaded)
         if len(ids) > k:
             kth = np.partition(est, k - 1)[k - 1]
             pool = np.flatnonzero(est <= kth)  # every candidate tied with the k-th best, too
@@ -201,19 +210,20 @@ class Planner(Router):
             if len(order) > 1 and math.isfinite(est[order[1]]):
                 return Decision(ids[best], float(est[best]), ids[order[1]], float(est[order[1]]))
             return Decision(ids[best], float(est[best]), None, None)
-        return self._choose_exact(p, d, ids, nodes, ready, factors, approach, handling, order, beat_s)
+        return self._choose_exact(p, d, ids, nodes, ready, factors, approach, handling, order, beat_s, loaded)
 
     def _choose_exact(self, p: int, d: int, ids: list[str], nodes: np.ndarray, ready: np.ndarray,
                       factors: np.ndarray, approach: np.ndarray, handling: float, order: list[int],
-                      beat_s: float) -> Decision:
+                      beat_s: float, loaded: np.ndarray | float = 1.0) -> Decision:
         """``choose``'s decision among the best ``order`` by estimate, each costed exactly on its
         own beliefs (lower bounds first: one that cannot be among the best two is never costed)."""
         leg = self._leg_base(p, d)
-        bounds = {}
+        bounds, multiplier = {}, {}
         for c in order:
             agv, node = ids[c], int(nodes[c])
             to_pickup = self._leg_lower(agv, node, p)
-            bounds[c] = (float(ready[c]) + handling + to_pickup, self._leg_lower(agv, p, d))
+            multiplier[c] = loaded if isinstance(loaded, float) else float(loaded[c])
+            bounds[c] = (float(ready[c]) + handling + to_pickup, self._leg_lower(agv, p, d) * multiplier[c])
         if beat_s < math.inf:
             order = [c for c in order if bounds[c][0] + bounds[c][1] < beat_s]
             if not order:
@@ -232,7 +242,7 @@ class Planner(Router):
             if beyond(float(ready[c]) + handling + legs + rest):
                 continue  # its way to the pickup alone rules it out
             if p != d:
-                legs += self._leg(agv, p, d, float(factors[c] * leg))[0]
+                legs += self._leg(agv, p, d, float(factors[c] * leg))[0] * multiplier[c]
             exact.append((float(ready[c]) + handling + legs, agv))
             exact.sort()
         best_cost, best_id = exact[0]
@@ -242,9 +252,10 @@ class Planner(Router):
             return Decision(best_id, best_cost, exact[1][1], exact[1][0])
         return Decision(best_id, best_cost, None, None)
 
-    def assign_batch(self, tasks: Sequence[tuple[str, str, str]], candidates: Sequence[Candidate],
+    def assign_batch(self, tasks: Sequence[tuple], candidates: Sequence[Candidate],
                      load_s: float, unload_s: float) -> list[tuple[str, Decision]]:
-        """One-to-one assignment of ``tasks`` ((task_id, pickup, dropoff)) minimising total completion.
+        """One-to-one assignment of ``tasks`` ((task_id, pickup, dropoff) or (task_id, pickup,
+        dropoff, payload fraction)) minimising total completion.
 
         Builds the tasks x candidates matrix of believed completion times -- exact per-AGV
         costs when it has at most ``exact_batch_pairs`` entries, the vectorised estimates
@@ -259,7 +270,7 @@ class Planner(Router):
         if not idx_tasks:
             return []
         if not candidates:
-            return [(t, NO_DECISION) for t, _, _ in idx_tasks]
+            return [(t[0], NO_DECISION) for t in idx_tasks]
         cands = sorted(candidates, key=lambda c: c.agv_id)
         ids, nodes, ready = self._candidate_arrays(cands)
         cost = self._batch_costs(idx_tasks, ids, nodes, ready, handling)
@@ -269,7 +280,7 @@ class Planner(Router):
         rows, cols = linear_sum_assignment(np.where(finite, cost, big))
         chosen = {int(r): int(c) for r, c in zip(rows, cols) if finite[r, c]}
         out = []
-        for t, (task_id, _, _) in enumerate(idx_tasks):
+        for t, (task_id, *_) in enumerate(idx_tasks):
             c = chosen.get(t)
             if c is None:
                 out.append((task_id, NO_DECISION))
@@ -280,40 +291,45 @@ class Planner(Router):
                                           float(ru[0]) if ru else None)))
         return out
 
-    def _batch_tasks(self, tasks: Sequence[tuple[str, str, str]]) -> list[tuple[str, int, int]]:
-        """``assign_batch``'s tasks checked: (task_id, pickup position, dropoff position)."""
+    def _batch_tasks(self, tasks: Sequence[tuple]) -> list[tuple[str, int, int, float]]:
+        """``assign_batch``'s tasks checked: (task_id, pickup position, dropoff position, load)."""
         seen: set[str] = set()
         idx_tasks = []
         for k, task in enumerate(tasks):
             try:
-                task_id, pickup, dropoff = task
+                task_id, pickup, dropoff, *load = task
+                (load,) = load or (0.0,)
             except (TypeError, ValueError):
-                raise ValueError(f"tasks[{k}]={task!r} must be (task_id, pickup, dropoff)") from None
+                raise ValueError(f"tasks[{k}]={task!r} must be (task_id, pickup, dropoff[, load])") from None
+            if not (is_number(load) and 0.0 <= load <= 1.0):
+                raise ValueError(f"tasks[{k}]: load={load!r} must be a payload fraction in [0, 1]")
             if task_id in seen:
                 raise ValueError(f"tasks[{k}]: task_id {task_id!r} appears more than once")
             seen.add(task_id)
             idx_tasks.append((task_id, self._node(f"tasks[{task_id}].pickup", pickup),
-                              self._node(f"tasks[{task_id}].dropoff", dropoff)))
+                              self._node(f"tasks[{task_id}].dropoff", dropoff), float(load)))
         return idx_tasks
 
-    def _batch_costs(self, idx_tasks: list[tuple[str, int, int]], ids: list[str], nodes: np.ndarray,
+    def _batch_costs(self, idx_tasks: list[tuple[str, int, int, float]], ids: list[str], nodes: np.ndarray,
                      ready: np.ndarray, handling: float) -> np.ndarray:
         """The tasks x candidates matrix of believed completion times (s; exact or estimated)."""
         n_t, n_c = len(idx_tasks), len(ids)
         cost = np.empty((n_t, n_c))
         if n_t * n_c <= self.exact_batch_pairs:
-            pickups = sorted({p for _, p, _ in idx_tasks})
+            pickups = sorted({p for _, p, _, _ in idx_tasks})
             col = {p: k + 1 for k, p in enumerate(pickups)}
-            for t, (_, p, d) in enumerate(idx_tasks):
+            for t, (_, p, d, _) in enumerate(idx_tasks):
                 if not math.isfinite(dijkstra(self._fwd, directed=True, indices=p)[d]):
                     raise ValueError(f"dropoff={self.costs.nodes[d]!r} cannot be reached from "
                                      f"pickup={self.costs.nodes[p]!r}")
             for c in range(n_c):
                 dist = dijkstra(self._matrix(ids[c]), directed=True, indices=[int(nodes[c])] + pickups)
-                for t, (_, p, d) in enumerate(idx_tasks):
-                    cost[t, c] = ready[c] + handling + dist[0, p] + dist[col[p], d]
+                for t, (_, p, d, load) in enumerate(idx_tasks):
+                    leg = dist[col[p], d] * self.costs.load_multiplier(ids[c], load)
+                    cost[t, c] = ready[c] + handling + dist[0, p] + leg
         else:
             factors = self._factors(ids)
-            for t, (_, p, d) in enumerate(idx_tasks):
-                cost[t] = self._estimates(p, d, nodes, ready, factors, handling, want=n_c)[0]
+            for t, (_, p, d, load) in enumerate(idx_tasks):
+                cost[t] = self._estimates(p, d, nodes, ready, factors, handling, want=n_c,
+                                          loaded=self._loaded(ids, load))[0]
         return cost

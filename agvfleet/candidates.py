@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -69,7 +69,7 @@ class IdleCandidates:
         if ranked is None:  # the tree cache is full of other targets
             return self._within_radius(task, want, slack_s)
         order, times = ranked
-        leg = task.leg_base_s
+        leg_of, leg = self._legs(task)
         f_min = self._min_factor()
         mark = self._mark
         factor = self.c.costs.factor
@@ -90,7 +90,7 @@ class IdleCandidates:
                 agv = self._available_at(int(block[h]))
                 if agv is None:
                     continue
-                estimate = factor(agv.agv_id) * (time_s + leg)
+                estimate = factor(agv.agv_id) * (time_s + leg_of(agv.agv_id))
                 found.append((estimate, agv))
                 if len(best) < want:
                     heapq.heappush(best, -estimate)
@@ -116,7 +116,7 @@ class IdleCandidates:
     def _within_radius(self, task: Task, want: int, slack_s: float = 0.0) -> list[Candidate]:
         """``near`` without a cached tree: a reversed base search from the pickup
         that widens until the k-th best found beats what any AGV outside could reach."""
-        leg = task.leg_base_s
+        leg_of, leg = self._legs(task)
         f_min = self._min_factor()
         radius = self.c.planner.reach_s
         index, mark = self.c.planner.node_index, self._mark
@@ -132,7 +132,7 @@ class IdleCandidates:
                 if agv is not None:
                     found.append(agv)
             if len(found) >= want:
-                kth = heapq.nsmallest(want, (self.c.costs.factor(a.agv_id) * (reach[index[a.node]] + leg)
+                kth = heapq.nsmallest(want, (self.c.costs.factor(a.agv_id) * (reach[index[a.node]] + leg_of(a.agv_id))
                                              for a in found))[-1] + slack_s
                 if kth < f_min * (radius + leg):
                     return [Candidate(a.agv_id, a.node) for a in found]
@@ -141,6 +141,15 @@ class IdleCandidates:
             else:
                 radius = radius * 4.0 if radius < 1e7 else math.inf
         return self.all_available()
+
+    def _legs(self, task: Task) -> tuple[Callable[[str], float], float]:
+        """The task's pickup -> dropoff leg as ``choose`` costs it before the factor (base time x
+        the AGV's load multiplier), per AGV, and the least it can be for any AGV."""
+        leg, costs = task.leg_base_s, self.c.costs
+        if not costs.loads.by_type:  # no type has learned a load: every AGV's leg is the base
+            return (lambda agv_id: leg), leg
+        least = min([1.0] + [f.multiplier(task.load) for f in costs.loads.by_type.values()])
+        return (lambda agv_id: costs.load_multiplier(agv_id, task.load) * leg), least * leg
 
     def note_factor(self, agv_id: str) -> None:
         """Enter an idle AGV's factor in the heap (on turning idle, and on each of its reports)."""

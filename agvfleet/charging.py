@@ -100,15 +100,16 @@ class RangeGuard:
         k = int(self._nearest_index()[self.c.planner.node_index[node]])
         return None if k < 0 else self.chargers[k]
 
-    def route_soc(self, agv_id: str, src: str, dst: str) -> float:
-        """Predicted charge (SoC) of the planner's route ``src -> dst`` for this AGV (inf: no way)."""
+    def route_soc(self, agv_id: str, src: str, dst: str, load: float = 0.0) -> float:
+        """Predicted charge (SoC) of the planner's route ``src -> dst`` for this AGV carrying payload
+        fraction ``load`` (inf: no way)."""
         if src == dst:
             return 0.0
         try:
             nodes = self.c.planner.path(agv_id, src, dst)[1]
         except ValueError:
             return math.inf
-        return self.c.energy.path_soc(agv_id, nodes)
+        return self.c.energy.path_soc(agv_id, nodes, load)
 
     def to_charger_soc(self, agv_id: str, node: str) -> float:
         """Predicted charge from ``node`` to its nearest charger (inf when none can be reached)."""
@@ -116,24 +117,26 @@ class RangeGuard:
         return math.inf if charger is None else self.route_soc(agv_id, node, charger)
 
     # ------------------------------------------------------------ the check
-    def need_soc(self, agv: Report, pickup: str, dropoff: str) -> float:
-        """Predicted charge of the task for ``agv`` and the way on to a charger (SoC)."""
+    def need_soc(self, agv: Report, pickup: str, dropoff: str, load: float = 0.0) -> float:
+        """Predicted charge of the task (payload fraction ``load``) for ``agv`` and the way on to a
+        charger (SoC)."""
         total = self.route_soc(agv.agv_id, agv.node, pickup)
         if math.isfinite(total):
-            total += self.route_soc(agv.agv_id, pickup, dropoff)
+            total += self.route_soc(agv.agv_id, pickup, dropoff, load)
         if math.isfinite(total):
             total += self.to_charger_soc(agv.agv_id, dropoff)
         return total
 
-    def fits(self, agv: Report, pickup: str, dropoff: str, task_id: str = "") -> bool:
-        """True when ``agv`` can do the task and still reach a charger with the reserve in hand.
+    def fits(self, agv: Report, pickup: str, dropoff: str, task_id: str = "", load: float = 0.0) -> bool:
+        """True when ``agv`` can do the task (payload fraction ``load``) and still reach a charger
+        with the reserve in hand.
         When not, and a charge would make it fit, the AGV is marked to charge first."""
         if not self.enabled or agv.node is None:
             return True
         key = (agv.agv_id, task_id or f"{pickup}->{dropoff}")
         if self._failed.get(key) == (agv.node, agv.soc):
             return False
-        need = self.need_soc(agv, pickup, dropoff)
+        need = self.need_soc(agv, pickup, dropoff, load)
         reserve = self.config.reserve_soc
         if agv.soc - need >= reserve:
             return True
@@ -232,7 +235,7 @@ class ChargerDispatch:
         if not self.of or (c.config.charge_enough is None and not self._opportunity):
             return
         now = c.model.env.now
-        tasks: list | None = None  # the pending tasks that could be given now, found when needed
+        tasks = None  # the pending tasks that could be given now, found when needed
         for agv_id in list(self.of):
             r = c.reports[agv_id]
             enough = self.enough_soc(agv_id)
@@ -242,21 +245,43 @@ class ChargerDispatch:
             if soc < enough - 1e-9 or soc - r.soc < UNPLUG_GAIN - 1e-9:
                 continue
             why = None
+            if tasks is None:
+                tasks = [t for t in c.dispatcher.givable(c.pending[:UNPLUG_LOOKS]) if t.pinned_agv is None]
             needier = [w for w, q in self.waiters.items() if w != agv_id and q.soc < enough
-                       and self._can_take(q, self.of[agv_id])]
+                       and self._can_take(q, self.of[agv_id]) and not self._would_work(q, tasks)
+                       and not self._served(q)]
             if needier:  # (only one below the level: two above it would take turns for ever)
                 why = f"{needier[0]} queues for a charger below {enough} (believed soc {soc:.4f})"
             else:
-                if tasks is None:
-                    tasks = [t for t in c.dispatcher.givable(c.pending[:UNPLUG_LOOKS]) if t.pinned_agv is None]
                 task = next((t for t in tasks if c.dispatcher.reachable(t, r)), None)  # (not cut off from it)
                 if task is not None and soc - c.range.need_soc(dataclasses.replace(r, soc=soc), task.pickup,
-                                                               task.dropoff) >= c.config.reserve_soc + UNPLUG_GAIN:
+                                                               task.dropoff, task.load) >= c.config.reserve_soc + UNPLUG_GAIN:
                     tasks.remove(task)
                     why = f"{task.task_id} waits (believed soc {soc:.4f})"
             if why is not None:
                 self._unplugged.add(agv_id)
                 c.links[agv_id].unplug(why)
+
+    def _unplug_soon(self) -> None:
+        """:meth:`unplug_due` once the AGV that just queued is done deciding (at this instant, after
+        its report): it may yet take a task over from another AGV, and need no charger freed."""
+        if self.of and (self.c.config.charge_enough is not None or self._opportunity):
+            self.c.model.env.timeout(0.0).callbacks.append(lambda _: self.unplug_due())
+
+    def _served(self, waiter: Report) -> bool:
+        """A free charger is left for the queued AGV (by those queued before it) that it can take."""
+        usable = self.c.refusals.charger_usable
+        free = [c for c in self.c.model.floor.chargers if c not in self.holder and usable(c)]
+        return any(self._can_take(waiter, c) for c in self._left_by_those_ahead(waiter.agv_id, free))
+
+    def _would_work(self, waiter: Report, tasks: list) -> bool:
+        """The AGV queued to charge first (not low) fits one of ``tasks`` as it is: it would take
+        that, not a charger freed for it."""
+        if waiter.agv_id not in self.charge_first or waiter.node is None:
+            return False
+        c, reserve = self.c, self.c.config.reserve_soc
+        return any(c.dispatcher.reachable(t, waiter) and
+                   waiter.soc - c.range.need_soc(waiter, t.pickup, t.dropoff, t.load) >= reserve for t in tasks)
 
     def took_task(self, agv_id: str) -> None:
         """An AGV queued to charge first took a task that fits meanwhile: it charges no more."""
@@ -324,10 +349,7 @@ class ChargerDispatch:
         usable = self.c.refusals.charger_usable
         free = [c for c in self.c.model.floor.chargers if c not in self.holder and usable(c)]
         if self.waiters and agv.agv_id != next(iter(self.waiters)):
-            queue = list(self.waiters)
-            ahead = queue.index(agv.agv_id) if agv.agv_id in self.waiters else len(queue)
-            if ahead >= len(free):  # the free chargers go to those ahead in the queue
-                free = []
+            free = self._left_by_those_ahead(agv.agv_id, free)
         best, best_cost = None, math.inf
         fallback, fallback_cost = None, math.inf  # free, reachable, but not with the margin
         holder_id = self.c.model.traffic_rule.holder_id
@@ -355,7 +377,7 @@ class ChargerDispatch:
                 self.c.model.record_event("charge_queue", None, agv.node,
                                           f"{agv.agv_id} waits for a charger ({len(self.waiters)} ahead)")
             self.waiters[agv.agv_id] = agv
-            self.unplug_due()  # (one charging may be charged enough to make room)
+            self._unplug_soon()  # (one charging may be charged enough to make room)
             return None
         self.waiters.pop(agv.agv_id, None)
         since = self._queued_s.pop(agv.agv_id, now)
@@ -366,6 +388,19 @@ class ChargerDispatch:
         self.holder[best] = agv.agv_id
         self.of[agv.agv_id] = best
         return best
+
+    def _left_by_those_ahead(self, agv_id: str, free: list[str]) -> list[str]:
+        """The free chargers the AGVs queued before ``agv_id`` leave it: in queue order each claims
+        the nearest it can take (:meth:`_can_take`). So an AGV taken off its charger for a queued
+        one does not take it back, and one waiting for a charger near it holds back no other."""
+        free = list(free)
+        for waiter_id, waiter in self.waiters.items():
+            if waiter_id == agv_id or not free:
+                break
+            takes = [charger for charger in free if self._can_take(waiter, charger)]
+            if takes:
+                free.remove(min(takes, key=lambda charger: self.c.planner.path(waiter_id, waiter.node, charger)[0]))
+        return free
 
     def _within_margin(self, agv: Report, need_soc: float) -> bool:
         """``agv`` would arrive with half the reserve left (or half its charge) after ``need_soc``."""

@@ -205,10 +205,10 @@ class Coordinator(mesa.Agent):
     def _traversed(self, r: Report) -> float:
         """After an arc: learn its time; re-check the AGV's task on news."""
         u, v = r.arc
-        predicted = self.costs.observe(r.agv_id, u, v, r.observed_s, r.soc_start)
+        predicted = self.costs.observe(r.agv_id, u, v, r.observed_s, r.soc_start, r.load)
         self.refusals.arc_passed(u, v)
         if r.soc_start is not None:
-            self.energy.observe(r.agv_id, u, v, r.soc_start, r.soc)
+            self.energy.observe(r.agv_id, u, v, r.soc_start, r.soc, r.load)
         if r.agv_id in self.idle:  # parking or stepping aside
             self.candidates.mark(v)
             self.candidates.note_factor(r.agv_id)

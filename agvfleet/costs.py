@@ -67,8 +67,6 @@ from __future__ import annotations
 
 import inspect
 import math
-from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -78,7 +76,9 @@ from .estimators import names as estimator_names
 from .estimators._base import fresh_copies
 from .estimators.condition import ConditionFactor
 from .estimators.fleet_curve import FleetCurve, soc_bin
+from .estimators.load import SETTLED_VAR, LoadFactors
 from .floor import ShopFloor, heuristic_time_s
+from .own_arcs import NO_ARCS, NO_COSTS, ArcEstimate, OwnArcs
 from .policies import POLICIES
 
 #: An estimate, and an AGV's condition factor, is never believed below this fraction of the reference
@@ -90,22 +90,6 @@ ARC_GAIN = 0.2
 ARC_REFRESH = 0.25
 __all__ = ["POLICIES", "MIN_COST_FRACTION", "ARC_GAIN", "ARC_REFRESH", "ArcEstimate", "ArcCosts", "CostBeliefs",
            "CostModel"]
-
-
-@dataclass(slots=True)
-class ArcEstimate:
-    """One AGV's own estimate of one arc (the staleness rule in the module docstring).
-
-    ``estimator`` learns the arc's time; ``prediction_s`` is its prediction after the last
-    update (s, floored at ``MIN_COST_FRACTION`` of the reference); ``factor_at_update`` the
-    AGV's condition factor right after that update; ``slot`` the estimate's position in the
-    AGV's :class:`_OwnArcs` arrays. Its cost now is ``prediction_s * factor_now / factor_at_update``.
-    """
-
-    estimator: Any
-    prediction_s: float
-    factor_at_update: float
-    slot: int
 
 
 class ArcCosts:
@@ -271,7 +255,7 @@ class CostBeliefs(ArcCosts):
         view) and believed costs now (s), as ``agv_weights`` has them."""
         own = self._own_arrays.get(agv_id)
         if own is None or not own.n:
-            return _NO_ARCS, _NO_COSTS
+            return NO_ARCS, NO_COSTS
         return own.idx[:own.n], own.ratio[:own.n] * self._factor[agv_id]
 
     def has_own_estimates(self, agv_id: str) -> bool:
@@ -386,13 +370,13 @@ class CostModel(CostBeliefs):
         self._type_prior: dict[str, float] = {}  # agv -> its type's factor before reports (1.0 if absent)
         self._group: dict[str, str] = {}  # agv -> its vehicle type's name (the fleet curve it shares)
         self._soc_bin: dict[str, int] = {}  # agv not reported yet -> the SoC bin it last reported
-        #: what each vehicle type's AGVs cost at each SoC (``fleet_prior``)
-        self.curve = FleetCurve()
+        #: what each vehicle type's AGVs cost at each SoC (``fleet_prior``), and with a payload
+        self.curve, self.loads = FleetCurve(), LoadFactors()
         # agv -> {arc position: its ArcEstimate}
         self._own: dict[str, dict[int, ArcEstimate]] = {}
         # agv -> the same as arrays (arc positions, prediction_s / factor_at_update), so that
         # a whole weight vector is built with one numpy scatter however many arcs the AGV knows
-        self._own_arrays: dict[str, _OwnArcs] = {}
+        self._own_arrays: dict[str, OwnArcs] = {}
         self.n_reports = 0
         # agv -> how many times its beliefs changed (reports, resets): planners cache an AGV's
         # searches under this number and redo them only when it moves
@@ -424,15 +408,18 @@ class CostModel(CostBeliefs):
             raise ValueError(f"factor_params={self.factor_params!r}: {exc}") from None
 
     # ------------------------------------------------------------------ reports
-    def observe(self, agv_id: str, u: str, v: str, observed_s: float, soc: float | None = None) -> float:
-        """Ingest one AGV report: it drove ``u -> v`` in ``observed_s`` seconds (``soc`` at start).
+    def observe(self, agv_id: str, u: str, v: str, observed_s: float, soc: float | None = None,
+                load: float = 0.0) -> float:
+        """Ingest one AGV report: it drove ``u -> v`` in ``observed_s`` seconds (``soc`` at start)
+        carrying payload fraction ``load``.
 
         Returns the cost this policy predicted for that traversal *before* the report
         (for ``traversals.csv`` ``predicted_s``). Under ``estimated`` the report feeds the
-        (AGV, arc) estimator (created on first use) and, for characterised arcs, the
-        AGV's condition factor; the other policies ignore it. Report completed traversals
-        only: a halted AGV's partial time is not a traversal time of the arc.
-        O(1): no loop over the fleet or the floor.
+        (AGV, arc) estimator (created on first use) and, for characterised arcs, the AGV's
+        condition factor, both with the load's effect (its type's learned
+        :class:`~agvfleet.estimators.load.LoadFactor`, which the report updates) taken out;
+        the other policies ignore it. Report completed traversals only: a halted AGV's
+        partial time is not a traversal time of the arc. O(1) in the fleet and the floor.
         """
         i = self._arc(u, v)
         given = observed_s
@@ -444,6 +431,8 @@ class CostModel(CostBeliefs):
         if not 0.0 < observed_s < math.inf:
             raise ValueError(f"observed_s={given!r} must be a finite traversal time > 0 s "
                              f"(AGV {agv_id!r}, arc {u}->{v})")
+        if load != 0.0 and not (is_number(load) and 0.0 <= load <= 1.0):
+            raise ValueError(f"load={load!r} must be a payload fraction in [0, 1] (AGV {agv_id!r}, arc {u}->{v})")
         if soc is None and self._needs_soc:
             raise ValueError(f"soc=None: estimator {self.estimator!r} needs the state of charge "
                              f"reported with each traversal (AGV {agv_id!r}, arc {u}->{v})")
@@ -456,44 +445,57 @@ class CostModel(CostBeliefs):
             prior = self._prior_factor(agv_id)
             self._soc_bin.pop(agv_id, None)
             own = self._own[agv_id] = {}
-            self._own_arrays[agv_id] = _OwnArcs()
+            self._own_arrays[agv_id] = OwnArcs()
             params = self.factor_params if prior == 1.0 else dict(self.factor_params, factor0=prior)
             self._cond[agv_id] = ConditionFactor(**params)
             self._factor[agv_id] = max(self._cond[agv_id].factor, MIN_COST_FRACTION)
         self._version[agv_id] = self._version.get(agv_id, 0) + 1
+        group = self._group.get(agv_id, "")
+        empty = self._believed_empty(agv_id, own, i)
+        before = empty * self.loads.multiplier(group, load) if load > 0.0 else empty  # (returned)
+        # the log-ratio to the belief empty: of a loaded arc, news of the load; of an empty one,
+        # news of the AGV, against which its loaded arcs are read
+        self.loads.observed(agv_id, group, math.log(observed_s) - math.log(empty), load,
+                            self._cond[agv_id].P < SETTLED_VAR)
+        if load > 0.0:  # the estimators learn the empty traversal
+            observed_s /= self.loads.multiplier(group, load)
         if self.fleet_prior and soc is not None and self._char_list[i]:
             self.curve.update(self._group.get(agv_id, ""), soc, math.log(observed_s / self._base_list[i])
                               - math.log(max(self._type_prior.get(agv_id, 1.0), MIN_COST_FRACTION)))
         if not self.per_arc:  # the AGV's condition factor only: no estimator per arc (its memory
-            return self._observe_factor_only(agv_id, i, observed_s)  # would grow to fleet x arcs)
-        return self._observe_own_arc(agv_id, own, i, u, v, observed_s, soc)
+            self._observe_factor_only(agv_id, i, observed_s)  # would grow to fleet x arcs)
+        else:
+            self._observe_own_arc(agv_id, own, i, u, v, observed_s, soc)
+        return before
 
-    def _observe_factor_only(self, agv_id: str, i: int, observed_s: float) -> float:
-        """``observe`` without per-arc estimators: only the AGV's condition factor learns."""
+    def _believed_empty(self, agv_id: str, own: dict[int, ArcEstimate], i: int) -> float:
+        """The AGV's cost of arc ``i`` without a load, as believed now (s): its own estimate with
+        the staleness rule, or its condition factor x the reference."""
+        entry = own.get(i) if self.per_arc else None
         f_now = self._factor[agv_id]
-        before = f_now * self._base_list[i]
+        return f_now * self._base_list[i] if entry is None else entry.prediction_s * f_now / entry.factor_at_update
+
+    def _observe_factor_only(self, agv_id: str, i: int, observed_s: float) -> None:
+        """``observe`` without per-arc estimators: only the AGV's condition factor learns."""
         if self._char_list[i]:
             cond = self._cond[agv_id]
             cond.update(observed_s, self._base_list[i])
             f_now = self._factor[agv_id] = max(cond.factor, MIN_COST_FRACTION)
             if f_now < self.fleet_min_factor:
                 self.fleet_min_factor = f_now
-        return before
 
     def _observe_own_arc(self, agv_id: str, own: dict[int, ArcEstimate], i: int, u: str, v: str,
-                         observed_s: float, soc: float | None) -> float:
+                         observed_s: float, soc: float | None) -> None:
         """``observe`` with per-arc estimators: the (AGV, arc) estimate, the factor and the arc learn."""
         f_now = self._factor[agv_id]
         entry = own.get(i)
         if entry is None:
-            before = f_now * self._base_list[i]
             if self._needs_length:
                 est = self._estimator_cls(**self.estimator_params, length_cm=self.floor.graph.edges[u, v]["length"])
             else:
                 est = self._new_estimator()
         else:
             est = entry.estimator
-            before = entry.prediction_s * f_now / entry.factor_at_update
         if self._needs_soc:
             est.update(observed_s, soc=soc)
         else:
@@ -519,7 +521,6 @@ class CostModel(CostBeliefs):
         self._own_arrays[agv_id].ratio[entry.slot] = pred / f_now
         if f_now < self.fleet_min_factor:
             self.fleet_min_factor = f_now
-        return before
 
     def reset_condition(self, agv_id: str, factor: float = 1.0) -> None:
         """Restart an AGV's condition factor at ``factor`` (e.g. after a full charge).
@@ -550,10 +551,16 @@ class CostModel(CostBeliefs):
 
     def register(self, agv_id: str, prior: float = 1.0, group: str = "") -> None:
         """An AGV joins: its condition factor before any report (its type's speed ratio) and the
-        name of its vehicle type, whose fleet curve it shares (``fleet_prior``)."""
+        name of its vehicle type, whose fleet curve (``fleet_prior``) and load factor it shares."""
         self._group[agv_id] = str(group)
         if prior != 1.0:
             self.reset_condition(agv_id, prior)
+
+    def load_multiplier(self, agv_id: str, load: float) -> float:
+        """How many times its empty cost the AGV is believed to take carrying payload fraction
+        ``load`` (its type's learned :class:`~agvfleet.estimators.load.LoadFactor`; 1 unless
+        ``estimated``, or before the type's first loaded report)."""
+        return self.loads.multiplier(self._group.get(agv_id, ""), load) if load > 0.0 else 1.0
 
     def note_soc(self, agv_id: str, soc: float) -> None:
         """The SoC an AGV reported (any report): until its first traversal report, its prior
@@ -574,26 +581,3 @@ class CostModel(CostBeliefs):
     def __repr__(self) -> str:
         return (f"CostModel({self.policy!r}, floor={self.floor.name!r}, estimator={self.estimator!r}, "
                 f"agvs={len(self._own)}, reports={self.n_reports})")
-
-
-_NO_ARCS = np.empty(0, dtype=np.int64)
-_NO_COSTS = np.empty(0)
-
-
-class _OwnArcs:
-    """Growable arrays of one AGV's own-estimate arcs: positions and prediction / factor then."""
-
-    __slots__ = ("idx", "ratio", "n")
-
-    def __init__(self) -> None:
-        self.idx = np.empty(16, dtype=np.int64)
-        self.ratio = np.empty(16)
-        self.n = 0
-
-    def add(self, arc: int) -> int:
-        if self.n == len(self.idx):
-            self.idx = np.concatenate([self.idx, np.empty_like(self.idx)])
-            self.ratio = np.concatenate([self.ratio, np.empty_like(self.ratio)])
-        self.idx[self.n] = arc
-        self.n += 1
-        return self.n - 1

@@ -48,9 +48,9 @@ class Dispatcher:
             if agv.state == HALTED:
                 c.model.fail_task(task, f"pinned AGV {agv.agv_id} halted")
             elif agv.agv_id in c.idle and c.available(agv) and self.reachable(task, agv) and \
-                    c.range.fits(agv, task.pickup, task.dropoff, task.task_id):
+                    c.range.fits(agv, task.pickup, task.dropoff, task.task_id, task.load):
                 cost = c.planner.completion_s(agv.agv_id, agv.node, task.pickup, task.dropoff, 0.0,
-                                              c.config.load_s, c.config.unload_s)
+                                              c.config.load_s, c.config.unload_s, task.load)
                 c.assign(task, agv, Decision(agv.agv_id, cost, None, None), AssignKind.ASSIGN, None)
                 gone.add(task)
         return gone
@@ -173,9 +173,10 @@ class Dispatcher:
         cands = c.clearing.apply(task, list(candidates))
         failed: set[str] = set()
         while True:
-            decision = c.planner.choose(task.pickup, task.dropoff, cands, c.config.load_s, c.config.unload_s)
+            decision = c.planner.choose(task.pickup, task.dropoff, cands, c.config.load_s, c.config.unload_s,
+                                        load=task.load)
             if decision.agv_id is None or c.range.fits(c.reports[decision.agv_id], task.pickup, task.dropoff,
-                                                        task.task_id):
+                                                        task.task_id, task.load):
                 return decision
             failed.add(decision.agv_id)
             # a local candidate set (``candidates.near``) holds the best few only: go on among all
@@ -202,7 +203,7 @@ class Dispatcher:
         unpinned = [t for t in unpinned if not c.refusals.cut_off(t.pickup, t.dropoff)]  # (those wait)
         if not unpinned or not candidates:
             return set()
-        pairs = c.planner.assign_batch([(t.task_id, t.pickup, t.dropoff) for t in unpinned], candidates,
+        pairs = c.planner.assign_batch([(t.task_id, t.pickup, t.dropoff, t.load) for t in unpinned], candidates,
                                        c.config.load_s, c.config.unload_s)
         by_id = {t.task_id: t for t in unpinned}
         assigned = set()
@@ -211,7 +212,7 @@ class Dispatcher:
                 break
             task = by_id[task_id]
             if decision.agv_id is not None and self.reachable(task, c.reports[decision.agv_id]) and \
-                    c.range.fits(c.reports[decision.agv_id], task.pickup, task.dropoff, task_id):
+                    c.range.fits(c.reports[decision.agv_id], task.pickup, task.dropoff, task_id, task.load):
                 c.assign(task, c.reports[decision.agv_id], decision, AssignKind.ASSIGN, None)
                 assigned.add(task)
         return assigned

@@ -148,7 +148,9 @@ class Report:
     observed_s : float or None
         ... the time it took (s) ...
     soc_start : float or None
-        ... and the SoC when it began.
+        ... the SoC when it began ...
+    load : float
+        ... and the payload fraction it carried (0: empty).
     refused_arc : (str, str) or None
         An arc the AGV found closed at its tail and did not drive (it stands on the tail).
     failed_charger : str or None
@@ -164,6 +166,7 @@ class Report:
     arc: tuple[str, str] | None = None
     observed_s: float | None = None
     soc_start: float | None = None
+    load: float = 0.0
     refused_arc: tuple[str, str] | None = None
     failed_charger: str | None = None
 

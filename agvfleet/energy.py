@@ -84,23 +84,22 @@ class EnergyModel:
         """An AGV joins: its datasheet (capacity, nominal draw) and the prior factor of its type."""
         self._soc_per_s[agv_id] = vehicle_type.drive_current_a / vehicle_type.capacity_as
         self._prior[agv_id] = prior_factor
-        if prior_factor != 1.0:
-            self.costs.reset_condition(agv_id, prior_factor)
+        self.costs.register(agv_id, prior_factor, vehicle_type.name)  # the type's load factor
 
     def reset(self, agv_id: str) -> None:
         """After a charge: the condition factor restarts at the type's prior (as for times)."""
         self.costs.reset_condition(agv_id, self._prior.get(agv_id, 1.0))
 
-    def observe(self, agv_id: str, u: str, v: str, soc_start: float, soc_end: float) -> float:
-        """One report: the AGV drove ``u -> v`` from ``soc_start`` to ``soc_end``. Returns the
-        energy (SoC) predicted for it before the report; a step <= 0 (no charge used, a
-        gauge that did not move) only returns the prediction."""
+    def observe(self, agv_id: str, u: str, v: str, soc_start: float, soc_end: float, load: float = 0.0) -> float:
+        """One report: the AGV drove ``u -> v`` from ``soc_start`` to ``soc_end`` carrying payload
+        fraction ``load``. Returns the energy (SoC) predicted for it before the report; a step
+        <= 0 (no charge used, a gauge that did not move) only returns the prediction."""
         rate = self._soc_per_s[agv_id]
         used = soc_start - soc_end
         if not used > 0.0 or not math.isfinite(used):
-            predicted = self.arc_soc(agv_id, u, v)
+            predicted = self.arc_soc(agv_id, u, v) * self.costs.load_multiplier(agv_id, load)
         else:
-            predicted = self.costs.observe(agv_id, u, v, used / rate, soc_start) * rate
+            predicted = self.costs.observe(agv_id, u, v, used / rate, soc_start, load) * rate
         self._last[agv_id] = predicted
         return predicted
 
@@ -112,13 +111,13 @@ class EnergyModel:
         """The believed charge (SoC fraction) of ``u -> v`` for this AGV now."""
         return self.costs.arc_cost_s(agv_id, u, v) * self._soc_per_s[agv_id]
 
-    def path_soc(self, agv_id: str, nodes: list[str]) -> float:
-        """The believed charge (SoC fraction) of driving the node path ``nodes``."""
+    def path_soc(self, agv_id: str, nodes: list[str], load: float = 0.0) -> float:
+        """The believed charge (SoC fraction) of driving the node path ``nodes`` carrying ``load``."""
         if len(nodes) < 2:
             return 0.0
         index = self.costs.arc_index
         arcs = np.array([index[(a, b)] for a, b in zip(nodes, nodes[1:])], dtype=np.int64)
-        return self.costs.path_cost_s(agv_id, arcs) * self._soc_per_s[agv_id]
+        return self.costs.path_cost_s(agv_id, arcs) * self._soc_per_s[agv_id] * self.costs.load_multiplier(agv_id, load)
 
     def factor(self, agv_id: str) -> float:
         """The AGV's energy condition factor (1: as the reference)."""

@@ -278,15 +278,15 @@ class Reassigner:
         # only a candidate beating the holder by the margin matters: bounded by the holder's
         # time along its base routes, choose() rules most re-checks out before any search
         upper = c.planner.completion_upper_s(current.agv_id, current.node, task.pickup, task.dropoff, 0.0,
-                                             cfg.load_s, cfg.unload_s)
+                                             cfg.load_s, cfg.unload_s, task.load)
         held_var, least = self._margins(current)
         best = self._seen(c.planner.choose(task.pickup, task.dropoff, cands, cfg.load_s, cfg.unload_s,
-                                           beat_s=(1.0 - least) * upper))
+                                           beat_s=(1.0 - least) * upper, load=task.load))
         if best.agv_id is None:  # no switch: the task is noted all the same
             self.state.record_assign(task.task_id, current.agv_id)
             return
         current_cost = c.planner.completion_s(current.agv_id, current.node, task.pickup, task.dropoff, 0.0,
-                                              cfg.load_s, cfg.unload_s)
+                                              cfg.load_s, cfg.unload_s, task.load)
         pair_var = held_var + max(c.costs.factor_log_var(a) for a in (best.agv_id, best.runner_up_agv_id)
                                   if a is not None)
         margin = min(cfg.reassign_margin + cfg.confidence_z * math.sqrt(pair_var), MAX_MARGIN) \
@@ -324,7 +324,8 @@ class Reassigner:
         """Move ``task`` from ``current`` to ``switch_to`` (if its range fits the task)."""
         c = self.c
         new = c.reports[switch_to]
-        if not c.dispatcher.reachable(task, new) or not c.range.fits(new, task.pickup, task.dropoff, task.task_id):
+        if not c.dispatcher.reachable(task, new) or \
+                not c.range.fits(new, task.pickup, task.dropoff, task.task_id, task.load):
             return  # (cut off from it by arcs believed closed, or out of range)
         new_cost = best.cost_s if best.agv_id == switch_to else best.runner_up_cost_s
         decision = Decision(switch_to, new_cost, current.agv_id, current_cost)

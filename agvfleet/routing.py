@@ -275,15 +275,17 @@ class Router(BaseGraph):
         return self._work
 
     def _exact(self, agv_id: str, node_i: int, pickup_i: int, dropoff_i: int,
-               hint_s: tuple[float, float] | None = None) -> float:
-        """Believed node -> pickup + pickup -> dropoff time of one AGV (inf if unreachable).
+               hint_s: tuple[float, float] | None = None, loaded: float = 1.0) -> float:
+        """Believed node -> pickup + pickup -> dropoff time of one AGV (inf if unreachable), the
+        loaded leg ``loaded`` times its empty cost (``CostModel.load_multiplier``).
 
         ``hint_s``: estimates of the two parts (see ``_leg``). Exact either way.
         """
         total = 0.0
         for k, (src, dst) in enumerate(((node_i, pickup_i), (pickup_i, dropoff_i))):
             if src != dst:
-                total += self._leg(agv_id, src, dst, hint_s[k] if hint_s is not None else math.inf)[0]
+                leg = self._leg(agv_id, src, dst, hint_s[k] if hint_s is not None else math.inf)[0]
+                total += leg * loaded if k else leg
         return total
 
     def _leg(self, agv_id: str, i: int, j: int, hint_s: float) -> tuple[float, list[int] | None]:
@@ -494,19 +496,20 @@ class Router(BaseGraph):
         return cost, [nodes[k] for k in found]
 
     def completion_s(self, agv_id: str, node: str, pickup: str, dropoff: str, ready_in_s: float,
-                     load_s: float, unload_s: float) -> float:
+                     load_s: float, unload_s: float, load: float = 0.0) -> float:
         """Believed time (s from now) for this AGV, free at ``node`` in ``ready_in_s``, to finish the task.
 
         ``ready_in_s + time(node -> pickup) + load_s + time(pickup -> dropoff) + unload_s``
-        on the AGV's own believed arc costs; inf when it cannot reach the pickup or dropoff.
+        on the AGV's own believed arc costs, the second leg carrying payload fraction ``load``;
+        inf when it cannot reach the pickup or dropoff.
         """
         a, p, d, extra = self._task_legs(node, pickup, dropoff, ready_in_s, load_s, unload_s)
         factor = self.costs.factor(agv_id)
         hint = (factor * self._crow_s(a, p), factor * self._leg_base(p, d))
-        return extra + self._exact(agv_id, a, p, d, hint)
+        return extra + self._exact(agv_id, a, p, d, hint, self.costs.load_multiplier(agv_id, load))
 
     def completion_upper_s(self, agv_id: str, node: str, pickup: str, dropoff: str, ready_in_s: float,
-                           load_s: float, unload_s: float) -> float:
+                           load_s: float, unload_s: float, load: float = 0.0) -> float:
         """An upper bound on ``completion_s``, found without a search: the same sum with each leg
         costed along its base route (or exact where this AGV's leg is known already).
 
@@ -514,7 +517,8 @@ class Router(BaseGraph):
         it to rule a switch out before paying for the exact time.
         """
         a, p, d, extra = self._task_legs(node, pickup, dropoff, ready_in_s, load_s, unload_s)
-        return extra + (0.0 + self._leg_upper(agv_id, a, p) + self._leg_upper(agv_id, p, d))
+        loaded = self.costs.load_multiplier(agv_id, load)
+        return extra + (0.0 + self._leg_upper(agv_id, a, p) + self._leg_upper(agv_id, p, d) * loaded)
 
     def _task_legs(self, node: str, pickup: str, dropoff: str, ready_in_s: float, load_s: float,
                    unload_s: float) -> tuple[int, int, int, float]:

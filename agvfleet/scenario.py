@@ -20,9 +20,10 @@ Fleet
     left free for loading), one AGV per node.
 Tasks
     A list of ``{id, pickup, dropoff, release=0, agv=None}`` (``agv`` pins the task
-    to that vehicle), or a mapping ``{generator: {rate_per_hour, until, start=0},
+    to that vehicle), or a mapping ``{generator: {rate_per_hour, until, start=0, load=0.5},
     list: [...]}``: Poisson arrivals in ``[start, until)`` s (exponential gaps), each
-    between two distinct ports drawn uniformly; ids ``G1, G2, ...``.
+    between two distinct ports drawn uniformly and carrying payload fraction ``load``; ids
+    ``G1, G2, ...``.
 
 The parts live beside this module: the typed records and :class:`ScenarioError` in
 :mod:`agvfleet.scenario_config`, the pydantic schema in :mod:`agvfleet.scenario_schema`, the
@@ -61,6 +62,7 @@ import yaml
 from agvfleet import yamlio
 from agvfleet.checks import is_finite_number, is_whole
 from agvfleet.floor import ShopFloor
+from agvfleet.physics import DEFAULT_PAYLOAD
 from agvfleet.safefile import MAX_SCENARIO_BYTES, read_input_text
 from agvfleet.scenario_config import (MAX_TIME_S, CoordinatorConfig, FleetGenerator, ScenarioError, TaskGenerator,
                                       TaskSpec, VehicleSpec, natural_key, plain)
@@ -182,7 +184,7 @@ class Scenario:
                     break
                 i, j = rng.choice(len(ports), size=2, replace=False)
                 k += 1
-                out.append(TaskSpec(id=f"G{k}", pickup=ports[i], dropoff=ports[j], release_s=t))
+                out.append(TaskSpec(id=f"G{k}", pickup=ports[i], dropoff=ports[j], release_s=t, load=gen.load))
         out.sort(key=lambda task: (task.release_s, natural_key(task.id)))
         return out
 
@@ -262,8 +264,9 @@ class Scenario:
         task_list = [_task_out(t) for t in self.task_list]
         if self.task_generator is not None:
             g = self.task_generator
-            data["tasks"] = {"generator": {"rate_per_hour": g.rate_per_hour, "until": g.until_s, "start": g.start_s},
-                             "list": task_list}
+            generator = {"rate_per_hour": g.rate_per_hour, "until": g.until_s, "start": g.start_s,
+                         **({"load": g.load} if g.load != DEFAULT_PAYLOAD else {})}  # (run ids from before it)
+            data["tasks"] = {"generator": generator, "list": task_list}
         else:
             data["tasks"] = task_list
         data["coordinator"] = plain(dataclasses.asdict(self.coordinator))

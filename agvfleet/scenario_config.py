@@ -201,11 +201,13 @@ class FleetGenerator:
 
 @dataclass(frozen=True)
 class TaskGenerator:
-    """Poisson task arrivals: ``rate_per_hour`` in [``start_s``, ``until_s``) s."""
+    """Poisson task arrivals: ``rate_per_hour`` in [``start_s``, ``until_s``) s, each carrying
+    payload fraction ``load``."""
 
     rate_per_hour: float
     until_s: float
     start_s: float
+    load: float = DEFAULT_PAYLOAD
 
 
 def default_of(record: type, name: str) -> Any:

@@ -229,7 +229,7 @@ def _read_tasks(raw: Any, source: str) -> tuple[list[TaskSpec], TaskGenerator | 
             raise ScenarioError(source, "tasks.generator.rate_per_hour",
                                 f"would generate about {expected:.3g} tasks (limit {MAX_GENERATED_TASKS})")
         generator = TaskGenerator(rate_per_hour=float(gen.rate_per_hour), until_s=float(gen.until),
-                                  start_s=float(gen.start))
+                                  start_s=float(gen.start), load=float(gen.load))
     tasks = [TaskSpec(id=t.id, pickup=t.pickup, dropoff=t.dropoff, release_s=float(t.release), agv=t.agv,
                       load=float(t.load))
              for t in entries]

@@ -142,6 +142,7 @@ class _TaskGeneratorModel(StrictModel):
     rate_per_hour: float = Field(gt=0.0)
     until: float = Field(gt=0.0, le=MAX_TIME_S)
     start: float = Field(0.0, ge=0.0, le=MAX_TIME_S)
+    load: float = Field(default_of(TaskSpec, "load"), ge=0.0, le=1.0)  # payload fraction of each task
 
 
 class _TasksMappingModel(StrictModel):

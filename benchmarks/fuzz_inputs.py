@@ -43,7 +43,7 @@ RICH = {
               {"id": "AGV3", "at": "J1_2", "type": "warehouse", "soc": 0.9, "tyre_wear": 0.2, "battery_health": 0.7}],
     "tasks": {"list": [{"id": "T1", "pickup": "J0_2", "dropoff": "J3_1", "release": 10, "agv": "AGV1"},
                        {"id": "T2", "pickup": "J2_0", "dropoff": "J1_3", "release": 20, "load": 0.5}],
-              "generator": {"rate_per_hour": 60.0, "until": 900}},
+              "generator": {"rate_per_hour": 60.0, "until": 900, "load": 0.8}},
     "coordinator": {"policy": "estimated", "estimator": "kf-adaptive", "estimator_params": {"q": 1e-6},
                     "reassign_margin": 0.1, "charge_below": 0.2, "batch": False, "load_s": 2.0, "unload_s": 2.0,
                     "traffic": "pibt", "range_aware": True, "reserve_soc": 0.1, "charge_to": 0.95,

@@ -594,7 +594,8 @@ def test_candidates_near_finds_the_best_by_estimate():
         smaller += len(near) < len(every)
         to_pickup = planner.base_to(t.pickup)
         leg = planner.base_leg(t.pickup, t.dropoff)
-        est = sorted((coord.costs.factor(a) * (to_pickup[planner.node_index[agv.node]] + leg), a)
+        est = sorted((coord.costs.factor(a) * (to_pickup[planner.node_index[agv.node]]
+                                               + coord.costs.load_multiplier(a, t.load) * leg), a)
                      for a, agv in every.items())
         assert {a for _, a in est[:want]} <= near
     assert smaller > 0   # the local search, not the whole-set fallback, was tested

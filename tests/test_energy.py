@@ -301,3 +301,22 @@ def test_an_agv_taken_off_its_charger_has_charged_and_is_not_taken_off_again_at_
         start = starts[(starts.agv_id == end.agv_id) & (starts.time_s <= end.time_s)].iloc[-1]
         gained = float(end.detail.split("soc=")[1].split()[0]) - float(start.detail.split("soc=")[1].split(",")[0])
         assert gained >= 0.02 - 1e-6, (end.agv_id, end.time_s, gained)
+
+
+@pytest.mark.parametrize("seed", [4, 5, 7, 20])
+def test_an_agv_taken_off_for_a_queued_one_does_not_take_its_charger_back(seed):
+    # Experiment VI's warehouse cell, paper robots, charge_enough 0.3: a charging AGV taken off
+    # for one queued below the level had plugged straight back in (the queued one, waiting for a
+    # charger near it, took a task instead, or left the freed charger for another), seeds 3-29.
+    from experiments.exp_energy import scenario as energy_cell
+
+    data = energy_cell("warehouse", "paper", "estimated", True, 6000.0)
+    data["seed"] = seed
+    data["coordinator"]["charge_enough"] = 0.3
+    _, result = run(parsed(data, "cell.yaml"))
+    ev = result.events
+    ends, starts = ev[ev.kind == "charge_end"], ev[ev.kind == "charge_start"]
+    freed = ends[ends.detail.str.contains("queues for a charger")]
+    assert len(freed) >= 1
+    back = freed.merge(starts, on=["agv_id", "time_s"])
+    assert back.empty, back.to_string()

@@ -1,0 +1,133 @@
+"""The payload's effect on a traversal: one slope per vehicle type, learned on line."""
+
+from __future__ import annotations
+
+import math
+
+from ._base import check_param
+
+
+class LoadFactor:
+    """How much longer (or more charge) an arc takes with a payload, learned from reports.
+
+    The L1 knows what each AGV carries (it dispatched the task), not what the load does to
+    the drive. Each report of a loaded traversal gives z, the log-ratio of the observed cost to
+    what the AGV was believed to take on that arc empty (less what its recent empty arcs say
+    of it, :class:`LoadFactors`), with regressor L, the payload fraction (0 empty, 1 rated
+    payload).
+    A scalar Kalman filter on
+    the slope k of the measurement model
+
+        z = k L + v,      v ~ N(0, r);      k_t = k_{t-1} + w,      w ~ N(0, q)
+
+    (predict: P <- P + q; update: K = P L / (L^2 P + r), k <- k + K (z - k L),
+    P <- (1 - K L) P) tracks k, and a traversal carrying L is believed ``exp(k L)`` times its
+    empty cost (:meth:`multiplier`). Empty traversals (L = 0) carry no news of k. Learned per
+    vehicle type: every loaded report of the type counts, so a few loaded arcs give the slope.
+
+    Parameters
+    ----------
+    q : float
+        Process variance of the slope per loaded report (>= 0); default 1e-5.
+    r : float
+        Measurement variance of one log-ratio (> 0); default 2.5e-3 (about 5 % per arc,
+        as for :class:`~agvfleet.estimators.condition.ConditionFactor`).
+    k0, p0 : float
+        The slope before any report (default 0: a load changes nothing) and its variance
+        (>= 0; default 1: the first loaded reports set it).
+
+    Example
+    -------
+    >>> lf = LoadFactor()
+    >>> for _ in range(20):                 # half the rated payload: 20 % longer
+    ...     lf.update(math.log(1.2), load=0.5)
+    >>> round(lf.multiplier(0.5), 3), round(lf.multiplier(1.0), 3), lf.multiplier(0.0)
+    (1.2, 1.44, 1.0)
+    """
+
+    __slots__ = ("q", "r", "k", "P", "n_obs")
+
+    def __init__(self, q: float = 1e-5, r: float = 2.5e-3, k0: float = 0.0, p0: float = 1.0) -> None:
+        self.q = check_param("q", q, lo=0.0)
+        self.r = check_param("r", r, lo=0.0, lo_open=True)
+        if not (isinstance(k0, (int, float)) and math.isfinite(k0)):
+            raise ValueError(f"k0={k0!r} must be a finite number")
+        self.k = float(k0)
+        self.P = check_param("p0", p0, lo=0.0)
+        self.n_obs = 0
+
+    def update(self, log_ratio: float, load: float) -> None:
+        """Ingest one traversal's z = ln(observed / predicted empty) with payload fraction ``load``."""
+        if not load > 0.0 or not math.isfinite(log_ratio):
+            return
+        z = min(max(log_ratio, -5.0), 5.0)  # one wild report must not wreck the slope
+        p = self.P + self.q
+        gain = p * load / (load * load * p + self.r)
+        self.k += gain * (z - self.k * load)
+        self.P = (1.0 - gain * load) * p
+        self.n_obs += 1
+
+    def multiplier(self, load: float) -> float:
+        """The believed cost of a traversal carrying ``load`` over its empty cost (1 when empty)."""
+        return math.exp(self.k * load) if load > 0.0 else 1.0
+
+    def __repr__(self) -> str:
+        return f"<LoadFactor k={self.k:.4f} n_obs={self.n_obs}>"
+
+
+#: Gain of an AGV's running mean of its empty arcs' log-ratios (about its last five).
+EMPTY_GAIN = 0.2
+#: An empty arc counts toward that mean once the AGV's condition factor is settled: the variance
+#: of its log before the report below this ((10 %)^2; a first report, off the prior, is not).
+SETTLED_VAR = 0.01
+#: A loaded arc is read against that mean while the AGV's last counted empty arc is at most this
+#: many of its reports old.
+FRESH_REPORTS = 10
+
+
+class LoadFactors:
+    """One :class:`LoadFactor` per vehicle type (by name), learned from the contrast of loaded and
+    empty arcs within each AGV.
+
+    A loaded arc's log-ratio z = ln(observed / believed empty) also holds what the L1 has not yet
+    learned of that AGV (a drained battery, worn tyres): an AGV that had only driven loaded would
+    teach its own slowness as the load's. So each AGV's empty arcs keep a running mean of their
+    log-ratio (gain ``EMPTY_GAIN``; only arcs driven once its condition factor is settled,
+    ``SETTLED_VAR``: a first report's is the prior's error), and a loaded arc updates its type's
+    slope with z less that mean, while the mean is fresh (``FRESH_REPORTS``). The AGV's own
+    deviation cancels; what is left is the load's.
+
+    >>> loads = LoadFactors()
+    >>> loads.observed("A", "paper", math.log(1.2), load=0.5)   # no empty arc of A yet: no news
+    >>> loads.multiplier("paper", 0.5)
+    1.0
+    >>> loads.observed("A", "paper", math.log(1.1), load=0.0)   # A is believed 10 % too fast ...
+    >>> loads.observed("A", "paper", math.log(1.1 * 1.2), load=0.5)   # ... and 20 % more loaded
+    >>> round(loads.multiplier("paper", 0.5), 2), loads.multiplier("warehouse", 0.5)
+    (1.2, 1.0)
+    """
+
+    __slots__ = ("by_type", "_empty")
+
+    def __init__(self) -> None:
+        self.by_type: dict[str, LoadFactor] = {}
+        self._empty: dict[str, tuple[float, int]] = {}  # agv -> (mean log-ratio of its empty arcs, reports since)
+
+    def multiplier(self, vehicle_type: str, load: float) -> float:
+        """The type's believed cost with ``load`` over its empty cost (1 before any news of it)."""
+        factor = self.by_type.get(vehicle_type)
+        return 1.0 if factor is None else factor.multiplier(load)
+
+    def observed(self, agv_id: str, vehicle_type: str, log_ratio: float, load: float, settled: bool = True) -> None:
+        """One traversal of an AGV of the type: ln(observed / believed empty) with payload fraction
+        ``load``; ``settled``: its condition factor was settled before the report (``SETTLED_VAR``)."""
+        empty = self._empty.get(agv_id)
+        if not load > 0.0:
+            if settled:
+                self._empty[agv_id] = (log_ratio if empty is None else empty[0] + EMPTY_GAIN * (log_ratio - empty[0]), 0)
+        elif empty is not None and empty[1] < FRESH_REPORTS:
+            self._empty[agv_id] = (empty[0], empty[1] + 1)
+            factor = self.by_type.get(vehicle_type)
+            if factor is None:
+                factor = self.by_type[vehicle_type] = LoadFactor()
+            factor.update(log_ratio - empty[0], load)
