@@ -28,7 +28,22 @@ def test_the_slope_is_learned_from_noisy_loaded_reports_and_empty_ones_carry_no_
     assert lf.multiplier(0.0) == 1.0
 
 
-@pytest.mark.parametrize("kwargs", [{"q": -1.0}, {"r": 0.0}, {"p0": -0.1}, {"k0": math.nan}])
+def test_a_report_far_beyond_the_gate_is_left_out():
+    """Once the slope is known, a loaded arc twice as slow as its kind (a slow zone) is not the
+    load's doing: it leaves the slope alone. While the slope is new, the gate is wide."""
+    lf = LoadFactor()
+    lf.update(math.log(1.3), 1.0)                        # the first report sets it, however far
+    assert lf.multiplier(1.0) == pytest.approx(1.3, rel=0.02)
+    for _ in range(30):
+        lf.update(math.log(1.3), 1.0)
+    k = lf.k
+    lf.update(math.log(2.0 * 1.3), 1.0)
+    assert lf.k == k and lf.n_gated == 1 and lf.n_obs == 31
+    lf.update(math.log(1.35), 1.0)                       # within the gate: news
+    assert lf.k > k and lf.n_obs == 32
+
+
+@pytest.mark.parametrize("kwargs", [{"q": -1.0}, {"r": 0.0}, {"p0": -0.1}, {"k0": math.nan}, {"gate": 0.0}])
 def test_bad_parameters_are_refused(kwargs):
     with pytest.raises(ValueError):
         LoadFactor(**kwargs)
@@ -51,10 +66,11 @@ def test_each_vehicle_type_has_its_own_slope_read_against_each_agvs_recent_empty
     assert loads.multiplier("amr", 1.0) == pytest.approx(1.05, rel=0.01)
     assert loads.multiplier("new", 1.0) == 1.0
     loads.observed("P1", "paper", 0.0, 0.0)
-    seen = loads.by_type["paper"].n_obs
+    paper = loads.by_type["paper"]
+    seen = paper.n_obs + paper.n_gated
     for _ in range(3 * FRESH_REPORTS):                               # P1 loaded for a long time
-        loads.observed("P1", "paper", math.log(2.0), 1.0)
-    assert loads.by_type["paper"].n_obs == seen + FRESH_REPORTS
+        loads.observed("P1", "paper", math.log(1.3), 1.0)
+    assert paper.n_obs + paper.n_gated == seen + FRESH_REPORTS
 
 
 def test_an_agv_that_only_drives_loaded_does_not_teach_its_slowness_as_the_loads(grid):

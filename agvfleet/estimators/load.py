@@ -14,56 +14,62 @@ class LoadFactor:
     the drive. Each report of a loaded traversal gives z, the log-ratio of the observed cost to
     what the AGV was believed to take on that arc empty (less what its recent empty arcs say
     of it, :class:`LoadFactors`), with regressor L, the payload fraction (0 empty, 1 rated
-    payload).
-    A scalar Kalman filter on
-    the slope k of the measurement model
+    payload). A scalar Kalman filter on the slope k of the measurement model
 
         z = k L + v,      v ~ N(0, r);      k_t = k_{t-1} + w,      w ~ N(0, q)
 
-    (predict: P <- P + q; update: K = P L / (L^2 P + r), k <- k + K (z - k L),
-    P <- (1 - K L) P) tracks k, and a traversal carrying L is believed ``exp(k L)`` times its
-    empty cost (:meth:`multiplier`). Empty traversals (L = 0) carry no news of k. Learned per
-    vehicle type: every loaded report of the type counts, so a few loaded arcs give the slope.
+    (predict: P <- P + q; innovation y = z - k L, S = L^2 P + r; update: K = P L / S,
+    k <- k + K y, P <- (1 - K L) P) tracks k, and a traversal carrying L is believed
+    ``exp(k L)`` times its empty cost (:meth:`multiplier`). A report whose innovation lies
+    beyond ``gate`` standard deviations (y^2 > gate^2 S) is not the load's doing -- a slow zone,
+    an obstacle -- and is left out (``n_gated``); while P is large (the first reports) the gate
+    is wide. Empty traversals (L = 0) carry no news of k. Learned per vehicle type: every loaded
+    report of the type counts, so a few loaded arcs give the slope.
 
     Parameters
     ----------
     q : float
         Process variance of the slope per loaded report (>= 0); default 1e-5.
     r : float
-        Measurement variance of one log-ratio (> 0); default 2.5e-3 (about 5 % per arc,
-        as for :class:`~agvfleet.estimators.condition.ConditionFactor`).
+        Measurement variance of one z (> 0); default 0.01 (about 10 %: a loaded arc's log-ratio
+        less the AGV's empty mean, two numbers of about 5-7 % noise each).
     k0, p0 : float
         The slope before any report (default 0: a load changes nothing) and its variance
         (>= 0; default 1: the first loaded reports set it).
+    gate : float
+        Innovations beyond this many standard deviations are left out (> 0; default 3).
 
     Example
     -------
     >>> lf = LoadFactor()
     >>> for _ in range(20):                 # half the rated payload: 20 % longer
     ...     lf.update(math.log(1.2), load=0.5)
-    >>> round(lf.multiplier(0.5), 3), round(lf.multiplier(1.0), 3), lf.multiplier(0.0)
+    >>> round(lf.multiplier(0.5), 2), round(lf.multiplier(1.0), 2), lf.multiplier(0.0)
     (1.2, 1.44, 1.0)
     """
 
-    __slots__ = ("q", "r", "k", "P", "n_obs")
+    __slots__ = ("q", "r", "gate", "k", "P", "n_obs", "n_gated")
 
-    def __init__(self, q: float = 1e-5, r: float = 2.5e-3, k0: float = 0.0, p0: float = 1.0) -> None:
+    def __init__(self, q: float = 1e-5, r: float = 0.01, k0: float = 0.0, p0: float = 1.0,
+                 gate: float = 3.0) -> None:
         self.q = check_param("q", q, lo=0.0)
         self.r = check_param("r", r, lo=0.0, lo_open=True)
-        if not (isinstance(k0, (int, float)) and math.isfinite(k0)):
-            raise ValueError(f"k0={k0!r} must be a finite number")
-        self.k = float(k0)
+        self.gate = check_param("gate", gate, lo=0.0, lo_open=True)
+        self.k = check_param("k0", k0)
         self.P = check_param("p0", p0, lo=0.0)
-        self.n_obs = 0
+        self.n_obs = self.n_gated = 0
 
     def update(self, log_ratio: float, load: float) -> None:
         """Ingest one traversal's z = ln(observed / predicted empty) with payload fraction ``load``."""
         if not load > 0.0 or not math.isfinite(log_ratio):
             return
-        z = min(max(log_ratio, -5.0), 5.0)  # one wild report must not wreck the slope
         p = self.P + self.q
-        gain = p * load / (load * load * p + self.r)
-        self.k += gain * (z - self.k * load)
+        innovation, s = log_ratio - self.k * load, load * load * p + self.r
+        if innovation * innovation > self.gate * self.gate * s:
+            self.n_gated += 1
+            return
+        gain = p * load / s
+        self.k += gain * innovation
         self.P = (1.0 - gain * load) * p
         self.n_obs += 1
 
@@ -72,7 +78,7 @@ class LoadFactor:
         return math.exp(self.k * load) if load > 0.0 else 1.0
 
     def __repr__(self) -> str:
-        return f"<LoadFactor k={self.k:.4f} n_obs={self.n_obs}>"
+        return f"<LoadFactor k={self.k:.4f} n_obs={self.n_obs} n_gated={self.n_gated}>"
 
 
 #: Gain of an AGV's running mean of its empty arcs' log-ratios (about its last five).
@@ -102,7 +108,8 @@ class LoadFactors:
     >>> loads.multiplier("paper", 0.5)
     1.0
     >>> loads.observed("A", "paper", math.log(1.1), load=0.0)   # A is believed 10 % too fast ...
-    >>> loads.observed("A", "paper", math.log(1.1 * 1.2), load=0.5)   # ... and 20 % more loaded
+    >>> for _ in range(3):                                       # ... and 20 % more loaded
+    ...     loads.observed("A", "paper", math.log(1.1 * 1.2), load=0.5)
     >>> round(loads.multiplier("paper", 0.5), 2), loads.multiplier("warehouse", 0.5)
     (1.2, 1.0)
     """
