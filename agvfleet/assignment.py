@@ -17,7 +17,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.sparse.csgraph import dijkstra
 
-from .checks import check_seconds, is_number, within_rounding
+from .checks import check_load, check_seconds, is_number, within_rounding
 from .costs import CostModel
 from .floor import ShopFloor
 from .routing import Router
@@ -189,6 +189,7 @@ class Planner(Router):
         """
         p, d = self._node("pickup", pickup), self._node("dropoff", dropoff)
         handling = check_seconds("load_s", load_s) + check_seconds("unload_s", unload_s)
+        load = check_load("load", load)
         if beat_s != math.inf:
             check_seconds("beat_s", beat_s)
         if not candidates:
@@ -301,13 +302,12 @@ class Planner(Router):
                 (load,) = load or (0.0,)
             except (TypeError, ValueError):
                 raise ValueError(f"tasks[{k}]={task!r} must be (task_id, pickup, dropoff[, load])") from None
-            if not (is_number(load) and 0.0 <= load <= 1.0):
-                raise ValueError(f"tasks[{k}]: load={load!r} must be a payload fraction in [0, 1]")
+            load = check_load(f"tasks[{k}].load", load)
             if task_id in seen:
                 raise ValueError(f"tasks[{k}]: task_id {task_id!r} appears more than once")
             seen.add(task_id)
             idx_tasks.append((task_id, self._node(f"tasks[{task_id}].pickup", pickup),
-                              self._node(f"tasks[{task_id}].dropoff", dropoff), float(load)))
+                              self._node(f"tasks[{task_id}].dropoff", dropoff), load))
         return idx_tasks
 
     def _batch_costs(self, idx_tasks: list[tuple[str, int, int, float]], ids: list[str], nodes: np.ndarray,

@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -249,7 +249,7 @@ class ChargerDispatch:
                 tasks = [t for t in c.dispatcher.givable(c.pending[:UNPLUG_LOOKS]) if t.pinned_agv is None]
             needier = [w for w, q in self.waiters.items() if w != agv_id and q.soc < enough
                        and self._can_take(q, self.of[agv_id]) and not self._would_work(q, tasks)
-                       and not self._served(q)]
+                       and not self._served(q, tasks)]
             if needier:  # (only one below the level: two above it would take turns for ever)
                 why = f"{needier[0]} queues for a charger below {enough} (believed soc {soc:.4f})"
             else:
@@ -268,11 +268,14 @@ class ChargerDispatch:
         if self.of and (self.c.config.charge_enough is not None or self._opportunity):
             self.c.model.env.timeout(0.0).callbacks.append(lambda _: self.unplug_due())
 
-    def _served(self, waiter: Report) -> bool:
-        """A free charger is left for the queued AGV (by those queued before it) that it can take."""
+    def _served(self, waiter: Report, tasks: list) -> bool:
+        """A charger free, or being freed (its AGV taken off), is left for the queued AGV by those
+        queued before it (but those that would take one of ``tasks``), and it can take it."""
         usable = self.c.refusals.charger_usable
-        free = [c for c in self.c.model.floor.chargers if c not in self.holder and usable(c)]
-        return any(self._can_take(waiter, c) for c in self._left_by_those_ahead(waiter.agv_id, free))
+        free = [c for c in self.c.model.floor.chargers
+                if (c not in self.holder or self.holder[c] in self._unplugged) and usable(c)]
+        left = self._left_by_those_ahead(waiter.agv_id, free, lambda ahead: self._would_work(ahead, tasks))
+        return any(self._can_take(waiter, c) for c in left)
 
     def _would_work(self, waiter: Report, tasks: list) -> bool:
         """The AGV queued to charge first (not low) fits one of ``tasks`` as it is: it would take
@@ -389,14 +392,18 @@ class ChargerDispatch:
         self.of[agv.agv_id] = best
         return best
 
-    def _left_by_those_ahead(self, agv_id: str, free: list[str]) -> list[str]:
+    def _left_by_those_ahead(self, agv_id: str, free: list[str],
+                             passes: Callable[[Report], bool] | None = None) -> list[str]:
         """The free chargers the AGVs queued before ``agv_id`` leave it: in queue order each claims
-        the nearest it can take (:meth:`_can_take`). So an AGV taken off its charger for a queued
-        one does not take it back, and one waiting for a charger near it holds back no other."""
+        the nearest it can take (:meth:`_can_take`), but those ``passes`` says will not. So an AGV
+        taken off its charger for a queued one does not take it back, and one waiting for a
+        charger near it holds back no other."""
         free = list(free)
         for waiter_id, waiter in self.waiters.items():
             if waiter_id == agv_id or not free:
                 break
+            if passes is not None and passes(waiter):
+                continue
             takes = [charger for charger in free if self._can_take(waiter, charger)]
             if takes:
                 free.remove(min(takes, key=lambda charger: self.c.planner.path(waiter_id, waiter.node, charger)[0]))

@@ -57,6 +57,13 @@ def within_rounding(value: float, bound: float) -> bool:
     return value <= rounded_up(bound)
 
 
+def check_load(name: str, value: Any) -> float:
+    """A payload fraction in [0, 1] (0 empty, 1 the rated payload), or ValueError naming it."""
+    if not is_number(value) or not 0.0 <= value <= 1.0:
+        raise ValueError(f"{name}={value!r} must be a payload fraction in [0, 1]")
+    return float(value)
+
+
 def check_seconds(name: str, value: Any) -> float:
     """A finite, non-negative duration in s, or ValueError naming it."""
     if not is_number(value) or not math.isfinite(value) or value < 0:

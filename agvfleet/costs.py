@@ -70,7 +70,7 @@ import math
 
 import numpy as np
 
-from .checks import is_finite_number, is_number
+from .checks import check_load, is_finite_number, is_number
 from .estimators import create as create_estimator
 from .estimators import names as estimator_names
 from .estimators._base import fresh_copies
@@ -431,8 +431,8 @@ class CostModel(CostBeliefs):
         if not 0.0 < observed_s < math.inf:
             raise ValueError(f"observed_s={given!r} must be a finite traversal time > 0 s "
                              f"(AGV {agv_id!r}, arc {u}->{v})")
-        if load != 0.0 and not (is_number(load) and 0.0 <= load <= 1.0):
-            raise ValueError(f"load={load!r} must be a payload fraction in [0, 1] (AGV {agv_id!r}, arc {u}->{v})")
+        if not (type(load) is float and load == 0.0):
+            load = check_load("load", load)
         if soc is None and self._needs_soc:
             raise ValueError(f"soc=None: estimator {self.estimator!r} needs the state of charge "
                              f"reported with each traversal (AGV {agv_id!r}, arc {u}->{v})")
@@ -560,7 +560,9 @@ class CostModel(CostBeliefs):
         """How many times its empty cost the AGV is believed to take carrying payload fraction
         ``load`` (its type's learned :class:`~agvfleet.estimators.load.LoadFactor`; 1 unless
         ``estimated``, or before the type's first loaded report)."""
-        return self.loads.multiplier(self._group.get(agv_id, ""), load) if load > 0.0 else 1.0
+        if type(load) is float and load == 0.0:  # empty (checked fast: every empty leg asks)
+            return 1.0
+        return self.loads.multiplier(self._group.get(agv_id, ""), check_load("load", load))
 
     def note_soc(self, agv_id: str, soc: float) -> None:
         """The SoC an AGV reported (any report): until its first traversal report, its prior

@@ -43,7 +43,23 @@ def test_a_report_far_beyond_the_gate_is_left_out():
     assert lf.k > k and lf.n_obs == 32
 
 
-@pytest.mark.parametrize("kwargs", [{"q": -1.0}, {"r": 0.0}, {"p0": -0.1}, {"k0": math.nan}, {"gate": 0.0}])
+def test_a_slope_set_wrong_by_a_first_outlier_or_a_changed_drive_is_learned_afresh():
+    """A first report from a slow zone (2.5 times at full load) sets the slope; the true ones
+    (1.35 times) then fall outside the gate -- ten of them in a row, and the filter learns
+    afresh. So it follows a changed drive too."""
+    lf = LoadFactor()
+    lf.update(math.log(2.5), 1.0)
+    assert lf.multiplier(1.0) == pytest.approx(2.5, rel=0.05)
+    for _ in range(200):
+        lf.update(0.30, 1.0)
+    assert lf.k == pytest.approx(0.30, abs=0.01) and lf.n_gated == lf.reopen - 1
+    for _ in range(200):
+        lf.update(0.70, 1.0)
+    assert lf.k == pytest.approx(0.70, abs=0.01)
+
+
+@pytest.mark.parametrize("kwargs", [{"q": -1.0}, {"r": 0.0}, {"p0": -0.1}, {"k0": math.nan}, {"gate": 0.0},
+                                    {"reopen": 0}, {"reopen": 2.5}])
 def test_bad_parameters_are_refused(kwargs):
     with pytest.raises(ValueError):
         LoadFactor(**kwargs)
@@ -130,13 +146,22 @@ def test_other_policies_ignore_the_load(grid):
     assert costs.load_multiplier("A", 1.0) == 1.0
 
 
-@pytest.mark.parametrize("load", [-0.1, 1.5, math.nan, "heavy"])
+@pytest.mark.parametrize("load", [-0.1, 1.5, math.nan, math.inf, "heavy", None, True])
 def test_a_bad_load_is_refused_naming_it(grid, load):
+    from agvfleet.assignment import Candidate, Planner
+
     floor, ch = grid
     costs = CostModel(floor, "estimated", characterisation=ch)
     u, v = next(iter(floor.graph.edges))
-    with pytest.raises(ValueError, match="load="):
-        costs.observe("A", u, v, 2.0, soc=0.5, load=load)
+    planner = Planner(floor, costs)
+    calls = [lambda: costs.observe("A", u, v, 2.0, soc=0.5, load=load), lambda: costs.load_multiplier("A", load),
+             lambda: planner.choose("J2_2", "J2_5", [Candidate("A", "J0_0")], 0.0, 0.0, load=load),
+             lambda: planner.completion_s("A", "J0_0", "J2_2", "J2_5", 0.0, 0.0, 0.0, load=load),
+             lambda: planner.completion_upper_s("A", "J0_0", "J2_2", "J2_5", 0.0, 0.0, 0.0, load=load),
+             lambda: planner.assign_batch([("T", "J2_2", "J2_5", load)], [Candidate("A", "J0_0")], 0.0, 0.0)]
+    for call in calls:
+        with pytest.raises(ValueError, match="load="):
+            call()
 
 
 # ---------------------------------------------------------------- end to end

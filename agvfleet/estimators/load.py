@@ -22,9 +22,12 @@ class LoadFactor:
     k <- k + K y, P <- (1 - K L) P) tracks k, and a traversal carrying L is believed
     ``exp(k L)`` times its empty cost (:meth:`multiplier`). A report whose innovation lies
     beyond ``gate`` standard deviations (y^2 > gate^2 S) is not the load's doing -- a slow zone,
-    an obstacle -- and is left out (``n_gated``); while P is large (the first reports) the gate
-    is wide. Empty traversals (L = 0) carry no news of k. Learned per vehicle type: every loaded
-    report of the type counts, so a few loaded arcs give the slope.
+    an obstacle -- and is left out (``n_gated``; P still grows by q); while P is large (the first
+    reports) the gate is wide. ``reopen`` reports gated in a row are no outliers but a slope the
+    filter has wrong (a first report from a slow zone, a changed drive): P goes back to ``p0``
+    and the filter learns afresh from that report on. Empty traversals (L = 0) carry no news of
+    k. Learned per vehicle type: every loaded report of the type counts, so a few loaded arcs
+    give the slope.
 
     Parameters
     ----------
@@ -38,6 +41,8 @@ class LoadFactor:
         (>= 0; default 1: the first loaded reports set it).
     gate : float
         Innovations beyond this many standard deviations are left out (> 0; default 3).
+    reopen : int
+        After this many gated reports in a row the filter starts afresh (>= 1; default 10).
 
     Example
     -------
@@ -48,16 +53,17 @@ class LoadFactor:
     (1.2, 1.44, 1.0)
     """
 
-    __slots__ = ("q", "r", "gate", "k", "P", "n_obs", "n_gated")
+    __slots__ = ("q", "r", "gate", "reopen", "p0", "k", "P", "n_obs", "n_gated", "_in_a_row")
 
     def __init__(self, q: float = 1e-5, r: float = 0.01, k0: float = 0.0, p0: float = 1.0,
-                 gate: float = 3.0) -> None:
+                 gate: float = 3.0, reopen: int = 10) -> None:
         self.q = check_param("q", q, lo=0.0)
         self.r = check_param("r", r, lo=0.0, lo_open=True)
         self.gate = check_param("gate", gate, lo=0.0, lo_open=True)
+        self.reopen = int(check_param("reopen", reopen, lo=1.0, integer=True))
         self.k = check_param("k0", k0)
-        self.P = check_param("p0", p0, lo=0.0)
-        self.n_obs = self.n_gated = 0
+        self.P = self.p0 = check_param("p0", p0, lo=0.0)
+        self.n_obs = self.n_gated = self._in_a_row = 0
 
     def update(self, log_ratio: float, load: float) -> None:
         """Ingest one traversal's z = ln(observed / predicted empty) with payload fraction ``load``."""
@@ -66,8 +72,14 @@ class LoadFactor:
         p = self.P + self.q
         innovation, s = log_ratio - self.k * load, load * load * p + self.r
         if innovation * innovation > self.gate * self.gate * s:
-            self.n_gated += 1
-            return
+            self._in_a_row += 1
+            if self._in_a_row < self.reopen:
+                self.n_gated += 1
+                self.P = p
+                return
+            p = self.p0  # no outliers, a slope it has wrong: learn afresh
+            s = load * load * p + self.r
+        self._in_a_row = 0
         gain = p * load / s
         self.k += gain * innovation
         self.P = (1.0 - gain * load) * p
