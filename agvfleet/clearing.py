@@ -141,7 +141,8 @@ class PortClearing:
                 if port == task.pickup:
                     reach_s = f * max(0.0, approach - lane.in_s)
                 else:  # the dropoff's lane: reached after the pickup and the leg to its branch
-                    reach_s = f * (approach + max(0.0, task.leg_base_s - lane.in_s)) + c.config.load_s
+                    loaded = c.costs.load_multiplier(cand.agv_id, task.load)  # the leg is driven loaded
+                    reach_s = f * (approach + loaded * max(0.0, task.leg_base_s - lane.in_s)) + c.config.load_s
                 others = [t for agv, t in found if agv != cand.agv_id]
                 if others and math.isfinite(reach_s):
                     wait += max(0.0, max(others) - reach_s)

@@ -538,6 +538,7 @@ class CostModel(CostBeliefs):
                 return
             params = dict(self.factor_params, factor0=factor)
             self._cond[agv_id] = ConditionFactor(**params)
+            self.loads.forget(agv_id)
             self._factor[agv_id] = max(self._cond[agv_id].factor, MIN_COST_FRACTION)
             self.fleet_min_factor = min(self.fleet_min_factor, self._factor[agv_id])
 

@@ -242,7 +242,7 @@ class Reassigner:
                     continue
                 if task.leg_base_s is None:
                     task.leg_base_s = c.planner.base_leg(task.pickup, task.dropoff)
-                bound = factor * (to_pickup + task.leg_base_s) + handling
+                bound = factor * (to_pickup + c.costs.load_multiplier(agv.agv_id, task.load) * task.leg_base_s) + handling
                 remaining = task.cost_s - (now - task.decided_s)
                 if bound < keep * remaining * TAKEOVER_SLACK:  # slack: the holder may be slower than believed
                     promising.append((bound / remaining, task.task_id, task, holder))

@@ -241,3 +241,29 @@ def test_the_planner_costs_the_loaded_leg_with_the_load(grid):
     assert (batch.agv_id, batch.cost_s) == (full.agv_id, pytest.approx(full.cost_s, rel=1e-9))
     with pytest.raises(ValueError, match="load="):
         planner.assign_batch([("T", "J2_2", "J2_5", 2.0)], cands, 0.0, 0.0)
+
+
+def test_after_a_charge_an_agvs_old_empty_arcs_say_nothing_of_the_load(grid):
+    """The condition factor restarts after a charge; the empty arcs it was read against are gone,
+    so the next loaded arcs are no news until the AGV has driven empty again."""
+    floor, ch = grid
+    costs = CostModel(floor, "estimated", characterisation=ch)
+    costs.register("A", 1.0, "paper")
+    edges = list(floor.graph.edges)
+
+    def drive(k: int, load: float, slow: float) -> None:
+        u, v = edges[k % len(edges)]
+        costs.observe("A", u, v, slow * costs.base_s[costs.arc_index[(u, v)]], soc=0.8, load=load)
+
+    for k in range(8):
+        drive(k, 0.0, 1.0)
+    drive(8, 1.0, 1.3)
+    seen = costs.loads.by_type["paper"].n_obs
+    costs.reset_condition("A", 1.2)
+    for k in range(9, 14):
+        drive(k, 1.0, 1.3)
+    assert costs.loads.by_type["paper"].n_obs == seen
+    for k in range(14, 20):
+        drive(k, 0.0, 1.0)
+    drive(20, 1.0, 1.3)
+    assert costs.loads.by_type["paper"].n_obs == seen + 1

@@ -137,6 +137,10 @@ class LoadFactors:
         factor = self.by_type.get(vehicle_type)
         return 1.0 if factor is None else factor.multiplier(load)
 
+    def forget(self, agv_id: str) -> None:
+        """The AGV's condition factor restarted (a charge): its empty arcs so far say nothing of it now."""
+        self._empty.pop(agv_id, None)
+
     def observed(self, agv_id: str, vehicle_type: str, log_ratio: float, load: float, settled: bool = True) -> None:
         """One traversal of an AGV of the type: ln(observed / believed empty) with payload fraction
         ``load``; ``settled``: its condition factor was settled before the report (``SETTLED_VAR``)."""
