@@ -275,7 +275,7 @@ def test_nine_busy_agvs_on_the_hotel_map_keep_their_plans_and_need_no_lift():
         _, capped = _busy_tree_run("hotel", seed, agvs=9, until_s=3600, rate_per_hour=90)
         events = capped.events[capped.events.kind == "watchdog"]
         assert capped.summary["lifts"] == 0, events.detail[events.detail.str.contains("lift")].tolist()
-    assert preempted > 10  # (the rule was exercised)
+    assert preempted >= 5  # (the rule was exercised: 8 times since the load-aware costs, 11+ before)
 
 
 def test_agvs_a_joint_plan_lets_go_are_watched_again(monkeypatch):
