@@ -412,9 +412,10 @@ class AGV(mesa.Agent):
                 return (yield from _refuse(self, u, v))
             surface = now.surface
             extra_s = obstacle_s(self.physics, self.vehicle, length_cm, now, load)
-        if model.config.traffic == "pibt" and self.physics.stalls(self.vehicle, surface, load):
+        drive = self.physics.drive(self.vehicle, length_cm, surface, model.noise, load=load, obstacle_s=extra_s,
+                                   stop_stalled=model.config.traffic == "pibt")
+        if drive is None:  # its motors cannot move it over this floor: its stall detection stops it
             return (yield from _refuse(self, u, v, stalled_on=surface, load=load))
-        drive = self.physics.drive(self.vehicle, length_cm, surface, model.noise, load=load, obstacle_s=extra_s)
         wait_s, self.unreported_wait_s = self.unreported_wait_s, 0.0
         start = env.now
         self.arrive_s = start + drive.duration_s
@@ -519,8 +520,8 @@ def _refuse(agv: AGV, u: str, v: str, stalled_on: float | None = None, load: flo
     """The arc ``u -> v`` is closed: ``agv`` sees it at the tail, does not drive it, and reports
     it (``REFUSED``: still on ``u``; the ``REFUSE_S`` spent looking count as waiting).
 
-    ``stalled_on``: the arc's friction, which its motors cannot move it over now (with ``load``
-    kg): it pushes in place, drawing the stall current, until its stall detection stops it
+    ``stalled_on``: the arc's friction, which its motors cannot move it over now (carrying
+    payload fraction ``load``): it pushes in place, drawing the stall current, until its stall detection stops it
     after ``REFUSE_S``, and reports the arc refused as if closed (under ``pibt``, which routes
     round a refused arc; under ``reserve`` it pushes on until its pack is flat, as it always did)."""
     env = agv.model.env

@@ -236,6 +236,13 @@ class ChargerDispatch:
             return
         now = c.model.env.now
         tasks = None  # the pending tasks that could be given now, found when needed
+        works: dict[str, bool] = {}  # queued AGV -> it would take one of them (asked once per pass)
+
+        def would_work(q: Report) -> bool:
+            if q.agv_id not in works:
+                works[q.agv_id] = self._would_work(q, tasks)
+            return works[q.agv_id]
+
         for agv_id in list(self.of):
             r = c.reports[agv_id]
             enough = self.enough_soc(agv_id)
@@ -248,8 +255,8 @@ class ChargerDispatch:
             if tasks is None:
                 tasks = [t for t in c.dispatcher.givable(c.pending[:UNPLUG_LOOKS]) if t.pinned_agv is None]
             needier = [w for w, q in self.waiters.items() if w != agv_id and q.soc < enough
-                       and self._can_take(q, self.of[agv_id]) and not self._would_work(q, tasks)
-                       and not self._served(q, tasks)]
+                       and self._can_take(q, self.of[agv_id]) and not would_work(q)
+                       and not self._served(q, would_work)]
             if needier:  # (only one below the level: two above it would take turns for ever)
                 why = f"{needier[0]} queues for a charger below {enough} (believed soc {soc:.4f})"
             else:
@@ -257,6 +264,7 @@ class ChargerDispatch:
                 if task is not None and soc - c.range.need_soc(dataclasses.replace(r, soc=soc), task.pickup,
                                                                task.dropoff, task.load) >= c.config.reserve_soc + UNPLUG_GAIN:
                     tasks.remove(task)
+                    works.clear()  # (one fewer task to take)
                     why = f"{task.task_id} waits (believed soc {soc:.4f})"
             if why is not None:
                 self._unplugged.add(agv_id)
@@ -268,13 +276,13 @@ class ChargerDispatch:
         if self.of and (self.c.config.charge_enough is not None or self._opportunity):
             self.c.model.env.timeout(0.0).callbacks.append(lambda _: self.unplug_due())
 
-    def _served(self, waiter: Report, tasks: list) -> bool:
+    def _served(self, waiter: Report, would_work: Callable[[Report], bool]) -> bool:
         """A charger free, or being freed (its AGV taken off), is left for the queued AGV by those
-        queued before it (but those that would take one of ``tasks``), and it can take it."""
+        queued before it (but those that ``would_work`` instead), and it can take it."""
         usable = self.c.refusals.charger_usable
         free = [c for c in self.c.model.floor.chargers
                 if (c not in self.holder or self.holder[c] in self._unplugged) and usable(c)]
-        left = self._left_by_those_ahead(waiter.agv_id, free, lambda ahead: self._would_work(ahead, tasks))
+        left = self._left_by_those_ahead(waiter.agv_id, free, would_work)
         return any(self._can_take(waiter, c) for c in left)
 
     def _would_work(self, waiter: Report, tasks: list) -> bool:

@@ -460,7 +460,7 @@ class CostModel(CostBeliefs):
         if load > 0.0:  # the estimators learn the empty traversal
             observed_s /= self.loads.multiplier(group, load)
         if self.fleet_prior and soc is not None and self._char_list[i]:
-            self.curve.update(self._group.get(agv_id, ""), soc, math.log(observed_s / self._base_list[i])
+            self.curve.update(group, soc, math.log(observed_s / self._base_list[i])
                               - math.log(max(self._type_prior.get(agv_id, 1.0), MIN_COST_FRACTION)))
         if not self.per_arc:  # the AGV's condition factor only: no estimator per arc (its memory
             self._observe_factor_only(agv_id, i, observed_s)  # would grow to fleet x arcs)

@@ -510,12 +510,6 @@ class Physics:
         _check_arc(length_cm, surface, load, obstacle_s)
         return self._motion(veh, veh.battery.voltage_v, length_cm, surface, load)[0] + obstacle_s
 
-    def stalls(self, veh: Vehicle, surface: float, load: float = 0.0) -> bool:
-        """True when the motors cannot move ``veh`` over a floor of friction ``surface`` now, its
-        battery not empty (the cruise speed would be <= 0: a drive would push in place)."""
-        _check_arc(0.0, surface, load, 0.0)
-        return veh.battery.soc > 0.0 and self._motion(veh, veh.battery.voltage_v, 0.0, surface, load)[1] <= 0.0
-
     def push_stalled(self, veh: Vehicle, surface: float, seconds: float, load: float = 0.0) -> float:
         """``veh`` pushes against a floor its motors cannot move it over for ``seconds`` (until its
         stall detection stops it): drains the stall current; returns its SoC after."""
@@ -531,21 +525,25 @@ class Physics:
         return current * t / veh.battery.capacity_as
 
     def drive(self, veh: Vehicle, length_cm: float, surface: float, rng: np.random.Generator | StandardNormals,
-              load: float = 0.0, obstacle_s: float = 0.0) -> ArcDrive:
+              load: float = 0.0, obstacle_s: float = 0.0, stop_stalled: bool = False) -> ArcDrive | None:
         """Drive ``veh`` over one arc: drains its battery, advances its warm-up and tyre wear.
 
         The observed time carries multiplicative lognormal noise drawn from ``rng``
         (one standard normal per call, also when the AGV halts; a Generator or its
-        :class:`StandardNormals`).
+        :class:`StandardNormals`). ``stop_stalled``: when its motors cannot move it over the floor
+        now (cruise speed <= 0, its battery not empty), None, with nothing drawn or driven (its
+        stall detection stops it: :meth:`push_stalled`); else it pushes in place until cut-off.
         """
         _check_arc(length_cm, surface, load, obstacle_s)
         p = self.params
         bat = veh.battery
         soc0 = bat.soc
         voltage0 = bat.voltage_v
+        expected, speed, current = self._motion(veh, voltage0, length_cm, surface, load)
+        if stop_stalled and speed <= 0.0 and soc0 > 0.0:
+            return None
         sigma = p.noise_sigma
         noise = math.exp(sigma * rng.standard_normal() - 0.5 * sigma * sigma)
-        expected, _v, current = self._motion(veh, voltage0, length_cm, surface, load)
         motion = expected * noise
         capacity = bat.capacity_as
         avail = soc0 * capacity  # A s left before cut-off
