@@ -35,6 +35,22 @@ The rules (defaults in :class:`agvfleet.scenario.CoordinatorConfig`):
   charges by opportunity is sufficiently charged at ``charge_below``, the SoC it may work at
   anyway: a task that waits takes it off its charger (else a fleet that charges while no task
   waits has no AGV for the tasks that come: all of it charges to ``charge_to``).
+* **Inside the reserve, first** (:class:`ReserveSwap`; whatever ``charge_enough``): a queued AGV
+  whose reported SoC is below ``reserve_soc`` is critical -- every push while it waits (on a
+  one-way loop every AGV in the way is pushed on round it) drains it toward a halt. A charging
+  AGV believed ``UNPLUG_GAIN`` above both ``charge_below`` and ``reserve_soc``, after gaining
+  ``UNPLUG_GAIN`` on the charger, is taken off for it when that frees a charger the critical AGV
+  gets (queue order among those without one). The one taken off neither queues again for being
+  low nor becomes critical at once, so the two do not take turns.
+* **Checked again on the way** (:meth:`RangeGuard.still_fits`): after an arc to the pickup that
+  took more than ``RECHECK_SURPRISE`` (1.5) times its predicted charge (a pack more worn than the
+  L1 believed shows itself on the first arcs), or while the slack over the reserve at the last
+  check is below the task's need then, the range check runs again on the updated estimates; a
+  task that fits no more goes back to the queue (a ``task_returned`` event), its AGV stops at
+  its next node and charges first.
+* **Traffic** (``pibt``): an AGV bound for its charger inside its reserve ranks above all traffic
+  (:mod:`agvfleet.traffic.pibt`); an AGV left idle at a dead end another AGV is bound for leaves
+  it at once (:func:`agvfleet.traffic.giveway.leave_dead_end`).
 
 Records: ``charge_queue`` events (an AGV joins the queue), ``charge_start`` with the queue
 wait, ``charge_end``; ``range`` events (an AGV passed over for a task, and why);
@@ -54,7 +70,7 @@ from agvfleet.domain import AgvState, Report, WakeReason
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.coordinator import Coordinator
 
-__all__ = ["RangeGuard", "ChargerDispatch", "CHARGE_FIRST_TOPUP"]
+__all__ = ["RangeGuard", "ChargerDispatch", "ReserveSwap", "CHARGE_FIRST_TOPUP"]
 
 IDLE = AgvState.IDLE
 
@@ -70,6 +86,10 @@ UNPLUG_LOOKS = 8
 #: and for a task only with this much more than its range needs: no sessions of no length, no
 #: taking it off for a task its next report would not fit by a rounding.
 UNPLUG_GAIN = 0.02
+#: On the way to a pickup, an arc that took more than this times the charge predicted for it
+#: (the AGV's battery is not what the L1 believed: an aged pack, a worse floor) has its task's
+#: range checked again on the updated estimates (:meth:`RangeGuard.still_fits`).
+RECHECK_SURPRISE = 1.5
 
 
 class RangeGuard:
@@ -85,7 +105,25 @@ class RangeGuard:
         # (agv, task) -> (node, soc) of a failed check: the same AGV, still there with the same
         # charge, fails again without a search (an idle AGV is asked about every pending task)
         self._failed: dict[tuple[str, str], tuple[str, float]] = {}
+        self._passed: dict[str, tuple[str, float, float]] = {}  # agv -> (task, need, slack) of its last pass
         self.passed_over = 0  # range checks failed (each recorded as a ``range`` event)
+
+    def still_fits(self, agv: Report, task_id: str, pickup: str, dropoff: str, load: float,
+                   arc_soc: float) -> bool:
+        """After an arc (predicted to take ``arc_soc``) on the way to the pickup of a task it
+        passed the check for: False when, checked again on the updated estimates, the task fits
+        no more (:meth:`fits`: then it charges first when a charge would make it fit). Checked
+        again only when the arc took more than ``RECHECK_SURPRISE`` times its prediction, or the
+        slack left over the reserve at the last check was less than the task's need then (a
+        battery that drains twice as fast as believed would not finish it) -- else the check
+        stands, at no cost."""
+        if not self.enabled or agv.node is None or agv.soc_start is None:
+            return True
+        passed = self._passed.get(agv.agv_id)
+        if passed is not None and passed[0] == task_id and passed[2] >= passed[1] and \
+                agv.soc_start - agv.soc <= RECHECK_SURPRISE * arc_soc:
+            return True
+        return self.fits(agv, pickup, dropoff, task_id, load)
 
     # ------------------------------------------------------------ chargers
     def _nearest_index(self) -> np.ndarray:
@@ -139,6 +177,7 @@ class RangeGuard:
         need = self.need_soc(agv, pickup, dropoff, load)
         reserve = self.config.reserve_soc
         if agv.soc - need >= reserve:
+            self._passed[agv.agv_id] = (key[1], need, agv.soc - need - reserve)
             return True
         self._failed[key] = (agv.node, agv.soc)
         self.passed_over += 1
@@ -200,6 +239,7 @@ class ChargerDispatch:
         self._stop_at: dict[str, float] = {}  # agv -> the SoC its charger was set to stop at
         self._unplugged: set[str] = set()  # taken off their charger, not yet idle
         self._opportunity: set[str] = set()  # charging by opportunity (idle_charge_below)
+        self.swap = ReserveSwap(self)
 
     def register(self, agv_id: str, charge_c_rate: float) -> None:
         """An AGV whose type's charger adds ``charge_c_rate`` C (its rated capacity per hour)."""
@@ -232,7 +272,8 @@ class ChargerDispatch:
         """Take charging AGVs believed sufficiently charged (:meth:`enough_soc`) off their
         charger when another AGV queues for one, or a pending task no idle AGV took fits them."""
         c = self.c
-        if not self.of or (c.config.charge_enough is None and not self._opportunity):
+        critical = self.swap.critical() if self.of else []
+        if not self.of or (c.config.charge_enough is None and not self._opportunity and not critical):
             return
         now = c.model.env.now
         tasks = None  # the pending tasks that could be given now, found when needed
@@ -245,21 +286,20 @@ class ChargerDispatch:
 
         for agv_id in list(self.of):
             r = c.reports[agv_id]
-            enough = self.enough_soc(agv_id)
-            if enough is None or r.state != AgvState.CHARGING or agv_id in self._unplugged:
+            if r.state != AgvState.CHARGING or agv_id in self._unplugged:
                 continue
-            soc = self.believed_soc(r, now)
-            if soc < enough - 1e-9 or soc - r.soc < UNPLUG_GAIN - 1e-9:
-                continue
-            why = None
+            soc, enough = self.believed_soc(r, now), self.enough_soc(agv_id)
             if tasks is None:
                 tasks = [t for t in c.dispatcher.givable(c.pending[:UNPLUG_LOOKS]) if t.pinned_agv is None]
-            needier = [w for w, q in self.waiters.items() if w != agv_id and q.soc < enough
-                       and self._can_take(q, self.of[agv_id]) and not would_work(q)
-                       and not self._served(q, would_work)]
-            if needier:  # (only one below the level: two above it would take turns for ever)
+            if enough is None or soc < enough - 1e-9 or soc - r.soc < UNPLUG_GAIN - 1e-9:
+                why = self.swap.why(agv_id, r, soc, critical, would_work) if critical else None
+            elif needier := [w for w, q in self.waiters.items() if w != agv_id and q.soc < enough
+                             and self._can_take(q, self.of[agv_id]) and not would_work(q)
+                             and not self._served(q, would_work)]:
+                # (only one below the level: two above it would take turns for ever)
                 why = f"{needier[0]} queues for a charger below {enough} (believed soc {soc:.4f})"
             else:
+                why = None
                 task = next((t for t in tasks if c.dispatcher.reachable(t, r)), None)  # (not cut off from it)
                 if task is not None and soc - c.range.need_soc(dataclasses.replace(r, soc=soc), task.pickup,
                                                                task.dropoff, task.load) >= c.config.reserve_soc + UNPLUG_GAIN:
@@ -273,7 +313,7 @@ class ChargerDispatch:
     def _unplug_soon(self) -> None:
         """:meth:`unplug_due` once the AGV that just queued is done deciding (at this instant, after
         its report): it may yet take a task over from another AGV, and need no charger freed."""
-        if self.of and (self.c.config.charge_enough is not None or self._opportunity):
+        if self.of and (self.c.config.charge_enough is not None or self._opportunity or self.swap.critical()):
             self.c.model.env.timeout(0.0).callbacks.append(lambda _: self.unplug_due())
 
     def _served(self, waiter: Report, would_work: Callable[[Report], bool]) -> bool:
@@ -458,3 +498,52 @@ class ChargerDispatch:
         for agv_id in woken:
             if agv_id in self.c.idle and agv_id not in self.c.assigned and agv_id not in self.of:
                 self.c.links[agv_id].wake(WakeReason.CHARGE)
+
+
+class ReserveSwap:
+    """A charging AGV gives its charger up to a queued one inside its reserve (the rule in the
+    module docstring), for one :class:`ChargerDispatch`: which queued AGVs are critical, and why
+    (or whether) a charging AGV leaves for one."""
+
+    def __init__(self, dispatch: ChargerDispatch) -> None:
+        self.d = dispatch
+        self._look_due: set[str] = set()  # charging AGVs with a look due when they may leave
+
+    def critical(self) -> list[Report]:
+        """The queued AGVs into their reserve (reported SoC below ``reserve_soc``), in queue order:
+        every push while they wait drains them toward a halt."""
+        reserve = self.d.c.config.reserve_soc
+        return [q for q in self.d.waiters.values() if q.soc < reserve and q.node is not None]
+
+    def why(self, agv_id: str, r: Report, soc: float, critical: list[Report],
+            would_work: Callable[[Report], bool]) -> str | None:
+        """Why the charging ``agv_id`` (last report ``r``, believed at ``soc``) leaves its charger
+        for one of the ``critical`` queued AGVs, or None. It leaves when it is believed
+        ``UNPLUG_GAIN`` above both ``charge_below`` and ``reserve_soc`` (it neither queues again
+        for being low nor becomes critical at once), has gained ``UNPLUG_GAIN`` on the charger,
+        and freeing its charger gives one to a critical AGV that has none. Below that, a look is
+        due when it is believed there."""
+        d = self.d
+        cfg = d.c.config
+        level = max(cfg.charge_below, cfg.reserve_soc) + UNPLUG_GAIN
+        if soc < level - 1e-9 or soc - r.soc < UNPLUG_GAIN - 1e-9:
+            rate = d._rate.get(agv_id, 0.0)
+            if rate > 0.0 and agv_id not in self._look_due:
+                self._look_due.add(agv_id)
+                wake_s = max(level - soc, UNPLUG_GAIN - (soc - r.soc)) / rate + 1e-6
+                d.c.model.env.timeout(wake_s).callbacks.append(lambda _: self._look_again(agv_id))
+            return None
+        unserved = [q for q in critical if q.agv_id != agv_id and not d._served(q, would_work)]
+        if not unserved:
+            return None
+        d._unplugged.add(agv_id)  # (tentatively: its charger counts as being freed)
+        served = next((q for q in unserved if d._served(q, would_work)), None)
+        d._unplugged.discard(agv_id)
+        if served is None:
+            return None
+        return (f"{served.agv_id} queues for a charger in its reserve (soc {served.soc:.4f} < "
+                f"reserve_soc {cfg.reserve_soc}; believed soc {soc:.4f})")
+
+    def _look_again(self, agv_id: str) -> None:
+        self._look_due.discard(agv_id)
+        self.d.unplug_due()

@@ -208,7 +208,7 @@ class Coordinator(mesa.Agent):
         predicted = self.costs.observe(r.agv_id, u, v, r.observed_s, r.soc_start, r.load)
         self.refusals.arc_passed(u, v)
         if r.soc_start is not None:
-            self.energy.observe(r.agv_id, u, v, r.soc_start, r.soc, r.load)
+            self.dispatcher.give_back_out_of_range(r, self.energy.observe(r.agv_id, u, v, r.soc_start, r.soc, r.load))
         if r.agv_id in self.idle:  # parking or stepping aside
             self.candidates.mark(v)
             self.candidates.note_factor(r.agv_id)

@@ -138,15 +138,34 @@ class Dispatcher:
                 if task.status == TaskStatus.ASSIGNED and task.task_id in c.reassign.unloaded
                 and c.reports[agv_id].node is not None and not self.reachable(task, c.reports[agv_id])]
         for agv_id, task in back:
-            del c.assigned[agv_id]
-            c.links[agv_id].withdraw(task)
-            c.drop_unloaded(task)
-            task.status, task.agv_id = TaskStatus.PENDING, None
-            c.model.record_event("task_returned", c.reports[agv_id], task.pickup,
-                                 f"{task.task_id}: cut off from {agv_id} by arcs believed closed")
-            c._add_pending(task)
+            self._give_back(agv_id, task, f"{task.task_id}: cut off from {agv_id} by arcs believed closed")
         if back:
             c.dispatch()
+
+    def give_back_out_of_range(self, r: Report, arc_soc: float) -> None:
+        """After an arc (predicted to take ``arc_soc``) on the way to a pickup: the task goes back
+        to the queue when it no longer fits the AGV's range on the updated estimates
+        (:meth:`RangeGuard.still_fits`); the AGV stops at its next node and charges first when a
+        charge would make the task fit (an aged pack shows itself on the first arcs)."""
+        c = self.c
+        task = c.assigned.get(r.agv_id)
+        if task is None or task.status != TaskStatus.ASSIGNED or task.task_id not in c.reassign.unloaded:
+            return
+        if not c.range.still_fits(r, task.task_id, task.pickup, task.dropoff, task.load, arc_soc):
+            self._give_back(r.agv_id, task, f"{task.task_id}: {r.agv_id} would not finish it and reach a "
+                                            f"charger with the reserve left (soc {r.soc:.4f})")
+            c.dispatch()
+
+    def _give_back(self, agv_id: str, task: Task, why: str) -> None:
+        """``task``, not yet loaded, goes back to the queue (a ``task_returned`` event says ``why``);
+        its AGV stops at its next node."""
+        c = self.c
+        del c.assigned[agv_id]
+        c.links[agv_id].withdraw(task)
+        c.drop_unloaded(task)
+        task.status, task.agv_id = TaskStatus.PENDING, None
+        c.model.record_event("task_returned", c.reports[agv_id], task.pickup, why)
+        c._add_pending(task)
 
     def givable(self, tasks: list[Task]) -> list[Task]:
         """Those of ``tasks`` an AGV could be given now: under the admission cap, their ports with room."""

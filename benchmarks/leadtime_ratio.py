@@ -9,7 +9,7 @@ lead(estimated) / lead(euclidean) with its 95 % interval (Student t on the log r
     python benchmarks/leadtime_ratio.py [--seeds 10] [--until 3600] [--rate 25] [--wear 0] [--bimodal]
                                         [--coordinator '{"confidence_z": 2}']
                                         [--censored] [--half-worn 0.9] [--half-aged 0.6] [--floor grid:6x6:4 ...]
-                                        [--rough 3]
+                                        [--rough 3] [--halts]
 
 ``--rate``: tasks per AGV-hour (default 25, beyond what these fleets serve: queues grow all
 hour and the lead time is mostly queueing; 10 leaves them busy but keeping up).
@@ -59,12 +59,14 @@ def rough_zone(scenario, rng: np.random.Generator, surface: float) -> dict:
 
 def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal: bool,
          extra: dict | None = None, rate_per_agv_h: float = 25.0, max_wear: float = 0.0,
-         censored: bool = False, half_worn: float = 0.0, rough: float = 0.0, half_aged: float = 0.0) -> float:
+         censored: bool = False, half_worn: float = 0.0, rough: float = 0.0, half_aged: float = 0.0,
+         counts: dict | None = None) -> float:
     """The mean lead time (s) of one run: ``floor`` (a file, or a ``grid:`` layout) with ``agvs``
     paper robots under ``policy``. ``censored``: over every task released, one not delivered by
     ``until_s`` counted to then. ``half_worn``: every second AGV's tyre wear (the others new).
     ``rough``: the friction of a rough zone (:func:`rough_zone`; 0: none). ``half_aged``: every
-    second AGV's battery health (the others 1; 0: all new)."""
+    second AGV's battery health (the others 1; 0: all new). ``counts``: the run's halts and
+    completed tasks are added to its ``"halts"`` and ``"done"``."""
     rng = np.random.default_rng(seed)
     if bimodal:
         socs = [float(rng.uniform(0.04, 0.08)) if i % 2 == 0 else float(rng.uniform(0.95, 1.0)) for i in range(agvs)]
@@ -86,6 +88,9 @@ def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal:
     if rough > 0:
         data["events"] = [rough_zone(s, np.random.default_rng(seed + 2), rough)]
     result = FleetModel(parse_scenario(data, "lead.yaml")).run(progress=False)
+    if counts is not None:
+        counts["halts"] = counts.get("halts", 0) + int((result.events.kind == "halt").sum())
+        counts["done"] = counts.get("done", 0) + int((result.tasks.status == "completed").sum())
     if censored:
         tasks = result.tasks
         delivered = tasks.dropoff_s.where(tasks.status == "completed", until_s)
@@ -116,25 +121,34 @@ def main(argv: list[str] | None = None) -> None:
                         help="a floor (a shipped file or a grid: layout) and its fleet, instead of the four (repeatable)")
     parser.add_argument("--rough", type=float, default=0.0, metavar="SURFACE",
                         help="a rough zone (a quarter of the floor's box, placed per seed) of this friction from the start")
+    parser.add_argument("--halts", action="store_true",
+                        help="also print the halts and the tasks done (both policies' runs summed)")
     parser.add_argument("--censored", action="store_true",
                         help="lead time over every task released, one not delivered counted to --until")
     args = parser.parse_args(argv)
     seeds, until_s, bimodal, extra = args.seeds, args.until, args.bimodal, args.coordinator
     floors = FLOORS if not args.floor else {f.rsplit(":", 1)[0]: int(f.rsplit(":", 1)[1]) for f in args.floor}
-    every = []
+    every, total = [], {}
     for floor, agvs in floors.items():
-        ratios = []
+        ratios, counts = [], {}
         for k in range(seeds):
             seed = 1000 + k
             e, u = (lead(floor, agvs, seed, policy, until_s, bimodal, extra, args.rate, args.wear, args.censored,
-                         args.half_worn, args.rough, args.half_aged) for policy in ("estimated", "euclidean"))
+                         args.half_worn, args.rough, args.half_aged, counts) for policy in ("estimated", "euclidean"))
             if math.isfinite(e) and math.isfinite(u) and u > 0:
                 ratios.append(e / u)
         every += ratios
+        for key, n in counts.items():
+            total[key] = total.get(key, 0) + n
         g, lo, hi = gmean_ci(ratios)
-        print(f"{floor:32s} n={len(ratios):3d} gmean={g:.4f} [{lo:.4f}, {hi:.4f}]", flush=True)
+        print(f"{floor:32s} n={len(ratios):3d} gmean={g:.4f} [{lo:.4f}, {hi:.4f}]" + _halts(counts, args.halts), flush=True)
     g, lo, hi = gmean_ci(every)
-    print(f"{'all':32s} n={len(every):3d} gmean={g:.4f} [{lo:.4f}, {hi:.4f}]")
+    print(f"{'all':32s} n={len(every):3d} gmean={g:.4f} [{lo:.4f}, {hi:.4f}]" + _halts(total, args.halts))
+
+
+def _halts(counts: dict, shown: bool) -> str:
+    """``--halts``: the halts and tasks done in the runs of both policies."""
+    return f"  halts {counts.get('halts', 0)} in {counts.get('done', 0)} tasks done" if shown else ""
 
 
 if __name__ == "__main__":

@@ -110,6 +110,17 @@ def test_leadtime_ratio_rough_zone_slows_a_patch_of_the_floor_from_the_start():
     assert rough > smooth
 
 
+def test_leadtime_ratio_counts_halts_and_tasks_done(capsys):
+    """``leadtime_ratio.py --halts``: the halts and the tasks done of both policies' runs."""
+    ratio = _load("leadtime_ratio")
+    counts = {}
+    ratio.lead("grid:6x6", 2, 1000, "euclidean", 900.0, False, rate_per_agv_h=10.0, counts=counts)
+    assert counts["halts"] == 0 and counts["done"] > 0
+    ratio.main(["--seeds", "2", "--until", "600", "--floor", "grid:5x5:2", "--halts"])
+    out = capsys.readouterr().out
+    assert out.count(" halts 0 in ") == 2 and "tasks done" in out
+
+
 def test_movingai_lifts_counts_lifts_per_map_and_fleet(capsys):
     bench = _load("movingai_lifts")
     rows = bench.main(["--cell", "maze-32-32-4.map:12", "--cell", "random-32-32-10.map:12", "--until", "120",

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from builders import parsed, run
+from fleet_checks import assert_invariants
 from agvfleet.energy import EnergyModel
 from agvfleet.floor import ShopFloor
 from agvfleet.model import FleetModel
@@ -320,3 +321,74 @@ def test_an_agv_taken_off_for_a_queued_one_does_not_take_its_charger_back(seed):
     assert len(freed) >= 1
     back = freed.merge(starts, on=["agv_id", "time_s"])
     assert back.empty, back.to_string()
+
+
+# --------------------------------------------- AGVs that would halt: swap, re-check, priority
+LEAD_1002 = [{"id": "AGV1", "at": "start_C", "soc": 0.47369798556064846},
+             {"id": "AGV2", "at": "v1305_-960", "soc": 0.45361093702030486, "battery_health": 0.4},
+             {"id": "AGV3", "at": "v1132_-1133", "soc": 0.7854704695079624},
+             {"id": "AGV4", "at": "v1697_-1697", "soc": 0.4810681312391748, "battery_health": 0.4}]
+
+
+def _lead_fleet(floor: str, seed: int, until_s: float, rate_per_hour: float, fleet: list[dict]):
+    """One run of ``benchmarks/leadtime_ratio.py``'s scenario (its fleet written out): paper robots,
+    ``charge_below`` 0.1, ``euclidean``."""
+    return run(parsed({"name": "lead", "seed": seed, "until": until_s, "floor": {"file": floor},
+                       "fleet": fleet, "tasks": {"generator": {"rate_per_hour": rate_per_hour, "until": until_s}},
+                       "coordinator": {"policy": "euclidean", "charge_below": 0.1}}))
+
+
+def test_a_queued_agv_in_its_reserve_takes_the_charger_of_one_charged_enough_to_work():
+    """The openTCS loop (one-way, one dead-end charger): AGV3 queues behind AGV1, which charges
+    from 0.12 to 0.95, and is pushed round the loop meanwhile. It halted at 1,569 s. Now, once
+    inside its reserve, AGV1 (above ``charge_below`` + 0.02) is taken off the charger for it,
+    leaves the dead end at once (it is idle where another AGV is bound: it did not move for 570 s)
+    into the full loop (no free node to send it to), and AGV3 charges."""
+    model, result = _lead_fleet("plant_v6_loop.xml", 1009, 3600.0, 75.0, [
+        {"id": "AGV1", "at": "P2", "soc": 0.19802539274542338}, {"id": "AGV2", "at": "P4", "soc": 0.42787824952193254},
+        {"id": "AGV3", "at": "P5", "soc": 0.1923737427622185}])
+    ev = result.events
+    assert not (ev.kind == "halt").any()
+    swap = ev[(ev.kind == "charge_end") & ev.detail.str.contains("AGV3 queues for a charger in its reserve")]
+    assert len(swap) == 1 and swap.agv_id.iloc[0] == "AGV1"
+    believed = float(swap.detail.iloc[0].rsplit("believed soc ", 1)[1].rstrip(")"))
+    assert believed >= model.config.charge_below + 0.02 - 1e-9
+    at = swap.time_s.iloc[0]
+    tr = result.traversals
+    out = tr[(tr.agv_id == "AGV1") & (tr["from"] == "P5") & (tr.start_s >= at)].start_s.min()
+    assert out - at < 60.0
+    later = ev[(ev.kind == "charge_start") & (ev.agv_id == "AGV3") & (ev.time_s > at)]
+    assert len(later) >= 1 and later.time_s.iloc[0] - at < 300.0
+    assert_invariants(model, result)
+
+
+def test_an_aged_pack_found_out_on_the_way_gives_its_task_back_and_charges():
+    """battle_royale, AGV2's pack at 40 % of its capacity (the L1 believes it new) at SoC 0.16:
+    the first arc to the pickup takes four times the charge predicted. The task is checked again,
+    fits no more, and goes to another AGV; AGV2 charges. It halted at 800 s with the load."""
+    model, result = _lead_fleet("battle_royale.building.yaml", 1001, 1500.0, 8.0, [
+        {"id": "AGV1", "at": "v1554_-713", "soc": 0.6707056892844583},
+        {"id": "AGV2", "at": "v1697_-568", "soc": 0.1633453976472818, "battery_health": 0.4},
+        {"id": "AGV3", "at": "v713_-1554", "soc": 0.30953614034964017},
+        {"id": "AGV4", "at": "v568_-1697", "soc": 0.8792065548599562, "battery_health": 0.4}])
+    ev, tasks = result.events, result.tasks
+    assert not (ev.kind == "halt").any()
+    back = ev[(ev.kind == "task_returned") & ev.detail.str.startswith("G1: AGV2 would not finish it")]
+    assert len(back) == 1
+    g1 = tasks[tasks.task_id == "G1"].iloc[0]
+    assert g1.status == "completed" and g1.agv_id != "AGV2"
+    assert ((ev.kind == "charge_start") & (ev.agv_id == "AGV2") & (ev.time_s > back.time_s.iloc[0])).any()
+    assert_invariants(model, result)
+
+
+def test_an_agv_bound_for_its_charger_inside_its_reserve_is_not_pushed_away_from_it():
+    """battle_royale, aged packs: AGV4 queues at SoC 0.09 beside the charger start_C, which
+    AGV3 leaves; on its way there AGV1 (under a watchdog plan) pushed it back down the floor until
+    its pack was flat (a halt at 6,185 s). Ranked above all traffic while in its reserve, it
+    reaches the charger."""
+    model, result = _lead_fleet("battle_royale.building.yaml", 1002, 6400.0, 8.0, LEAD_1002)
+    ev = result.events
+    assert not ((ev.kind == "halt") & (ev.agv_id == "AGV4")).any()
+    queued = ev[(ev.kind == "charge_queue") & ev.detail.str.startswith("AGV4 ") & (ev.time_s > 5800.0)]
+    assert len(queued) == 1
+    assert ((ev.kind == "charge_start") & (ev.agv_id == "AGV4") & (ev.time_s > queued.time_s.iloc[0])).any()

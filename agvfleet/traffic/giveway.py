@@ -12,7 +12,7 @@ asker has a branch behind it to step aside into.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Iterable
 
 from agvfleet.traffic.walker import NO_GOAL, Walker
 
@@ -20,7 +20,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.traffic.board import Board
     from agvfleet.traffic.search import Search
 
-__all__ = ["give_way", "clear_dead_end", "swap_required", "lane_to_siding", "ways_on", "evacuation_target"]
+__all__ = ["give_way", "clear_dead_end", "leave_dead_end", "swap_required", "lane_to_siding", "ways_on", "evacuation_target"]
 
 
 def give_way(search: "Search", root: Walker, boxed: Walker) -> None:
@@ -62,6 +62,11 @@ def clear_dead_end(search: "Search", w: Walker) -> None:
         return
     lane = lane_to_siding(board, board.succ[goal][0], goal)
     target = evacuation_target(board, idle, w, [goal] + (lane or []))
+    if target is None and lane is not None and len(set(lane)) < len(lane):
+        # the "lane" is a ring with no branch (a one-way loop): nothing backs down it, and a full
+        # ring has no free node -- the idle one drives out into the ring, one node past the way
+        # out, at the first gap, and the two pass each other round it
+        target = lane[1]
     if target is None:
         return
     now = search.env.now
@@ -71,6 +76,19 @@ def clear_dead_end(search: "Search", w: Walker) -> None:
     idle.own = (1, 0, -now, -idle.index)  # as an AGV given a goal now
     search.reset(idle)
     search.schedule(idle)
+
+
+def leave_dead_end(search: "Search", idle: Walker, walkers: "Iterable[Walker]") -> None:
+    """``idle`` became idle at a dead end that another AGV (of ``walkers``) drives to -- it was
+    taken off the charger there for that one: it leaves now (:func:`clear_dead_end`), not when
+    the other has come down the lane to it."""
+    succ = search.board.succ
+    if len(succ[idle.tail]) != 1 or idle.tail not in succ[succ[idle.tail][0]]:
+        return  # (not a dead end: a node of a one-way loop has one way on, too)
+    bound = next((w for w in walkers if w.goal == idle.tail and w is not idle and w.own_goal and w.alive), None)
+    if bound is not None:
+        clear_dead_end(search, bound)
+        search.run()
 
 
 def _send_off(board: "Board", w: Walker, target: int, now_s: float) -> None:

@@ -75,6 +75,7 @@ from agvfleet.domain import DriveEnd, WakeReason
 from agvfleet.traffic.admission import Admission
 from agvfleet.traffic.board import Board
 from agvfleet.traffic.fields import DistanceFields
+from agvfleet.traffic.giveway import leave_dead_end
 from agvfleet.traffic.lanes import lane_factors
 from agvfleet.traffic.reservations import Traffic
 from agvfleet.traffic.search import Search, refresh_fields
@@ -173,12 +174,11 @@ class PibtRule:
         agv.wake(WakeReason.DROP)
 
     def drive_to(self, agv: Any, goal: str, task: Any) -> Generator:
-        """Move ``agv`` to ``goal`` as PIBT grants it; True on arrival, False when its task
-        was taken away or it halted."""
+        """Move ``agv`` to ``goal`` as PIBT grants it; True on arrival, False when its task was taken away or it halted."""
         w = self.walkers[agv.agv_id]
         search = self.search
         search.ready(w)
-        search.set_goal(w, self.board.index[goal])
+        search.set_goal(w, self.board.index[goal], urgent=task is None and _charging_in_reserve(self.model, agv, goal))
         self.watchdog.start()
         try:
             while True:
@@ -210,7 +210,8 @@ class PibtRule:
         search = self.search
         search.ready(w)
         if w.mode == CONTRACTED and w.parent is w and not w.evacuating:
-            bay = self.board.free_bay(w.tail)
+            leave_dead_end(search, w, self.walkers.values())
+            bay = self.board.free_bay(w.tail) if w.goal == NO_GOAL else None
             if bay is not None:  # a request for a free node with idle priority: granted unless contested
                 search.set_goal(w, bay, parking=True)
                 granted = w.mode == EXTENDED
@@ -384,3 +385,9 @@ class PibtRule:
         if agv.agv_id not in self.stuck:
             self.stuck[agv.agv_id] = why
             self.model.record_event("stuck", agv, agv.node, why)
+
+
+def _charging_in_reserve(model: Any, agv: Any, goal: str) -> bool:
+    """``agv`` drives to its charger inside its reserve by its last report (the L1's): it ranks
+    above all traffic (each push back drains it toward a halt)."""
+    return goal == agv.charger and model.coordinator.reports[agv.agv_id].soc < model.config.reserve_soc

@@ -216,13 +216,14 @@ class Search:
         self.schedule(w)
         self.run()
 
-    def set_goal(self, w: Walker, goal: int, parking: bool = False) -> None:
+    def set_goal(self, w: Walker, goal: int, parking: bool = False, urgent: bool = False) -> None:
         """``w`` drives to node ``goal``: its priority is now the time it got it (``parking``: a
-        bay to park in, with idle priority); it searches afresh toward it."""
+        bay to park in, with idle priority; ``urgent``: above every AGV the watchdog helps); it
+        searches afresh toward it."""
         now = self.env.now
         w.goal, w.evacuating, w.own_goal, w.donor = goal, False, not parking, None
         w.field = self.board.fields.to_goal(goal, now)
-        w.own = (1, 0, -now, -w.index) if w.tail != goal and not parking else w.idle_priority()
+        w.own = (1, 2 if urgent else 0, -now, -w.index) if w.tail != goal and not parking else w.idle_priority()
         if w.ptmp < w.own and w.parent is w:  # (a child keeps its tree's priority until released)
             w.ptmp = w.own
         w.best_s, w.best_node, w.progress_s, w.escalated, w.lift_tries = w.field[w.tail], w.tail, now, 0, 0

@@ -61,7 +61,9 @@ class Walker:
         self.children: list[Walker] = []
         self.searched: set[int] = set()
         self.candidates: list[int] = []
-        self.own = (0, 0, 0.0, -index)  # (has goal, watchdog boost, -goal (or boost) since s, -index): higher first
+        # (has goal, boost: 1 the watchdog's, 2 bound to charge in its reserve; -goal (or boost) since s,
+        # -index): higher first
+        self.own = (0, 0, 0.0, -index)
         self.ptmp = self.own
         self.movable = True
         self.own_search = False  # its candidates are from its own search as a root

@@ -193,7 +193,7 @@ class Watchdog:
         w.field = self.board.fields.avoiding(w.goal, still)
         if not math.isfinite(w.field[w.tail]):
             w.field = self.board.fields.to_goal(w.goal, self.rule.env.now)
-        w.own = (1, 1, -self.rule.env.now, -w.index)  # below the AGVs it helped before: no flips
+        w.own = (1, max(w.own[1], 1), -self.rule.env.now, -w.index)  # below the AGVs it helped before: no flips
         if w.mode != EXTENDED:
             self.search.detach(w)  # with a priority above its tree's, it is a root of its own
             self.search.restart(w)  # choose again on the new field
