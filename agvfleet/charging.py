@@ -39,18 +39,21 @@ The rules (defaults in :class:`agvfleet.scenario.CoordinatorConfig`):
   whose reported SoC is below ``reserve_soc`` is critical -- every push while it waits (on a
   one-way loop every AGV in the way is pushed on round it) drains it toward a halt. A charging
   AGV believed ``UNPLUG_GAIN`` above both ``charge_below`` and ``reserve_soc``, after gaining
-  ``UNPLUG_GAIN`` on the charger, is taken off for it when that frees a charger the critical AGV
-  gets (queue order among those without one). The one taken off neither queues again for being
-  low nor becomes critical at once, so the two do not take turns.
+  ``UNPLUG_GAIN`` on the charger, whose range fits the first waiting task it can reach (if one
+  waits), is taken off for it when that frees a charger the critical AGV gets (queue order among
+  those without one; one AGV taken off per critical AGV while it queues). The one taken off goes
+  to work: it neither queues again at once nor becomes critical, so the two do not take turns.
+  A critical AGV takes a free charger it is predicted to reach at all, within the margin or not.
 * **Checked again on the way** (:meth:`RangeGuard.still_fits`): after an arc to the pickup that
   took more than ``RECHECK_SURPRISE`` (1.5) times its predicted charge (a pack more worn than the
   L1 believed shows itself on the first arcs), or while the slack over the reserve at the last
   check is below the task's need then, the range check runs again on the updated estimates; a
-  task that fits no more goes back to the queue (a ``task_returned`` event), its AGV stops at
-  its next node and charges first.
+  task that fits no more (a ``range`` event) goes back to the queue (``task_returned``; a task
+  pinned to the AGV waits there for it), its AGV stops at its next node and charges first when
+  a charge would make the task fit.
 * **Traffic** (``pibt``): an AGV bound for its charger inside its reserve ranks above all traffic
-  (:mod:`agvfleet.traffic.pibt`); an AGV left idle at a dead end another AGV is bound for leaves
-  it at once (:func:`agvfleet.traffic.giveway.leave_dead_end`).
+  (:mod:`agvfleet.traffic.pibt`); an idle AGV on a dead-end charger of a one-way loop that another
+  AGV is bound for drives out into the loop (:func:`agvfleet.traffic.giveway.clear_dead_end`).
 
 Records: ``charge_queue`` events (an AGV joins the queue), ``charge_start`` with the queue
 wait, ``charge_end``; ``range`` events (an AGV passed over for a task, and why);
@@ -112,11 +115,12 @@ class RangeGuard:
                    arc_soc: float) -> bool:
         """After an arc (predicted to take ``arc_soc``) on the way to the pickup of a task it
         passed the check for: False when, checked again on the updated estimates, the task fits
-        no more (:meth:`fits`: then it charges first when a charge would make it fit). Checked
-        again only when the arc took more than ``RECHECK_SURPRISE`` times its prediction, or the
-        slack left over the reserve at the last check was less than the task's need then (a
-        battery that drains twice as fast as believed would not finish it) -- else the check
-        stands, at no cost."""
+        no more (:meth:`fits`: a ``range`` event, counted in ``passed_over``; the AGV charges
+        first when a charge would make the task fit). Checked again only when the arc took more
+        than ``RECHECK_SURPRISE`` times its prediction, when the slack left over the reserve at
+        the last check was less than the task's need then (a battery that drains twice as fast
+        as believed would not finish it), or when the AGV's last passed check was for another
+        task -- else the check stands, at no cost."""
         if not self.enabled or agv.node is None or agv.soc_start is None:
             return True
         passed = self._passed.get(agv.agv_id)
@@ -270,7 +274,8 @@ class ChargerDispatch:
 
     def unplug_due(self) -> None:
         """Take charging AGVs believed sufficiently charged (:meth:`enough_soc`) off their
-        charger when another AGV queues for one, or a pending task no idle AGV took fits them."""
+        charger when another AGV queues for one, or a pending task no idle AGV took fits them;
+        and, whatever ``charge_enough``, for a queued AGV inside its reserve (:class:`ReserveSwap`)."""
         c = self.c
         critical = self.swap.critical() if self.of else []
         if not self.of or (c.config.charge_enough is None and not self._opportunity and not critical):
@@ -292,7 +297,7 @@ class ChargerDispatch:
             if tasks is None:
                 tasks = [t for t in c.dispatcher.givable(c.pending[:UNPLUG_LOOKS]) if t.pinned_agv is None]
             if enough is None or soc < enough - 1e-9 or soc - r.soc < UNPLUG_GAIN - 1e-9:
-                why = self.swap.why(agv_id, r, soc, critical, would_work) if critical else None
+                why = self.swap.why(agv_id, r, soc, critical, would_work, tasks) if critical else None
             elif needier := [w for w, q in self.waiters.items() if w != agv_id and q.soc < enough
                              and self._can_take(q, self.of[agv_id]) and not would_work(q)
                              and not self._served(q, would_work)]:
@@ -419,8 +424,9 @@ class ChargerDispatch:
                 continue  # range-aware: not a free charger it might not reach (it queues for a nearer one)
             if cost < best_cost:
                 best, best_cost = charger, cost
-        if best is None and fallback is not None and not self._any_within_margin(agv):
-            best = fallback  # no charger is within the margin: waiting would only drain it
+        if best is None and fallback is not None and (agv.soc < self.c.config.reserve_soc
+                                                      or not self._any_within_margin(agv)):
+            best = fallback  # no charger is within the margin, or it is in its reserve: waiting would only drain it
         now = self.c.model.env.now
         if best is None:
             if agv.agv_id not in self.waiters:
@@ -508,21 +514,28 @@ class ReserveSwap:
     def __init__(self, dispatch: ChargerDispatch) -> None:
         self.d = dispatch
         self._look_due: set[str] = set()  # charging AGVs with a look due when they may leave
+        self._freed_for: dict[str, str] = {}  # critical AGV -> the AGV taken off a charger for it
 
     def critical(self) -> list[Report]:
         """The queued AGVs into their reserve (reported SoC below ``reserve_soc``), in queue order:
         every push while they wait drains them toward a halt."""
-        reserve = self.d.c.config.reserve_soc
-        return [q for q in self.d.waiters.values() if q.soc < reserve and q.node is not None]
+        reserve, waiters = self.d.c.config.reserve_soc, self.d.waiters
+        for gone in [q for q in self._freed_for if q not in waiters]:
+            del self._freed_for[gone]  # (out of the queue: its episode is over)
+        return [q for q in waiters.values() if q.soc < reserve and q.node is not None]
 
     def why(self, agv_id: str, r: Report, soc: float, critical: list[Report],
-            would_work: Callable[[Report], bool]) -> str | None:
+            would_work: Callable[[Report], bool], tasks: list) -> str | None:
         """Why the charging ``agv_id`` (last report ``r``, believed at ``soc``) leaves its charger
-        for one of the ``critical`` queued AGVs, or None. It leaves when it is believed
-        ``UNPLUG_GAIN`` above both ``charge_below`` and ``reserve_soc`` (it neither queues again
-        for being low nor becomes critical at once), has gained ``UNPLUG_GAIN`` on the charger,
-        and freeing its charger gives one to a critical AGV that has none. Below that, a look is
-        due when it is believed there."""
+        for one of the ``critical`` queued AGVs, or None. It leaves when
+
+        * it is believed ``UNPLUG_GAIN`` above both ``charge_below`` and ``reserve_soc`` and has
+          gained ``UNPLUG_GAIN`` on the charger (below that a look is due when it is believed there),
+        * its range fits the first of the waiting ``tasks`` it can reach (with ``UNPLUG_GAIN`` to
+          spare), if one waits: it goes to work, not back to the queue -- else the two would
+          take turns on the charger in sessions of a few hundredths,
+        * and freeing its charger gives one to a critical AGV that has none, and for which no
+          other AGV has been taken off a charger already (one per critical AGV while it queues)."""
         d = self.d
         cfg = d.c.config
         level = max(cfg.charge_below, cfg.reserve_soc) + UNPLUG_GAIN
@@ -533,7 +546,12 @@ class ReserveSwap:
                 wake_s = max(level - soc, UNPLUG_GAIN - (soc - r.soc)) / rate + 1e-6
                 d.c.model.env.timeout(wake_s).callbacks.append(lambda _: self._look_again(agv_id))
             return None
-        unserved = [q for q in critical if q.agv_id != agv_id and not d._served(q, would_work)]
+        task = next((t for t in tasks if d.c.dispatcher.reachable(t, r)), None)
+        if task is not None and soc - d.c.range.need_soc(dataclasses.replace(r, soc=soc), task.pickup, task.dropoff,
+                                                        task.load) < cfg.reserve_soc + UNPLUG_GAIN:
+            return None
+        unserved = [q for q in critical if q.agv_id != agv_id and q.agv_id not in self._freed_for
+                    and not d._served(q, would_work)]
         if not unserved:
             return None
         d._unplugged.add(agv_id)  # (tentatively: its charger counts as being freed)
@@ -541,6 +559,7 @@ class ReserveSwap:
         d._unplugged.discard(agv_id)
         if served is None:
             return None
+        self._freed_for[served.agv_id] = agv_id
         return (f"{served.agv_id} queues for a charger in its reserve (soc {served.soc:.4f} < "
                 f"reserve_soc {cfg.reserve_soc}; believed soc {soc:.4f})")
 

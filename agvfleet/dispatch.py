@@ -145,12 +145,13 @@ class Dispatcher:
     def give_back_out_of_range(self, r: Report, arc_soc: float) -> None:
         """After an arc (predicted to take ``arc_soc``) on the way to a pickup: the task goes back
         to the queue when it no longer fits the AGV's range on the updated estimates
-        (:meth:`RangeGuard.still_fits`); the AGV stops at its next node and charges first when a
-        charge would make the task fit (an aged pack shows itself on the first arcs)."""
+        (:meth:`RangeGuard.still_fits`, which records the failed check as a ``range`` event); the
+        AGV stops at its next node, and charges first when a charge would make the task fit (an
+        aged pack shows itself on the first arcs)."""
         c = self.c
         task = c.assigned.get(r.agv_id)
-        if task is None or task.status != TaskStatus.ASSIGNED or task.task_id not in c.reassign.unloaded:
-            return
+        if task is None or task.status != TaskStatus.ASSIGNED or r.state != AgvState.TO_PICKUP:
+            return  # (a task pinned to its AGV too: it waits in the queue until its AGV has charged)
         if not c.range.still_fits(r, task.task_id, task.pickup, task.dropoff, task.load, arc_soc):
             self._give_back(r.agv_id, task, f"{task.task_id}: {r.agv_id} would not finish it and reach a "
                                             f"charger with the reserve left (soc {r.soc:.4f})")

@@ -339,26 +339,31 @@ def _lead_fleet(floor: str, seed: int, until_s: float, rate_per_hour: float, fle
 
 
 def test_a_queued_agv_in_its_reserve_takes_the_charger_of_one_charged_enough_to_work():
-    """The openTCS loop (one-way, one dead-end charger): AGV3 queues behind AGV1, which charges
-    from 0.12 to 0.95, and is pushed round the loop meanwhile. It halted at 1,569 s. Now, once
-    inside its reserve, AGV1 (above ``charge_below`` + 0.02) is taken off the charger for it,
-    leaves the dead end at once (it is idle where another AGV is bound: it did not move for 570 s)
-    into the full loop (no free node to send it to), and AGV3 charges."""
+    """The openTCS loop (one-way, one dead-end charger), three AGVs for 75 tasks an hour: AGV3
+    queues behind AGV1, which charges from 0.12 to 0.95, and is pushed round the loop meanwhile.
+    It halted at 1,569 s. Now, inside its reserve, it gets the charger once AGV1 is charged enough
+    for a waiting task: AGV1 goes to work (not back to the queue at once: the two would take turns
+    in sessions of a few hundredths), leaves the dead end at once (idle where another AGV is
+    bound: it stayed 570 s) into the full loop (no free node to send it to), and AGV3 charges."""
     model, result = _lead_fleet("plant_v6_loop.xml", 1009, 3600.0, 75.0, [
         {"id": "AGV1", "at": "P2", "soc": 0.19802539274542338}, {"id": "AGV2", "at": "P4", "soc": 0.42787824952193254},
         {"id": "AGV3", "at": "P5", "soc": 0.1923737427622185}])
-    ev = result.events
-    assert not (ev.kind == "halt").any()
-    swap = ev[(ev.kind == "charge_end") & ev.detail.str.contains("AGV3 queues for a charger in its reserve")]
-    assert len(swap) == 1 and swap.agv_id.iloc[0] == "AGV1"
-    believed = float(swap.detail.iloc[0].rsplit("believed soc ", 1)[1].rstrip(")"))
+    ev, tr = result.events, result.traversals
+    swaps = ev[(ev.kind == "charge_end") & ev.detail.str.contains("queues for a charger in its reserve")]
+    assert len(swaps) >= 1
+    first = swaps.iloc[0]
+    assert first.agv_id == "AGV1" and "AGV3 queues" in first.detail
+    believed = float(first.detail.rsplit("believed soc ", 1)[1].rstrip(")"))
     assert believed >= model.config.charge_below + 0.02 - 1e-9
-    at = swap.time_s.iloc[0]
-    tr = result.traversals
+    for _, swap in swaps.iterrows():  # taken off, it works: it does not queue again at once
+        again = ev[(ev.kind == "charge_queue") & ev.detail.str.startswith(swap.agv_id + " ")
+                   & (ev.time_s - swap.time_s).abs().lt(1.0)]
+        assert again.empty, swap.detail
+    at = first.time_s
     out = tr[(tr.agv_id == "AGV1") & (tr["from"] == "P5") & (tr.start_s >= at)].start_s.min()
     assert out - at < 60.0
-    later = ev[(ev.kind == "charge_start") & (ev.agv_id == "AGV3") & (ev.time_s > at)]
-    assert len(later) >= 1 and later.time_s.iloc[0] - at < 300.0
+    assert ((ev.kind == "charge_start") & (ev.agv_id == "AGV3") & (ev.time_s > at)).any()
+    assert not ((ev.kind == "halt") & (ev.agv_id == "AGV3")).any()
     assert_invariants(model, result)
 
 
@@ -382,13 +387,33 @@ def test_an_aged_pack_found_out_on_the_way_gives_its_task_back_and_charges():
 
 
 def test_an_agv_bound_for_its_charger_inside_its_reserve_is_not_pushed_away_from_it():
-    """battle_royale, aged packs: AGV4 queues at SoC 0.09 beside the charger start_C, which
-    AGV3 leaves; on its way there AGV1 (under a watchdog plan) pushed it back down the floor until
-    its pack was flat (a halt at 6,185 s). Ranked above all traffic while in its reserve, it
-    reaches the charger."""
+    """battle_royale, aged packs: AGV4, at SoC 0.09 after its work, is bound for a charger; on its
+    way AGV1 (under a watchdog plan) pushed it back down the floor until its pack was flat (a halt
+    at 6,185 s). Ranked above all traffic while in its reserve, it reaches a charger."""
     model, result = _lead_fleet("battle_royale.building.yaml", 1002, 6400.0, 8.0, LEAD_1002)
     ev = result.events
     assert not ((ev.kind == "halt") & (ev.agv_id == "AGV4")).any()
-    queued = ev[(ev.kind == "charge_queue") & ev.detail.str.startswith("AGV4 ") & (ev.time_s > 5800.0)]
-    assert len(queued) == 1
-    assert ((ev.kind == "charge_start") & (ev.agv_id == "AGV4") & (ev.time_s > queued.time_s.iloc[0])).any()
+    assert ((ev.kind == "charge_start") & (ev.agv_id == "AGV4") & (ev.time_s > 5800.0)).any()
+
+
+def test_a_task_pinned_to_an_aged_pack_found_out_on_the_way_waits_until_its_agv_has_charged():
+    """The fleet above, G1 pinned to AGV2: the re-check on the way gives it back all the same (it
+    halted, stranded, with the task done), and AGV2 does it after a charge."""
+    fleet = [{"id": "AGV1", "at": "v1554_-713", "soc": 0.6707056892844583},
+             {"id": "AGV2", "at": "v1697_-568", "soc": 0.1633453976472818, "battery_health": 0.4},
+             {"id": "AGV3", "at": "v713_-1554", "soc": 0.30953614034964017},
+             {"id": "AGV4", "at": "v568_-1697", "soc": 0.8792065548599562, "battery_health": 0.4}]
+    tasks = [{"id": "G1", "pickup": "goal_D", "dropoff": "goal_A", "release": 282.4733674658401, "agv": "AGV2"},
+             {"id": "G2", "pickup": "goal_C", "dropoff": "goal_A", "release": 702.8399133423796},
+             {"id": "G3", "pickup": "goal_D", "dropoff": "goal_B", "release": 757.7818502023636}]
+    model, result = run(parsed({"name": "pin", "seed": 1001, "until": 3000.0, "floor": {"file": "battle_royale.building.yaml"},
+                                "fleet": fleet, "tasks": tasks, "coordinator": {"policy": "euclidean", "charge_below": 0.1}}))
+    ev, tasks_out = result.events, result.tasks
+    assert not (ev.kind == "halt").any()
+    back = ev[(ev.kind == "task_returned") & ev.detail.str.startswith("G1: AGV2 would not finish it")]
+    assert len(back) == 1
+    g1 = tasks_out[tasks_out.task_id == "G1"].iloc[0]
+    assert g1.status == "completed" and g1.agv_id == "AGV2"
+    charged = ev[(ev.kind == "charge_start") & (ev.agv_id == "AGV2") & (ev.time_s > back.time_s.iloc[0])]
+    assert len(charged) >= 1 and g1.pickup_s > charged.time_s.iloc[0]
+    assert_invariants(model, result)

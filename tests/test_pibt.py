@@ -646,3 +646,38 @@ def test_on_a_maze_the_agvs_behind_one_the_watchdog_helps_wait_their_turn_withou
     assert result.summary["lifts"] == 0 and "lift" not in kinds
     assert result.summary["tasks"]["completed"] > 50 and result.summary["tasks"]["failed"] == 0
     assert model.traffic_rule.watchdog.longest_stall_s <= LIFT_BY_S + WATCHDOG_S
+
+
+def test_an_idle_agv_on_the_dead_end_charger_of_a_full_one_way_loop_drives_out_into_the_loop():
+    """The openTCS loop P1 -> P2 -> P3 -> P4 -> P1, its charger P5 a dead end off P2, an AGV
+    on each of P5, P4 and P2: B is bound for P5. Every loop node lies on the "lane" from P5 to a
+    siding (there is none) and no node is free, so the give-way finds no place to send A; A is sent
+    one node past the way out (P3), to drive out at the first gap and let B in (it stayed put
+    until B stood in front of it, and the watchdog had an operator lift it)."""
+    from agvfleet.model import FleetModel
+    from agvfleet.traffic.walker import NO_GOAL
+
+    model = FleetModel(parsed({"name": "ring", "seed": 1, "until": 60, "floor": {"file": "plant_v6_loop.xml"},
+                               "fleet": [{"id": "A", "at": "P5"}, {"id": "B", "at": "P4"}, {"id": "C", "at": "P2"}]},
+                              "<ring>"))
+    rule = model.traffic_rule
+    model.env.run(until=1.0)
+    a, b = rule.walkers["A"], rule.walkers["B"]
+    assert a.goal == NO_GOAL
+    rule.search.set_goal(b, rule.board.index["P5"])
+    assert a.evacuating and rule.board.nodes[a.goal] == "P3"
+
+
+def test_the_watchdog_counts_an_agv_bound_to_charge_in_its_reserve_as_helped_only_once_it_helps_it():
+    """``_moving_top`` (no lift while an AGV the watchdog helps, ranked above, makes progress):
+    an AGV ranked up only because it drives to its charger inside its reserve (boost 2) does not
+    hold back the lift of an AGV stalled 400 s; once escalated it does."""
+    from agvfleet.traffic.walker import Walker
+    from agvfleet.traffic.watchdog import _moving_top
+
+    now = 1000.0
+    urgent = Walker(None, 1, 1)
+    urgent.goal, urgent.own, urgent.escalated, urgent.progress_s = 7, (1, 2, -990.0, -1), 0, now - 5.0
+    assert _moving_top([urgent], now) == ()
+    urgent.escalated = 1
+    assert _moving_top([urgent], now) == urgent.own

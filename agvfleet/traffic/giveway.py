@@ -12,7 +12,7 @@ asker has a branch behind it to step aside into.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Iterable
+from typing import TYPE_CHECKING
 
 from agvfleet.traffic.walker import NO_GOAL, Walker
 
@@ -20,7 +20,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.traffic.board import Board
     from agvfleet.traffic.search import Search
 
-__all__ = ["give_way", "clear_dead_end", "leave_dead_end", "swap_required", "lane_to_siding", "ways_on", "evacuation_target"]
+__all__ = ["give_way", "clear_dead_end", "swap_required", "lane_to_siding", "ways_on", "evacuation_target"]
 
 
 def give_way(search: "Search", root: Walker, boxed: Walker) -> None:
@@ -76,19 +76,6 @@ def clear_dead_end(search: "Search", w: Walker) -> None:
     idle.own = (1, 0, -now, -idle.index)  # as an AGV given a goal now
     search.reset(idle)
     search.schedule(idle)
-
-
-def leave_dead_end(search: "Search", idle: Walker, walkers: "Iterable[Walker]") -> None:
-    """``idle`` became idle at a dead end that another AGV (of ``walkers``) drives to -- it was
-    taken off the charger there for that one: it leaves now (:func:`clear_dead_end`), not when
-    the other has come down the lane to it."""
-    succ = search.board.succ
-    if len(succ[idle.tail]) != 1 or idle.tail not in succ[succ[idle.tail][0]]:
-        return  # (not a dead end: a node of a one-way loop has one way on, too)
-    bound = next((w for w in walkers if w.goal == idle.tail and w is not idle and w.own_goal and w.alive), None)
-    if bound is not None:
-        clear_dead_end(search, bound)
-        search.run()
 
 
 def _send_off(board: "Board", w: Walker, target: int, now_s: float) -> None:

@@ -75,7 +75,6 @@ from agvfleet.domain import DriveEnd, WakeReason
 from agvfleet.traffic.admission import Admission
 from agvfleet.traffic.board import Board
 from agvfleet.traffic.fields import DistanceFields
-from agvfleet.traffic.giveway import leave_dead_end
 from agvfleet.traffic.lanes import lane_factors
 from agvfleet.traffic.reservations import Traffic
 from agvfleet.traffic.search import Search, refresh_fields
@@ -174,7 +173,8 @@ class PibtRule:
         agv.wake(WakeReason.DROP)
 
     def drive_to(self, agv: Any, goal: str, task: Any) -> Generator:
-        """Move ``agv`` to ``goal`` as PIBT grants it; True on arrival, False when its task was taken away or it halted."""
+        """Move ``agv`` to ``goal`` as PIBT grants it; True on arrival, False when its task
+        was taken away or it halted."""
         w = self.walkers[agv.agv_id]
         search = self.search
         search.ready(w)
@@ -210,8 +210,7 @@ class PibtRule:
         search = self.search
         search.ready(w)
         if w.mode == CONTRACTED and w.parent is w and not w.evacuating:
-            leave_dead_end(search, w, self.walkers.values())
-            bay = self.board.free_bay(w.tail) if w.goal == NO_GOAL else None
+            bay = self.board.free_bay(w.tail)
             if bay is not None:  # a request for a free node with idle priority: granted unless contested
                 search.set_goal(w, bay, parking=True)
                 granted = w.mode == EXTENDED

@@ -59,8 +59,9 @@ DESCENT_ARCS = 3
 
 def _moving_top(driving: list[Walker], now: float) -> tuple:
     """The highest priority among the AGVs the watchdog helps that made progress in the last
-    ``WATCHDOG_S / 2`` or drive an arc that brings them closer (``()``: none)."""
-    return max((w.own for w in driving if w.own[1] and (now - w.progress_s < WATCHDOG_S / 2 or (
+    ``WATCHDOG_S / 2`` or drive an arc that brings them closer (``()``: none). One bound for its
+    charger in its reserve (boost 2) counts only while the watchdog helps it."""
+    return max((w.own for w in driving if (w.own[1] == 1 or w.escalated) and (now - w.progress_s < WATCHDOG_S / 2 or (
         w.mode == EXTENDED and w.field[w.head] < w.best_s - 1e-9))), default=())
 
 
