@@ -43,6 +43,8 @@ The rules (defaults in :class:`agvfleet.scenario.CoordinatorConfig`):
   waits), is taken off for it when that frees a charger the critical AGV gets (queue order among
   those without one; one AGV taken off per critical AGV while it queues). The one taken off goes
   to work: it neither queues again at once nor becomes critical, so the two do not take turns.
+  Not while more AGVs queue than there are chargers: the fleet is short of charge, and a swap
+  would only move the shortage from one AGV to another at the cost of the exchange.
   A critical AGV takes a free charger it is predicted to reach at all, within the margin or not.
 * **Checked again on the way** (:meth:`RangeGuard.still_fits`): after an arc to the pickup that
   took more than ``RECHECK_SURPRISE`` (1.5) times its predicted charge (a pack more worn than the
@@ -535,9 +537,13 @@ class ReserveSwap:
           spare), if one waits: it goes to work, not back to the queue -- else the two would
           take turns on the charger in sessions of a few hundredths,
         * and freeing its charger gives one to a critical AGV that has none, and for which no
-          other AGV has been taken off a charger already (one per critical AGV while it queues)."""
+          other AGV has been taken off a charger already (one per critical AGV while it queues);
+
+        never while more AGVs queue than there are chargers (a swap would only move the shortage)."""
         d = self.d
         cfg = d.c.config
+        if len(d.waiters) > len(d.c.model.floor.chargers):
+            return None  # more AGVs queue than there are chargers: a swap only moves the shortage
         level = max(cfg.charge_below, cfg.reserve_soc) + UNPLUG_GAIN
         if soc < level - 1e-9 or soc - r.soc < UNPLUG_GAIN - 1e-9:
             rate = d._rate.get(agv_id, 0.0)

@@ -417,3 +417,27 @@ def test_a_task_pinned_to_an_aged_pack_found_out_on_the_way_waits_until_its_agv_
     charged = ev[(ev.kind == "charge_start") & (ev.agv_id == "AGV2") & (ev.time_s > back.time_s.iloc[0])]
     assert len(charged) >= 1 and g1.pickup_s > charged.time_s.iloc[0]
     assert_invariants(model, result)
+
+
+def test_no_agv_is_taken_off_its_charger_for_one_in_its_reserve_while_more_queue_than_there_are_chargers():
+    """Seven AGVs, every second pack at 40 %, one charger on a spur off a two-way ring of ten
+    nodes: more AGVs queue than there are chargers, the fleet is short of charge, and a swap only
+    moves the shortage from one AGV to another at the cost of the exchange (with swaps here: 7
+    of them, 30 tasks done against 38 without; over seeds 1-8, 225 against 255)."""
+    ring = [f"R{i}" for i in range(10)]
+    nodes = [{"id": n, "x": 400 * math.cos(2 * math.pi * i / 10), "y": 400 * math.sin(2 * math.pi * i / 10),
+              "kind": "port" if i % 2 else "junction"} for i, n in enumerate(ring)] + [
+        {"id": "C", "x": 500, "y": 0, "kind": "charger"}]
+    arcs = [{"from": a, "to": b} for a, b in zip(ring, ring[1:] + ring[:1])]
+    arcs += [{"from": b, "to": a} for a, b in zip(ring, ring[1:] + ring[:1])] + [{"from": "R0", "to": "C"},
+                                                                              {"from": "C", "to": "R0"}]
+    socs = np.random.default_rng(1).uniform(0.12, 0.3, size=7)
+    fleet = [{"id": f"A{i}", "at": at, "soc": float(soc), **({"battery_health": 0.4} if i % 2 else {})}
+             for i, (at, soc) in enumerate(zip(["R1", "R3", "R5", "R7", "R9", "R2", "R4"], socs))]
+    model, result = run(parsed({"name": "short", "seed": 1, "until": 7200.0, "floor": {"nodes": nodes, "arcs": arcs},
+                                "fleet": fleet, "tasks": {"generator": {"rate_per_hour": 28.0, "until": 7200.0}},
+                                "coordinator": {"charge_below": 0.1}}))
+    ev = result.events
+    assert ev[ev.kind == "charge_queue"].detail.str.contains(r"\([1-9]\d* ahead\)").any()  # more queue than chargers
+    assert not (ev.kind.eq("charge_end") & ev.detail.str.contains("in its reserve")).any()
+    assert_invariants(model, result)
