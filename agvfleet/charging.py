@@ -131,6 +131,17 @@ class RangeGuard:
             return True
         return self.fits(agv, pickup, dropoff, task_id, load)
 
+    def next_task(self, r: Report, soc: float, tasks: list) -> tuple:
+        """The first of ``tasks`` a charging AGV (last report ``r``) is not cut off from, and
+        whether its range believed at ``soc`` fits it with ``UNPLUG_GAIN`` to spare (the check
+        for taking it off its charger): ``(None, False)`` when it reaches none."""
+        c = self.c
+        task = next((t for t in tasks if c.dispatcher.reachable(t, r)), None)
+        if task is None:
+            return None, False
+        need = self.need_soc(dataclasses.replace(r, soc=soc), task.pickup, task.dropoff, task.load)
+        return task, soc - need >= self.config.reserve_soc + UNPLUG_GAIN
+
     # ------------------------------------------------------------ chargers
     def _nearest_index(self) -> np.ndarray:
         if self._nearest is None:
@@ -307,9 +318,8 @@ class ChargerDispatch:
                 why = f"{needier[0]} queues for a charger below {enough} (believed soc {soc:.4f})"
             else:
                 why = None
-                task = next((t for t in tasks if c.dispatcher.reachable(t, r)), None)  # (not cut off from it)
-                if task is not None and soc - c.range.need_soc(dataclasses.replace(r, soc=soc), task.pickup,
-                                                               task.dropoff, task.load) >= c.config.reserve_soc + UNPLUG_GAIN:
+                task, fits = c.range.next_task(r, soc, tasks)
+                if fits:
                     tasks.remove(task)
                     works.clear()  # (one fewer task to take)
                     why = f"{task.task_id} waits (believed soc {soc:.4f})"
@@ -552,9 +562,8 @@ class ReserveSwap:
                 wake_s = max(level - soc, UNPLUG_GAIN - (soc - r.soc)) / rate + 1e-6
                 d.c.model.env.timeout(wake_s).callbacks.append(lambda _: self._look_again(agv_id))
             return None
-        task = next((t for t in tasks if d.c.dispatcher.reachable(t, r)), None)
-        if task is not None and soc - d.c.range.need_soc(dataclasses.replace(r, soc=soc), task.pickup, task.dropoff,
-                                                        task.load) < cfg.reserve_soc + UNPLUG_GAIN:
+        task, fits = d.c.range.next_task(r, soc, tasks)
+        if task is not None and not fits:
             return None
         unserved = [q for q in critical if q.agv_id != agv_id and q.agv_id not in self._freed_for
                     and not d._served(q, would_work)]
