@@ -151,16 +151,10 @@ class FleetModel(mesa.Model):
         if self.until_s is None and self.env.now >= self.last_release_s + HORIZON_AFTER_LAST_RELEASE_S:
             for task in self.tasks:
                 if not task.ended:
-                    cut_off = self.coordinator.dispatcher.cut_off_why(task)
-                    if cut_off is not None:
-                        detail = f" ({cut_off})"
-                    elif task.agv_id:
-                        why = self.traffic_rule.stuck.get(task.agv_id)
-                        detail = f" (its AGV {task.agv_id} is stuck: {why})" if why else ""
-                    else:
-                        stuck = self.traffic_rule.stuck
-                        detail = f" (stuck AGVs: {' '.join(sorted(stuck))})" if stuck else ""
-                    self.fail_task(task, "not served by the horizon" + detail)
+                    why = self._open_why(task)
+                    if why is None and not task.agv_id and self.traffic_rule.stuck:
+                        why = f"stuck AGVs: {' '.join(sorted(self.traffic_rule.stuck))}"
+                    self.fail_task(task, "not served by the horizon" + (f" ({why})" if why else ""))
             self.running = False
         if self.finished:
             self.running = False
@@ -273,10 +267,20 @@ class FleetModel(mesa.Model):
                 if task.release_s > now:
                     task.reason = "released after the end of the run"
                 else:  # (asked before the status is open: a loaded task's AGV is cut off from its dropoff)
-                    task.reason = self.coordinator.dispatcher.cut_off_why(task) or task.reason
+                    task.reason = self._open_why(task) or task.reason
                 task.status = TaskStatus.OPEN
         tasks = [TaskRow.of(t) for t in self.tasks]
         return self.records.finish(tasks, run_summary(self, tasks), self.floor)
+
+
+    def _open_why(self, task: Task) -> str | None:
+        """Why ``task`` is not done now, when arcs believed closed keep it from being done or its
+        AGV is stuck (the traffic rule found nothing to clear its way); None: neither."""
+        cut_off = self.coordinator.dispatcher.cut_off_why(task)
+        if cut_off is not None or not task.agv_id:
+            return cut_off
+        why = self.traffic_rule.stuck.get(task.agv_id)
+        return f"its AGV {task.agv_id} is stuck: {why}" if why else None
 
 
 def run_scenario(scenario: Scenario, out_dir=None, **overrides) -> RunResult:

@@ -9,7 +9,7 @@ lead(estimated) / lead(euclidean) with its 95 % interval (Student t on the log r
     python benchmarks/leadtime_ratio.py [--seeds 10] [--until 3600] [--rate 25] [--wear 0] [--bimodal]
                                         [--coordinator '{"confidence_z": 2}']
                                         [--censored] [--half-worn 0.9] [--half-aged 0.6] [--floor grid:6x6:4 ...]
-                                        [--rough 3] [--halts]
+                                        [--rough 3] [--halts] [--parts] [--noise-free]
 
 ``--rate``: tasks per AGV-hour (default 25, beyond what these fleets serve: queues grow all
 hour and the lead time is mostly queueing; 10 leaves them busy but keeping up).
@@ -21,7 +21,11 @@ over every task released, one not delivered by ``--until`` counted to then (a fl
 behind completes older tasks the more of its backlog it clears). ``--half-worn W``: every
 second AGV's tyres worn to W, the others new. ``--half-aged H``: every second AGV's pack at state
 of health H (a share of its rated capacity; it also sags under load), the others new.
-``--floor FLOOR:AGVS``: other floors.
+``--floor FLOOR:AGVS``: other floors. ``--parts``: per floor and policy, where a task's lead time
+goes (waiting for an AGV, its AGV driving to the pickup, loading and driving to the dropoff; a task
+not that far by ``--until`` counted to then) and the share of the tasks done by the odd AGVs (the
+worn or aged ones). ``--noise-free``: the drive without its noise (every report exact): what
+perfect reports would buy the learning controller.
 """
 
 from __future__ import annotations
@@ -34,7 +38,12 @@ import numpy as np
 from scipy import stats
 
 from agvfleet.model import FleetModel
+from agvfleet.physics import Physics, PhysicsParams
 from agvfleet.scenario import parse_scenario
+
+#: ``--parts``: a task's lead time in three parts (s), each from one time in tasks.csv to the next.
+POLICIES = ("estimated", "euclidean")
+PARTS = (("wait", "release_s", "assigned_s"), ("approach", "assigned_s", "pickup_s"), ("deliver", "pickup_s", "dropoff_s"))
 
 FLOORS = {"office.building.yaml": 4, "hotel.building.yaml": 3, "battle_royale.building.yaml": 4,
           "plant_v6_loop.xml": 3}
@@ -60,13 +69,15 @@ def rough_zone(scenario, rng: np.random.Generator, surface: float) -> dict:
 def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal: bool,
          extra: dict | None = None, rate_per_agv_h: float = 25.0, max_wear: float = 0.0,
          censored: bool = False, half_worn: float = 0.0, rough: float = 0.0, half_aged: float = 0.0,
-         counts: dict | None = None) -> float:
+         counts: dict | None = None, noise_free: bool = False) -> float:
     """The mean lead time (s) of one run: ``floor`` (a file, or a ``grid:`` layout) with ``agvs``
     paper robots under ``policy``. ``censored``: over every task released, one not delivered by
     ``until_s`` counted to then. ``half_worn``: every second AGV's tyre wear (the others new).
     ``rough``: the friction of a rough zone (:func:`rough_zone`; 0: none). ``half_aged``: every
     second AGV's battery health (the others 1; 0: all new). ``counts``: the run's halts and
-    completed tasks are added to its ``"halts"`` and ``"done"``."""
+    completed tasks are added to its ``"halts"`` and ``"done"``, the tasks released to ``"tasks"``,
+    the sums of their :data:`PARTS` (s) to theirs, and the tasks the odd AGVs (``AGV2``, ``AGV4``,
+    ...) completed to ``"odd_done"``. ``noise_free``: the drive has no noise."""
     rng = np.random.default_rng(seed)
     if bimodal:
         socs = [float(rng.uniform(0.04, 0.08)) if i % 2 == 0 else float(rng.uniform(0.95, 1.0)) for i in range(agvs)]
@@ -87,15 +98,28 @@ def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal:
                      for i, (at, soc, w) in enumerate(zip(starts, socs, wear))]
     if rough > 0:
         data["events"] = [rough_zone(s, np.random.default_rng(seed + 2), rough)]
-    result = FleetModel(parse_scenario(data, "lead.yaml")).run(progress=False)
+    physics = Physics(PhysicsParams(noise_sigma=0.0)) if noise_free else None
+    result = FleetModel(parse_scenario(data, "lead.yaml"), physics=physics).run(progress=False)
     if counts is not None:
-        counts["halts"] = counts.get("halts", 0) + int((result.events.kind == "halt").sum())
-        counts["done"] = counts.get("done", 0) + int((result.tasks.status == "completed").sum())
+        _count(counts, result, until_s)
     if censored:
         tasks = result.tasks
         delivered = tasks.dropoff_s.where(tasks.status == "completed", until_s)
         return float((delivered - tasks.release_s).mean()) if len(tasks) else math.nan
     return result.summary["mean_lead_time_s"] or math.nan
+
+
+def _count(counts: dict, result, until_s: float) -> None:
+    """Add one run's halts, tasks and lead-time parts to ``counts`` (:func:`lead`)."""
+    tasks = result.tasks
+    done = tasks.status == "completed"
+    odd = tasks.agv_id.str.fullmatch(r"AGV\d*[02468]")
+    for key, n in (("halts", int((result.events.kind == "halt").sum())), ("done", int(done.sum())),
+                   ("tasks", len(tasks)), ("odd_done", int((done & odd).sum()))):
+        counts[key] = counts.get(key, 0) + n
+    for part, start, end in PARTS:
+        span = tasks[end].fillna(until_s) - tasks[start].fillna(until_s)
+        counts[part] = counts.get(part, 0.0) + float(span.sum())
 
 
 def gmean_ci(ratios: list[float]) -> tuple[float, float, float]:
@@ -123,32 +147,53 @@ def main(argv: list[str] | None = None) -> None:
                         help="a rough zone (a quarter of the floor's box, placed per seed) of this friction from the start")
     parser.add_argument("--halts", action="store_true",
                         help="also print the halts and the tasks done (both policies' runs summed)")
+    parser.add_argument("--parts", action="store_true",
+                        help="also print, per policy, the mean wait, approach and delivery of a task and the odd AGVs' share")
+    parser.add_argument("--noise-free", action="store_true", help="the drive without its noise (every report exact)")
     parser.add_argument("--censored", action="store_true",
                         help="lead time over every task released, one not delivered counted to --until")
     args = parser.parse_args(argv)
     seeds, until_s, bimodal, extra = args.seeds, args.until, args.bimodal, args.coordinator
     floors = FLOORS if not args.floor else {f.rsplit(":", 1)[0]: int(f.rsplit(":", 1)[1]) for f in args.floor}
-    every, total = [], {}
+    every, total = [], {policy: {} for policy in POLICIES}
     for floor, agvs in floors.items():
-        ratios, counts = [], {}
+        ratios, counts = [], {policy: {} for policy in POLICIES}
         for k in range(seeds):
             seed = 1000 + k
             e, u = (lead(floor, agvs, seed, policy, until_s, bimodal, extra, args.rate, args.wear, args.censored,
-                         args.half_worn, args.rough, args.half_aged, counts) for policy in ("estimated", "euclidean"))
+                         args.half_worn, args.rough, args.half_aged, counts[policy], args.noise_free)
+                    for policy in POLICIES)
             if math.isfinite(e) and math.isfinite(u) and u > 0:
                 ratios.append(e / u)
         every += ratios
-        for key, n in counts.items():
-            total[key] = total.get(key, 0) + n
+        for policy in POLICIES:
+            for key, n in counts[policy].items():
+                total[policy][key] = total[policy].get(key, 0) + n
         g, lo, hi = gmean_ci(ratios)
         print(f"{floor:32s} n={len(ratios):3d} gmean={g:.4f} [{lo:.4f}, {hi:.4f}]" + _halts(counts, args.halts), flush=True)
+        if args.parts:
+            print(_parts(counts))
     g, lo, hi = gmean_ci(every)
     print(f"{'all':32s} n={len(every):3d} gmean={g:.4f} [{lo:.4f}, {hi:.4f}]" + _halts(total, args.halts))
+    if args.parts:
+        print(_parts(total))
 
 
 def _halts(counts: dict, shown: bool) -> str:
     """``--halts``: the halts and tasks done in the runs of both policies."""
-    return f"  halts {counts.get('halts', 0)} in {counts.get('done', 0)} tasks done" if shown else ""
+    halts, done = (sum(c.get(key, 0) for c in counts.values()) for key in ("halts", "done"))
+    return f"  halts {halts} in {done} tasks done" if shown else ""
+
+
+def _parts(counts: dict) -> str:
+    """``--parts``: per policy, the mean of each of a task's :data:`PARTS` and the odd AGVs' share."""
+    lines = []
+    for policy, c in counts.items():
+        n = max(c.get("tasks", 0), 1)
+        parts = "  ".join(f"{part} {c.get(part, 0.0) / n:7.1f} s" for part, _, _ in PARTS)
+        share = c.get("odd_done", 0) / max(c.get("done", 0), 1)
+        lines.append(f"    {policy:10s} {parts}  done by odd AGVs {share:.3f}")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

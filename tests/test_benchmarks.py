@@ -121,6 +121,25 @@ def test_leadtime_ratio_counts_halts_and_tasks_done(capsys):
     assert out.count(" halts 0 in ") == 2 and "tasks done" in out
 
 
+def test_leadtime_ratio_splits_the_lead_time_into_its_parts(capsys):
+    """``leadtime_ratio.py --parts``: per policy, a task's wait, approach and delivery (they add up
+    to the censored lead time) and the share of the tasks done by the odd (here aged) AGVs, which
+    ``estimated`` learns are slow; ``--noise-free`` runs the drive without its noise."""
+    ratio = _load("leadtime_ratio")
+    counts = {}
+    censored = ratio.lead("grid:6x6", 4, 1000, "estimated", 1800.0, False, rate_per_agv_h=4.0, censored=True,
+                          half_aged=0.4, counts=counts)
+    parts = sum(counts[part] for part, _, _ in ratio.PARTS) / counts["tasks"]
+    assert parts == pytest.approx(censored, rel=1e-9) and 0 < counts["odd_done"] < counts["done"]
+    exact = {}
+    ratio.lead("grid:6x6", 4, 1000, "estimated", 1800.0, False, rate_per_agv_h=4.0, censored=True,
+               half_aged=0.4, counts=exact, noise_free=True)
+    assert exact != counts
+    ratio.main(["--seeds", "1", "--until", "600", "--floor", "grid:5x5:2", "--parts", "--half-aged", "0.4"])
+    out = capsys.readouterr().out
+    assert out.count("done by odd AGVs") == 4 and out.count("approach") == 4
+
+
 def test_movingai_lifts_counts_lifts_per_map_and_fleet(capsys):
     bench = _load("movingai_lifts")
     rows = bench.main(["--cell", "maze-32-32-4.map:12", "--cell", "random-32-32-10.map:12", "--until", "120",

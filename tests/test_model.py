@@ -280,6 +280,23 @@ def test_a_jam_nothing_can_clear_fails_its_tasks_saying_why(fleet, why):
     assert len(result.events) < 50
 
 
+def test_a_task_open_at_until_whose_agv_is_stuck_says_so():
+    """Two AGVs swapping the two nodes of a floor under ``pibt``, with an ``until``: the tasks are
+    left open at the end, and each says its AGV is stuck and why (the ``stuck`` event's words)."""
+    scenario = parse_scenario({
+        "name": "swap", "seed": 1, "until": 600, "floor": line_floor(["A", "B"], {"A", "B"}),
+        "fleet": [{"id": "X1", "at": "A"}, {"id": "X2", "at": "B"}],
+        "tasks": [{"id": "T1", "pickup": "A", "dropoff": "B", "agv": "X1"},
+                  {"id": "T2", "pickup": "B", "dropoff": "A", "agv": "X2"}],
+    }, source="<swap>")
+    model, result = run(scenario)
+    tasks = result.tasks.set_index("task_id")
+    assert (tasks.status == "open").all()
+    stuck = result.events[result.events.kind == "stuck"].set_index("agv_id").detail
+    for task_id, agv in (("T1", "X1"), ("T2", "X2")):
+        assert tasks.reason[task_id] == f"its AGV {agv} is stuck: {stuck[agv]}"
+
+
 def test_a_parked_agv_can_be_lifted_onto_the_next_leg_when_nothing_else_is_free():
     # X2 idles on P2 where X3 must load; every other free node is on X3's way back
     scenario = parse_scenario({
