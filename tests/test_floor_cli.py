@@ -31,6 +31,9 @@ BAD = [
      "    lanes: [[0, 1, {}], [1, 0, {}], [1, 2, {}]]\n", [], "port c cannot reach port a and back"),
     ("noscale.building.yaml", "name: b\nlevels:\n  L1:\n    vertices: [[0, 0, 0, a], [10, 0, 0, b]]\n"
      "    lanes: [[0, 1, {bidirectional: [4, true]}]]\n", [], "measurements: none: the pixel scale is unknown"),
+    ("latitude.building.yaml", "name: b\ncoordinate_system: wgs84\nlevels:\n  L1:\n"
+     "    vertices: [[103.78, 1.29, 0, a], [103.79, 91.3, 0, b]]\n    lanes: [[0, 1, {bidirectional: [4, true]}]]\n", [],
+     "levels.L1.vertices[1]: a wgs84 vertex is [longitude, latitude] in degrees"),
     ("mercator.building.yaml", "name: b\ncoordinate_system: web_mercator\nlevels:\n  L1:\n    vertices: [[0, 0, 0, a], [1, 0, 0, b]]\n"
      "    lanes: [[0, 1, {}]]\n", [], "'web_mercator' is not supported"),
     # openTCS
@@ -38,6 +41,10 @@ BAD = [
     ("bomb.xml", '<?xml version="1.0"?>\n<!DOCTYPE m [<!ENTITY a "aaaaaaaaaa"><!ENTITY b "&a;&a;&a;&a;">]>\n<model>&b;</model>',
      [], "refused: the XML declares a DTD or entities"),
     ("unknown_point.xml", PLANT.replace('destinationPoint="P3"', 'destinationPoint="P33"'), [], "unknown point 'P33'"),
+    ("no_source.xml", PLANT.replace('sourcePoint="P1" ', '', 1), [],
+     "path[P1 --- P2].sourcePoint: is missing (the name of a point of the model is required)"),
+    ("negative.xml", PLANT.replace('length="10500"', 'length="-5"', 1), [],
+     "path[P1 --- P2].length: must be >= 0 mm (0: the Euclidean distance), got '-5'"),
     ("no_position.xml", PLANT.replace('positionX="10000" positionY="8000" positionZ="0"', 'positionZ="0"', 1)
      .replace('<pointLayout positionX="10000" positionY="8000"', '<pointLayout', 1), [], "point[P3]: no position"),
     ("notamodel.xml", "<graphml><graph/></graphml>", [], "the root element is <graphml>"),

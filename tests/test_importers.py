@@ -227,6 +227,21 @@ def test_movingai_ports_sit_beside_shelves_well_spread_and_the_same_every_time()
     assert not set(floor.chargers) & set(floor.ports)
 
 
+def test_movingai_ports_are_not_put_at_dead_ends_while_others_are_left():
+    """Farthest points of a game map are often one-cell pockets; a port there holds the only
+    way in (the traffic rule lets one task at a time use it): on the maze, whose farthest
+    points include such a pocket (x31_y19), no default port is at a dead end. On a one-cell-wide
+    line, where only its three inner cells are not, four ports are spread over every cell as before."""
+    floor = load_floor(DATA / "maze-32-32-4.map")
+    assert len(floor.ports) == movingai.DEFAULT_PORTS
+    assert all(floor.graph.out_degree(p) >= 2 for p in floor.ports), floor.ports
+    assert "x31_y19" not in floor.ports and floor.graph.out_degree("x31_y19") == 1
+    line = movingai.load_text("type octile\nheight 1\nwidth 5\nmap\n.....\n", "line.map", ports=3, chargers=0)
+    assert sorted(line.ports) == ["x1_y0", "x2_y0", "x3_y0"]
+    line = movingai.load_text("type octile\nheight 1\nwidth 5\nmap\n.....\n", "line.map", ports=4, chargers=0)
+    assert sorted(line.ports) == ["x0_y0", "x1_y0", "x2_y0", "x4_y0"]
+
+
 def test_movingai_named_cells_and_islands(tmp_path):
     path = tmp_path / "island.map"
     path.write_text("type octile\nheight 3\nwidth 5\nmap\n..@..\n..@.@\n..@@.\n")

@@ -25,7 +25,7 @@ Example
 >>> _ = (folder / "tiny.map").write_text("type octile\\nheight 2\\nwidth 3\\nmap\\n...\\n.@.\\n")
 >>> floor = load_floor(folder / "tiny.map", cell_cm=50, ports=2, chargers=0)
 >>> floor.graph.number_of_nodes(), floor.ports
-(5, ['x0_y0', 'x2_y1'])
+(5, ['x0_y0', 'x2_y0'])
 >>> load_floor(folder / "tiny.map", level="L1")
 Traceback (most recent call last):
 ...

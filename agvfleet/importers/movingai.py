@@ -16,7 +16,10 @@ distance (arcs), ties to the first cell in row-major order:
 
 * ports among the cells beside a shelf -- free cells with a 4-neighbour that is blocked and
   not on the map's outer frame (the pick faces of a warehouse; every free cell when there
-  are fewer such cells than ports) -- starting from the first such cell in row-major order;
+  are fewer such cells than ports) -- and not at a dead end (a cell with one free neighbour,
+  as farthest points often are on game maps: an AGV that loads there holds the only way in,
+  and the traffic rule lets one task at a time use such a port, :mod:`agvfleet.traffic.admission`)
+  while enough others are left, starting from the first such cell in row-major order;
 * chargers among the other free cells (the open floor; every free cell left when the open
   floor has fewer cells than chargers), starting from the last one in row-major order, so
   that the first port and the first charger sit at opposite corners.
@@ -185,9 +188,12 @@ def _place(free: np.ndarray, cells: np.ndarray, raw: RawFloor, kept: np.ndarray,
     if n_ports + n_chargers > len(usable):
         raise FloorFileError(source, "ports", f"{n_ports} ports and {n_chargers} chargers do not fit on "
                              f"{len(usable)} free cells", option=True)
-    beside = [k for k in usable if shelf[k]]
     graph = _csr(raw, kept)
-    chosen_ports = _spread(graph, beside if len(beside) >= max(n_ports, 1) else usable, n_ports, first=True)
+    beside = [k for k in usable if shelf[k]]
+    pool = beside if len(beside) >= max(n_ports, 1) else usable
+    neighbours = np.diff(graph.indptr)
+    through = [k for k in pool if neighbours[k] >= 2]
+    chosen_ports = _spread(graph, through if len(through) >= max(n_ports, 1) else pool, n_ports, first=True)
     picked = set(chosen_ports)
     rest = [k for k in usable if k not in picked]
     open_floor = [k for k in rest if not shelf[k]]

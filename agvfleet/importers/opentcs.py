@@ -154,6 +154,11 @@ def _number(text: str | None, source: str, field: str) -> float:
     return value
 
 
+def _unknown(point: str | None) -> str:
+    """What is wrong with a reference to a point that is not in the model."""
+    return "is missing (the name of a point of the model is required)" if point is None else f"unknown point {point!r}"
+
+
 def _paths(root: ET.Element, source: str, index: dict[str, int], skip_locked: bool):
     tails: list[int] = []
     heads: list[int] = []
@@ -166,12 +171,15 @@ def _paths(root: ET.Element, source: str, index: dict[str, int], skip_locked: bo
         for attr in ("sourcePoint", "destinationPoint"):
             point = path.get(attr)
             if point not in index:
-                raise FloorFileError(source, f"path[{name}].{attr}", f"unknown point {point!r}")
+                raise FloorFileError(source, f"path[{name}].{attr}", _unknown(point))
             ends.append(index[point])
         if skip_locked and path.get("locked", "false").strip().lower() == "true":
             locked += 1
             continue
         length = _number(path.get("length", "0"), source, f"path[{name}].length") / MM_PER_CM
+        if length < 0:
+            raise FloorFileError(source, f"path[{name}].length",
+                                 f"must be >= 0 mm (0: the Euclidean distance), got {path.get('length')!r}")
         forward = _number(path.get("maxVelocity", "1"), source, f"path[{name}].maxVelocity") > 0
         backward = _number(path.get("maxReverseVelocity", "0"), source, f"path[{name}].maxReverseVelocity") > 0
         if not (forward or backward):
@@ -206,6 +214,6 @@ def _locations(root: ET.Element, source: str, index: dict[str, int]) -> tuple[li
         for link in links:
             point = link.get("point")
             if point not in index:
-                raise FloorFileError(source, f"location[{name}].link", f"unknown point {point!r}")
+                raise FloorFileError(source, f"location[{name}].link.point", _unknown(point))
             (chargers if charging else ports).append(index[point])
     return list(dict.fromkeys(ports)), list(dict.fromkeys(chargers))

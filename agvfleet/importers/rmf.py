@@ -192,6 +192,11 @@ def _metres(data: dict, levels: dict, name: str, vertices: list, used: list[int]
     if system == "cartesian_meters":
         return {i: (vertices[i][0], vertices[i][1]) for i in used}
     if system == "wgs84":
+        for k, (lon, lat, *_) in enumerate(vertices):
+            if not (-180.0 <= lon <= 180.0 and -90.0 <= lat <= 90.0):
+                raise FloorFileError(source, f"levels.{name}.vertices[{k}]", "a wgs84 vertex is [longitude, latitude] "
+                                     "in degrees, longitude within +-180 and latitude within +-90, got "
+                                     f"{show_value([lon, lat])}")
         lon0 = math.fsum(v[0] for v in vertices) / len(vertices)
         lat0 = math.fsum(v[1] for v in vertices) / len(vertices)
         k = math.cos(math.radians(lat0))
