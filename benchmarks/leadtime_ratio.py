@@ -9,7 +9,7 @@ lead(estimated) / lead(euclidean) with its 95 % interval (Student t on the log r
     python benchmarks/leadtime_ratio.py [--seeds 10] [--until 3600] [--rate 25] [--wear 0] [--bimodal]
                                         [--coordinator '{"confidence_z": 2}']
                                         [--censored] [--half-worn 0.9] [--half-aged 0.6] [--floor grid:6x6:4 ...]
-                                        [--rough 3] [--halts] [--parts] [--noise-free]
+                                        [--rough 3] [--halts] [--parts] [--noise-free] [--movingai]
 
 ``--rate``: tasks per AGV-hour (default 25, beyond what these fleets serve: queues grow all
 hour and the lead time is mostly queueing; 10 leaves them busy but keeping up).
@@ -21,7 +21,7 @@ over every task released, one not delivered by ``--until`` counted to then (a fl
 behind completes older tasks the more of its backlog it clears). ``--half-worn W``: every
 second AGV's tyres worn to W, the others new. ``--half-aged H``: every second AGV's pack at state
 of health H (a share of its rated capacity; it also sags under load), the others new.
-``--floor FLOOR:AGVS``: other floors. ``--parts``: per floor and policy, where a task's lead time
+``--floor FLOOR:AGVS``: other floors. ``--movingai``: the MovingAI maps too. ``--parts``: per floor and policy, where a task's lead time
 goes (waiting for an AGV, its AGV driving to the pickup, loading and driving to the dropoff; a task
 not that far by ``--until`` counted to then) and the share of the tasks done by the odd AGVs (the
 worn or aged ones). ``--noise-free``: the drive without its noise (every report exact): what
@@ -47,6 +47,9 @@ PARTS = (("wait", "release_s", "assigned_s"), ("approach", "assigned_s", "pickup
 
 FLOORS = {"office.building.yaml": 4, "hotel.building.yaml": 3, "battle_royale.building.yaml": 4,
           "plant_v6_loop.xml": 3}
+#: ``--movingai``: the MovingAI maps of the shared floor samples too (their default 8 ports and 2
+#: chargers), 6 paper robots each
+MOVINGAI = {"warehouse-10-20-10-2-1.map": 6, "random-32-32-10.map": 6, "maze-32-32-4.map": 6}
 
 
 def rough_zone(scenario, rng: np.random.Generator, surface: float) -> dict:
@@ -123,6 +126,8 @@ def _count(counts: dict, result, until_s: float) -> None:
 
 
 def gmean_ci(ratios: list[float]) -> tuple[float, float, float]:
+    if not ratios:  # no run of the floor completed a task under both policies
+        return math.nan, math.nan, math.nan
     logs = np.log(np.array(ratios))
     m = logs.mean()
     h = stats.t.ppf(0.975, len(logs) - 1) * logs.std(ddof=1) / math.sqrt(len(logs)) if len(logs) > 1 else math.nan
@@ -145,6 +150,7 @@ def main(argv: list[str] | None = None) -> None:
                         help="a floor (a shipped file or a grid: layout) and its fleet, instead of the four (repeatable)")
     parser.add_argument("--rough", type=float, default=0.0, metavar="SURFACE",
                         help="a rough zone (a quarter of the floor's box, placed per seed) of this friction from the start")
+    parser.add_argument("--movingai", action="store_true", help="the MovingAI maps too (6 paper robots each)")
     parser.add_argument("--halts", action="store_true",
                         help="also print the halts and the tasks done (both policies' runs summed)")
     parser.add_argument("--parts", action="store_true",
@@ -155,6 +161,8 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     seeds, until_s, bimodal, extra = args.seeds, args.until, args.bimodal, args.coordinator
     floors = FLOORS if not args.floor else {f.rsplit(":", 1)[0]: int(f.rsplit(":", 1)[1]) for f in args.floor}
+    if args.movingai:
+        floors = {**floors, **MOVINGAI}
     every, total = [], {policy: {} for policy in POLICIES}
     for floor, agvs in floors.items():
         ratios, counts = [], {policy: {} for policy in POLICIES}

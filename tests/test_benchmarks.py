@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import math
 from pathlib import Path
 
 import pytest
@@ -119,6 +120,17 @@ def test_leadtime_ratio_counts_halts_and_tasks_done(capsys):
     ratio.main(["--seeds", "2", "--until", "600", "--floor", "grid:5x5:2", "--halts"])
     out = capsys.readouterr().out
     assert out.count(" halts 0 in ") == 2 and "tasks done" in out
+
+
+def test_leadtime_ratio_runs_the_movingai_maps_too(capsys):
+    """``leadtime_ratio.py --movingai``: the MovingAI maps of the shared samples after the floors
+    asked for (a floor no run of which completed a task under both policies: nan)."""
+    ratio = _load("leadtime_ratio")
+    ratio.main(["--seeds", "1", "--until", "200", "--floor", "grid:4x4:2", "--movingai"])
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == ["grid:4x4", *ratio.MOVINGAI, "all"]
+    assert all(" n=  1 gmean=" in line or " n=  0 gmean=nan [nan, nan]" in line for line in lines[1:4])
+    assert all(math.isnan(x) for x in ratio.gmean_ci([]))
 
 
 def test_leadtime_ratio_splits_the_lead_time_into_its_parts(capsys):
