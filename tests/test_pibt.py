@@ -681,3 +681,30 @@ def test_the_watchdog_counts_an_agv_bound_to_charge_in_its_reserve_as_helped_onl
     assert _moving_top([urgent], now) == ()
     urgent.escalated = 1
     assert _moving_top([urgent], now) == urgent.own
+
+
+def test_on_an_airport_of_long_lanes_paper_robots_are_not_lifted():
+    """The watchdog's times stretch with the floor's longest arc at the slowest vehicle's top
+    speed (``watchdog.time_scale``): on the RMF airport terminal (lanes up to 33 m) 12 paper
+    robots (29 cm/s: up to two minutes an arc) queue behind one another at its junctions. With
+    the 120 s of a floor of short arcs, the watchdog took those queues for jams: 38 interventions,
+    3 operator lifts in 239 traversals, 6 tasks done in the hour. Stretched (x 1.93), none is
+    lifted and more tasks are done; short-arc floors keep a scale of 1."""
+    from agvfleet.traffic.watchdog import time_scale
+
+    scenario = parse_scenario({
+        "name": "airport", "seed": 1, "until": 3600, "floor": {"file": "airport_terminal.building.yaml"},
+        "fleet": {"count": 12, "soc": [0.3, 1.0]},
+        "tasks": {"generator": {"rate_per_hour": 40, "until": 3600}},
+        "coordinator": {"policy": "euclidean"}}, source="<airport>")
+    model, result = run(scenario)
+    s = result.summary
+    assert s["lifts"] == 0 and s["halts"] == 0 and s["tasks"]["completed"] >= 8, s
+    scale = model.traffic_rule.watchdog.scale
+    assert scale == pytest.approx(time_scale(max(d["length"] for *_, d in model.floor.graph.edges(data=True)), 28.77))
+    assert 1.9 < scale < 2.0
+    assert s["longest_stall_s"] <= scale * (pibt.WATCHDOG_S + pibt.LIFT_AFTER_S) * 3
+    short = parse_scenario({"name": "b", "floor": {"file": "battle_royale.building.yaml"}, "fleet": {"count": 2},
+                            "tasks": [{"id": "T1", "pickup": "goal_A", "dropoff": "goal_B"}]}, source="<b>")
+    model, _ = run(short)
+    assert model.traffic_rule.watchdog.scale == 1.0

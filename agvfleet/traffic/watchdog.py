@@ -22,7 +22,9 @@ whose searches found nothing the next one has half as many (down to a quarter), 
 finds a plan again: a crowd without a plan costs little time per look. A search the budget cut
 short, or one that other plans block, is made again on the next looks, up to ``LIFT_BY_S``,
 before an operator is called. A running plan is dropped for an AGV stalled longer only when,
-without it, that AGV has a plan (tried first, started at once).
+without it, that AGV has a plan (tried first, started at once). On a floor whose longest arc
+takes the fleet's slowest vehicle long at its top speed, every one of these times stretches
+(:func:`time_scale`): behind an AGV driving such an arc, waiting is the queue moving.
 """
 
 from __future__ import annotations
@@ -48,6 +50,8 @@ PLAN_AFTER_S = 60.0
 #: plan for an AGV stalled longer keeps what it needs; but never later than ``LIFT_BY_S`` (s).
 LIFT_AFTER_S = 240.0
 LIFT_BY_S = 3 * (WATCHDOG_S + LIFT_AFTER_S)
+#: The four, in that order (stretched on floors of long arcs: :func:`time_scale`).
+TIMES = (WATCHDOG_S, PLAN_AFTER_S, LIFT_AFTER_S, LIFT_BY_S)
 #: An AGV that arrives at one node this often without progress toward its goal goes round in
 #: circles: on a floor without the guarantee it gets the watchdog's help (priority, then a joint
 #: plan) at once, whatever the time. Backing down a lane and coming back visits each node twice.
@@ -55,13 +59,46 @@ CIRCLING_VISITS = 3
 #: An AGV whose last this many arrivals each brought it closer to its goal is regaining ground
 #: (pushed back by one of higher priority, say): no plan nor lift is due for it while it does.
 DESCENT_ARCS = 3
+#: The watchdog's times stretch where the floor's longest arc, at the top speed of the fleet's
+#: slowest vehicle type, takes more than ``WATCHDOG_S / STALL_ARCS``: an AGV waiting behind
+#: another on such an arc (an airport's 33 m lanes, paper robots at 29 cm/s: 115 s) is in a slow
+#: queue, not a jam, and help it does not need scatters the queue (:func:`time_scale`).
+STALL_ARCS = 2.0
 
 
-def _moving_top(driving: list[Walker], now: float) -> tuple:
+def time_scale(longest_arc_cm: float, slowest_cm_s: float) -> float:
+    """How much the watchdog's times (``WATCHDOG_S``, ``PLAN_AFTER_S``, ``LIFT_AFTER_S``,
+    ``LIFT_BY_S``, its look period) stretch: at least 1, and enough that ``STALL_ARCS`` drives of
+    the longest arc (cm) at ``slowest_cm_s`` fit in ``WATCHDOG_S``.
+
+    >>> time_scale(100.0, 120.0), round(time_scale(3336.4, 28.77), 3)
+    (1.0, 1.933)
+    """
+    if not (slowest_cm_s > 0.0 and math.isfinite(longest_arc_cm)):
+        return 1.0
+    return max(1.0, STALL_ARCS * longest_arc_cm / slowest_cm_s / WATCHDOG_S)
+
+
+def fleet_time_scale(model) -> float:
+    """:func:`time_scale` of ``model``'s floor and fleet (its vehicle types' top speeds)."""
+    speeds = [model.scenario.vehicle_type(spec.type).max_speed_cm_s for spec in model.vehicle_specs]
+    lengths = [d["length"] for _, _, d in model.floor.graph.edges(data=True)]
+    return time_scale(max(lengths, default=0.0), min(speeds, default=math.inf))
+
+
+def _no_progress(w: Walker, stalled_s: float, nodes: list[str], watch_s: float) -> str:
+    """Why ``w`` gets help: how long it made no progress, and whether it went round in circles."""
+    why = f"no progress toward {nodes[w.goal]} for {stalled_s:.0f} s"
+    if stalled_s < watch_s and w.circling(CIRCLING_VISITS):
+        why += f", round in circles ({w.revisits} arrivals at one node)"
+    return why
+
+
+def _moving_top(driving: list[Walker], now: float, watch_s: float = WATCHDOG_S) -> tuple:
     """The highest priority among the AGVs the watchdog helps that made progress in the last
-    ``WATCHDOG_S / 2`` or drive an arc that brings them closer (``()``: none). One bound for its
+    ``watch_s / 2`` or drive an arc that brings them closer (``()``: none). One bound for its
     charger in its reserve (boost 2) counts only while the watchdog helps it."""
-    return max((w.own for w in driving if (w.own[1] == 1 or w.escalated) and (now - w.progress_s < WATCHDOG_S / 2 or (
+    return max((w.own for w in driving if (w.own[1] == 1 or w.escalated) and (now - w.progress_s < watch_s / 2 or (
         w.mode == EXTENDED and w.field[w.head] < w.best_s - 1e-9))), default=())
 
 
@@ -89,9 +126,14 @@ class Watchdog:
         self.budget = SearchBudget(LOOK_STATES)  # the joint-plan searches' states left in this look
         self._look_states = LOOK_STATES  # ... given at the start of the next look
         self.admission: Admission | None = None  # the cap on AGVs at work, once the floor needs one
+        self.scale: float | None = None  # fleet_time_scale, set at the first start (the fleet is known then)
+        self.times = TIMES  # ... and TIMES x scale
 
     def start(self) -> None:
         """Watch (again): an AGV has a goal. The watchdog stops when none has."""
+        if self.scale is None:
+            self.scale = fleet_time_scale(self.rule.model)
+            self.times = tuple(t * self.scale for t in TIMES)
         if self._process is None:
             self._process = self.rule.env.process(self._watch())
 
@@ -110,8 +152,9 @@ class Watchdog:
     def _watch(self) -> Generator:
         """Every ``WATCHDOG_S / 4``: help AGVs that have made no progress toward their goal."""
         env = self.rule.env
+        watch_s, plan_after_s, lift_after_s, lift_by_s = self.times
         while True:
-            yield env.timeout(WATCHDOG_S / 4)
+            yield env.timeout(watch_s / 4)
             now = env.now
             driving = [w for w in self.rule.walkers.values()
                        if w.goal != NO_GOAL and w.alive and not w.evacuating and w.plan is None]
@@ -123,7 +166,7 @@ class Watchdog:
             guaranteed = None  # (judged once a look, and only when it matters: it looks at the whole floor)
             fields = self.board.fields  # cut off by arcs believed closed: no stall, no move; it waits for one open
             cut = {w.index for w in driving if fields.closed and fields.to_goal(w.goal, now)[w.tail] == math.inf}
-            moving = _moving_top([w for w in driving if w.index not in cut], now)
+            moving = _moving_top([w for w in driving if w.index not in cut], now, watch_s)
             for w in driving:
                 if w.mode == EXTENDED and w.field[w.head] < w.best_s - 1e-9:
                     continue  # it drives an arc that brings it closer: progress (counted on arrival)
@@ -137,10 +180,10 @@ class Watchdog:
                 if circling and guaranteed is None:
                     guaranteed = self.guaranteed
                 circling = circling and not guaranteed
-                if w.escalated == 0 and (stalled >= WATCHDOG_S or circling):
+                if w.escalated == 0 and (stalled >= watch_s or circling):
                     self._escalate(w, stalled)
-                if w.escalated and (stalled >= WATCHDOG_S + PLAN_AFTER_S or circling) and (
-                        circling or not w.descending(now, DESCENT_ARCS, WATCHDOG_S / 4)):
+                if w.escalated and (stalled >= watch_s + plan_after_s or circling) and (
+                        circling or not w.descending(now, DESCENT_ARCS, watch_s / 4)):
                     due.append((w.progress_s, w.index, w))  # (one driving back toward its goal now is not due)
             if guaranteed is None:
                 guaranteed = self.guaranteed if due or self.admission is not None else True
@@ -150,7 +193,7 @@ class Watchdog:
                 if w.plan is not None or not w.alive or w.goal == NO_GOAL:
                     continue  # a plan for an AGV stalled longer moves it now
                 stalled = now - w.progress_s
-                if stalled >= WATCHDOG_S + LIFT_AFTER_S and (stalled >= LIFT_BY_S or not moving > w.own):
+                if stalled >= watch_s + lift_after_s and (stalled >= lift_by_s or not moving > w.own):
                     self._lift_again(w, w.goal)  # (while one the watchdog helped before moves on, it waits its turn)
                 else:
                     self._plan(w, stalled) or self._preempt(w, stalled)  # (again every round until one is found)
@@ -201,16 +244,9 @@ class Watchdog:
         if w.ptmp < w.own and w.parent is w:
             w.ptmp = w.own
         self.rule.model.record_event("watchdog", w.agv, self.board.nodes[w.tail],
-                                     f"{self._no_progress(w, stalled_s)}: top priority, around {len(still)} AGVs "
+                                     f"{_no_progress(w, stalled_s, self.board.nodes, self.times[0])}: top priority, around {len(still)} AGVs "
                                      "that cannot move")
         self.search.schedule(w)
-
-    def _no_progress(self, w: Walker, stalled_s: float) -> str:
-        """Why ``w`` gets help: how long it made no progress, and whether it went round in circles."""
-        why = f"no progress toward {self.board.nodes[w.goal]} for {stalled_s:.0f} s"
-        if stalled_s < WATCHDOG_S and w.circling(CIRCLING_VISITS):
-            why += f", round in circles ({w.revisits} arrivals at one node)"
-        return why
 
     def _plan(self, w: Walker, stalled_s: float, plan: JointPlan | None = None) -> bool:
         """Start a joint plan with the AGVs round it (:mod:`agvfleet.traffic.joint`), if one
@@ -227,7 +263,7 @@ class Watchdog:
         self.plans += 1
         others = ", ".join(b.agv.agv_id for b in plan.walkers[1:]) or "no other AGV"
         self.rule.model.record_event("watchdog", w.agv, self.board.nodes[w.tail],
-                                     f"{self._no_progress(w, stalled_s)}: joint plan of {len(plan.moves)} moves "
+                                     f"{_no_progress(w, stalled_s, self.board.nodes, self.times[0])}: joint plan of {len(plan.moves)} moves "
                                      f"with {others}")
         plan.start()
         return True
@@ -318,7 +354,7 @@ class Watchdog:
                 self.search.run()
                 return
             no_plan = self.no_plan.get(w.index)
-            if no_plan is not None and no_plan.soon and stalled_s < LIFT_BY_S:
+            if no_plan is not None and no_plan.soon and stalled_s < self.times[3]:
                 # what blocks it ends soon (older plans, a load): the next round looks again
                 if w.hold:
                     w.hold, w.movable = False, True
