@@ -272,7 +272,6 @@ class FleetModel(mesa.Model):
         tasks = [TaskRow.of(t) for t in self.tasks]
         return self.records.finish(tasks, run_summary(self, tasks), self.floor)
 
-
     def _open_why(self, task: Task) -> str | None:
         """Why ``task`` is not done now, when arcs believed closed keep it from being done or its
         AGV is stuck (the traffic rule found nothing to clear its way); None: neither."""

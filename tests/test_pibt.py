@@ -673,14 +673,14 @@ def test_the_watchdog_counts_an_agv_bound_to_charge_in_its_reserve_as_helped_onl
     an AGV ranked up only because it drives to its charger inside its reserve (boost 2) does not
     hold back the lift of an AGV stalled 400 s; once escalated it does."""
     from agvfleet.traffic.walker import Walker
-    from agvfleet.traffic.watchdog import _moving_top
+    from agvfleet.traffic.watchdog import WATCHDOG_S, _moving_top
 
     now = 1000.0
     urgent = Walker(None, 1, 1)
     urgent.goal, urgent.own, urgent.escalated, urgent.progress_s = 7, (1, 2, -990.0, -1), 0, now - 5.0
-    assert _moving_top([urgent], now) == ()
+    assert _moving_top([urgent], now, WATCHDOG_S) == ()
     urgent.escalated = 1
-    assert _moving_top([urgent], now) == urgent.own
+    assert _moving_top([urgent], now, WATCHDOG_S) == urgent.own
 
 
 def test_on_an_airport_of_long_lanes_paper_robots_are_not_lifted():

@@ -94,7 +94,7 @@ def _no_progress(w: Walker, stalled_s: float, nodes: list[str], watch_s: float) 
     return why
 
 
-def _moving_top(driving: list[Walker], now: float, watch_s: float = WATCHDOG_S) -> tuple:
+def _moving_top(driving: list[Walker], now: float, watch_s: float) -> tuple:
     """The highest priority among the AGVs the watchdog helps that made progress in the last
     ``watch_s / 2`` or drive an arc that brings them closer (``()``: none). One bound for its
     charger in its reserve (boost 2) counts only while the watchdog helps it."""
@@ -243,9 +243,9 @@ class Watchdog:
             self.search.restart(w)  # choose again on the new field
         if w.ptmp < w.own and w.parent is w:
             w.ptmp = w.own
+        why = _no_progress(w, stalled_s, self.board.nodes, self.times[0])
         self.rule.model.record_event("watchdog", w.agv, self.board.nodes[w.tail],
-                                     f"{_no_progress(w, stalled_s, self.board.nodes, self.times[0])}: top priority, around {len(still)} AGVs "
-                                     "that cannot move")
+                                     f"{why}: top priority, around {len(still)} AGVs that cannot move")
         self.search.schedule(w)
 
     def _plan(self, w: Walker, stalled_s: float, plan: JointPlan | None = None) -> bool:
@@ -262,9 +262,9 @@ class Watchdog:
         self.events += 1
         self.plans += 1
         others = ", ".join(b.agv.agv_id for b in plan.walkers[1:]) or "no other AGV"
+        why = _no_progress(w, stalled_s, self.board.nodes, self.times[0])
         self.rule.model.record_event("watchdog", w.agv, self.board.nodes[w.tail],
-                                     f"{_no_progress(w, stalled_s, self.board.nodes, self.times[0])}: joint plan of {len(plan.moves)} moves "
-                                     f"with {others}")
+                                     f"{why}: joint plan of {len(plan.moves)} moves with {others}")
         plan.start()
         return True
 
