@@ -130,6 +130,10 @@ class Link:
         self._agv.charge_stop_at = stop_at
         self._agv.charge_wait = False
 
+    def dwell(self, node: str) -> None:
+        """Idle: wait on ``node`` -- drive on toward it this round, as the traffic rule lets it."""
+        self._agv.model.traffic_rule.dwell_to[self.agv_id] = node
+
     def wait_for_charger(self) -> None:
         """Every charger is taken: wait, and look again now and then."""
         self._agv.charge_wait = True

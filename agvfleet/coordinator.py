@@ -42,6 +42,7 @@ from agvfleet.closures import Refusals
 from agvfleet.dispatch import Dispatcher, PortGate
 from agvfleet.costs import CostModel
 from agvfleet.domain import AgvState, AssignKind, Report, Task, TaskStatus
+from agvfleet.dwell import DwellPoints
 from agvfleet.energy import EnergyModel
 from agvfleet.reassignment import Reassigner
 
@@ -105,6 +106,7 @@ class Coordinator(mesa.Agent):
         self.clearing = PortClearing(self)  # the waits for idle AGVs to clear dead-end ports
         self.dispatcher = Dispatcher(self)
         self.port_caps = PortGate(self)  # the caps per port (``port_cap``)
+        self.dwell = DwellPoints(self)  # where idle AGVs wait (``dwell``)
 
     @property
     def reassignments(self) -> int:
@@ -219,6 +221,7 @@ class Coordinator(mesa.Agent):
     def release(self, task: Task, dispatch: bool = True) -> None:
         """A task is released at its pickup port: queue it (and assign what can be)."""
         self.model.ports[task.pickup].release(task)
+        self.dwell.released(task)
         self._add_pending(task)
         if dispatch:
             self.dispatch()
@@ -305,7 +308,8 @@ class Coordinator(mesa.Agent):
         self.model.task_ended(task)
 
     def agv_idle(self, agv: Report) -> None:
-        """An AGV has nothing to do: give it work, or let it take over a slow AGV's task."""
+        """An AGV has nothing to do: give it work, let it take over a slow AGV's task, or send it to wait elsewhere."""
+        new_spell = agv.agv_id not in self.idle
         self.idle[agv.agv_id] = agv
         if agv.node is not None:
             self.candidates.mark(agv.node)
@@ -316,6 +320,8 @@ class Coordinator(mesa.Agent):
         if agv.agv_id in self.assigned or not self.available(agv):
             return
         self.reassign.take_over(agv)
+        if agv.agv_id not in self.assigned:
+            self.dwell.place(agv, new_spell)
 
     def agv_halted(self, agv: Report, task: Task | None) -> None:
         """A halt (or a fault): the AGV's task goes back to the queue, its charger is freed."""

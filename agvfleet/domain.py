@@ -76,6 +76,7 @@ class WakeReason(StrEnum):
     CHARGE = "charge"  # the L1 sends it to a charger
     CHARGER = "charger"  # a charger freed up: it may ask again
     DROP = "drop"  # the L1 took its task away
+    DWELL = "dwell"  # the L1 has it wait elsewhere (a faster AGV takes its dwell point)
     FAULT = "fault"  # it broke down
     LIFT = "lift"  # an operator comes to lift it
     MOVE = "move"  # the traffic rule granted it an arc

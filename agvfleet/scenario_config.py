@@ -157,6 +157,10 @@ class CoordinatorConfig:
         (the default) half the nodes within two arcs of the port, under ``pibt`` on a floor
         without its guarantee; ``always`` the same on every floor; a whole number: that many
         for every port; ``none``: no cap (:mod:`agvfleet.traffic.admission`).
+    dwell : str
+        Where an idle AGV with nothing to do waits (:mod:`agvfleet.dwell`): ``none`` (the
+        default) where it stopped; ``cover``: the L1 sends it to the spot from which the idle
+        fleet, on the L1's costs, answers the next task soonest.
     """
 
     policy: str = "estimated"
@@ -180,6 +184,7 @@ class CoordinatorConfig:
     lane_factor: float = 30.0
     admission: str = "auto"
     port_cap: str | int = "auto"
+    dwell: str = "none"
 
 
 @dataclass(frozen=True)

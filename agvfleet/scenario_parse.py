@@ -282,7 +282,7 @@ def parse_coordinator(c: _CoordinatorModel, source: str) -> CoordinatorConfig:
         charge_enough=None if c.charge_enough is None else float(c.charge_enough),
         confidence_z=float(c.confidence_z), switch_needs_report=c.switch_needs_report,
         fleet_prior=c.fleet_prior, lanes=c.lanes, lane_factor=float(c.lane_factor), admission=c.admission,
-        port_cap=c.port_cap)
+        port_cap=c.port_cap, dwell=c.dwell)
     check_lanes_rule(coordinator.lanes, coordinator.traffic, source, "coordinator.lanes",
                      "set traffic: pibt, or lanes: none")
     if not coordinator.charge_below < coordinator.charge_to:

@@ -24,6 +24,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, TypeAdapter, ValidationError
 
 from agvfleet.checks import is_number, is_whole
+from agvfleet.dwell import DWELL_RULES
 from agvfleet.floor import show_value
 from agvfleet.importers import FORMATS as FLOOR_FORMATS
 from agvfleet.scenario_config import (MAX_TIME_S, CoordinatorConfig, ScenarioError, TaskSpec, VehicleSpec,
@@ -191,6 +192,7 @@ class _CoordinatorModel(StrictModel):
     lane_factor: float = Field(_COORDINATOR.lane_factor, gt=1.0, le=1e6)
     admission: Literal[ADMISSION_MODES] = _COORDINATOR.admission
     port_cap: Annotated[str | int, BeforeValidator(_port_cap)] = _COORDINATOR.port_cap
+    dwell: Literal[DWELL_RULES] = _COORDINATOR.dwell
 
 
 class _ScenarioModel(StrictModel):

@@ -118,6 +118,7 @@ class PibtRule:
         self.board = Board(model.floor.graph, costs, DistanceFields(costs, guide=guide), self.traffic)
         self.search = Search(model.env, self.board)
         self.walkers: dict[str, Walker] = {}
+        self.dwell_to: dict[str, str] = {}  # idle AGV -> where the L1 has it wait (agvfleet.dwell), this round
         self.watchdog = Watchdog(self)
 
     # ------------------------------------------------------------ AGV hooks
@@ -209,16 +210,14 @@ class PibtRule:
         w = self.walkers[agv.agv_id]
         search = self.search
         search.ready(w)
+        dwell = self.dwell_to.pop(agv.agv_id, None)  # (the L1's word holds for this round)
         if w.mode == CONTRACTED and w.parent is w and not w.evacuating:
-            bay = self.board.free_bay(w.tail)
-            if bay is not None:  # a request for a free node with idle priority: granted unless contested
-                search.set_goal(w, bay, parking=True)
-                granted = w.mode == EXTENDED
-                search.clear_goal(w)
-                if granted:
-                    self.model.record_event("park", agv, agv.node, f"to bay {self.board.nodes[bay]}")
-        if w.mode != EXTENDED:
-            yield from agv.doze(RETRY_S * 4 if waiting_for_charger else None)
+            if dwell is not None:
+                _step_toward(self, w, self.board.index[dwell])
+            elif (bay := self.board.free_bay(w.tail)) is not None and _step_toward(self, w, bay):
+                self.model.record_event("park", agv, agv.node, f"to bay {self.board.nodes[bay]}")
+        if w.mode != EXTENDED:  # (a step toward a dwell point not granted is asked for again)
+            yield from agv.doze(RETRY_S * 4 if waiting_for_charger or dwell is not None else None)
         if w.mode == EXTENDED and agv.fault_s is not None:
             self._ungrant(w)  # it broke down before it moved
         elif w.mode == EXTENDED:
@@ -390,3 +389,15 @@ def _charging_in_reserve(model: Any, agv: Any, goal: str) -> bool:
     """``agv`` drives to its charger inside its reserve by its last report (the L1's): it ranks
     above all traffic (each push back drains it toward a halt)."""
     return goal == agv.charger and model.coordinator.reports[agv.agv_id].soc < model.config.reserve_soc
+
+
+def _step_toward(rule: PibtRule, w: Walker, goal: int) -> bool:
+    """An idle AGV asks for one arc toward node ``goal`` with idle priority (granted unless
+    contested) and keeps it only if it leads downhill; True when granted."""
+    search = rule.search
+    search.set_goal(w, goal, parking=True)
+    field = w.field
+    search.clear_goal(w)
+    if w.mode == EXTENDED and not field[w.head] < field[w.tail]:
+        rule._ungrant(w)
+    return w.mode == EXTENDED

@@ -110,6 +110,7 @@ class ReserveRule(BlockSignalling):
         self.stuck: dict[str, str] = {}  # AGV -> why nothing clears its way (until it moves again)
         self._drivers: dict[str, _Driver] = {}
         self.places = Places(model, self.traffic)
+        self.dwell_to: dict[str, str] = {}  # idle AGV -> where the L1 has it wait (agvfleet.dwell), this round
 
     # ---------------------------------------------------------- AGV hooks
     def place(self, agv: Any, node: str) -> None:
@@ -181,13 +182,15 @@ class ReserveRule(BlockSignalling):
         """One round of waiting idle: park in a free bay, or wait to be woken (a task, a
         charger, a nudge -- then step aside)."""
         model = self.model
-        bay = self.places.free_bay(agv.node)
-        if bay is not None:  # park off the port, where it blocks no one
+        dwell = self.dwell_to.pop(agv.agv_id, None)  # (the L1's word holds for this round)
+        bay = self.places.free_bay(agv.node) if dwell is None else _free_step(self, agv, dwell)
+        if bay is not None:  # park off the port, where it blocks no one; or one arc toward its dwell point
             self.traffic.acquire(agv, bay)
-            model.record_event("park", agv, agv.node, f"to bay {bay}")
+            if dwell is None:
+                model.record_event("park", agv, agv.node, f"to bay {bay}")
             yield from agv.traverse(agv.node, bay, None)
             return
-        reason = yield from agv.doze(PATIENCE_S if waiting_for_charger else None)
+        reason = yield from agv.doze(PATIENCE_S if waiting_for_charger or dwell is not None else None)
         driver = self._drivers[agv.agv_id]
         if reason == WakeReason.NUDGE and agv.task is None and agv.lift_to is None:
             requester = model.agvs.get(driver.nudged_by)
@@ -386,3 +389,9 @@ class ReserveRule(BlockSignalling):
         """The AGV holding ``node`` (standing on it, or driving into it), if any."""
         agv = self.traffic.holder.get(node)
         return agv.agv_id if agv is not None else None
+
+
+def _free_step(rule: ReserveRule, agv: Any, goal: str) -> str | None:
+    """The next node of the L1's path from ``agv``'s node to ``goal``, if no one holds it."""
+    path = rule.model.coordinator.plan(agv.agv_id, agv.node, goal, set())
+    return path[1] if len(path) > 1 and path[1] not in rule.traffic.holder else None
