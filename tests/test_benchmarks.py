@@ -152,6 +152,19 @@ def test_leadtime_ratio_splits_the_lead_time_into_its_parts(capsys):
     assert out.count("done by odd AGVs") == 4 and out.count("approach") == 4
 
 
+def test_dwell_gain_compares_dwell_points_with_none_per_policy(capsys):
+    """``dwell_gain.py``: per floor and policy the lead-time ratio with dwell points over
+    without, on the same fleets and tasks (the two runs differ: the idle AGVs move)."""
+    bench = _load("dwell_gain")
+    out = bench.gains("grid:6x6", 4, 2, 1800.0, 4.0, 0.4)
+    assert set(out) == {"estimated", "euclidean"}
+    for ratios, none_s, cover_s in out.values():
+        assert len(ratios) == 2 and all(r > 0 for r in ratios) and none_s > 0 and cover_s > 0
+    assert any(r != 1.0 for ratios, _, _ in out.values() for r in ratios)
+    bench.main(["--seeds", "1", "--until", "600", "--floor", "grid:5x5:2"])
+    assert capsys.readouterr().out.count("cover/none=") == 4
+
+
 def test_movingai_lifts_counts_lifts_per_map_and_fleet(capsys):
     bench = _load("movingai_lifts")
     rows = bench.main(["--cell", "maze-32-32-4.map:12", "--cell", "random-32-32-10.map:12", "--until", "120",
