@@ -262,6 +262,10 @@ class ChargerDispatch:
         """An AGV whose type's charger adds ``charge_c_rate`` C (its rated capacity per hour)."""
         self._rate[agv_id] = charge_c_rate / 3600.0
 
+    def rate(self, agv_id: str) -> float:
+        """The AGV's type's rated charger rate, SoC per s."""
+        return self._rate.get(agv_id, 0.0)
+
     def believed_soc(self, r: Report, now_s: float) -> float:
         """The SoC the L1 believes a charging AGV (last report ``r``, at the start of its charge)
         has at ``now_s``: its rated charger rate since, up to its stop."""

@@ -14,26 +14,30 @@ time", EJOR 1993), solved greedily, one AGV at a time, on the L1's own costs:
 * the AGV turning idle picks the free spot that minimises the expected answer, given where
   the other idle AGVs at least as fast wait (a slower one on the spot it picks, or bound for
   it, looks again), and goes only when that cuts its own expected answer by
-  ``DWELL_GAIN`` and, range-aware, leaves it the reserve from there to a charger; the choice
-  holds until it next turns idle (pushed off its spot, it drives back).
+  ``DWELL_GAIN``, leaves it, range-aware, the reserve from there to a charger, and saves more
+  than the charger time the drive's charge will cost, priced at the largest of the share of the
+  chargers held or queued for, the share of the chargers' time the fleet's charge drawn so far
+  needs, and the share of the fleet at work (an AGV-second at a charger is lost to work about
+  that often); the choice holds until it next turns idle (pushed off its
+  spot, it drives back), but one that chose to stay looks again whenever another AGV turns idle.
 
 So under ``estimated`` the fast AGVs take the central spots and a slow one stays out of
 their way; under ``euclidean`` the idle AGVs spread over the floor. Spots are the nodes
 that are not chargers on a floor of the traffic rule's guarantee (two-way arcs, biconnected:
 :class:`agvfleet.traffic.guarantee.Guarantee`), where idle AGVs are pushed or nudged out of
-the way, else only the parking bays (:func:`agvfleet.traffic.parking_bays`),
-off every lane: an idle AGV on a lane or a port of such a floor is in the way of the others.
+the way, else only the junctions that cut no way (:func:`passable_junctions`: open areas of a
+grid map, dead ends, parking bays): an idle AGV on a lane or a port of such a floor is in the
+way of the others.
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from agvfleet.domain import Report, Task, WakeReason
-from agvfleet.traffic import parking_bays
 from agvfleet.traffic.guarantee import Guarantee
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -45,6 +49,43 @@ __all__ = ["DWELL_RULES", "DWELL_GAIN", "DwellPoints"]
 DWELL_RULES = ("none", "cover")
 #: a dwell point must cut the AGV's expected answer to the next task by this share
 DWELL_GAIN = 0.05
+
+
+def passable_junctions(graph: Any) -> list[str]:
+    """Junctions an AGV standing on does not cut: its neighbours (over arcs both ways) stay joined
+    to one another, without it, by arcs both ways among the nodes within two arcs of it -- the
+    cells of an open area of a grid map, not a corridor, a lane or a dead end.
+
+    >>> import networkx as nx
+    >>> square = nx.DiGraph(nx.grid_2d_graph(3, 3))
+    >>> nx.set_node_attributes(square, "junction", "kind")
+    >>> passable_junctions(square) == list(square)
+    True
+    >>> line = nx.DiGraph(nx.path_graph(4))
+    >>> nx.set_node_attributes(line, "junction", "kind")
+    >>> passable_junctions(line)  # each inner node cuts the line; at an end one stands in no one's way
+    [0, 3]
+    """
+    def both(x: Any) -> set:
+        return {y for y in graph.successors(x) if graph.has_edge(y, x)}
+
+    out = []
+    for n, d in graph.nodes(data=True):
+        if d["kind"] != "junction":
+            continue
+        near = both(n)
+        if not near or any(not graph.has_edge(y, n) for y in graph.successors(n)):
+            continue  # on a one-way lane
+        ball = set(near).union(*(both(x) for x in near)) - {n}
+        start = min(near, key=str)
+        seen, todo = {start}, [start]
+        while todo:  # (a search among the ball's nodes, around n)
+            for y in both(todo.pop()) & ball - seen:
+                seen.add(y)
+                todo.append(y)
+        if near <= seen:
+            out.append(n)
+    return out
 
 
 class DwellPoints:
@@ -74,6 +115,10 @@ class DwellPoints:
         goal = self.goal.get(agv_id)
         if goal is None:  # (staying, "", is a choice too: kept for the spell, not looked at again)
             goal = self.goal[agv_id] = self._choose(agv) or ""
+            if new_spell:  # one more AGV idle: the price of a drive falls, the cover changes
+                for other_id in [a for a in self.c.idle if a != agv_id and self.goal.get(a) == ""]:
+                    del self.goal[other_id]
+                    self.c.links[other_id].wake(WakeReason.DWELL)
         if goal and goal != agv.node:
             self.c.links[agv_id].dwell(goal)
 
@@ -107,11 +152,9 @@ class DwellPoints:
         best = int(np.argmin(answer))  # (ties: the first spot in floor order)
         if not answer[best] < stay * (1.0 - DWELL_GAIN):
             return None
-        goal = c.costs.nodes[spots[best]]
-        if c.range.enabled and agv.soc - c.range.route_soc(agv.agv_id, agv.node, goal) \
-                - c.range.to_charger_soc(agv.agv_id, goal) < c.config.reserve_soc:
-            return None  # (it would not reach a charger from there with its reserve in hand)
-        total = weight.sum()
+        goal, total = c.costs.nodes[spots[best]], weight.sum()
+        if not self._worth_the_charge(agv, goal, (stay - answer[best]) / total):
+            return None
         for other_id, at in slower:  # one on that spot, or bound for it, looks again
             if at == goal:
                 self.goal.pop(other_id, None)
@@ -120,6 +163,26 @@ class DwellPoints:
                              f"task {stay / total:.1f} s -> {answer[best] / total:.1f} s")
         return goal
 
+    def _worth_the_charge(self, agv: Report, goal: str, gain_s: float) -> bool:
+        """The drive to ``goal`` leaves ``agv`` its reserve from there to a charger (range-aware),
+        and cuts the expected answer (``gain_s``) by more than the charger time its charge will
+        take, priced at the largest of the share of the chargers held or queued for, the share of
+        their time the charge drawn so far needs (:attr:`agvfleet.energy.EnergyModel.drawn_soc`)
+        and the share of the fleet at work (on a floor without chargers, as for the range check,
+        the L1 plans without the charge)."""
+        c = self.c
+        trip_soc = c.range.route_soc(agv.agv_id, agv.node, goal)
+        if c.range.enabled and agv.soc - trip_soc - c.range.to_charger_soc(agv.agv_id, goal) < c.config.reserve_soc:
+            return False
+        chargers, n, rate = c.chargers, len(c.model.floor.chargers), c.chargers.rate(agv.agv_id)
+        if not n or not rate > 0.0:
+            return True
+        now_s = c.model.env.now
+        demand = c.energy.drawn_soc / (now_s * n * rate) if now_s > 0.0 else 0.0  # (the long run)
+        held = (len(chargers.holder) + len(chargers.waiters)) / n
+        busy = min(1.0, max(held, demand, 1.0 - len(c.idle) / len(c.reports)))
+        return gain_s > busy * trip_soc / rate
+
     def _spot_positions(self) -> np.ndarray:
         if self._spots is None:
             c = self.c
@@ -127,7 +190,7 @@ class DwellPoints:
             if Guarantee(c.costs).floor_holds(len(c.reports)):  # (idle AGVs are pushed out of the way)
                 nodes = [n for n, d in floor.graph.nodes(data=True) if d["kind"] != "charger"]
             else:
-                nodes = [bay for bays in parking_bays(floor.graph).values() for bay in bays]
+                nodes = passable_junctions(floor.graph)
             self._spots = np.array(sorted({index[n] for n in nodes}), dtype=np.int64)
         return self._spots
 

@@ -79,6 +79,7 @@ class EnergyModel:
         self._soc_per_s: dict[str, float] = {}  # agv -> SoC fraction per second at nominal draw
         self._prior: dict[str, float] = {}  # agv -> its prior condition factor
         self._last: dict[str, float] = {}  # agv -> the prediction (SoC) for its last reported arc
+        self.drawn_soc = 0.0  # the charge the fleet's reports show drawn on arcs so far (SoC, summed)
 
     def register(self, agv_id: str, vehicle_type: "VehicleType", prior_factor: float = 1.0) -> None:
         """An AGV joins: its datasheet (capacity, nominal draw) and the prior factor of its type."""
@@ -100,6 +101,7 @@ class EnergyModel:
             predicted = self.arc_soc(agv_id, u, v) * self.costs.load_multiplier(agv_id, load)
         else:
             predicted = self.costs.observe(agv_id, u, v, used / rate, soc_start, load) * rate
+            self.drawn_soc += used
         self._last[agv_id] = predicted
         return predicted
 

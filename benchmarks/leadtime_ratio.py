@@ -72,7 +72,7 @@ def rough_zone(scenario, rng: np.random.Generator, surface: float) -> dict:
 def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal: bool,
          extra: dict | None = None, rate_per_agv_h: float = 25.0, max_wear: float = 0.0,
          censored: bool = False, half_worn: float = 0.0, rough: float = 0.0, half_aged: float = 0.0,
-         counts: dict | None = None, noise_free: bool = False) -> float:
+         counts: dict | None = None, noise_free: bool = False, vehicle: str | None = None) -> float:
     """The mean lead time (s) of one run: ``floor`` (a file, or a ``grid:`` layout) with ``agvs``
     paper robots under ``policy``. ``censored``: over every task released, one not delivered by
     ``until_s`` counted to then. ``half_worn``: every second AGV's tyre wear (the others new).
@@ -80,7 +80,8 @@ def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal:
     second AGV's battery health (the others 1; 0: all new). ``counts``: the run's halts and
     completed tasks are added to its ``"halts"`` and ``"done"``, the tasks released to ``"tasks"``,
     the sums of their :data:`PARTS` (s) to theirs, and the tasks the odd AGVs (``AGV2``, ``AGV4``,
-    ...) completed to ``"odd_done"``. ``noise_free``: the drive has no noise."""
+    ...) completed to ``"odd_done"``. ``noise_free``: the drive has no noise. ``vehicle``: the
+    fleet's vehicle type (None: the paper robot)."""
     rng = np.random.default_rng(seed)
     if bimodal:
         socs = [float(rng.uniform(0.04, 0.08)) if i % 2 == 0 else float(rng.uniform(0.95, 1.0)) for i in range(agvs)]
@@ -97,7 +98,8 @@ def lead(floor: str, agvs: int, seed: int, policy: str, until_s: float, bimodal:
     if half_worn > 0:
         wear = [half_worn if i % 2 else w for i, w in enumerate(wear)]
     data["fleet"] = [{"id": f"AGV{i + 1}", "at": at, "soc": soc, "tyre_wear": w,
-                      **({"battery_health": half_aged} if half_aged > 0 and i % 2 else {})}
+                      **({"battery_health": half_aged} if half_aged > 0 and i % 2 else {}),
+                      **({"type": vehicle} if vehicle else {})}
                      for i, (at, soc, w) in enumerate(zip(starts, socs, wear))]
     if rough > 0:
         data["events"] = [rough_zone(s, np.random.default_rng(seed + 2), rough)]

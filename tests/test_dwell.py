@@ -69,6 +69,36 @@ def test_an_agv_is_not_sent_where_it_would_not_reach_a_charger_with_its_reserve(
     assert "dwell" in set(sent.events.kind)
 
 
+def test_a_drive_to_a_spot_must_save_more_than_the_charger_time_its_charge_costs():
+    """The charge of the drive is priced at the share of the fleet at work (or of the chargers
+    held or queued for): with every AGV idle it is free; with one of two at work, a drive whose
+    charge takes about 7 s of charger time must save more than half of that."""
+    from agvfleet.model import FleetModel
+
+    fleet = [{"id": "AGV1", "at": "J0_2", "soc": 0.9}, {"id": "AGV2", "at": "J4_2", "soc": 0.9}]
+    model = FleetModel(_grid(fleet, dwell="cover"))
+    model.env.run(until=0.5)
+    c = model.coordinator
+    agv = c.reports["AGV1"]
+    charger_s = c.range.route_soc("AGV1", "J0_2", "J2_2") / c.chargers.rate("AGV1")
+    assert 5.0 < charger_s < 10.0
+    assert c.dwell._worth_the_charge(agv, "J2_2", 0.1)  # both idle: the charge is free
+    c.idle.pop("AGV2")  # as if at work
+    assert not c.dwell._worth_the_charge(agv, "J2_2", 0.4 * charger_s)
+    assert c.dwell._worth_the_charge(agv, "J2_2", 0.6 * charger_s)
+
+
+def test_an_agv_that_chose_to_stay_looks_again_when_another_turns_idle():
+    """AGV1 stays on its port while AGV2 is at work (a drive's charge is priced at the share of
+    the fleet at work); when AGV2 turns idle after its task, AGV1 looks again and moves."""
+    fleet = [{"id": "AGV1", "at": "J0_2", "soc": 0.9}, {"id": "AGV2", "at": "J6_4", "soc": 0.9}]
+    tasks = [{"id": "T1", "pickup": "J6_4", "dropoff": "J4_6", "release": 0.0}]
+    _, result = run(_grid(fleet, tasks, until=900.0, layout="grid:7x7", dwell="cover"))
+    done_s = result.tasks.dropoff_s.iloc[0]
+    moves = result.events[(result.events.kind == "dwell") & result.events.detail.str.startswith("AGV1 ")]
+    assert len(moves) == 1 and moves.time_s.iloc[0] == pytest.approx(done_s)
+
+
 def test_the_reserve_rule_takes_its_agvs_to_their_dwell_points_too():
     fleet = [{"id": "AGV1", "at": "J0_2", "soc": 0.9}]
     model, result = run(_grid(fleet, dwell="cover", traffic="reserve"))
@@ -78,9 +108,10 @@ def test_the_reserve_rule_takes_its_agvs_to_their_dwell_points_too():
     assert_invariants(model, result)
 
 
-def test_on_a_floor_without_the_guarantee_only_parking_bays_are_spots():
+def test_on_a_floor_without_the_guarantee_only_junctions_that_cut_no_way_are_spots():
     """A line (no guarantee): the port in the middle would answer soonest, but an idle AGV there
-    is in everyone's way, so the AGV goes to the bay beside it; without a bay it stays."""
+    is in everyone's way, and so it would be on any inner junction; so the AGV goes to the bay
+    beside that port; without a bay it stays."""
     ids = list("ABCDEFGH")
     floor = line_floor(ids, {"A", "D", "G"})
     with_bay = floor["nodes"] + [node("X", 150.0, 50.0)]
