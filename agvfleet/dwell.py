@@ -19,7 +19,8 @@ time", EJOR 1993), solved greedily, one AGV at a time, on the L1's own costs:
   chargers held or queued for, the share of the chargers' time the fleet's charge drawn so far
   needs, and the share of the fleet at work (an AGV-second at a charger is lost to work about
   that often); the choice holds until it next turns idle (pushed off its
-  spot, it drives back), but one that chose to stay looks again whenever another AGV turns idle.
+  spot, it drives back), but one that stayed for the drive's price looks again whenever another
+  AGV turns idle.
 
 So under ``estimated`` the fast AGVs take the central spots and a slow one stays out of
 their way; under ``euclidean`` the idle AGVs spread over the floor. Spots are the nodes
@@ -98,6 +99,8 @@ class DwellPoints:
         self._spots: np.ndarray | None = None  # node positions an idle AGV may be sent to (at the first look)
         self._mean_leg: dict[str, float] = {}  # pickup -> its mean base time to the ports (s)
         self.goal: dict[str, str] = {}  # idle agv -> the node it was sent to wait on
+        self._priced_out: set[str] = set()  # idle agvs that stayed for a drive's price (look again)
+        self._kept: tuple | None = None  # ((pickups, closures), base times to the pickups, their legs)
 
     def released(self, task: Task) -> None:
         """A task was released: its pickup counts toward where the next one is expected."""
@@ -115,10 +118,12 @@ class DwellPoints:
         goal = self.goal.get(agv_id)
         if goal is None:  # (staying, "", is a choice too: kept for the spell, not looked at again)
             goal = self.goal[agv_id] = self._choose(agv) or ""
-            if new_spell:  # one more AGV idle: the price of a drive falls, the cover changes
-                for other_id in [a for a in self.c.idle if a != agv_id and self.goal.get(a) == ""]:
-                    del self.goal[other_id]
-                    self.c.links[other_id].wake(WakeReason.DWELL)
+            if new_spell and self._priced_out:  # one more AGV idle: a drive's price falls
+                for other_id in sorted(self._priced_out - {agv_id}):
+                    if other_id in self.c.idle and self.goal.get(other_id) == "":
+                        del self.goal[other_id]
+                        self.c.links[other_id].wake(WakeReason.DWELL)
+                self._priced_out &= {agv_id}
         if goal and goal != agv.node:
             self.c.links[agv_id].dwell(goal)
 
@@ -129,12 +134,9 @@ class DwellPoints:
         spots = self._spot_positions()
         if not len(spots):
             return None
-        pickups = sorted(p for p, n in self._pickups.items() if n > 0)
-        weight = np.array([self._pickups[p] for p in pickups], dtype=float)
-        leg = np.array([self._leg(p) for p in pickups])
-        cover = np.full(len(pickups), math.inf)  # the other idle AGVs' best answer per pickup (s)
+        pickups, weight, leg, times = self._times()
         factor = c.costs.factor(agv.agv_id)
-        taken, slower = set(), []
+        taken, slower, at_nodes, factors = set(), [], [], []
         for other_id, r in c.idle.items():
             if other_id == agv.agv_id or r.node is None:
                 continue
@@ -143,11 +145,14 @@ class DwellPoints:
                 slower.append((other_id, at))
                 continue
             taken.add(index[at])
-            cover = np.minimum(cover, other * (np.array(c.planner.base_times_from(at, pickups)) + leg))
-        here = np.array(c.planner.base_times_from(agv.node, pickups))
-        stay = float(weight @ np.minimum(factor * (here + leg), cover)) if index[agv.node] not in taken else math.inf
-        to_pickup = np.array([c.planner.base_to(p)[spots] for p in pickups])  # (pickups, spots)
-        answer = weight @ np.minimum(factor * (to_pickup + leg[:, None]), cover[:, None])
+            at_nodes.append(index[at])
+            factors.append(other)
+        # the other idle AGVs' best answer per pickup (s)
+        cover = np.min(np.array(factors) * (times[:, at_nodes] + leg[:, None]), axis=1) if at_nodes \
+            else np.full(len(pickups), math.inf)
+        here = index[agv.node]
+        stay = float(weight @ np.minimum(factor * (times[:, here] + leg), cover)) if here not in taken else math.inf
+        answer = weight @ np.minimum(factor * (times[:, spots] + leg[:, None]), cover[:, None])
         answer[np.isin(spots, list(taken))] = math.inf
         best = int(np.argmin(answer))  # (ties: the first spot in floor order)
         if not answer[best] < stay * (1.0 - DWELL_GAIN):
@@ -162,6 +167,17 @@ class DwellPoints:
         c.model.record_event("dwell", None, agv.node, f"{agv.agv_id} to {goal}: expected answer to the next "
                              f"task {stay / total:.1f} s -> {answer[best] / total:.1f} s")
         return goal
+
+    def _times(self) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
+        """The pickups expected, their weights, their mean legs (s) and every node's base time to
+        each (pickups x nodes, s; kept while the pickups and the closures stay the same)."""
+        pickups = sorted(p for p, n in self._pickups.items() if n > 0)
+        key = (len(pickups), self.c.costs.closure_version)
+        if self._kept is None or self._kept[0] != key:
+            times = np.array([self.c.planner.base_to(p) for p in pickups]).reshape(len(pickups), -1)
+            self._kept = (key, times, np.array([self._leg(p) for p in pickups]))
+        weight = np.array([self._pickups[p] for p in pickups], dtype=float)
+        return pickups, weight, self._kept[2], self._kept[1]
 
     def _worth_the_charge(self, agv: Report, goal: str, gain_s: float) -> bool:
         """The drive to ``goal`` leaves ``agv`` its reserve from there to a charger (range-aware),
@@ -181,7 +197,10 @@ class DwellPoints:
         demand = c.energy.drawn_soc / (now_s * n * rate) if now_s > 0.0 else 0.0  # (the long run)
         held = (len(chargers.holder) + len(chargers.waiters)) / n
         busy = min(1.0, max(held, demand, 1.0 - len(c.idle) / len(c.reports)))
-        return gain_s > busy * trip_soc / rate
+        if gain_s > busy * trip_soc / rate:
+            return True
+        self._priced_out.add(agv.agv_id)
+        return False
 
     def _spot_positions(self) -> np.ndarray:
         if self._spots is None:
