@@ -309,7 +309,7 @@ class Coordinator(mesa.Agent):
 
     def agv_idle(self, agv: Report) -> None:
         """An AGV has nothing to do: give it work, let it take over a slow AGV's task, or send it to wait elsewhere."""
-        new_spell = agv.agv_id not in self.idle
+        new_spell = agv.agv_id not in self.idle and self.dwell.spell(agv.agv_id)
         self.idle[agv.agv_id] = agv
         if agv.node is not None:
             self.candidates.mark(agv.node)

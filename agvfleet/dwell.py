@@ -11,17 +11,21 @@ time", EJOR 1993), solved greedily, one AGV at a time, on the L1's own costs:
 * an AGV at node ``n`` answers pickup ``p`` in ``f x (T(n, p) + D(p))``: ``f`` its condition
   factor (1 under ``euclidean`` and ``static``: every AGV alike), ``T`` the base time to the
   pickup, ``D`` the pickup's mean leg to the ports;
-* the AGV turning idle picks the free spot that minimises the expected answer, given where
-  the other idle AGVs at least as fast wait (a slower one on the spot it picks, or bound for
-  it, looks again), and goes only when that cuts its own expected answer by
-  ``DWELL_GAIN``, leaves it, range-aware, the reserve from there to a charger, and saves more
-  than the charger time the drive's charge will cost, priced at the largest of the share of the
-  chargers held or queued for, the share of the chargers' time the fleet's charge drawn so far
-  needs, and the share of the fleet at work (an AGV-second at a charger is lost to work about
-  that often); the choice holds until it next turns idle (pushed off its
-  spot, it drives back), but one that stayed for the drive's price looks again whenever another
-  AGV turns idle.
+* the AGV turning idle picks the free spot it can reach that minimises the expected answer,
+  given where the other idle AGVs at least as fast wait (a slower one on the spot it picks,
+  or bound for it, looks again);
+* it goes only when that cuts its own expected answer by ``DWELL_GAIN``, leaves it,
+  range-aware, the reserve from there to a charger, and saves more than the charger time the
+  drive's charge will cost, priced at the largest of the share of the chargers held or queued
+  for, the share of their time the fleet's charge drawn so far needs, and the share of the
+  fleet at work or charging (an AGV-second at a charger is lost to work about that often);
+* the choice holds until it next turns idle: pushed off its spot it drives back, and after
+  ``MAX_ROUNDS`` idle rounds in a row without getting on (its way blocked) it stays where it
+  is; one that stayed for the price looks again when another AGV turning idle lowers it
+  enough; a closure or re-opening of an arc has every idle AGV choose afresh.
 
+On its way an AGV takes only a free arc downhill toward the spot under ``pibt`` (it pushes no
+one), and under ``reserve`` the L1's path around the nodes held.
 So under ``estimated`` the fast AGVs take the central spots and a slow one stays out of
 their way; under ``euclidean`` the idle AGVs spread over the floor. Spots are the nodes
 that are not chargers on a floor of the traffic rule's guarantee (two-way arcs, biconnected:
@@ -44,12 +48,14 @@ from agvfleet.traffic.guarantee import Guarantee
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.coordinator import Coordinator
 
-__all__ = ["DWELL_RULES", "DWELL_GAIN", "DwellPoints"]
+__all__ = ["DWELL_RULES", "DWELL_GAIN", "MAX_ROUNDS", "DwellPoints", "passable_junctions"]
 
 #: ``coordinator.dwell``: ``none`` (wait where it stopped) or ``cover`` (module docstring)
 DWELL_RULES = ("none", "cover")
 #: a dwell point must cut the AGV's expected answer to the next task by this share
 DWELL_GAIN = 0.05
+#: idle rounds in a row without getting on toward its dwell point before an AGV gives it up
+MAX_ROUNDS = 3
 
 
 def passable_junctions(graph: Any) -> list[str]:
@@ -98,43 +104,74 @@ class DwellPoints:
         self._pickups: dict[str, int] = {p: 1 for p in coordinator.model.floor.ports}  # prior: one each
         self._spots: np.ndarray | None = None  # node positions an idle AGV may be sent to (at the first look)
         self._mean_leg: dict[str, float] = {}  # pickup -> its mean base time to the ports (s)
-        self.goal: dict[str, str] = {}  # idle agv -> the node it was sent to wait on
-        self._priced_out: set[str] = set()  # idle agvs that stayed for a drive's price (look again)
-        self._kept: tuple | None = None  # ((pickups, closures), base times to the pickups, their legs)
+        self.goal: dict[str, str] = {}  # idle agv -> the node it was sent to wait on ("": it stays)
+        self._priced_out: dict[str, tuple[float, float]] = {}  # idle agv that stayed for a drive's price ->
+        #   (the drive's gain, its charger time; s): it looks again when the price falls below gain / time
+        self._kept: tuple | None = None  # (key, base times to the pickups, their legs, those at the spots + legs)
+        self._closures = coordinator.costs.closure_version  # the floor the spots and times were found on
+        self._rounds: dict[str, tuple[str, int]] = {}  # agv -> (node, idle rounds sent on from it)
 
     def released(self, task: Task) -> None:
         """A task was released: its pickup counts toward where the next one is expected."""
         if self.on:
             self._pickups[task.pickup] = self._pickups.get(task.pickup, 0) + 1
 
+    def spell(self, agv_id: str) -> bool:
+        """``agv_id`` turned idle: a new spell, in which its dwell point is chosen afresh (True)."""
+        self.goal.pop(agv_id, None)
+        self._rounds.pop(agv_id, None)
+        self._priced_out.pop(agv_id, None)
+        return True
+
     def place(self, agv: Report, new_spell: bool) -> None:
         """``agv`` is idle with nothing to do (``new_spell``: it just turned idle): send it on
-        toward its dwell point, choosing one if it has none."""
+        toward its dwell point, choosing one if it has none; it gives the point up for the spell
+        after ``MAX_ROUNDS`` idle rounds in which it could not move on toward it."""
         if not self.on or agv.node is None:
             return
-        agv_id = agv.agv_id
-        if new_spell:
-            self.goal.pop(agv_id, None)
+        c, agv_id = self.c, agv.agv_id
+        if c.costs.closure_version != self._closures:  # the floor changed: spots and goals afresh
+            self._closures, self._spots, self._kept = c.costs.closure_version, None, None
+            self._mean_leg.clear()
+            self.goal.clear()
+            self._rounds.clear()
         goal = self.goal.get(agv_id)
-        if goal is None:  # (staying, "", is a choice too: kept for the spell, not looked at again)
+        if goal is None:  # (staying, "", is a choice too: kept for the spell)
             goal = self.goal[agv_id] = self._choose(agv) or ""
-            if new_spell and self._priced_out:  # one more AGV idle: a drive's price falls
-                for other_id in sorted(self._priced_out - {agv_id}):
-                    if other_id in self.c.idle and self.goal.get(other_id) == "":
-                        del self.goal[other_id]
-                        self.c.links[other_id].wake(WakeReason.DWELL)
-                self._priced_out &= {agv_id}
-        if goal and goal != agv.node:
-            self.c.links[agv_id].dwell(goal)
+            if new_spell and self._priced_out:
+                self._wake_priced_out(agv_id)
+        if not goal or goal == agv.node:
+            self._rounds.pop(agv_id, None)
+            return
+        node, rounds = self._rounds.get(agv_id, (agv.node, 0))
+        rounds = rounds + 1 if node == agv.node else 1
+        if rounds > MAX_ROUNDS:
+            self.goal[agv_id] = ""
+            self._rounds.pop(agv_id, None)
+            c.model.record_event("dwell", None, agv.node, f"{agv_id} stays: no way on toward {goal} "
+                                 f"in {MAX_ROUNDS} rounds")
+            return
+        self._rounds[agv_id] = (agv.node, rounds)
+        c.links[agv_id].dwell(goal)
+
+    def _wake_priced_out(self, agv_id: str) -> None:
+        """One more AGV idle: those that stayed for a drive's price look again if it fell enough."""
+        c = self.c
+        for other_id in sorted(self._priced_out):
+            gain_s, charger_s = self._priced_out[other_id]
+            if other_id != agv_id and other_id in c.idle and self.goal.get(other_id) == "" \
+                    and gain_s > self._price(other_id) * charger_s:
+                del self._priced_out[other_id], self.goal[other_id]
+                c.links[other_id].wake(WakeReason.DWELL)
 
     # ---------------------------------------------------------------- choice
     def _choose(self, agv: Report) -> str | None:
         """The spot that minimises the expected answer to the next task (None: stay; module docstring)."""
         c, index = self.c, self.c.planner.node_index
         spots = self._spot_positions()
-        if not len(spots):
+        if not len(spots) or not self._pickups:
             return None
-        pickups, weight, leg, times = self._times()
+        weight, leg, times, at_spots = self._times(spots)
         factor = c.costs.factor(agv.agv_id)
         taken, slower, at_nodes, factors = set(), [], [], []
         for other_id, r in c.idle.items():
@@ -149,11 +186,11 @@ class DwellPoints:
             factors.append(other)
         # the other idle AGVs' best answer per pickup (s)
         cover = np.min(np.array(factors) * (times[:, at_nodes] + leg[:, None]), axis=1) if at_nodes \
-            else np.full(len(pickups), math.inf)
+            else np.full(len(leg), math.inf)
         here = index[agv.node]
         stay = float(weight @ np.minimum(factor * (times[:, here] + leg), cover)) if here not in taken else math.inf
-        answer = weight @ np.minimum(factor * (times[:, spots] + leg[:, None]), cover[:, None])
-        answer[np.isin(spots, list(taken))] = math.inf
+        answer = weight @ np.minimum(factor * at_spots, cover[:, None])
+        answer[np.isin(spots, list(taken)) | ~np.isfinite(c.planner.base_from(agv.node)[spots])] = math.inf
         best = int(np.argmin(answer))  # (ties: the first spot in floor order)
         if not answer[best] < stay * (1.0 - DWELL_GAIN):
             return None
@@ -168,38 +205,49 @@ class DwellPoints:
                              f"task {stay / total:.1f} s -> {answer[best] / total:.1f} s")
         return goal
 
-    def _times(self) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
-        """The pickups expected, their weights, their mean legs (s) and every node's base time to
-        each (pickups x nodes, s; kept while the pickups and the closures stay the same)."""
-        pickups = sorted(p for p, n in self._pickups.items() if n > 0)
+    def _times(self, spots: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The expected pickups' weights, their mean legs (s), every node's base time to each
+        (pickups x nodes, s) and, at the spots, that time plus the leg (kept while the pickups and
+        the closures stay the same)."""
+        pickups = sorted(self._pickups)
         key = (len(pickups), self.c.costs.closure_version)
         if self._kept is None or self._kept[0] != key:
-            times = np.array([self.c.planner.base_to(p) for p in pickups]).reshape(len(pickups), -1)
-            self._kept = (key, times, np.array([self._leg(p) for p in pickups]))
+            times = np.array([self.c.planner.base_to(p) for p in pickups])
+            leg = np.array([self._leg(p) for p in pickups])
+            self._kept = (key, times, leg, times[:, spots] + leg[:, None])
         weight = np.array([self._pickups[p] for p in pickups], dtype=float)
-        return pickups, weight, self._kept[2], self._kept[1]
+        return weight, self._kept[2], self._kept[1], self._kept[3]
+
+    def _price(self, agv_id: str) -> float:
+        """What a second of the AGV at a charger costs, in seconds of work lost: the largest of the
+        share of the chargers held or queued for, the share of their time the charge drawn so far
+        needs (:attr:`agvfleet.energy.EnergyModel.drawn_soc`), and the share of the fleet at work
+        or charging (0 on a floor without chargers: as for the range check, the L1 plans without
+        the charge)."""
+        c, chargers = self.c, self.c.chargers
+        n, rate = len(c.model.floor.chargers), chargers.rate(agv_id)
+        if not n or not rate > 0.0:
+            return 0.0
+        now_s = c.model.env.now
+        demand = c.energy.drawn_soc / (now_s * n * rate) if now_s > 0.0 else 0.0
+        held = (len(chargers.holder) + len(chargers.waiters)) / n
+        at_work = (len(c.assigned) + len(chargers.of) + len(chargers.waiters)) / len(c.reports)
+        return min(1.0, max(held, demand, at_work))
 
     def _worth_the_charge(self, agv: Report, goal: str, gain_s: float) -> bool:
         """The drive to ``goal`` leaves ``agv`` its reserve from there to a charger (range-aware),
         and cuts the expected answer (``gain_s``) by more than the charger time its charge will
-        take, priced at the largest of the share of the chargers held or queued for, the share of
-        their time the charge drawn so far needs (:attr:`agvfleet.energy.EnergyModel.drawn_soc`)
-        and the share of the fleet at work (on a floor without chargers, as for the range check,
-        the L1 plans without the charge)."""
+        take, at :meth:`_price`."""
         c = self.c
         trip_soc = c.range.route_soc(agv.agv_id, agv.node, goal)
-        if c.range.enabled and agv.soc - trip_soc - c.range.to_charger_soc(agv.agv_id, goal) < c.config.reserve_soc:
+        if not math.isfinite(trip_soc) or c.range.enabled and \
+                agv.soc - trip_soc - c.range.to_charger_soc(agv.agv_id, goal) < c.config.reserve_soc:
             return False
-        chargers, n, rate = c.chargers, len(c.model.floor.chargers), c.chargers.rate(agv.agv_id)
-        if not n or not rate > 0.0:
+        rate = c.chargers.rate(agv.agv_id)
+        charger_s = trip_soc / rate if rate > 0.0 else 0.0
+        if gain_s > self._price(agv.agv_id) * charger_s:
             return True
-        now_s = c.model.env.now
-        demand = c.energy.drawn_soc / (now_s * n * rate) if now_s > 0.0 else 0.0  # (the long run)
-        held = (len(chargers.holder) + len(chargers.waiters)) / n
-        busy = min(1.0, max(held, demand, 1.0 - len(c.idle) / len(c.reports)))
-        if gain_s > busy * trip_soc / rate:
-            return True
-        self._priced_out.add(agv.agv_id)
+        self._priced_out[agv.agv_id] = (gain_s, charger_s)
         return False
 
     def _spot_positions(self) -> np.ndarray:

@@ -7,7 +7,6 @@ import pytest
 from builders import arcs, line_floor, node, parsed, run, scenario
 from fleet_checks import assert_invariants
 
-from agvfleet.dwell import DWELL_GAIN
 
 
 def _grid(fleet: list[dict], tasks: list[dict] | None = None, until: float = 600.0, layout: str = "grid:5x5",
@@ -82,21 +81,29 @@ def test_a_drive_to_a_spot_must_save_more_than_the_charger_time_its_charge_costs
     agv = c.reports["AGV1"]
     charger_s = c.range.route_soc("AGV1", "J0_2", "J2_2") / c.chargers.rate("AGV1")
     assert 5.0 < charger_s < 10.0
-    assert c.dwell._worth_the_charge(agv, "J2_2", 0.1)  # both idle: the charge is free
-    c.idle.pop("AGV2")  # as if at work
+    assert c.dwell._price("AGV1") == 0.0 and c.dwell._worth_the_charge(agv, "J2_2", 0.1)  # both idle: free
+    c.assigned["AGV2"] = None  # as if at work (the price counts the AGVs with a task)
+    assert c.dwell._price("AGV1") == pytest.approx(0.5)
     assert not c.dwell._worth_the_charge(agv, "J2_2", 0.4 * charger_s)
     assert c.dwell._worth_the_charge(agv, "J2_2", 0.6 * charger_s)
 
 
-def test_an_agv_that_chose_to_stay_looks_again_when_another_turns_idle():
-    """AGV1 stays on its port while AGV2 is at work (a drive's charge is priced at the share of
-    the fleet at work); when AGV2 turns idle after its task, AGV1 looks again and moves."""
-    fleet = [{"id": "AGV1", "at": "J0_2", "soc": 0.9}, {"id": "AGV2", "at": "J6_4", "soc": 0.9}]
-    tasks = [{"id": "T1", "pickup": "J6_4", "dropoff": "J4_6", "release": 0.0}]
-    _, result = run(_grid(fleet, tasks, until=900.0, layout="grid:7x7", dwell="cover"))
-    done_s = result.tasks.dropoff_s.iloc[0]
-    moves = result.events[(result.events.kind == "dwell") & result.events.detail.str.startswith("AGV1 ")]
-    assert len(moves) == 1 and moves.time_s.iloc[0] == pytest.approx(done_s)
+def test_an_agv_that_stayed_for_the_price_looks_again_when_another_turning_idle_lowers_it():
+    """AGV1 stayed: its drive would save 3 s for 10 s at a charger. AGV2 turning idle wakes it to
+    look again only if the price has fallen below 0.3 (here: from 0.5, AGV2 at work, to 0)."""
+    from agvfleet.model import FleetModel
+
+    fleet = [{"id": "AGV1", "at": "J0_2", "soc": 0.9}, {"id": "AGV2", "at": "J4_2", "soc": 0.9}]
+    model = FleetModel(_grid(fleet, dwell="cover"))
+    model.env.run(until=0.5)
+    c, dwell = model.coordinator, model.coordinator.dwell
+    dwell.goal["AGV1"], dwell._priced_out["AGV1"] = "", (3.0, 10.0)
+    c.assigned["AGV2"] = None  # at work: the price is 0.5
+    dwell.place(c.reports["AGV2"], dwell.spell("AGV2"))
+    assert dwell.goal["AGV1"] == "" and "AGV1" in dwell._priced_out
+    del c.assigned["AGV2"]  # idle too: the price is 0
+    dwell.place(c.reports["AGV2"], dwell.spell("AGV2"))
+    assert "AGV1" not in dwell.goal and "AGV1" not in dwell._priced_out
 
 
 def test_the_reserve_rule_takes_its_agvs_to_their_dwell_points_too():
@@ -123,6 +130,78 @@ def test_on_a_floor_without_the_guarantee_only_junctions_that_cut_no_way_are_spo
     assert len(stays.traversals) == 0
 
 
+def _two_way(a: str, b: str) -> list[dict]:
+    return [{"from": a, "to": b}, {"from": b, "to": a}]
+
+
+def test_a_floor_without_ports_runs_with_dwell_points_on():
+    """No port, no task: nothing to cover, no move, no error."""
+    nodes = [node(f"J{k}", 50.0 * (k % 3), 50.0 * (k // 3)) for k in range(9)] + [node("CH", -50.0, 0.0, "charger")]
+    pairs = [(f"J{k}", f"J{k + 1}") for k in range(9) if k % 3 != 2] + [(f"J{k}", f"J{k + 3}") for k in range(6)]
+    floor_arcs = [a for u, v in pairs + [("J0", "CH")] for a in _two_way(u, v)]
+    _, result = run(scenario("noports", nodes, floor_arcs, [{"id": "AGV1", "at": "J4", "soc": 0.9}], [],
+                             until=300.0, dwell="cover"))
+    assert len(result.traversals) == 0 and "dwell" not in set(result.events.kind)
+
+
+@pytest.mark.parametrize("traffic", ["pibt", "reserve"])
+def test_a_spot_the_agv_cannot_reach_is_never_chosen(traffic):
+    """A two-way block A feeds a port line B over one one-way arc: from the tail C the block
+    would answer best, but cannot be reached, so the AGV goes nowhere there (and nothing fails)."""
+    block = [node(f"A{k}", 100.0 + 50 * (k % 3), 150.0 + 50 * (k // 3)) for k in range(9)]
+    block_arcs = [a for k in range(9) for j in (k + 1, k + 3) if j < 9 and (j == k + 3 or k % 3 != 2)
+                  for a in _two_way(f"A{k}", f"A{j}")]
+    line = [node(f"B{i}", 50.0 * i, 300.0, "port" if i in (0, 8) else "junction") for i in range(9)]
+    tail = [node(f"C{i}", 400.0 + 50 * i, 350.0) for i in range(1, 15)]
+    line_arcs = [a for i in range(8) for a in _two_way(f"B{i}", f"B{i + 1}")] + _two_way("B8", "C1") + \
+        [a for i in range(1, 14) for a in _two_way(f"C{i}", f"C{i + 1}")]
+    link = [{"from": "A8", "to": "B4", "oneway": True}]
+    model, result = run(scenario("oneway", block + line + tail, block_arcs + line_arcs + link,
+                                 [{"id": "X1", "at": "C14", "soc": 0.9}], [], until=600.0, dwell="cover",
+                                 traffic=traffic))
+    goals = result.events[result.events.kind == "dwell"].detail.str.split().str[2].str.rstrip(":")
+    assert not goals.str.startswith("A").any()
+    assert not model.agvs["X1"].node.startswith("A")
+
+
+@pytest.mark.parametrize("traffic", ["pibt", "reserve"])
+def test_an_agv_whose_way_stays_blocked_gives_its_dwell_point_up(traffic):
+    """On a ring, an idle AGV kept in place by its range (B) stands on the short way to A's
+    spot: A does not push it (B's reserve holds); under ``pibt`` it stays where it is after a
+    few rounds, under ``reserve`` it goes the long way round."""
+    import math
+    n, radius = 12, 50 / (2 * math.sin(math.pi / 12))
+    kinds = {0: "charger", 5: "port", 6: "port", 7: "port"}
+    ring = [node(f"R{i}", radius * math.cos(2 * math.pi * i / n), radius * math.sin(2 * math.pi * i / n),
+                 kinds.get(i, "junction")) for i in range(n)]
+    ring_arcs = [a for i in range(n) for a in _two_way(f"R{i}", f"R{(i + 1) % n}")]
+    fleet = [{"id": "B", "at": "R3", "soc": 0.25}, {"id": "A", "at": "R1", "soc": 0.9}]
+    model, result = run(scenario("ring", ring, ring_arcs, fleet, [], until=2000.0, dwell="cover", traffic=traffic,
+                                 reserve_soc=0.248))
+    dwell = result.events[result.events.kind == "dwell"]
+    goal = dwell.detail.iloc[0].split()[2].rstrip(":")
+    if traffic == "pibt":  # (it steps only downhill toward its spot: not the long way round)
+        assert dwell.detail.str.contains("stays: no way on").any()
+    else:  # (it is routed around the nodes held: the long way round)
+        assert model.agvs["A"].node == goal
+    assert result.traversals[result.traversals.agv_id == "B"].empty  # never pushed
+    assert len(result.traversals) < 10  # no endless polling drives
+    assert_invariants(model, result)
+
+
+def test_idle_agvs_are_never_sent_to_one_spot_and_runs_repeat():
+    """Four AGVs idle on one side of a grid spread to four different spots; the same run twice
+    gives the same records."""
+    fleet = [{"id": f"AGV{k + 1}", "at": at, "soc": 0.9} for k, at in enumerate(["J0_2", "J0_4", "J2_0", "J4_0"])]
+    runs = [run(_grid(fleet, layout="grid:7x7", dwell="cover"))[1] for _ in range(2)]
+    goals = runs[0].events[runs[0].events.kind == "dwell"].detail.str.split().str[2].str.rstrip(":")
+    assert len(goals) >= 2 and goals.is_unique
+    ends = [_last_node(runs[0], a["id"], a["at"]) for a in fleet]
+    assert len(set(ends)) == len(ends)
+    for frame in ("traversals", "events"):
+        assert getattr(runs[0], frame).equals(getattr(runs[1], frame))
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_random_fleets_with_dwell_points_keep_the_invariants(seed):
     """Busy and idle spells on a grid, dwell points on: records consistent, every task ended."""
@@ -135,5 +214,3 @@ def test_random_fleets_with_dwell_points_keep_the_invariants(seed):
     assert result.summary["lifts"] == 0
 
 
-def test_a_move_must_gain_enough():
-    assert 0.0 < DWELL_GAIN < 0.5

@@ -213,7 +213,7 @@ class PibtRule:
         dwell = self.dwell_to.pop(agv.agv_id, None)  # (the L1's word holds for this round)
         if w.mode == CONTRACTED and w.parent is w and not w.evacuating:
             if dwell is not None:
-                _step_toward(self, w, self.board.index[dwell])
+                _dwell_step(self, w, self.board.index[dwell])
             elif (bay := self.board.free_bay(w.tail)) is not None and _step_toward(self, w, bay):
                 self.model.record_event("park", agv, agv.node, f"to bay {self.board.nodes[bay]}")
         if w.mode != EXTENDED:  # (a step toward a dwell point not granted is asked for again)
@@ -389,6 +389,15 @@ def _charging_in_reserve(model: Any, agv: Any, goal: str) -> bool:
     """``agv`` drives to its charger inside its reserve by its last report (the L1's): it ranks
     above all traffic (each push back drains it toward a halt)."""
     return goal == agv.charger and model.coordinator.reports[agv.agv_id].soc < model.config.reserve_soc
+
+
+def _dwell_step(rule: PibtRule, w: Walker, goal: int) -> bool:
+    """An idle AGV asks for one arc toward its dwell point ``goal``: to the free successor
+    nearest it on the way down (an idle AGV drives there pushing no one); True when granted."""
+    board = rule.board
+    field = board.fields.to_goal(goal, rule.env.now)
+    free = [v for v in board.open_succ(w.tail) if board.at[v] is None and field[v] < field[w.tail]]
+    return bool(free) and _step_toward(rule, w, min(free, key=lambda v: (field[v], v)))
 
 
 def _step_toward(rule: PibtRule, w: Walker, goal: int) -> bool:

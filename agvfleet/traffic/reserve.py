@@ -392,6 +392,10 @@ class ReserveRule(BlockSignalling):
 
 
 def _free_step(rule: ReserveRule, agv: Any, goal: str) -> str | None:
-    """The next node of the L1's path from ``agv``'s node to ``goal``, if no one holds it."""
-    path = rule.model.coordinator.plan(agv.agv_id, agv.node, goal, set())
+    """The next node of the L1's path from ``agv``'s node to ``goal`` around the nodes held, if
+    no one holds it (None too when there is no way: the L1 gives the dwell point up)."""
+    try:
+        path = rule.model.coordinator.plan(agv.agv_id, agv.node, goal, set(rule.traffic.holder) - {agv.node, goal})
+    except ValueError:
+        return None
     return path[1] if len(path) > 1 and path[1] not in rule.traffic.holder else None
