@@ -107,7 +107,7 @@ class DwellPoints:
         self.goal: dict[str, str] = {}  # idle agv -> the node it was sent to wait on ("": it stays)
         self._priced_out: dict[str, tuple[float, float]] = {}  # idle agv that stayed for a drive's price ->
         #   (the drive's gain, its charger time; s): it looks again when the price falls below gain / time
-        self._kept: tuple | None = None  # (key, base times to the pickups, their legs, those at the spots + legs)
+        self._kept: tuple | None = None  # (pickups, base times to them, their legs, those at the spots + legs)
         self._closures = coordinator.costs.closure_version  # the floor the spots and times were found on
         self._rounds: dict[str, tuple[str, int]] = {}  # agv -> (node, idle rounds sent on from it)
 
@@ -173,7 +173,7 @@ class DwellPoints:
             return None
         weight, leg, times, at_spots = self._times(spots)
         factor = c.costs.factor(agv.agv_id)
-        taken, slower, at_nodes, factors = set(), [], [], []
+        slower, at_nodes, factors = [], [], []
         for other_id, r in c.idle.items():
             if other_id == agv.agv_id or r.node is None:
                 continue
@@ -181,16 +181,15 @@ class DwellPoints:
             if other > factor * (1.0 + 1e-9):  # a slower AGV makes way for it
                 slower.append((other_id, at))
                 continue
-            taken.add(index[at])
             at_nodes.append(index[at])
             factors.append(other)
         # the other idle AGVs' best answer per pickup (s)
         cover = np.min(np.array(factors) * (times[:, at_nodes] + leg[:, None]), axis=1) if at_nodes \
             else np.full(len(leg), math.inf)
-        here = index[agv.node]
+        taken, here = set(at_nodes), index[agv.node]
         stay = float(weight @ np.minimum(factor * (times[:, here] + leg), cover)) if here not in taken else math.inf
         answer = weight @ np.minimum(factor * at_spots, cover[:, None])
-        answer[np.isin(spots, list(taken)) | ~np.isfinite(c.planner.base_from(agv.node)[spots])] = math.inf
+        answer[np.isin(spots, at_nodes) | ~np.isfinite(c.planner.base_from(agv.node)[spots])] = math.inf
         best = int(np.argmin(answer))  # (ties: the first spot in floor order)
         if not answer[best] < stay * (1.0 - DWELL_GAIN):
             return None
@@ -207,14 +206,13 @@ class DwellPoints:
 
     def _times(self, spots: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The expected pickups' weights, their mean legs (s), every node's base time to each
-        (pickups x nodes, s) and, at the spots, that time plus the leg (kept while the pickups and
-        the closures stay the same)."""
+        (pickups x nodes, s) and, at the spots, that time plus the leg (kept while the pickups stay
+        the same; :meth:`place` drops them on a closure)."""
         pickups = sorted(self._pickups)
-        key = (len(pickups), self.c.costs.closure_version)
-        if self._kept is None or self._kept[0] != key:
+        if self._kept is None or self._kept[0] != len(pickups):  # (pickups are only ever added)
             times = np.array([self.c.planner.base_to(p) for p in pickups])
             leg = np.array([self._leg(p) for p in pickups])
-            self._kept = (key, times, leg, times[:, spots] + leg[:, None])
+            self._kept = (len(pickups), times, leg, times[:, spots] + leg[:, None])
         weight = np.array([self._pickups[p] for p in pickups], dtype=float)
         return weight, self._kept[2], self._kept[1], self._kept[3]
 
