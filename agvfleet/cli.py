@@ -36,6 +36,7 @@ EXPERIMENTS = {
     "disruption": "experiments.exp4_disruption",
     "traffic": "experiments.exp5_traffic",
     "energy": "experiments.exp_energy",
+    "heterogeneity": "experiments.exp7_heterogeneity",
 }
 
 

@@ -232,16 +232,24 @@ def run_summary(model: FleetModel, tasks: list[TaskRow]) -> dict[str, Any]:
 
 
 def task_summary(tasks: list[TaskRow], sim_time_s: float) -> dict[str, Any]:
-    """The task counts, the throughput (completed per simulated hour) and the mean lead time
-    (release to drop-off, s; None when none completed) of the task rows."""
+    """The task counts, the throughput (completed per simulated hour), the mean lead time
+    (release to drop-off, s; None when none completed) of the task rows, and where it goes
+    (``lead_parts``, means over the completed tasks, s): ``wait_s`` from release to its first
+    assignment, ``approach_s`` from then until it is loaded (its AGVs drive to the pickup, and
+    load), ``deliver_s`` from then to the drop-off (driving there, and unloading). The three add
+    up to the mean lead time."""
     completed = [t for t in tasks if t.status == TaskStatus.COMPLETED]
     lead = [t.dropoff_s - t.release_s for t in completed]
+    parts = {"wait_s": [t.assigned_s - t.release_s for t in completed],
+             "approach_s": [t.pickup_s - t.assigned_s for t in completed],
+             "deliver_s": [t.dropoff_s - t.pickup_s for t in completed]}
     return {
         "tasks": {"total": len(tasks), "completed": len(completed),
                   "failed": sum(t.status == TaskStatus.FAILED for t in tasks),
                   "open": sum(t.status == TaskStatus.OPEN for t in tasks)},
         "throughput_per_h": len(completed) / (sim_time_s / 3600.0) if sim_time_s > 0 else 0.0,
         "mean_lead_time_s": float(np.mean(lead)) if lead else None,
+        "lead_parts": {k: float(np.mean(v)) if v else None for k, v in parts.items()},
     }
 
 

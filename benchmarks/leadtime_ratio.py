@@ -35,11 +35,11 @@ import json
 import math
 
 import numpy as np
-from scipy import stats
 
 from agvfleet.model import FleetModel
 from agvfleet.physics import Physics, PhysicsParams
 from agvfleet.scenario import parse_scenario
+from agvfleet.sweep import gmean_ci
 
 #: ``--parts``: a task's lead time in three parts (s), each from one time in tasks.csv to the next.
 POLICIES = ("estimated", "euclidean")
@@ -125,15 +125,6 @@ def _count(counts: dict, result, until_s: float) -> None:
     for part, start, end in PARTS:
         span = tasks[end].fillna(until_s) - tasks[start].fillna(until_s)
         counts[part] = counts.get(part, 0.0) + float(span.sum())
-
-
-def gmean_ci(ratios: list[float]) -> tuple[float, float, float]:
-    if not ratios:  # no run of the floor completed a task under both policies
-        return math.nan, math.nan, math.nan
-    logs = np.log(np.array(ratios))
-    m = logs.mean()
-    h = stats.t.ppf(0.975, len(logs) - 1) * logs.std(ddof=1) / math.sqrt(len(logs)) if len(logs) > 1 else math.nan
-    return math.exp(m), math.exp(m - h), math.exp(m + h)
 
 
 def main(argv: list[str] | None = None) -> None:

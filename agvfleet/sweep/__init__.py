@@ -37,10 +37,10 @@ from agvfleet.sweep import execute  # the module: agvfleet.sweep.execute stays t
 from agvfleet.sweep.execute import SweepError, run_task, summary_scalars
 from agvfleet.sweep.spec import (RunSpec, Sweep, load_sweep, make_run, make_sweep, parse_sweep, replication_seeds,
                                  run_id)
-from agvfleet.sweep.store import METRICS, RunStore, aggregate, ci95, rows, runs_frame, write_tables
+from agvfleet.sweep.store import METRICS, RunStore, aggregate, ci95, gmean_ci, rows, runs_frame, write_tables
 
 __all__ = ["RunSpec", "Sweep", "SweepError", "load_sweep", "parse_sweep", "make_sweep", "make_run",
-           "replication_seeds", "run_id", "run_sweep", "run_many", "run_task", "summary_scalars", "ci95",
+           "replication_seeds", "run_id", "run_sweep", "run_many", "run_task", "summary_scalars", "ci95", "gmean_ci",
            "aggregate", "METRICS"]
 
 Progress = bool | Callable[[dict[str, Any]], None] | None

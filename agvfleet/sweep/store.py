@@ -101,6 +101,28 @@ def ci95(values: Any) -> tuple[float, float, float]:
     return mean, mean - half, mean + half
 
 
+def gmean_ci(ratios: Any) -> tuple[float, float, float]:
+    """Geometric mean of the positive finite ``ratios`` and its 95% confidence interval (Student t
+    on their logs; NaN where undefined): the summary of paired ratios, e.g. one policy's lead
+    time over another's on the same seeds.
+
+    >>> [round(x, 4) for x in gmean_ci([0.8, 0.9, 1.0])]
+    [0.8963, 0.6792, 1.1827]
+    """
+    from scipy import stats
+
+    values = np.asarray(ratios, dtype=float)
+    logs = np.log(values[np.isfinite(values) & (values > 0)])
+    n = len(logs)
+    if n == 0:
+        return math.nan, math.nan, math.nan
+    mean = float(logs.mean())
+    if n == 1:
+        return math.exp(mean), math.nan, math.nan
+    half = float(stats.t.ppf(0.975, n - 1) * logs.std(ddof=1) / math.sqrt(n))
+    return math.exp(mean), math.exp(mean - half), math.exp(mean + half)
+
+
 def rows(runs: Sequence[RunSpec], outcomes: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
     """One plain row per run (in the order of ``runs``): the runs table's row as a dict.
 
