@@ -277,6 +277,26 @@ def test_an_idle_agv_on_a_one_way_loop_is_pushed_round_it():
     assert res.summary["sim_time_s"] < 60
 
 
+def test_an_agv_given_a_task_at_the_node_it_stands_on_loads_there_not_pushed_round_a_loop():
+    # one-way ring A..F: R unloads T1 at D while X, loaded one node behind, waits at C for D.
+    # T3, waiting for R, picks up at D: R loads it where it stands. It used to be pushed on by
+    # X the instant it turned idle, and drove the whole loop back to D first.
+    ring = "ABCDEF"
+    xy = {"A": (0, 0), "B": (100, 0), "C": (200, 0), "D": (200, 100), "E": (100, 100), "F": (0, 100)}
+    _, res = _run({"name": "on-pickup", "seed": 0,
+                   "floor": {"nodes": [{"id": n, "x": xy[n][0], "y": xy[n][1], "kind": "port"} for n in ring],
+                             "arcs": [{"from": a, "to": b, "oneway": True} for a, b in zip(ring, ring[1:] + ring[0])]},
+                   "fleet": [{"id": "R", "at": "B"}, {"id": "X", "at": "A"}],
+                   "tasks": [{"id": "T1", "pickup": "B", "dropoff": "D", "agv": "R"},
+                             {"id": "T2", "pickup": "A", "dropoff": "F", "agv": "X"},
+                             {"id": "T3", "pickup": "D", "dropoff": "F", "agv": "R", "release": 1}]})
+    assert res.tasks.status.tolist() == ["completed"] * 3 and res.summary["lifts"] == 0
+    t3 = res.tasks.set_index("task_id").loc["T3"]
+    r = res.traversals[res.traversals.agv_id == "R"]
+    assert ((r.start_s >= t3.assigned_s) & (r.end_s <= t3.pickup_s)).sum() == 0  # no drive before loading
+    assert t3.pickup_s - t3.assigned_s < 5.0  # it loaded at once (2 s)
+
+
 def test_an_idle_agv_in_a_dead_end_gives_way_to_the_agv_that_must_load_there():
     # P3 is a dead end beyond J3: X idles on it, R must load there. X cannot be pushed
     # deeper, so it is sent out first (a temporary goal off R's way), then R goes in.

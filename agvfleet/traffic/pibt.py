@@ -178,8 +178,12 @@ class PibtRule:
         was taken away or it halted."""
         w = self.walkers[agv.agv_id]
         search = self.search
-        search.ready(w)
-        search.set_goal(w, self.board.index[goal], urgent=task is None and _charging_in_reserve(self.model, agv, goal))
+        target = self.board.index[goal]
+        if w.tail == target and w.mode == CONTRACTED and w.parent is w and w.plan is None:
+            w.movable = False  # it stands on its goal: it works there now, as on arrival (nobody pushes it off)
+        else:
+            search.ready(w)
+        search.set_goal(w, target, urgent=task is None and _charging_in_reserve(self.model, agv, goal))
         self.watchdog.start()
         try:
             while True:
