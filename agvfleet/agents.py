@@ -175,12 +175,12 @@ class AGV(mesa.Agent):
         self.charge_wait = False  # the L1 told it to wait for a charger
         self.charge_stop_at: float | None = None  # the SoC the L1 set its charger to stop at
         self.unplug_why: str | None = None  # the L1 took it off its charger, and why
+        self.plugged: tuple[float, float] | None = None  # on its charger: (since s, s until it stops)
         self.path: list[str] = []  # the route it follows, and how far along it is
         self.path_i = 0
         self.next_leg: tuple[str, ...] = ()  # the planned pickup -> dropoff leg, while going to pick up
         self.lift_to: str | None = None
-        self.wait_s = 0.0  # seconds waited for nodes, in all
-        self.unreported_wait_s = 0.0  # ... not yet in a record
+        self.wait_s = self.unreported_wait_s = 0.0  # seconds waited for nodes, in all; those not yet in a record
         self.waiting_since: float | None = None  # when the wait going on now began
         self.traversals = 0
         #: the arc being driven: (from, to, start_s, soc_start, wait_s before it), else None
@@ -490,10 +490,12 @@ def _charge(agv: AGV) -> Generator:
     model.record_event("charge_start", agv, agv.charger, f"soc={battery.soc:.4f}, queued {queued:.1f} s")
     agv.unplug_why = None
     end = start + duration  # the L1 may take it off early: doze until the stop (a timeout: None), or until unplugged
+    agv.plugged = (start, duration)
     while (yield from agv.doze(end - env.now)) is not None and agv.unplug_why is None:
         pass  # woken for something else: charge on
     # the charger itself (L0) stops at charge_to
     battery.charge(duration if agv.unplug_why is None else env.now - start)
+    agv.plugged = None
     agv.reported_soc = battery.soc
     why = "" if agv.unplug_why is None else f", taken off: {agv.unplug_why}"
     agv.unplug_why = None

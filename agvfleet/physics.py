@@ -293,12 +293,16 @@ class Battery:
 
     def charge(self, duration_s: float) -> float:
         """Charge at the charger rate for ``duration_s`` s; returns the charge added (fraction)."""
+        added = self.charged_soc(duration_s) - self.soc
+        self.soc += added
+        return added
+
+    def charged_soc(self, duration_s: float) -> float:
+        """The SoC after ``duration_s`` s more at the charger rate (no side effects)."""
         duration_s = _check_number("duration_s", duration_s)
         if duration_s < 0 or not math.isfinite(duration_s):
             raise ValueError(f"duration_s must be a finite number >= 0, got {duration_s!r}")
-        added = min(1.0 - self.soc, self.charge_rate_per_s * duration_s)
-        self.soc += added
-        return added
+        return self.soc + min(1.0 - self.soc, self.charge_rate_per_s * duration_s)
 
     def __repr__(self) -> str:
         aged = f", health={self.health:.3f}" if self.health != 1.0 else ""

@@ -269,7 +269,11 @@ def fleet_summary(model: FleetModel, served: dict[str, list[str]]) -> dict[str, 
     out = {}
     for a in sorted(model.agvs.values(), key=lambda a: a.agv_id):
         on_arc = a.on_arc  # (from, to, start_s, soc at its start, wait before it) or None
-        out[a.agv_id] = {"state": a.state, "soc": a.soc if on_arc is None else on_arc[3],
+        soc = a.soc if on_arc is None else on_arc[3]
+        if a.plugged is not None:  # still charging: what its charger has put in by now
+            since, planned = a.plugged
+            soc = a.vehicle.battery.charged_soc(min(model.env.now - since, planned))
+        out[a.agv_id] = {"state": a.state, "soc": soc,
                          "on_arc": None if on_arc is None else {"from": on_arc[0], "to": on_arc[1],
                                                                 "start_s": on_arc[2]},
                          "traversals": a.traversals, "wait_s": a.wait_s,

@@ -157,6 +157,22 @@ def test_a_charger_queue_serves_in_order():
     assert waits[0] == 0.0 and waits[1] < waits[2] < waits[3]
 
 
+def test_an_agv_still_charging_at_the_end_reports_the_charge_it_has_taken():
+    # the pack is charged when the AGV leaves its charger; at `until` it is still on it, and the
+    # summary gives what its charger has put in by then (it used to say the SoC it plugged in at)
+    data = {"name": "plugged", "until": 1200, "floor": {"layout": "paper-map"},
+            "fleet": [{"id": "A1", "at": "J1", "soc": 0.15}], "tasks": [], "coordinator": {"charge_below": 0.2}}
+    model, result = run(parsed(data, "p.yaml"))
+    ev = result.events
+    start = ev[ev.kind == "charge_start"].iloc[0]
+    assert ev[ev.kind == "charge_end"].empty
+    plugged_soc = float(start.detail.split("soc=")[1].split(",")[0])
+    battery = model.agvs["A1"].vehicle.battery
+    expected = plugged_soc + battery.charge_rate_per_s * (1200 - start.time_s)
+    assert result.summary["agvs"]["A1"]["soc"] == pytest.approx(expected, abs=1e-4)
+    assert result.summary["agvs"]["A1"]["soc"] > plugged_soc + 0.1
+
+
 def _queue_head_far_from_the_only_charger(soc_x: float) -> dict:
     """One charger C at the end of a spur off H; X five 30 m arcs away, Y one arc away on
     another branch. Both below ``charge_below``: X asks first, Y queues behind it."""
