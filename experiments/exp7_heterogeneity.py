@@ -170,7 +170,9 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
             cell["all_to_new_packs"] = 2.0 / (1.0 + cell["true_slowdown"])
             for name, column in (("lead", "mean_lead_time_s"), *((p, f"{p}_s") for p in PARTS)):
                 cell[f"{name}_ratio"], cell[f"{name}_low"], cell[f"{name}_high"] = gmean_ci(g[column])
-            cell["pairs"] = int(np.isfinite(g["mean_lead_time_s"]).sum())
+            cell["pairs"], cell["replications"] = int(np.isfinite(g["mean_lead_time_s"]).sum()), len(g)
+            at = runs[runs.health == health]
+            cell["halts"] = int((at if floor == "all" else at[at.floor == floor]).halts.sum())
             out.append(cell)
     return pd.DataFrame(out).sort_values(["floor", "health"], ascending=[True, False], kind="stable")
 
@@ -192,33 +194,41 @@ def _write_md(out_dir: Path, table: pd.DataFrame, runs: pd.DataFrame) -> None:
     for h in levels:
         at = table[table.health == h]
         first = at.iloc[0]
-        cells = [_ci(at[at.floor == f].iloc[0], "lead") for f in [*floors, "all"]]
+        cells = [_ci(at[at.floor == f].iloc[0], "lead", pairs=True) for f in [*floors, "all"]]
         lines.append(f"| {h:g} | {first.true_slowdown:.3f} | {first.all_to_new_packs:.3f} | "
                      + " | ".join(cells) + " |")
-    lines += ["", "Over all floors, the parts an AGV's speed decides (estimated / euclidean [95% CI]):", "",
-              "| H | lead | approach (to loaded) | deliver (loaded to drop-off) |", "|---|---|---|---|"]
+    lines += ["", "Over all floors, the parts an AGV's speed decides (estimated / euclidean [95% CI]), and the "
+              "halts (battery empty, both policies' runs; range awareness on):", "",
+              "| H | lead | approach (to loaded) | deliver (loaded to drop-off) | halts |", "|---|---|---|---|---|"]
     for _, cell in table[table.floor == "all"].iterrows():
-        lines.append(f"| {cell.health:g} | {_ci(cell, 'lead')} | {_ci(cell, 'approach')} | {_ci(cell, 'deliver')} |")
+        lines.append(f"| {cell.health:g} | {_ci(cell, 'lead')} | {_ci(cell, 'approach')} | {_ci(cell, 'deliver')} "
+                     f"| {cell.halts} |")
     lines += ["", _verdict(table), ""]
     (out_dir / "exp7_heterogeneity.md").write_text("\n".join(lines))
 
 
-def _ci(cell: Any, name: str) -> str:
-    return f"{cell[f'{name}_ratio']:.3f} [{cell[f'{name}_low']:.3f}, {cell[f'{name}_high']:.3f}]"
+def _ci(cell: Any, name: str, pairs: bool = False) -> str:
+    """``ratio [low, high]``; ``pairs``: and how many pairs it is of, when a run completed no task."""
+    text = f"{cell[f'{name}_ratio']:.3f} [{cell[f'{name}_low']:.3f}, {cell[f'{name}_high']:.3f}]"
+    return text + (f" ({cell.pairs} of {cell.replications} pairs)" if pairs and cell.pairs < cell.replications else "")
 
 
 def _verdict(table: pd.DataFrame) -> str:
-    """Where the ratio over all floors first reaches the goal, and on which floors."""
+    """At which H the ratio over all floors is at or below the goal, and on which floors there."""
     pooled = table[table.floor == "all"].sort_values("health", ascending=False)
+    if not pooled.lead_ratio.notna().any():
+        return "No pair of runs completed a task under both policies: no ratio."
     met = pooled[pooled.lead_ratio <= GOAL]
     if met.empty:
-        return (f"Over all floors the ratio stays above {GOAL} at every H (lowest "
-                f"{pooled.lead_ratio.min():.3f}, at H = {pooled.loc[pooled.lead_ratio.idxmin(), 'health']:g}).")
-    first = met.iloc[0]
-    floors = table[(table.health == first.health) & (table.floor != "all") & (table.lead_ratio <= GOAL)].floor
-    return (f"Over all floors the ratio is at or below {GOAL} from H = {first.health:g} on (true slowdown "
-            f"{first.true_slowdown:.2f}x): {_ci(first, 'lead')}; at that H on "
-            f"{', '.join(floors) or 'no single floor'}.")
+        lowest = pooled.loc[pooled.lead_ratio.idxmin()]
+        return (f"Over all floors the ratio stays above {GOAL} at every H (lowest {lowest.lead_ratio:.3f}, at "
+                f"H = {lowest.health:g}).")
+    at = []
+    for _, cell in met.iterrows():
+        floors = table[(table.health == cell.health) & (table.floor != "all") & (table.lead_ratio <= GOAL)].floor
+        at.append(f"H = {cell.health:g} (true slowdown {cell.true_slowdown:.2f}x): {_ci(cell, 'lead')}, on "
+                  f"{', '.join(floors) or 'no single floor'}")
+    return f"Over all floors the ratio is at or below {GOAL} at " + "; ".join(at) + "."
 
 
 def _figure(out_dir: Path, table: pd.DataFrame) -> None:
@@ -254,12 +264,12 @@ def summary(out_dir: Path) -> dict:
     runs = pd.read_csv(out_dir / "exp7_heterogeneity.csv")
     table = summarise(runs)
     pooled = table[table.floor == "all"].sort_values("health", ascending=False)
-    control = pooled.iloc[0]
+    cells = [f"H = 1 (nothing to learn): {_ci(c, 'lead', pairs=True)}" if c.health == 1.0 else
+             f"H = {c.health:g} (true slowdown {c.true_slowdown:.2f}x): {_ci(c, 'lead', pairs=True)}"
+             for _, c in pooled.iterrows()]
     parts = [f"{int(runs.replication.max()) + 1} replications on {runs.floor.nunique()} floors; every second AGV's "
-             f"pack aged to H, the others new. With no difference to learn (H = {control.health:g}) the ratio "
-             f"estimated / euclidean is {_ci(control, 'lead')}; "
-             + "; ".join(f"H = {c.health:g} (true slowdown {c.true_slowdown:.2f}x): {_ci(c, 'lead')}"
-                         for _, c in pooled.iloc[1:].iterrows()) + ".",
+             "pack aged to H, the others new. The lead-time ratio estimated / euclidean over all floors: "
+             + "; ".join(cells) + f". Halts (range awareness on): {int(runs.halts.sum())} in {len(runs)} runs.",
              _verdict(table), "Table: `exp7_heterogeneity.md`."]
     return {"title": TITLE, "files": dict(FILES), "headline_md": "\n\n".join(parts),
             "figures": ["exp7_heterogeneity.png"], "command": "agvfleet experiment heterogeneity --out results",
