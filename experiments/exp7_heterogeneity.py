@@ -37,13 +37,18 @@ from experiments.report import require_files
 
 TITLE = "Experiment VII - what learning buys against how different the fleet's packs are"
 POLICIES = ("estimated", "euclidean")
-#: floor -> (floor spec, AGVs): three grids (the guarantee: traffic stays out of the way) and two
-#: public layouts (an Open-RMF office of lanes and dead ends, a MovingAI map)
+#: floor -> (floor spec, AGVs): three grids (the guarantee: traffic stays out of the way), the
+#: shipped Open-RMF and openTCS layouts (lanes, dead ends, one charger or two) and a MovingAI map.
+#: (On the maze and warehouse maps 6 paper robots fall behind at this load -- half the tasks still
+#: open after 4 h -- and the lead time is the backlog's, not who answers.)
 FLOORS: dict[str, tuple[dict[str, Any], int]] = {
     "grid:6x6": ({"layout": "grid:6x6"}, 4),
     "grid:8x8": ({"layout": "grid:8x8"}, 4),
     "grid:10x10": ({"layout": "grid:10x10"}, 6),
     "office": ({"file": "office.building.yaml"}, 4),
+    "hotel": ({"file": "hotel.building.yaml"}, 3),
+    "battle_royale": ({"file": "battle_royale.building.yaml"}, 4),
+    "plant_v6_loop": ({"file": "plant_v6_loop.xml"}, 3),
     "random-32-32-10": ({"file": "random-32-32-10.map"}, 6),
 }
 #: the aged half's state of health, quick and --full (1: the control)
