@@ -176,8 +176,7 @@ class AGV(mesa.Agent):
         self.charge_stop_at: float | None = None  # the SoC the L1 set its charger to stop at
         self.unplug_why: str | None = None  # the L1 took it off its charger, and why
         self.plugged: tuple[float, float] | None = None  # on its charger: (since s, s until it stops)
-        self.path: list[str] = []  # the route it follows, and how far along it is
-        self.path_i = 0
+        self.path, self.path_i = [], 0  # the route it follows (nodes), and how far along it is
         self.next_leg: tuple[str, ...] = ()  # the planned pickup -> dropoff leg, while going to pick up
         self.lift_to: str | None = None
         self.wait_s = self.unreported_wait_s = 0.0  # seconds waited for nodes, in all; those not yet in a record
@@ -424,6 +423,8 @@ class AGV(mesa.Agent):
         start = env.now
         self.arrive_s = start + drive.duration_s
         model.traffic_rule.set_off(self)  # under way: an AGV asking for u may follow it now
+        if task is None and self.state == IDLE:  # the L1 would take it for still on u
+            model.coordinator.report(self.make_report(heading=v))
         self.wait_s += wait_s  # counted now: the run may stop while the arc is driven
         self.on_arc = (u, v, start, drive.soc_start, wait_s)
         yield env.timeout(drive.duration_s)

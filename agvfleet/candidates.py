@@ -42,6 +42,7 @@ class IdleCandidates:
         self._factors: list[tuple[float, int, str]] = []
         self._pushed: dict[str, float] = {}  # agv -> the factor of its entry in the heap
         self._pushes = 0
+        self._under_way: dict[str, None] = {}  # idle AGVs that reported setting off (in order), maybe arrived since
 
     def mark(self, node: str) -> None:
         """An idle AGV may stand on ``node`` now (it arrived there, or turned idle there)."""
@@ -76,9 +77,23 @@ class IdleCandidates:
         best: list[float] = []  # the want lowest estimates so far, negated (a max-heap)
         found: list[tuple[float, Report]] = []
 
+        def consider(estimate: float, agv: Report) -> None:
+            found.append((estimate, agv))
+            if len(best) < want:
+                heapq.heappush(best, -estimate)
+            elif estimate < -best[0]:
+                heapq.heapreplace(best, -estimate)
+
         def beyond(time_s: float) -> bool:  # nobody from here on can tie the k-th best, let alone beat it
             return len(best) == want and not within_rounding(f_min * (time_s + leg), slack_s - best[0])
 
+        moving = self._moving()  # (not on a node: the walk does not find them)
+        if moving:
+            to_pickup, index = self.c.planner.base_to(task.pickup), self.c.planner.node_index
+            for agv in moving:
+                cand = self.candidate(agv)
+                time_s = float(to_pickup[index[cand.node]])
+                consider(cand.ready_in_s + factor(agv.agv_id) * (time_s + leg_of(agv.agv_id)), agv)
         pos, chunk, done = 0, 64, False
         while pos < len(order) and not done and not beyond(float(times[pos])):
             block = order[pos:pos + chunk]
@@ -88,27 +103,45 @@ class IdleCandidates:
                     done = True
                     break
                 agv = self._available_at(int(block[h]))
-                if agv is None:
-                    continue
-                estimate = factor(agv.agv_id) * (time_s + leg_of(agv.agv_id))
-                found.append((estimate, agv))
-                if len(best) < want:
-                    heapq.heappush(best, -estimate)
-                elif estimate < -best[0]:
-                    heapq.heapreplace(best, -estimate)
+                if agv is not None:
+                    consider(factor(agv.agv_id) * (time_s + leg_of(agv.agv_id)), agv)
             pos += chunk
             chunk *= 2
         if len(best) < want:
-            return [Candidate(a.agv_id, a.node) for _, a in found]
+            return [self.candidate(a) for _, a in found]
         kth = slack_s - best[0]  # with those within rounding of it: choose() breaks ties
-        return [Candidate(a.agv_id, a.node) for e, a in found if within_rounding(e, kth)]
+        return [self.candidate(a) for e, a in found if within_rounding(e, kth)]
+
+    def set_off(self, r: Report) -> None:
+        """An idle AGV set off on an arc (``r.heading``): a candidate at its end, ready when the L1
+        believes it arrives (:meth:`candidate`), until it reports again."""
+        self._under_way[r.agv_id] = None
+
+    def _moving(self) -> list[Report]:
+        """The available idle AGVs under way (those that reported since are dropped)."""
+        out = []
+        for agv_id in list(self._under_way):
+            r = self.c.idle.get(agv_id)
+            if r is None or r.heading is None:
+                del self._under_way[agv_id]
+            elif self.c.available(r):
+                out.append(r)
+        return out
+
+    def candidate(self, r: Report) -> Candidate:
+        """``r``'s AGV as a candidate: where it stands or, under way (``r.heading``), at the end of
+        its arc, ready in the time the L1 believes is left on it."""
+        if r.heading is None:
+            return Candidate(r.agv_id, r.node)
+        left_s = self.c.costs.arc_cost_s(r.agv_id, r.node, r.heading) - (self.c.model.env.now - r.time_s)
+        return Candidate(r.agv_id, r.heading, max(left_s, 0.0))
 
     def _available_at(self, k: int) -> Report | None:
         """The available idle AGV standing on node position ``k`` (marked), if any; the mark
         is cleared when no idle AGV stands there any more."""
         name = self.c.planner.costs.nodes[k]
         agv = self.c.idle.get(self.c.model.traffic_rule.holder_id(name))
-        if agv is None or agv.node != name:
+        if agv is None or agv.node != name or agv.heading is not None:  # (one under way: _moving)
             self._mark[k] = False
             return None
         return agv if self.c.available(agv) else None
@@ -116,6 +149,8 @@ class IdleCandidates:
     def _within_radius(self, task: Task, want: int, slack_s: float = 0.0) -> list[Candidate]:
         """``near`` without a cached tree: a reversed base search from the pickup
         that widens until the k-th best found beats what any AGV outside could reach."""
+        if self._moving():  # (rare: the cache is full and an idle AGV is under way) all, exactly
+            return self.all_available()
         leg_of, leg = self._legs(task)
         f_min = self._min_factor()
         radius = self.c.planner.reach_s
@@ -135,7 +170,7 @@ class IdleCandidates:
                 kth = heapq.nsmallest(want, (self.c.costs.factor(a.agv_id) * (reach[index[a.node]] + leg_of(a.agv_id))
                                              for a in found))[-1] + slack_s
                 if kth < f_min * (radius + leg):
-                    return [Candidate(a.agv_id, a.node) for a in found]
+                    return [self.candidate(a) for a in found]
                 # a wider search can only lower the k-th best: this radius is enough
                 radius = max(radius, rounded_up(kth / f_min - leg))
             else:
@@ -178,6 +213,6 @@ class IdleCandidates:
         charging, below = self.c.has_chargers, self.c.config.charge_below
         assigned = self.c.assigned
         first, waiters = self.c.chargers.charge_first, self.c.chargers.waiters
-        return [Candidate(a.agv_id, a.node) for a in self.c.idle.values()
+        return [self.candidate(a) for a in self.c.idle.values()
                 if a.state == IDLE and a.agv_id not in assigned
                 and not (charging and (a.soc < below or (a.agv_id in first and a.agv_id not in waiters)))]

@@ -152,6 +152,9 @@ class Coordinator(mesa.Agent):
         self.costs.note_soc(agv_id, r.soc)
         if agv_id in self.idle:
             self.idle[agv_id] = r
+        if r.heading is not None:  # an idle AGV under way: a candidate at the arc's end (IdleCandidates)
+            self.candidates.set_off(r)
+            return None
         if r.arc is not None:
             return self._traversed(r)
         if r.refused_arc is not None:

@@ -156,6 +156,9 @@ class Report:
         An arc the AGV found closed at its tail and did not drive (it stands on the tail).
     failed_charger : str or None
         A charger that delivered no current (the AGV reports ``idle`` on it, uncharged).
+    heading : str or None
+        An idle AGV sets off on an arc (pushed aside, parking, to a dwell point): the node it
+        drives to (``node`` is the one it leaves; it reports again on arrival).
     """
 
     agv_id: str
@@ -170,6 +173,7 @@ class Report:
     load: float = 0.0
     refused_arc: tuple[str, str] | None = None
     failed_charger: str | None = None
+    heading: str | None = None
 
     @property
     def is_traversal(self) -> bool:

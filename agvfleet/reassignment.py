@@ -19,7 +19,7 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
 
-from agvfleet.assignment import Candidate, Decision
+from agvfleet.assignment import Decision
 from agvfleet.domain import AssignKind, Report, Task
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -271,7 +271,7 @@ class Reassigner:
         if candidates is None:
             cands = c.candidates.near(task, c.clearing.slack_s(task))
         else:
-            cands = [Candidate(a.agv_id, a.node) for a in candidates if c.available(a)]
+            cands = [c.candidates.candidate(a) for a in candidates if c.available(a)]
         if not cands:
             return
         cands = c.clearing.apply(task, cands)

@@ -586,7 +586,8 @@ def test_candidates_near_finds_the_best_by_estimate():
     assert len(coord.idle) > 12
     assert coord.costs.fleet_min_factor <= min(coord.costs.factor(a) for a in model.agvs)
     want = max(planner.refine, 2)
-    every = {a.agv_id: a for a in coord.idle.values() if coord.available(a)}
+    every = {a.agv_id: coord.candidates.candidate(a) for a in coord.idle.values() if coord.available(a)}
+    assert any(c.ready_in_s > 0 for c in every.values())  # (AGVs under way: ready at their arc's end)
     smaller = 0
     for t in model.tasks[:20]:
         near = {c.agv_id for c in coord.candidates.near(t)}
@@ -594,9 +595,9 @@ def test_candidates_near_finds_the_best_by_estimate():
         smaller += len(near) < len(every)
         to_pickup = planner.base_to(t.pickup)
         leg = planner.base_leg(t.pickup, t.dropoff)
-        est = sorted((coord.costs.factor(a) * (to_pickup[planner.node_index[agv.node]]
-                                               + coord.costs.load_multiplier(a, t.load) * leg), a)
-                     for a, agv in every.items())
+        est = sorted((c.ready_in_s + coord.costs.factor(a) * (to_pickup[planner.node_index[c.node]]
+                                                              + coord.costs.load_multiplier(a, t.load) * leg), a)
+                     for a, c in every.items())
         assert {a for _, a in est[:want]} <= near
     assert smaller > 0   # the local search, not the whole-set fallback, was tested
 

@@ -435,7 +435,8 @@ def test_a_task_pinned_to_an_aged_pack_found_out_on_the_way_waits_until_its_agv_
     assert_invariants(model, result)
 
 
-def test_no_agv_is_taken_off_its_charger_for_one_in_its_reserve_while_more_queue_than_there_are_chargers():
+def test_no_agv_is_taken_off_its_charger_for_one_in_its_reserve_while_more_queue_than_there_are_chargers(
+        monkeypatch):
     """Seven AGVs, every second pack at 40 %, one charger on a spur off a two-way ring of ten
     nodes: more AGVs queue than there are chargers, the fleet is short of charge, and a swap only
     moves the shortage from one AGV to another at the cost of the exchange (with swaps here: 7
@@ -450,10 +451,24 @@ def test_no_agv_is_taken_off_its_charger_for_one_in_its_reserve_while_more_queue
     socs = np.random.default_rng(1).uniform(0.12, 0.3, size=7)
     fleet = [{"id": f"A{i}", "at": at, "soc": float(soc), **({"battery_health": 0.4} if i % 2 else {})}
              for i, (at, soc) in enumerate(zip(["R1", "R3", "R5", "R7", "R9", "R2", "R4"], socs))]
+    from agvfleet.charging import ReserveSwap
+
+    looks = []  # (AGVs queued, chargers, a swap made) at every look for one
+    why = ReserveSwap.why
+
+    def spy(self, *args):
+        out = why(self, *args)
+        looks.append((len(self.d.waiters), len(self.d.c.model.floor.chargers), out is not None))
+        return out
+
+    monkeypatch.setattr(ReserveSwap, "why", spy)
     model, result = run(parsed({"name": "short", "seed": 1, "until": 7200.0, "floor": {"nodes": nodes, "arcs": arcs},
                                 "fleet": fleet, "tasks": {"generator": {"rate_per_hour": 28.0, "until": 7200.0}},
                                 "coordinator": {"charge_below": 0.1}}))
     ev = result.events
     assert ev[ev.kind == "charge_queue"].detail.str.contains(r"\([1-9]\d* ahead\)").any()  # more queue than chargers
-    assert not (ev.kind.eq("charge_end") & ev.detail.str.contains("in its reserve")).any()
+    assert any(queued > chargers for queued, chargers, _ in looks)  # the rule was asked
+    assert not any(swap for queued, chargers, swap in looks if queued > chargers)
+    swaps = int((ev.kind.eq("charge_end") & ev.detail.str.contains("in its reserve")).sum())
+    assert swaps == sum(swap for *_, swap in looks)
     assert_invariants(model, result)

@@ -297,6 +297,28 @@ def test_an_agv_given_a_task_at_the_node_it_stands_on_loads_there_not_pushed_rou
     assert t3.pickup_s - t3.assigned_s < 5.0  # it loaded at once (2 s)
 
 
+def test_an_idle_agv_pushed_onto_an_arc_is_a_candidate_at_the_arcs_end():
+    # one-way ring A..F: X, loaded at A for E, pushes idle R off C; T1 (pickup C) is released
+    # while R drives C -> D. R told the L1 it set off (L0.1): the L1 sees R a loop away from C
+    # and gives T1 to S, three arcs before C. It used to believe R still on C and give it T1,
+    # at 8 s to the pickup, and re-assign it to S once R reported D (where no other AGV can
+    # take it over, R drives the whole loop: Demo-01's G6).
+    ring = "ABCDEF"
+    xy = {"A": (0, 0), "B": (100, 0), "C": (200, 0), "D": (200, 100), "E": (100, 100), "F": (0, 100)}
+    _, res = _run({"name": "heading", "seed": 0,
+                   "floor": {"nodes": [{"id": n, "x": xy[n][0], "y": xy[n][1], "kind": "port"} for n in ring],
+                             "arcs": [{"from": a, "to": b, "oneway": True} for a, b in zip(ring, ring[1:] + ring[0])]},
+                   "fleet": [{"id": "X", "at": "A"}, {"id": "R", "at": "C"}, {"id": "S", "at": "F"}],
+                   "tasks": [{"id": "T0", "pickup": "A", "dropoff": "E", "agv": "X"},
+                             {"id": "T1", "pickup": "C", "dropoff": "D", "release": 10.0}]})
+    assert res.tasks.status.tolist() == ["completed"] * 2 and res.summary["lifts"] == 0
+    r = res.traversals[res.traversals.agv_id == "R"]
+    assert ((r["from"] == "C") & (r.start_s < 10.0) & (r.end_s > 10.0)).any()  # R was on C -> D at the release
+    t1 = res.assignments[res.assignments.task_id == "T1"]
+    assert t1.agv_id.tolist() == ["S"] and t1.runner_up_agv_id.tolist() == ["R"]
+    assert t1.runner_up_cost_s.iloc[0] > t1.cost_s.iloc[0] + 5.0  # R believed at D, a loop away
+
+
 def test_an_idle_agv_in_a_dead_end_gives_way_to_the_agv_that_must_load_there():
     # P3 is a dead end beyond J3: X idles on it, R must load there. X cannot be pushed
     # deeper, so it is sent out first (a temporary goal off R's way), then R goes in.
