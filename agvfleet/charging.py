@@ -188,6 +188,9 @@ class RangeGuard:
         When not, and a charge would make it fit, the AGV is marked to charge first."""
         if not self.enabled or agv.node is None:
             return True
+        if agv.heading is not None:  # under way: as the L1 believes it arrives, the arc's charge spent
+            agv = dataclasses.replace(agv, node=agv.heading, heading=None, soc=max(
+                0.0, agv.soc - self.c.energy.arc_soc(agv.agv_id, agv.node, agv.heading)))
         key = (agv.agv_id, task_id or f"{pickup}->{dropoff}")
         if self._failed.get(key) == (agv.node, agv.soc):
             return False

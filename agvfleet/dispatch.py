@@ -49,7 +49,8 @@ class Dispatcher:
                 c.model.fail_task(task, f"pinned AGV {agv.agv_id} halted")
             elif agv.agv_id in c.idle and c.available(agv) and self.reachable(task, agv) and \
                     c.range.fits(agv, task.pickup, task.dropoff, task.task_id, task.load):
-                cost = c.planner.completion_s(agv.agv_id, agv.node, task.pickup, task.dropoff, 0.0,
+                at = c.candidates.candidate(agv)  # (an AGV under way: at its arc's end, ready then)
+                cost = c.planner.completion_s(agv.agv_id, at.node, task.pickup, task.dropoff, at.ready_in_s,
                                               c.config.load_s, c.config.unload_s, task.load)
                 c.assign(task, agv, Decision(agv.agv_id, cost, None, None), AssignKind.ASSIGN, None)
                 gone.add(task)
@@ -108,8 +109,9 @@ class Dispatcher:
         return [x for x in candidates if x.node in reach]
 
     def reachable(self, task: Task, agv: Report) -> bool:
-        """``agv`` is not cut off from ``task`` by arcs the L1 believes closed (:meth:`_reachable`)."""
-        return bool(self._reachable(task, [agv]))
+        """``agv`` is not cut off from ``task`` by arcs the L1 believes closed (:meth:`_reachable`;
+        an AGV under way from the end of its arc)."""
+        return bool(self._reachable(task, [self.c.candidates.candidate(agv)]))
 
     def cut_off_why(self, task: Task) -> str | None:
         """Why arcs the L1 believes closed keep ``task`` from being done now (None: they do not)."""

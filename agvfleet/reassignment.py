@@ -277,7 +277,8 @@ class Reassigner:
         cands = c.clearing.apply(task, cands)
         # only a candidate beating the holder by the margin matters: bounded by the holder's
         # time along its base routes, choose() rules most re-checks out before any search
-        upper = c.planner.completion_upper_s(current.agv_id, current.node, task.pickup, task.dropoff, 0.0,
+        held = c.candidates.candidate(current)  # (given it while under way: from its arc's end)
+        upper = c.planner.completion_upper_s(current.agv_id, held.node, task.pickup, task.dropoff, held.ready_in_s,
                                              cfg.load_s, cfg.unload_s, task.load)
         held_var, least = self._margins(current)
         best = self._seen(c.planner.choose(task.pickup, task.dropoff, cands, cfg.load_s, cfg.unload_s,
@@ -285,7 +286,7 @@ class Reassigner:
         if best.agv_id is None:  # no switch: the task is noted all the same
             self.state.record_assign(task.task_id, current.agv_id)
             return
-        current_cost = c.planner.completion_s(current.agv_id, current.node, task.pickup, task.dropoff, 0.0,
+        current_cost = c.planner.completion_s(current.agv_id, held.node, task.pickup, task.dropoff, held.ready_in_s,
                                               cfg.load_s, cfg.unload_s, task.load)
         pair_var = held_var + max(c.costs.factor_log_var(a) for a in (best.agv_id, best.runner_up_agv_id)
                                   if a is not None)

@@ -319,6 +319,36 @@ def test_an_idle_agv_pushed_onto_an_arc_is_a_candidate_at_the_arcs_end():
     assert t1.runner_up_cost_s.iloc[0] > t1.cost_s.iloc[0] + 5.0  # R believed at D, a loop away
 
 
+def _ring_with_r_pushed_off_c(r_soc: float = 0.9, pinned: bool = False, charger: bool = False) -> dict:
+    """The one-way ring A..F: X, loaded at A for E, pushes idle R off C; T1 (pickup C) is
+    released at 10 s, while R drives C -> D (``pinned``: T1 is R's; ``charger``: a spur K off A)."""
+    ring = "ABCDEF"
+    xy = {"A": (0, 0), "B": (100, 0), "C": (200, 0), "D": (200, 100), "E": (100, 100), "F": (0, 100)}
+    nodes = [{"id": n, "x": xy[n][0], "y": xy[n][1], "kind": "port"} for n in ring]
+    arcs = [{"from": a, "to": b, "oneway": True} for a, b in zip(ring, ring[1:] + ring[0])]
+    if charger:
+        nodes.append({"id": "K", "x": -50, "y": 0, "kind": "charger"})
+        arcs.append({"from": "A", "to": "K"})
+    return {"name": "heading", "seed": 0, "until": 3000, "floor": {"nodes": nodes, "arcs": arcs},
+            "fleet": [{"id": "X", "at": "A"}, {"id": "R", "at": "C", "soc": r_soc}],
+            "tasks": [{"id": "T0", "pickup": "A", "dropoff": "E", "agv": "X"},
+                      {"id": "T1", "pickup": "C", "dropoff": "D", "release": 10.0, **({"agv": "R"} if pinned else {})}],
+            "coordinator": {"charge_below": 0.05}}
+
+
+def test_an_agv_under_way_is_range_checked_and_costed_from_its_arcs_end():
+    # R at SoC 0.1081 on C -> D: from C, T1 (C -> D) and the way on to the charger fit the reserve
+    # (0.0039 of charge); from D, where R arrives, they do not (0.0083) -- R is passed over
+    _, res = _run(_ring_with_r_pushed_off_c(r_soc=0.1081, charger=True))
+    ev = res.events
+    assert ev[(ev.kind == "range") & ev.detail.str.startswith("R passed over for T1")].time_s.tolist() == [10.0]
+    assert res.tasks.set_index("task_id").loc["T1", "agv_id"] == "X"
+    # pinned to R, T1 is costed from D, a loop away: 30.9 s (it was costed 8.4 s from C; R took 42.6 s)
+    _, res = _run(_ring_with_r_pushed_off_c(pinned=True))
+    t1 = res.assignments[res.assignments.task_id == "T1"].iloc[0]
+    assert t1.agv_id == "R" and t1.cost_s > 25.0
+
+
 def test_an_idle_agv_in_a_dead_end_gives_way_to_the_agv_that_must_load_there():
     # P3 is a dead end beyond J3: X idles on it, R must load there. X cannot be pushed
     # deeper, so it is sent out first (a temporary goal off R's way), then R goes in.
