@@ -162,11 +162,10 @@ class AGV(mesa.Agent):
         super().__init__(model)
         self.agv_id = spec.id
         self.node: str | None = spec.at
-        # a plant already running: drivetrains are warm (no cold-grease drag)
         self.vehicle_type = model.scenario.vehicle_type(spec.type)  # its datasheet
         self.physics = model.physics_for(spec.type)  # L0.0: the truth of its own drive
         self.vehicle = Vehicle(battery=self.vehicle_type.battery(spec.soc, spec.battery_health),
-                               tyre_wear=spec.tyre_wear, driven_s=math.inf)
+                               tyre_wear=spec.tyre_wear, driven_s=math.inf)  # a plant running: drivetrains warm
         self.reported_soc = spec.soc  # what the battery gauge last told the L1
         self.state = IDLE
         self.task: Task | None = None

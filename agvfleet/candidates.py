@@ -87,13 +87,8 @@ class IdleCandidates:
         def beyond(time_s: float) -> bool:  # nobody from here on can tie the k-th best, let alone beat it
             return len(best) == want and not within_rounding(f_min * (time_s + leg), slack_s - best[0])
 
-        moving = self._moving()  # (not on a node: the walk does not find them)
-        if moving:
-            to_pickup, index = self.c.planner.base_to(task.pickup), self.c.planner.node_index
-            for agv in moving:
-                cand = self.candidate(agv)
-                time_s = float(to_pickup[index[cand.node]])
-                consider(cand.ready_in_s + factor(agv.agv_id) * (time_s + leg_of(agv.agv_id)), agv)
+        for estimate, agv in self._moving_estimates(task, leg_of):  # (not on a node: the walk misses them)
+            consider(estimate, agv)
         pos, chunk, done = 0, 64, False
         while pos < len(order) and not done and not beyond(float(times[pos])):
             block = order[pos:pos + chunk]
@@ -116,6 +111,20 @@ class IdleCandidates:
         """An idle AGV set off on an arc (``r.heading``): a candidate at its end, ready when the L1
         believes it arrives (:meth:`candidate`), until it reports again."""
         self._under_way[r.agv_id] = None
+
+    def _moving_estimates(self, task: Task, leg_of: Callable[[str], float]) -> list[tuple[float, Report]]:
+        """The available idle AGVs under way with :meth:`near`'s estimate of each for ``task``:
+        ready time + factor x (base time from its arc's end to the pickup + leg)."""
+        moving = self._moving()
+        if not moving:
+            return []
+        to_pickup, index, factor = self.c.planner.base_to(task.pickup), self.c.planner.node_index, self.c.costs.factor
+        out = []
+        for agv in moving:
+            at = self.candidate(agv)
+            time_s = float(to_pickup[index[at.node]])
+            out.append((at.ready_in_s + factor(agv.agv_id) * (time_s + leg_of(agv.agv_id)), agv))
+        return out
 
     def _moving(self) -> list[Report]:
         """The available idle AGVs under way (those that reported since are dropped)."""

@@ -114,11 +114,6 @@ class Coordinator(mesa.Agent):
         return self.reassign.made
 
     @property
-    def stranded(self) -> int:
-        """AGVs not sent to a charger they could not reach (``stranded`` events)."""
-        return self.chargers.stranded
-
-    @property
     def charge_sessions(self) -> list[tuple[str, str, float, float]]:
         """Every charger reservation: (agv, charger, queue wait s, reserved at s)."""
         return self.chargers.sessions

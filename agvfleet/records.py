@@ -291,7 +291,7 @@ def charging_summary(coordinator: Coordinator) -> dict[str, Any]:
             "mean_queue_wait_s": float(np.mean(waits)) if waits else 0.0,
             "max_queue_wait_s": float(max(waits)) if waits else 0.0,
             "range_passed_over": coordinator.range.passed_over,
-            "stranded": coordinator.stranded}
+            "stranded": coordinator.chargers.stranded}
 
 
 def disruption_summary(records: Records) -> dict[str, int]:

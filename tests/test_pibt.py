@@ -277,15 +277,36 @@ def test_an_idle_agv_on_a_one_way_loop_is_pushed_round_it():
     assert res.summary["sim_time_s"] < 60
 
 
+def _one_way_ring(charger: bool = False) -> dict:
+    """Six ports A..F one metre apart round a one-way ring (``charger``: a dead-end charger K off A)."""
+    ring = "ABCDEF"
+    xy = {"A": (0, 0), "B": (100, 0), "C": (200, 0), "D": (200, 100), "E": (100, 100), "F": (0, 100)}
+    nodes = [{"id": n, "x": xy[n][0], "y": xy[n][1], "kind": "port"} for n in ring]
+    arcs = [{"from": a, "to": b, "oneway": True} for a, b in zip(ring, ring[1:] + ring[0])]
+    if charger:
+        nodes.append({"id": "K", "x": -50, "y": 0, "kind": "charger"})
+        arcs.append({"from": "A", "to": "K"})
+    return {"nodes": nodes, "arcs": arcs}
+
+
+def _ring_with_r_pushed_off_c(r_soc: float = 0.9, pinned: bool = False, charger: bool = False,
+                              s_at: str | None = None) -> dict:
+    """The one-way ring: X, loaded at A for E, pushes idle R off C; T1 (pickup C) is released at
+    10 s, while R drives C -> D (``pinned``: T1 is R's; ``charger``: a spur K off A; ``s_at``: a
+    third AGV S idles there)."""
+    return {"name": "heading", "seed": 0, "until": 3000, "floor": _one_way_ring(charger),
+            "fleet": [{"id": "X", "at": "A"}, {"id": "R", "at": "C", "soc": r_soc}]
+            + ([{"id": "S", "at": s_at}] if s_at else []),
+            "tasks": [{"id": "T0", "pickup": "A", "dropoff": "E", "agv": "X"},
+                      {"id": "T1", "pickup": "C", "dropoff": "D", "release": 10.0, **({"agv": "R"} if pinned else {})}],
+            "coordinator": {"charge_below": 0.05}}
+
+
 def test_an_agv_given_a_task_at_the_node_it_stands_on_loads_there_not_pushed_round_a_loop():
     # one-way ring A..F: R unloads T1 at D while X, loaded one node behind, waits at C for D.
     # T3, waiting for R, picks up at D: R loads it where it stands. It used to be pushed on by
     # X the instant it turned idle, and drove the whole loop back to D first.
-    ring = "ABCDEF"
-    xy = {"A": (0, 0), "B": (100, 0), "C": (200, 0), "D": (200, 100), "E": (100, 100), "F": (0, 100)}
-    _, res = _run({"name": "on-pickup", "seed": 0,
-                   "floor": {"nodes": [{"id": n, "x": xy[n][0], "y": xy[n][1], "kind": "port"} for n in ring],
-                             "arcs": [{"from": a, "to": b, "oneway": True} for a, b in zip(ring, ring[1:] + ring[0])]},
+    _, res = _run({"name": "on-pickup", "seed": 0, "floor": _one_way_ring(),
                    "fleet": [{"id": "R", "at": "B"}, {"id": "X", "at": "A"}],
                    "tasks": [{"id": "T1", "pickup": "B", "dropoff": "D", "agv": "R"},
                              {"id": "T2", "pickup": "A", "dropoff": "F", "agv": "X"},
@@ -303,37 +324,13 @@ def test_an_idle_agv_pushed_onto_an_arc_is_a_candidate_at_the_arcs_end():
     # and gives T1 to S, three arcs before C. It used to believe R still on C and give it T1,
     # at 8 s to the pickup, and re-assign it to S once R reported D (where no other AGV can
     # take it over, R drives the whole loop: Demo-01's G6).
-    ring = "ABCDEF"
-    xy = {"A": (0, 0), "B": (100, 0), "C": (200, 0), "D": (200, 100), "E": (100, 100), "F": (0, 100)}
-    _, res = _run({"name": "heading", "seed": 0,
-                   "floor": {"nodes": [{"id": n, "x": xy[n][0], "y": xy[n][1], "kind": "port"} for n in ring],
-                             "arcs": [{"from": a, "to": b, "oneway": True} for a, b in zip(ring, ring[1:] + ring[0])]},
-                   "fleet": [{"id": "X", "at": "A"}, {"id": "R", "at": "C"}, {"id": "S", "at": "F"}],
-                   "tasks": [{"id": "T0", "pickup": "A", "dropoff": "E", "agv": "X"},
-                             {"id": "T1", "pickup": "C", "dropoff": "D", "release": 10.0}]})
+    _, res = _run(_ring_with_r_pushed_off_c(s_at="F"))
     assert res.tasks.status.tolist() == ["completed"] * 2 and res.summary["lifts"] == 0
     r = res.traversals[res.traversals.agv_id == "R"]
     assert ((r["from"] == "C") & (r.start_s < 10.0) & (r.end_s > 10.0)).any()  # R was on C -> D at the release
     t1 = res.assignments[res.assignments.task_id == "T1"]
     assert t1.agv_id.tolist() == ["S"] and t1.runner_up_agv_id.tolist() == ["R"]
     assert t1.runner_up_cost_s.iloc[0] > t1.cost_s.iloc[0] + 5.0  # R believed at D, a loop away
-
-
-def _ring_with_r_pushed_off_c(r_soc: float = 0.9, pinned: bool = False, charger: bool = False) -> dict:
-    """The one-way ring A..F: X, loaded at A for E, pushes idle R off C; T1 (pickup C) is
-    released at 10 s, while R drives C -> D (``pinned``: T1 is R's; ``charger``: a spur K off A)."""
-    ring = "ABCDEF"
-    xy = {"A": (0, 0), "B": (100, 0), "C": (200, 0), "D": (200, 100), "E": (100, 100), "F": (0, 100)}
-    nodes = [{"id": n, "x": xy[n][0], "y": xy[n][1], "kind": "port"} for n in ring]
-    arcs = [{"from": a, "to": b, "oneway": True} for a, b in zip(ring, ring[1:] + ring[0])]
-    if charger:
-        nodes.append({"id": "K", "x": -50, "y": 0, "kind": "charger"})
-        arcs.append({"from": "A", "to": "K"})
-    return {"name": "heading", "seed": 0, "until": 3000, "floor": {"nodes": nodes, "arcs": arcs},
-            "fleet": [{"id": "X", "at": "A"}, {"id": "R", "at": "C", "soc": r_soc}],
-            "tasks": [{"id": "T0", "pickup": "A", "dropoff": "E", "agv": "X"},
-                      {"id": "T1", "pickup": "C", "dropoff": "D", "release": 10.0, **({"agv": "R"} if pinned else {})}],
-            "coordinator": {"charge_below": 0.05}}
 
 
 def test_an_agv_under_way_is_range_checked_and_costed_from_its_arcs_end():

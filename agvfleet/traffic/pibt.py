@@ -179,10 +179,7 @@ class PibtRule:
         w = self.walkers[agv.agv_id]
         search = self.search
         target = self.board.index[goal]
-        if w.tail == target and w.mode == CONTRACTED and w.parent is w and w.plan is None:
-            w.movable = False  # it stands on its goal: it works there now, as on arrival (nobody pushes it off)
-        else:
-            search.ready(w)
+        _ready_unless_there(search, w, target)
         search.set_goal(w, target, urgent=task is None and _charging_in_reserve(self.model, agv, goal))
         self.watchdog.start()
         try:
@@ -387,6 +384,16 @@ class PibtRule:
         if agv.agv_id not in self.stuck:
             self.stuck[agv.agv_id] = why
             self.model.record_event("stuck", agv, agv.node, why)
+
+
+def _ready_unless_there(search: Search, w: Walker, goal: int) -> None:
+    """``w`` is given ``goal``: it can be moved again -- unless it stands on it already (contracted,
+    pushed by no one, in no joint plan): then it works there now and, as on arrival, nobody pushes
+    it off first (on a one-way loop it drove the whole loop back)."""
+    if w.tail == goal and w.mode == CONTRACTED and w.parent is w and w.plan is None:
+        w.movable = False
+    else:
+        search.ready(w)
 
 
 def _charging_in_reserve(model: Any, agv: Any, goal: str) -> bool:
