@@ -2,11 +2,16 @@
 
 The rules (defaults in :class:`agvfleet.scenario.CoordinatorConfig`):
 
-* **Range check** (``range_aware: true``, on a floor with chargers). An AGV is a candidate
-  for a task only if ``reported SoC - E(here -> pickup) - E(pickup -> dropoff) -
-  E(dropoff -> nearest charger) >= reserve_soc`` (0.10), every ``E`` the charge its
+* **Range check** (``range_aware: true``, on a floor with chargers;
+  :class:`agvfleet.range_check.RangeGuard`). An AGV is a candidate for a task only if
+  ``reported SoC - E(here -> pickup) - E(pickup -> dropoff) - E(dropoff -> nearest charger) -
+  E(round) >= reserve_soc`` (0.10), every ``E`` the charge its
   :class:`agvfleet.energy.EnergyModel` predicts along the route the planner would give it
-  (the nearest charger: by believed time from the dropoff). An AGV chosen for a task that
+  (the nearest charger: by believed time from the dropoff). The round is the shortest one from
+  in front of that charger back to it (:func:`agvfleet.routing.go_round`): what the AGV drives,
+  pushed on, should it find the charger held -- on a one-way loop with the charger on a spur, the
+  whole loop (for a worn pack a good part of its charge); on two-way arcs one arc and back, next
+  to nothing. An AGV chosen for a task that
   does not fit is passed over for it; if the task would fit after a charge
   (``need <= charge_to - reserve_soc``) it goes to charge first, so it comes back as a
   candidate. While it queues for a charger it stays a candidate for the tasks that do fit
@@ -14,8 +19,9 @@ The rules (defaults in :class:`agvfleet.scenario.CoordinatorConfig`):
   completion).
 * **Chargers are a resource**: one AGV per charger (reserved from the moment it is sent);
   an AGV that needs one and finds none free waits in a first-come first-served queue; a
-  charger that frees goes to the head of the queue (the nearest free one by believed time,
-  among those it is predicted to reach with half the reserve left; a farther free charger
+  charger that frees goes to the head of the queue (the nearest free one by believed time --
+  one no AGV stands on first: an idle AGV pushed off its charger drives, and drains, for the one
+  that takes it -- among those it is predicted to reach with half the reserve left; a farther free charger
   it might not reach is not taken while a nearer one, held now, is within that margin: it
   queues for that one. With no charger within the margin it takes the nearest free one it is
   predicted to reach at all -- standing idle only drains it, and it would hold the queue).
@@ -36,9 +42,10 @@ The rules (defaults in :class:`agvfleet.scenario.CoordinatorConfig`):
   anyway: a task that waits takes it off its charger (else a fleet that charges while no task
   waits has no AGV for the tasks that come: all of it charges to ``charge_to``).
 * **Inside the reserve, first** (:class:`ReserveSwap`; whatever ``charge_enough``): a queued AGV
-  whose reported SoC is below ``reserve_soc`` is critical -- every push while it waits (on a
-  one-way loop every AGV in the way is pushed on round it) drains it toward a halt. A charging
-  AGV believed ``UNPLUG_GAIN`` above both ``charge_below`` and ``reserve_soc``, after gaining
+  whose reported SoC, less a round in front of its nearest charger, is below ``reserve_soc`` is
+  critical -- every push while it waits (on a one-way loop every AGV in the way is pushed on
+  round it) drains it toward a halt. A charging AGV believed ``UNPLUG_GAIN`` above both
+  ``charge_below`` and ``reserve_soc`` plus a round in front of its charger, after gaining
   ``UNPLUG_GAIN`` on the charger, whose range fits the first waiting task it can reach (if one
   waits), is taken off for it when that frees a charger the critical AGV gets (queue order among
   those without one; one AGV taken off per critical AGV while it queues). The one taken off goes
@@ -46,16 +53,19 @@ The rules (defaults in :class:`agvfleet.scenario.CoordinatorConfig`):
   Not while more AGVs queue than there are chargers: the fleet is short of charge, and a swap
   would only move the shortage from one AGV to another at the cost of the exchange.
   A critical AGV takes a free charger it is predicted to reach at all, within the margin or not.
-* **Checked again on the way** (:meth:`RangeGuard.still_fits`): after an arc to the pickup that
+* **Checked again on the way** (:meth:`~agvfleet.range_check.RangeGuard.still_fits`): after an arc to the pickup that
   took more than ``RECHECK_SURPRISE`` (1.5) times its predicted charge (a pack more worn than the
   L1 believed shows itself on the first arcs), or while the slack over the reserve at the last
   check is below the task's need then, the range check runs again on the updated estimates; a
   task that fits no more (a ``range`` event) goes back to the queue (``task_returned``; a task
   pinned to the AGV waits there for it), its AGV stops at its next node and charges first when
   a charge would make the task fit.
-* **Traffic** (``pibt``): an AGV bound for its charger inside its reserve ranks above all traffic
-  (:mod:`agvfleet.traffic.pibt`); an idle AGV on a dead-end charger of a one-way loop that another
-  AGV is bound for drives out into the loop (:func:`agvfleet.traffic.giveway.clear_dead_end`).
+* **Traffic** (``pibt``): an AGV bound for its charger inside its reserve (as a critical one)
+  ranks above all traffic (:mod:`agvfleet.traffic.pibt`); an idle AGV on a dead end that another
+  AGV is bound for (a charger it was taken off for that one, a dead-end port) drives out at once,
+  into the loop on a one-way loop (:func:`agvfleet.traffic.giveway.clear_dead_end`,
+  :func:`~agvfleet.traffic.giveway.leave_dead_end`), and the one bound there keeps off its way
+  out until it is out.
 
 Records: ``charge_queue`` events (an AGV joins the queue), ``charge_start`` with the queue
 wait, ``charge_end``; ``range`` events (an AGV passed over for a task, and why);
@@ -64,24 +74,17 @@ wait, ``charge_end``; ``range`` events (an AGV passed over for a task, and why);
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import TYPE_CHECKING, Callable
-
-import numpy as np
 
 from agvfleet.domain import AgvState, Report, WakeReason
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.coordinator import Coordinator
 
-__all__ = ["RangeGuard", "ChargerDispatch", "ReserveSwap", "CHARGE_FIRST_TOPUP"]
+__all__ = ["ChargerDispatch", "ReserveSwap", "UNPLUG_GAIN"]
 
 IDLE = AgvState.IDLE
-
-#: An AGV sent to charge first (a failed range check) charges to the charge the task needs
-#: plus the reserve plus this much (at most ``charge_to``): a detour, not a full charge.
-CHARGE_FIRST_TOPUP = 0.25
 
 #: The pending tasks (oldest first) looked at for charging AGVs to be taken off their charger for
 #: (``charge_enough``): bounded, as dispatch is. Each AGV is asked about the next of them only, as
@@ -91,139 +94,6 @@ UNPLUG_LOOKS = 8
 #: and for a task only with this much more than its range needs: no sessions of no length, no
 #: taking it off for a task its next report would not fit by a rounding.
 UNPLUG_GAIN = 0.02
-#: On the way to a pickup, an arc that took more than this times the charge predicted for it
-#: (the AGV's battery is not what the L1 believed: an aged pack, a worse floor) has its task's
-#: range checked again on the updated estimates (:meth:`RangeGuard.still_fits`).
-RECHECK_SURPRISE = 1.5
-
-
-class RangeGuard:
-    """The range check of one coordinator (its planner, energy model and config)."""
-
-    def __init__(self, coordinator: "Coordinator") -> None:
-        self.c = coordinator
-        self.config = coordinator.config
-        chargers = list(coordinator.model.floor.chargers)
-        self.chargers = chargers
-        self.enabled = bool(self.config.range_aware and chargers)
-        self._nearest: np.ndarray | None = None  # node position -> position in chargers of the nearest
-        # (agv, task) -> (node, soc) of a failed check: the same AGV, still there with the same
-        # charge, fails again without a search (an idle AGV is asked about every pending task)
-        self._failed: dict[tuple[str, str], tuple[str, float]] = {}
-        self._passed: dict[str, tuple[str, float, float]] = {}  # agv -> (task, need, slack) of its last pass
-        self.passed_over = 0  # range checks failed (each recorded as a ``range`` event)
-
-    def still_fits(self, agv: Report, task_id: str, pickup: str, dropoff: str, load: float,
-                   arc_soc: float) -> bool:
-        """After an arc (predicted to take ``arc_soc``) on the way to the pickup of a task it
-        passed the check for: False when, checked again on the updated estimates, the task fits
-        no more (:meth:`fits`: a ``range`` event, counted in ``passed_over``; the AGV charges
-        first when a charge would make the task fit). Checked again only when the arc took more
-        than ``RECHECK_SURPRISE`` times its prediction, when the slack left over the reserve at
-        the last check was less than the task's need then (a battery that drains twice as fast
-        as believed would not finish it), or when the AGV's last passed check was for another
-        task -- else the check stands, at no cost."""
-        if not self.enabled or agv.node is None or agv.soc_start is None:
-            return True
-        passed = self._passed.get(agv.agv_id)
-        if passed is not None and passed[0] == task_id and passed[2] >= passed[1] and \
-                agv.soc_start - agv.soc <= RECHECK_SURPRISE * arc_soc:
-            return True
-        return self.fits(agv, pickup, dropoff, task_id, load)
-
-    def next_task(self, r: Report, soc: float, tasks: list) -> tuple:
-        """The first of ``tasks`` a charging AGV (last report ``r``) is not cut off from, and
-        whether its range believed at ``soc`` fits it with ``UNPLUG_GAIN`` to spare (the check
-        for taking it off its charger): ``(None, False)`` when it reaches none."""
-        c = self.c
-        task = next((t for t in tasks if c.dispatcher.reachable(t, r)), None)
-        if task is None:
-            return None, False
-        need = self.need_soc(dataclasses.replace(r, soc=soc), task.pickup, task.dropoff, task.load)
-        return task, soc - need >= self.config.reserve_soc + UNPLUG_GAIN
-
-    # ------------------------------------------------------------ chargers
-    def _nearest_index(self) -> np.ndarray:
-        if self._nearest is None:
-            planner = self.c.planner
-            times = np.vstack([planner.base_to(ch) for ch in self.chargers])  # chargers x nodes
-            self._nearest = np.where(np.isfinite(times).any(axis=0), np.argmin(times, axis=0), -1)
-        return self._nearest
-
-    def nearest_charger(self, node: str) -> str | None:
-        """The charger nearest to ``node`` by base time (None when none can be reached)."""
-        k = int(self._nearest_index()[self.c.planner.node_index[node]])
-        return None if k < 0 else self.chargers[k]
-
-    def route_soc(self, agv_id: str, src: str, dst: str, load: float = 0.0) -> float:
-        """Predicted charge (SoC) of the planner's route ``src -> dst`` for this AGV carrying payload
-        fraction ``load`` (inf: no way)."""
-        if src == dst:
-            return 0.0
-        try:
-            nodes = self.c.planner.path(agv_id, src, dst)[1]
-        except ValueError:
-            return math.inf
-        return self.c.energy.path_soc(agv_id, nodes, load)
-
-    def to_charger_soc(self, agv_id: str, node: str) -> float:
-        """Predicted charge from ``node`` to its nearest charger (inf when none can be reached)."""
-        charger = self.nearest_charger(node)
-        return math.inf if charger is None else self.route_soc(agv_id, node, charger)
-
-    # ------------------------------------------------------------ the check
-    def need_soc(self, agv: Report, pickup: str, dropoff: str, load: float = 0.0) -> float:
-        """Predicted charge of the task (payload fraction ``load``) for ``agv`` and the way on to a
-        charger (SoC)."""
-        total = self.route_soc(agv.agv_id, agv.node, pickup)
-        if math.isfinite(total):
-            total += self.route_soc(agv.agv_id, pickup, dropoff, load)
-        if math.isfinite(total):
-            total += self.to_charger_soc(agv.agv_id, dropoff)
-        return total
-
-    def fits(self, agv: Report, pickup: str, dropoff: str, task_id: str = "", load: float = 0.0) -> bool:
-        """True when ``agv`` can do the task (payload fraction ``load``) and still reach a charger
-        with the reserve in hand.
-        When not, and a charge would make it fit, the AGV is marked to charge first."""
-        if not self.enabled or agv.node is None:
-            return True
-        if agv.heading is not None:  # under way: as the L1 believes it arrives, the arc's charge spent
-            agv = dataclasses.replace(agv, node=agv.heading, heading=None, soc=max(
-                0.0, agv.soc - self.c.energy.arc_soc(agv.agv_id, agv.node, agv.heading)))
-        key = (agv.agv_id, task_id or f"{pickup}->{dropoff}")
-        if self._failed.get(key) == (agv.node, agv.soc):
-            return False
-        need = self.need_soc(agv, pickup, dropoff, load)
-        reserve = self.config.reserve_soc
-        if agv.soc - need >= reserve:
-            self._passed[agv.agv_id] = (key[1], need, agv.soc - need - reserve)
-            return True
-        self._failed[key] = (agv.node, agv.soc)
-        self.passed_over += 1
-        if len(self._failed) > 100_000:  # bounded: old entries only save a search
-            self._failed.clear()
-        chargeable = need <= self.config.charge_to - reserve and agv.soc < self.config.charge_to - 1e-9
-        chargers = self.c.chargers
-        if chargeable:
-            # a charge-first detour: enough for this task and a margin, not a full charge
-            target = min(self.config.charge_to, need + reserve + CHARGE_FIRST_TOPUP)
-            chargers.charge_target[agv.agv_id] = max(chargers.charge_target.get(agv.agv_id, 0.0), target)
-        if chargeable and agv.agv_id not in chargers.charge_first:
-            chargers.charge_first.add(agv.agv_id)
-            chargers.to_wake.add(agv.agv_id)  # woken once, to ask for a charger
-        self.c.model.record_event("range", None, agv.node,
-                                  f"{agv.agv_id} passed over for {task_id}: soc {agv.soc:.4f} - need {need:.4f} "
-                                  f"< reserve {reserve:.2f}" + ("; charges first" if chargeable else ""))
-        return False
-
-    def can_reach_charger(self, agv: Report) -> bool:
-        """False when the AGV's reported SoC is below the predicted charge to every charger."""
-        if not self.enabled or agv.node is None:
-            return True
-        return agv.soc >= self.to_charger_soc(agv.agv_id, agv.node)
-
-
 class ChargerDispatch:
     """Who charges where: the chargers' reservations and their first-come first-served queue
     (the rules in the module docstring), for one coordinator.
@@ -425,7 +295,7 @@ class ChargerDispatch:
         free = [c for c in self.c.model.floor.chargers if c not in self.holder and usable(c)]
         if self.waiters and agv.agv_id != next(iter(self.waiters)):
             free = self._left_by_those_ahead(agv.agv_id, free)
-        best, best_cost = None, math.inf
+        best, best_cost = None, (True, math.inf)
         fallback, fallback_cost = None, math.inf  # free, reachable, but not with the margin
         holder_id = self.c.model.traffic_rule.holder_id
         for charger in free:
@@ -441,8 +311,9 @@ class ChargerDispatch:
                 if cost < fallback_cost and need <= agv.soc:
                     fallback, fallback_cost = charger, cost
                 continue  # range-aware: not a free charger it might not reach (it queues for a nearer one)
-            if cost < best_cost:
-                best, best_cost = charger, cost
+            # (one no AGV stands on first: an idle AGV pushed off its charger drives, and drains)
+            if (holder not in (None, agv.agv_id), cost) < best_cost:
+                best, best_cost = charger, (holder not in (None, agv.agv_id), cost)
         if best is None and fallback is not None and (agv.soc < self.c.config.reserve_soc
                                                       or not self._any_within_margin(agv)):
             best = fallback  # no charger is within the margin, or it is in its reserve: waiting would only drain it
@@ -536,12 +407,12 @@ class ReserveSwap:
         self._freed_for: dict[str, str] = {}  # critical AGV -> the AGV taken off a charger for it
 
     def critical(self) -> list[Report]:
-        """The queued AGVs into their reserve (reported SoC below ``reserve_soc``), in queue order:
+        """The queued AGVs into their reserve (:meth:`~agvfleet.range_check.RangeGuard.inside_reserve`), in queue order:
         every push while they wait drains them toward a halt."""
-        reserve, waiters = self.d.c.config.reserve_soc, self.d.waiters
+        waiters = self.d.waiters
         for gone in [q for q in self._freed_for if q not in waiters]:
             del self._freed_for[gone]  # (out of the queue: its episode is over)
-        return [q for q in waiters.values() if q.soc < reserve and q.node is not None]
+        return [q for q in waiters.values() if q.node is not None and self.d.c.range.inside_reserve(q)]
 
     def why(self, agv_id: str, r: Report, soc: float, critical: list[Report],
             would_work: Callable[[Report], bool], tasks: list) -> str | None:
@@ -561,7 +432,8 @@ class ReserveSwap:
         cfg = d.c.config
         if len(d.waiters) > len(d.c.model.floor.chargers):
             return None  # more AGVs queue than there are chargers: a swap only moves the shortage
-        level = max(cfg.charge_below, cfg.reserve_soc) + UNPLUG_GAIN
+        lap = d.c.range.round_soc(agv_id, d.of[agv_id]) if d.c.range.enabled else 0.0
+        level = max(cfg.charge_below, cfg.reserve_soc + lap) + UNPLUG_GAIN  # (not critical itself)
         if soc < level - 1e-9 or soc - r.soc < UNPLUG_GAIN - 1e-9:
             rate = d._rate.get(agv_id, 0.0)
             if rate > 0.0 and agv_id not in self._look_due:
@@ -582,8 +454,8 @@ class ReserveSwap:
         if served is None:
             return None
         self._freed_for[served.agv_id] = agv_id
-        return (f"{served.agv_id} queues for a charger in its reserve (soc {served.soc:.4f} < "
-                f"reserve_soc {cfg.reserve_soc}; believed soc {soc:.4f})")
+        return (f"{served.agv_id} queues for a charger in its reserve (soc {served.soc:.4f}, less a round "
+                f"in front of its charger, < reserve_soc {cfg.reserve_soc}; believed soc {soc:.4f})")
 
     def _look_again(self, agv_id: str) -> None:
         self._look_due.discard(agv_id)

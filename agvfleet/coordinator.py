@@ -37,7 +37,8 @@ import mesa
 from agvfleet.assignment import Decision, Planner
 from agvfleet.candidates import IdleCandidates
 from agvfleet.clearing import PortClearing
-from agvfleet.charging import ChargerDispatch, RangeGuard
+from agvfleet.charging import ChargerDispatch
+from agvfleet.range_check import RangeGuard
 from agvfleet.closures import Refusals
 from agvfleet.dispatch import Dispatcher, PortGate
 from agvfleet.costs import CostModel

@@ -4,7 +4,7 @@ Pinned tasks go to their AGV when it is idle and in range; the others one at a t
 first, each to its best candidate near the pickup (:mod:`agvfleet.candidates`,
 :meth:`agvfleet.assignment.Planner.choose`), or jointly in a batch
 (:meth:`agvfleet.assignment.Planner.assign_batch`, ``coordinator.batch``). An AGV whose
-range does not fit a task is passed over for it (:class:`agvfleet.charging.RangeGuard`).
+range does not fit a task is passed over for it (:class:`agvfleet.range_check.RangeGuard`).
 """
 
 from __future__ import annotations
@@ -147,7 +147,7 @@ class Dispatcher:
     def give_back_out_of_range(self, r: Report, arc_soc: float) -> None:
         """After an arc (predicted to take ``arc_soc``) on the way to a pickup: the task goes back
         to the queue when it no longer fits the AGV's range on the updated estimates
-        (:meth:`RangeGuard.still_fits`, which records the failed check as a ``range`` event); the
+        (:meth:`~agvfleet.range_check.RangeGuard.still_fits`, which records the failed check as a ``range`` event); the
         AGV stops at its next node, and charges first when a charge would make the task fit (an
         aged pack shows itself on the first arcs)."""
         c = self.c

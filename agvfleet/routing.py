@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 from typing import Any, Sequence
 
+import networkx as nx
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
@@ -44,7 +45,8 @@ TARGET_CACHE_BYTES = 256 * 2**20
 #: per-(AGV, from, to) searches kept until that AGV's beliefs change
 LEG_CACHE = 8192
 
-__all__ = ["BaseGraph", "Router", "check_limit", "SEARCH_SLACK", "TARGET_CACHE", "TARGET_CACHE_BYTES", "LEG_CACHE"]
+__all__ = ["BaseGraph", "Router", "check_limit", "go_round", "SEARCH_SLACK", "TARGET_CACHE", "TARGET_CACHE_BYTES",
+           "LEG_CACHE"]
 
 
 def check_limit(limit_s: Any) -> float:
@@ -539,3 +541,30 @@ class Router(BaseGraph):
         if not math.isfinite(self._to_target(j)[0][i]):
             return math.inf
         return self.costs.path_cost_s(agv_id, self._route(i, j)[1])
+
+
+def go_round(graph: nx.DiGraph, node: str, weight: str = "length") -> list[str]:
+    """The shortest round (by arc ``weight``, 1 where an arc has none) from a node with an arc
+    into ``node`` back to it, not through ``node``: what an AGV waiting in front of a held
+    charger drives when it is pushed on -- on a one-way loop, the whole loop; on two-way arcs,
+    one arc and back. ``[]`` when there is none (every way back runs through ``node``).
+
+    >>> ring = nx.DiGraph([("A", "B"), ("B", "C"), ("C", "D"), ("D", "A"), ("B", "X"), ("X", "B")])
+    >>> go_round(ring, "X")
+    ['B', 'C', 'D', 'A', 'B']
+    """
+    best: list[str] = []
+    best_length = math.inf
+    view = nx.restricted_view(graph, [node], [])
+    for entry in graph.predecessors(node):
+        for first in graph.successors(entry):
+            if first == node or entry == node:
+                continue
+            try:
+                length, back = nx.bidirectional_dijkstra(view, first, entry, weight=weight)
+            except nx.NetworkXNoPath:
+                continue
+            length += graph.edges[entry, first].get(weight, 1.0)
+            if length < best_length:
+                best, best_length = [entry, *back], length
+    return best

@@ -89,7 +89,8 @@ def test_the_range_check_uses_the_reserve_and_a_charger_after_the_dropoff():
     to_pickup = c.range.route_soc("LOW", "P1", "P1")
     leg = c.range.route_soc("LOW", "P1", "P2")
     back = c.range.to_charger_soc("LOW", "P2")
-    assert to_pickup == 0.0 and need == pytest.approx(leg + back)
+    lap = c.range.round_soc("LOW", "C2")  # two-way: P2 -> P1 -> P2, in front of C2
+    assert to_pickup == 0.0 and need == pytest.approx(leg + back + lap) and 0.0 < lap < leg
     assert c.range.nearest_charger("P2") == "C2"
     tight = dataclasses.replace(low, soc=need + c.config.reserve_soc - 1e-6)
     assert not c.range.fits(tight, "P1", "P2")
@@ -244,7 +245,7 @@ def test_an_agv_charging_by_opportunity_leaves_its_charger_for_a_task():
 def test_a_sufficiently_charged_agv_makes_room_for_the_next_in_the_charger_queue():
     data = {"name": "queue", "until": 20000, "floor": {"layout": "paper-map"},
             "fleet": [{"id": "A1", "at": "J1", "soc": 0.15}, {"id": "A2", "at": "J2", "soc": 0.12},
-                      {"id": "A3", "at": "J3", "soc": 0.1}],
+                      {"id": "A3", "at": "J3", "soc": 0.12}],  # (not inside its reserve: no swap for it)
             "tasks": [], "coordinator": {"charge_below": 0.2, "charge_enough": 0.5}}
     _, result = run(parsed(data, "q.yaml"))
     ev = result.events
@@ -403,13 +404,15 @@ def test_an_aged_pack_found_out_on_the_way_gives_its_task_back_and_charges():
 
 
 def test_an_agv_bound_for_its_charger_inside_its_reserve_is_not_pushed_away_from_it():
-    """battle_royale, aged packs: AGV4, at SoC 0.09 after its work, is bound for a charger; on its
+    """battle_royale, aged packs: AGV4, at SoC 0.09 after its work, was bound for a charger; on its
     way AGV1 (under a watchdog plan) pushed it back down the floor until its pack was flat (a halt
-    at 6,185 s). Ranked above all traffic while in its reserve, it reaches a charger."""
+    at 6,185 s). Ranked above all traffic while in its reserve, it reached a charger (since the
+    range check keeps a round in front of the charger, it charges first at 5,523 s, before it is
+    that low: the ranking itself is tested on the ring below)."""
     model, result = _lead_fleet("battle_royale.building.yaml", 1002, 6400.0, 8.0, LEAD_1002)
     ev = result.events
     assert not ((ev.kind == "halt") & (ev.agv_id == "AGV4")).any()
-    assert ((ev.kind == "charge_start") & (ev.agv_id == "AGV4") & (ev.time_s > 5800.0)).any()
+    assert ((ev.kind == "charge_start") & (ev.agv_id == "AGV4") & (ev.time_s > 5000.0)).any()
 
 
 def test_a_task_pinned_to_an_aged_pack_found_out_on_the_way_waits_until_its_agv_has_charged():
@@ -472,3 +475,69 @@ def test_no_agv_is_taken_off_its_charger_for_one_in_its_reserve_while_more_queue
     swaps = int((ev.kind.eq("charge_end") & ev.detail.str.contains("in its reserve")).sum())
     assert swaps == sum(swap for *_, swap in looks)
     assert_invariants(model, result)
+
+
+# --------------------------------------------- a round in front of the charger
+def _ring_with_spur_charger() -> dict:
+    """Six ports A..F a metre apart round a one-way ring, charger K on a two-way spur off A."""
+    ring = "ABCDEF"
+    xy = {"A": (0, 0), "B": (100, 0), "C": (200, 0), "D": (200, 100), "E": (100, 100), "F": (0, 100)}
+    nodes = [{"id": n, "x": xy[n][0], "y": xy[n][1], "kind": "port"} for n in ring]
+    arcs = [{"from": a, "to": b, "oneway": True} for a, b in zip(ring, ring[1:] + ring[0])]
+    return {"nodes": nodes + [{"id": "K", "x": -100, "y": 0, "kind": "charger"}], "arcs": arcs + [{"from": "A", "to": "K"}]}
+
+
+def test_go_round_is_the_way_an_agv_is_pushed_on_in_front_of_a_held_node():
+    from agvfleet.routing import go_round
+
+    ring = FleetModel(parsed({"name": "r", "floor": _ring_with_spur_charger(), "fleet": [{"id": "R", "at": "C"}],
+                              "tasks": []})).floor.graph
+    assert go_round(ring, "K") == ["A", "B", "C", "D", "E", "F", "A"]  # the whole one-way loop
+    assert go_round(ring, "C") == []  # on the loop itself: every way back runs through it
+    grid = ShopFloor.builtin("grid:3x3").graph
+    lap = go_round(grid, "J0_0")
+    assert len(lap) == 3 and lap[0] == lap[2] and "J0_0" not in lap  # two-way: one arc and back
+
+
+def test_the_range_check_keeps_a_round_in_front_of_the_charger():
+    """On the ring an AGV that finds K held is pushed on round the whole loop before it can try
+    again: the range check counts that round (a worn pack's loop was a quarter of its charge on
+    the openTCS loop, and it halted queued), and so does being inside the reserve (a critical
+    AGV, queued: a charger is freed for it; bound for its charger: it ranks above all traffic)."""
+    from agvfleet.traffic.pibt import _charging_in_reserve
+
+    model = FleetModel(parsed({"name": "round", "floor": _ring_with_spur_charger(),
+                               "fleet": [{"id": "R", "at": "C", "soc": 0.9}], "tasks": []}))
+    c, reserve = model.coordinator, model.config.reserve_soc
+    guard, r = c.range, c.reports["R"]
+    lap = guard.round_soc("R", "K")
+    assert lap == pytest.approx(c.energy.path_soc("R", list("ABCDEFA"))) and lap > 0.0
+    need = guard.need_soc(r, "D", "E")
+    legs = guard.route_soc("R", "C", "D") + guard.route_soc("R", "D", "E") + guard.route_soc("R", "E", "K")
+    assert need == pytest.approx(legs + lap)
+    assert not guard.fits(dataclasses.replace(r, soc=legs + reserve + lap / 2), "D", "E", "T1")
+    assert guard.fits(dataclasses.replace(r, soc=need + reserve + 1e-6), "D", "E", "T2")
+    low, ok = dataclasses.replace(r, soc=reserve + lap / 2), dataclasses.replace(r, soc=reserve + 2 * lap)
+    assert guard.inside_reserve(low) and not guard.inside_reserve(ok)
+    agv = model.agvs["R"]
+    agv.charger = "K"
+    c.reports["R"] = low
+    assert _charging_in_reserve(model, agv, "K")
+    c.reports["R"] = ok
+    assert not _charging_in_reserve(model, agv, "K")
+
+
+def test_an_agv_goes_to_a_charger_no_agv_stands_on_first():
+    """Two chargers on a line, K1 one arc from R and K2 three: X stands idle on K1. R, low, takes
+    K2 -- sent to K1 it would push X off, and X would drive (and drain) for it."""
+    from builders import line_floor
+
+    floor = line_floor(["K1", "J1", "J2", "J3", "K2"], set())
+    for n in floor["nodes"]:
+        n["kind"] = "charger" if n["id"].startswith("K") else n["kind"]
+    data = {"name": "two-chargers", "until": 200, "floor": floor,
+            "fleet": [{"id": "R", "at": "J1", "soc": 0.15}, {"id": "X", "at": "K1", "soc": 0.9}], "tasks": []}
+    _, result = run(parsed(data, "two.yaml"))
+    starts = result.events[result.events.kind == "charge_start"]
+    assert starts.agv_id.tolist() == ["R"] and starts.node.tolist() == ["K2"]
+    assert (result.traversals.agv_id == "X").sum() == 0  # X was never pushed off

@@ -348,16 +348,38 @@ def test_an_agv_under_way_is_range_checked_and_costed_from_its_arcs_end():
 
 def test_an_idle_agv_in_a_dead_end_gives_way_to_the_agv_that_must_load_there():
     # P3 is a dead end beyond J3: X idles on it, R must load there. X cannot be pushed
-    # deeper, so it is sent out first (a temporary goal off R's way), then R goes in.
+    # deeper, so it is sent out first (a temporary goal off R's way), and R keeps off its way
+    # out until it is out, then goes in (R used to step into the lane and be pushed back).
     floor = line_floor(["P1", "J1", "J3", "P3"], {"P1", "P3"}, extra_arcs=({"from": "J1", "to": "K"},))
     floor["nodes"].append({"id": "K", "x": 50, "y": 50, "kind": "junction"})
     model, res = _run({"name": "spur", "seed": 0, "floor": floor,
                        "fleet": [{"id": "R", "at": "P1"}, {"id": "X", "at": "P3"}],
                        "tasks": [{"id": "T1", "pickup": "P3", "dropoff": "P1", "agv": "R"}]})
     assert res.tasks.status.tolist() == ["completed"] and res.summary["lifts"] == 0
-    assert model.traffic_rule.search.give_ways >= 1
     assert "J1" in set(res.traversals[res.traversals.agv_id == "X"].to)  # X came out of the spur
+    r = res.traversals[res.traversals.agv_id == "R"]
+    assert list(zip(r["from"], r.to))[:3] == [("P1", "J1"), ("J1", "J3"), ("J3", "P3")]  # in, no back and forth
     assert res.summary["sim_time_s"] < 120
+
+
+def test_an_agv_idle_again_in_a_dead_end_another_is_bound_for_drives_out_at_once():
+    # one-way ring A..F, port S on a two-way spur off A: X unloads T0 at S while R, given T1 with
+    # its pickup at S, is on its way. Idle again, X drives out at once (into the ring: no free node
+    # off it), and R goes round once. X used to stay on S until R stood in front of it, and R went
+    # round the ring three more times before it could load.
+    floor = _one_way_ring()
+    floor["nodes"].append({"id": "S", "x": -100, "y": 0, "kind": "port"})
+    floor["arcs"].append({"from": "A", "to": "S"})
+    _, res = _run({"name": "spur-unload", "seed": 0, "until": 600, "floor": floor,
+                   "fleet": [{"id": "X", "at": "F"}, {"id": "R", "at": "D"}],
+                   "tasks": [{"id": "T0", "pickup": "F", "dropoff": "S", "agv": "X"},
+                             {"id": "T1", "pickup": "S", "dropoff": "C", "agv": "R", "release": 3.0}]})
+    assert res.tasks.status.tolist() == ["completed"] * 2 and res.summary["lifts"] == 0
+    t1, tr = res.tasks.set_index("task_id").loc["T1"], res.traversals
+    r_to_a = tr[(tr.agv_id == "R") & (tr.to == "A") & (tr.end_s <= t1.pickup_s)]
+    assert len(r_to_a) <= 2  # in front of S at most twice: once round the ring
+    x_out = tr[(tr.agv_id == "X") & (tr["from"] == "S")].start_s.min()
+    assert x_out < r_to_a.end_s.iloc[0] + 1.0  # X set off from S as soon as R left A's arc
 
 
 def test_where_no_move_can_help_the_watchdog_lifts_as_the_last_resort_and_says_why():

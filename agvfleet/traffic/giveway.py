@@ -12,7 +12,7 @@ asker has a branch behind it to step aside into.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Iterable
 
 from agvfleet.traffic.walker import NO_GOAL, Walker
 
@@ -20,7 +20,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.traffic.board import Board
     from agvfleet.traffic.search import Search
 
-__all__ = ["give_way", "clear_dead_end", "swap_required", "lane_to_siding", "ways_on", "evacuation_target"]
+__all__ = ["give_way", "clear_dead_end", "leave_dead_end", "swap_required", "lane_to_siding", "ways_on",
+           "evacuation_target"]
 
 
 def give_way(search: "Search", root: Walker, boxed: Walker) -> None:
@@ -76,6 +77,16 @@ def clear_dead_end(search: "Search", w: Walker) -> None:
     idle.own = (1, 0, -now, -idle.index)  # as an AGV given a goal now
     search.reset(idle)
     search.schedule(idle)
+
+
+def leave_dead_end(search: "Search", w: Walker, walkers: Iterable[Walker]) -> None:
+    """``w``, idle again on a dead end another AGV is bound for (taken off its charger for that
+    one, done at a dead-end port): it drives out now (:func:`clear_dead_end`), not only once
+    that one stands in front of it and must be let by."""
+    if w.goal == NO_GOAL and len(search.board.adjacent[w.tail]) == 1:  # (a spur's end, not a one-way lane)
+        bound = next((x for x in walkers if x.goal == w.tail and x is not w and x.alive), None)
+        if bound is not None:
+            clear_dead_end(search, bound)
 
 
 def _send_off(board: "Board", w: Walker, target: int, now_s: float) -> None:

@@ -75,6 +75,7 @@ from agvfleet.domain import DriveEnd, WakeReason
 from agvfleet.traffic.admission import Admission
 from agvfleet.traffic.board import Board
 from agvfleet.traffic.fields import DistanceFields
+from agvfleet.traffic.giveway import leave_dead_end
 from agvfleet.traffic.lanes import lane_factors
 from agvfleet.traffic.reservations import Traffic
 from agvfleet.traffic.search import Search, refresh_fields
@@ -209,8 +210,7 @@ class PibtRule:
         """One round idle: park in a free bay beside the port it stands on, or wait to be
         woken (a task, a charger) or pushed (then drive)."""
         w = self.walkers[agv.agv_id]
-        search = self.search
-        search.ready(w)
+        _ready_idle(self, w)
         dwell = self.dwell_to.pop(agv.agv_id, None)  # (the L1's word holds for this round)
         if w.mode == CONTRACTED and w.parent is w and not w.evacuating:
             if dwell is not None:
@@ -386,6 +386,13 @@ class PibtRule:
             self.model.record_event("stuck", agv, agv.node, why)
 
 
+def _ready_idle(rule: PibtRule, w: Walker) -> None:
+    """``w`` is idle (a new round): it can be moved, and it leaves a dead end another AGV is bound
+    for now (:func:`~agvfleet.traffic.giveway.leave_dead_end`)."""
+    rule.search.ready(w)
+    leave_dead_end(rule.search, w, rule.walkers.values())
+
+
 def _ready_unless_there(search: Search, w: Walker, goal: int) -> None:
     """``w`` is given ``goal``: it can be moved again -- unless it stands on it already (contracted,
     pushed by no one, in no joint plan): then it works there now and, as on arrival, nobody pushes
@@ -399,7 +406,7 @@ def _ready_unless_there(search: Search, w: Walker, goal: int) -> None:
 def _charging_in_reserve(model: Any, agv: Any, goal: str) -> bool:
     """``agv`` drives to its charger inside its reserve by its last report (the L1's): it ranks
     above all traffic (each push back drains it toward a halt)."""
-    return goal == agv.charger and model.coordinator.reports[agv.agv_id].soc < model.config.reserve_soc
+    return goal == agv.charger and model.coordinator.range.inside_reserve(model.coordinator.reports[agv.agv_id], goal)
 
 
 def _dwell_step(rule: PibtRule, w: Walker, goal: int) -> bool:

@@ -1,0 +1,183 @@
+"""The range check of the L1 controller: does an AGV's charge fit a task, and the way on to a
+charger (:class:`RangeGuard`; the rules, with the charging ones, in :mod:`agvfleet.charging`).
+
+Example
+-------
+>>> from agvfleet.model import FleetModel
+>>> from agvfleet.scenario import parse_scenario
+>>> model = FleetModel(parse_scenario({"name": "x", "floor": {"layout": "paper-map"}, "fleet": {"count": 1}},
+...                                   source="<doc>"))
+>>> guard = model.coordinator.range
+>>> guard.enabled, guard.nearest_charger("P5") in model.floor.chargers
+(True, True)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from agvfleet.charging import UNPLUG_GAIN
+from agvfleet.domain import Report
+from agvfleet.routing import go_round
+
+if TYPE_CHECKING:  # pragma: no cover
+    from agvfleet.coordinator import Coordinator
+
+__all__ = ["RangeGuard", "CHARGE_FIRST_TOPUP", "RECHECK_SURPRISE"]
+
+#: An AGV sent to charge first (a failed range check) charges to the charge the task needs
+#: plus the reserve plus this much (at most ``charge_to``): a detour, not a full charge.
+CHARGE_FIRST_TOPUP = 0.25
+
+#: On the way to a pickup, an arc that took more than this times the charge predicted for it
+#: (the AGV's battery is not what the L1 believed: an aged pack, a worse floor) has its task's
+#: range checked again on the updated estimates (:meth:`RangeGuard.still_fits`).
+RECHECK_SURPRISE = 1.5
+
+
+class RangeGuard:
+    """The range check of one coordinator (its planner, energy model and config)."""
+
+    def __init__(self, coordinator: "Coordinator") -> None:
+        self.c = coordinator
+        self.config = coordinator.config
+        chargers = list(coordinator.model.floor.chargers)
+        self.chargers = chargers
+        self.enabled = bool(self.config.range_aware and chargers)
+        self._nearest: np.ndarray | None = None  # node position -> position in chargers of the nearest
+        self._rounds: dict[str, list[str]] = {}  # charger -> the round in front of it (go_round)
+        # (agv, task) -> (node, soc) of a failed check: the same AGV, still there with the same
+        # charge, fails again without a search (an idle AGV is asked about every pending task)
+        self._failed: dict[tuple[str, str], tuple[str, float]] = {}
+        self._passed: dict[str, tuple[str, float, float]] = {}  # agv -> (task, need, slack) of its last pass
+        self.passed_over = 0  # range checks failed (each recorded as a ``range`` event)
+
+    def still_fits(self, agv: Report, task_id: str, pickup: str, dropoff: str, load: float,
+                   arc_soc: float) -> bool:
+        """After an arc (predicted to take ``arc_soc``) on the way to the pickup of a task it
+        passed the check for: False when, checked again on the updated estimates, the task fits
+        no more (:meth:`fits`: a ``range`` event, counted in ``passed_over``; the AGV charges
+        first when a charge would make the task fit). Checked again only when the arc took more
+        than ``RECHECK_SURPRISE`` times its prediction, when the slack left over the reserve at
+        the last check was less than the task's need then (a battery that drains twice as fast
+        as believed would not finish it), or when the AGV's last passed check was for another
+        task -- else the check stands, at no cost."""
+        if not self.enabled or agv.node is None or agv.soc_start is None:
+            return True
+        passed = self._passed.get(agv.agv_id)
+        if passed is not None and passed[0] == task_id and passed[2] >= passed[1] and \
+                agv.soc_start - agv.soc <= RECHECK_SURPRISE * arc_soc:
+            return True
+        return self.fits(agv, pickup, dropoff, task_id, load)
+
+    def next_task(self, r: Report, soc: float, tasks: list) -> tuple:
+        """The first of ``tasks`` a charging AGV (last report ``r``) is not cut off from, and
+        whether its range believed at ``soc`` fits it with ``UNPLUG_GAIN`` to spare (the check
+        for taking it off its charger): ``(None, False)`` when it reaches none."""
+        c = self.c
+        task = next((t for t in tasks if c.dispatcher.reachable(t, r)), None)
+        if task is None:
+            return None, False
+        need = self.need_soc(dataclasses.replace(r, soc=soc), task.pickup, task.dropoff, task.load)
+        return task, soc - need >= self.config.reserve_soc + UNPLUG_GAIN
+
+    # ------------------------------------------------------------ chargers
+    def _nearest_index(self) -> np.ndarray:
+        if self._nearest is None:
+            planner = self.c.planner
+            times = np.vstack([planner.base_to(ch) for ch in self.chargers])  # chargers x nodes
+            self._nearest = np.where(np.isfinite(times).any(axis=0), np.argmin(times, axis=0), -1)
+        return self._nearest
+
+    def nearest_charger(self, node: str) -> str | None:
+        """The charger nearest to ``node`` by base time (None when none can be reached)."""
+        k = int(self._nearest_index()[self.c.planner.node_index[node]])
+        return None if k < 0 else self.chargers[k]
+
+    def route_soc(self, agv_id: str, src: str, dst: str, load: float = 0.0) -> float:
+        """Predicted charge (SoC) of the planner's route ``src -> dst`` for this AGV carrying payload
+        fraction ``load`` (inf: no way)."""
+        if src == dst:
+            return 0.0
+        try:
+            nodes = self.c.planner.path(agv_id, src, dst)[1]
+        except ValueError:
+            return math.inf
+        return self.c.energy.path_soc(agv_id, nodes, load)
+
+    def to_charger_soc(self, agv_id: str, node: str) -> float:
+        """Predicted charge from ``node`` to its nearest charger (inf when none can be reached)."""
+        charger = self.nearest_charger(node)
+        return math.inf if charger is None else self.route_soc(agv_id, node, charger)
+
+    # ------------------------------------------------------------ the check
+    def need_soc(self, agv: Report, pickup: str, dropoff: str, load: float = 0.0) -> float:
+        """Predicted charge of the task (payload fraction ``load``) for ``agv``, the way on to a
+        charger and a round in front of it (:func:`~agvfleet.routing.go_round`), SoC."""
+        total = self.route_soc(agv.agv_id, agv.node, pickup)
+        if math.isfinite(total):
+            total += self.route_soc(agv.agv_id, pickup, dropoff, load)
+        charger = self.nearest_charger(dropoff)
+        if charger is None or not math.isfinite(total):
+            return math.inf
+        return total + self.route_soc(agv.agv_id, dropoff, charger) + self.round_soc(agv.agv_id, charger)
+
+    def round_soc(self, agv_id: str, charger: str) -> float:
+        """Predicted charge of the round in front of ``charger`` (:func:`~agvfleet.routing.go_round`)
+        for this AGV: what it drives, pushed on, should the charger be held when it gets there."""
+        if charger not in self._rounds:
+            self._rounds[charger] = go_round(self.c.model.floor.graph, charger)
+        return self.c.energy.path_soc(agv_id, self._rounds[charger])
+
+    def inside_reserve(self, agv: Report, charger: str | None = None) -> bool:
+        """The AGV's reported SoC, less a round in front of ``charger`` (its nearest by default;
+        none when range-blind), is below ``reserve_soc``: each push while it waits drains it
+        toward a halt."""
+        charger = charger or (self.nearest_charger(agv.node) if agv.node is not None else None)
+        lap = self.round_soc(agv.agv_id, charger) if self.enabled and charger is not None else 0.0
+        return agv.soc - lap < self.config.reserve_soc
+
+    def fits(self, agv: Report, pickup: str, dropoff: str, task_id: str = "", load: float = 0.0) -> bool:
+        """True when ``agv`` can do the task (payload fraction ``load``) and still reach a charger
+        with the reserve in hand.
+        When not, and a charge would make it fit, the AGV is marked to charge first."""
+        if not self.enabled or agv.node is None:
+            return True
+        if agv.heading is not None:  # under way: as the L1 believes it arrives, the arc's charge spent
+            agv = dataclasses.replace(agv, node=agv.heading, heading=None, soc=max(
+                0.0, agv.soc - self.c.energy.arc_soc(agv.agv_id, agv.node, agv.heading)))
+        key = (agv.agv_id, task_id or f"{pickup}->{dropoff}")
+        if self._failed.get(key) == (agv.node, agv.soc):
+            return False
+        need = self.need_soc(agv, pickup, dropoff, load)
+        reserve = self.config.reserve_soc
+        if agv.soc - need >= reserve:
+            self._passed[agv.agv_id] = (key[1], need, agv.soc - need - reserve)
+            return True
+        self._failed[key] = (agv.node, agv.soc)
+        self.passed_over += 1
+        if len(self._failed) > 100_000:  # bounded: old entries only save a search
+            self._failed.clear()
+        chargeable = need <= self.config.charge_to - reserve and agv.soc < self.config.charge_to - 1e-9
+        chargers = self.c.chargers
+        if chargeable:
+            # a charge-first detour: enough for this task and a margin, not a full charge
+            target = min(self.config.charge_to, need + reserve + CHARGE_FIRST_TOPUP)
+            chargers.charge_target[agv.agv_id] = max(chargers.charge_target.get(agv.agv_id, 0.0), target)
+        if chargeable and agv.agv_id not in chargers.charge_first:
+            chargers.charge_first.add(agv.agv_id)
+            chargers.to_wake.add(agv.agv_id)  # woken once, to ask for a charger
+        self.c.model.record_event("range", None, agv.node,
+                                  f"{agv.agv_id} passed over for {task_id}: soc {agv.soc:.4f} - need {need:.4f} "
+                                  f"< reserve {reserve:.2f}" + ("; charges first" if chargeable else ""))
+        return False
+
+    def can_reach_charger(self, agv: Report) -> bool:
+        """False when the AGV's reported SoC is below the predicted charge to every charger."""
+        if not self.enabled or agv.node is None:
+            return True
+        return agv.soc >= self.to_charger_soc(agv.agv_id, agv.node)
