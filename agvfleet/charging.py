@@ -64,8 +64,7 @@ The rules (defaults in :class:`agvfleet.scenario.CoordinatorConfig`):
   ranks above all traffic (:mod:`agvfleet.traffic.pibt`); an idle AGV on a dead end that another
   AGV is bound for (a charger it was taken off for that one, a dead-end port) drives out at once,
   into the loop on a one-way loop (:func:`agvfleet.traffic.giveway.clear_dead_end`,
-  :func:`~agvfleet.traffic.giveway.leave_dead_end`), and the one bound there keeps off its way
-  out until it is out.
+  :func:`~agvfleet.traffic.giveway.leave_dead_end`).
 
 Records: ``charge_queue`` events (an AGV joins the queue), ``charge_start`` with the queue
 wait, ``charge_end``; ``range`` events (an AGV passed over for a task, and why);

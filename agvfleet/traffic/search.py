@@ -362,11 +362,10 @@ def next_node(board: Board, w: Walker) -> int:
     field, arc_s, pos, goal = w.field, board.fields.arc_s, board.arc_pos[tail], w.goal
     options = []  # (cost via v, v, arc cost), and the cheapest of each among them
     best_c = min_arc = math.inf
-    out = _coming_out(at[goal], w)
     for v in cands:
         if v == tail:
             continue
-        if v != goal and (held_long(at[v]) or (out is not None and out.field[v] < out.field[out.tail])):
+        if v != goal and held_long(at[v]):
             continue
         a = arc_s[pos[v]]
         if a == math.inf:  # believed closed
@@ -402,13 +401,6 @@ def next_node(board: Board, w: Walker) -> int:
         return tied[0]
     salt = w.index * 40503
     return min(tied, key=lambda v: (at[v] is not None, ((v + salt) * 2654435761) & 0xFFFFFFFF, v))
-
-
-def _coming_out(b: Walker | None, w: Walker) -> Walker | None:
-    """``b``, on ``w``'s goal, if it was sent off it (:func:`~agvfleet.traffic.giveway.clear_dead_end`):
-    it drives out first, and ``w``, searching on its own, keeps off its way out (else, in the lane
-    to a dead end, ``b`` must push it back -- on a one-way loop, round the whole loop)."""
-    return b if b is not None and b.evacuating and b is not w and w.parent is w else None
 
 
 def _off_the_pushers_way(w: Walker, options: list[tuple[float, int, float]], here: float) -> list:
