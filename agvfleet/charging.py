@@ -337,19 +337,19 @@ class ChargerDispatch:
 
     def _left_by_those_ahead(self, agv_id: str, free: list[str],
                              passes: Callable[[Report], bool] | None = None) -> list[str]:
-        """The free chargers the AGVs queued before ``agv_id`` leave it: in queue order each claims
-        the nearest it can take (:meth:`_can_take`), but those ``passes`` says will not. So an AGV
-        taken off its charger for a queued one does not take it back, and one waiting for a
-        charger near it holds back no other."""
-        free = list(free)
+        """The free chargers the AGVs queued before ``agv_id`` leave it: in queue order each claims the
+        one it can take (:meth:`_can_take`) that :meth:`reserve` ranks first, but those ``passes`` says
+        will not (an AGV taken off for a queued one does not take it back; one near a charger holds back no other)."""
+        free, stands = list(free), self.c.model.traffic_rule.holder_id
         for waiter_id, waiter in self.waiters.items():
             if waiter_id == agv_id or not free:
                 break
             if passes is not None and passes(waiter):
                 continue
             takes = [charger for charger in free if self._can_take(waiter, charger)]
-            if takes:
-                free.remove(min(takes, key=lambda charger: self.c.planner.path(waiter_id, waiter.node, charger)[0]))
+            if takes:  # (as reserve() ranks them: one no AGV stands on first, then the nearest)
+                free.remove(min(takes, key=lambda ch: (stands(ch) not in (None, waiter_id),
+                                                       self.c.planner.path(waiter_id, waiter.node, ch)[0])))
         return free
 
     def _within_margin(self, agv: Report, need_soc: float) -> bool:

@@ -541,3 +541,22 @@ def test_an_agv_goes_to_a_charger_no_agv_stands_on_first():
     starts = result.events[result.events.kind == "charge_start"]
     assert starts.agv_id.tolist() == ["R"] and starts.node.tolist() == ["K2"]
     assert (result.traversals.agv_id == "X").sum() == 0  # X was never pushed off
+
+
+def test_the_chargers_left_by_those_queued_ahead_are_ranked_as_they_would_rank_them():
+    """K1 - J1 - J2 - J3 - J4 - K2, X idle on K1; A heads the queue at J1, B is behind it at J3. A
+    would take K2 (no AGV stands on it), so K1 is what it leaves B -- not K2, the charger B would
+    then take from under it, were it woken first (the review's case)."""
+    from builders import line_floor
+
+    floor = line_floor(["K1", "J1", "J2", "J3", "J4", "K2"], set())
+    for n in floor["nodes"]:
+        n["kind"] = "charger" if n["id"].startswith("K") else n["kind"]
+    model = FleetModel(parsed({"name": "q", "until": 10, "floor": floor, "tasks": [], "fleet": [
+        {"id": "A", "at": "J1", "soc": 0.5}, {"id": "B", "at": "J3", "soc": 0.5}, {"id": "X", "at": "K1", "soc": 0.9}]}))
+    c = model.coordinator
+    chargers = c.chargers
+    chargers.waiters.clear()
+    chargers.waiters.update(A=c.reports["A"], B=c.reports["B"])
+    assert chargers._left_by_those_ahead("B", ["K1", "K2"]) == ["K1"]
+    assert chargers.reserve(c.reports["A"]) == "K2"

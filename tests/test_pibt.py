@@ -380,6 +380,23 @@ def test_an_agv_idle_again_in_a_dead_end_another_is_bound_for_drives_out_at_once
     assert x_out < r_to_a.end_s.iloc[0] + 1.0  # X set off from S as soon as R left A's arc
 
 
+def test_an_agv_idle_again_in_a_dead_end_drives_out_the_moment_it_is_done():
+    # thirty ports round a one-way ring (two 30 m arcs), port S on a spur off N00: X unloads at S
+    # while R, bound for S, is still on a 110 s arc. X sets off the moment it is done, not when
+    # something else next runs the traffic search (it left 74 s late: the review's case).
+    ring = [f"N{i:02d}" for i in range(30)]
+    nodes = [{"id": x, "x": 100 * i + (3000 if i >= 15 else 0), "y": 0, "kind": "port"} for i, x in enumerate(ring)]
+    arcs = [{"from": a, "to": b, "oneway": True} for a, b in zip(ring, ring[1:] + ring[:1])]
+    floor = {"nodes": nodes + [{"id": "S", "x": 0, "y": -100, "kind": "port"}], "arcs": arcs + [{"from": "N00", "to": "S"}]}
+    _, res = _run({"name": "spur-late", "seed": 0, "until": 900, "floor": floor,
+                   "fleet": [{"id": "X", "at": "N29"}, {"id": "R", "at": "N14"}],
+                   "tasks": [{"id": "T0", "pickup": "N29", "dropoff": "S", "agv": "X"},
+                             {"id": "T1", "pickup": "S", "dropoff": "N05", "agv": "R", "release": 200.0}]})
+    assert res.tasks.status.tolist() == ["completed"] * 2
+    tr, done = res.traversals, res.tasks.set_index("task_id").loc["T0", "dropoff_s"]
+    assert tr[(tr.agv_id == "X") & (tr["from"] == "S")].start_s.min() - done < 1.0
+
+
 def test_where_no_move_can_help_the_watchdog_lifts_as_the_last_resort_and_says_why():
     # a 3-node line, the two AGVs must swap ends: physically impossible without a lift
     _, res = _run({"name": "boxed-in", "seed": 2, "until": 1200,
