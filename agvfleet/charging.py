@@ -311,8 +311,8 @@ class ChargerDispatch:
                     fallback, fallback_cost = charger, cost
                 continue  # range-aware: not a free charger it might not reach (it queues for a nearer one)
             # (one no AGV stands on first: an idle AGV pushed off its charger drives, and drains)
-            if (holder not in (None, agv.agv_id), cost) < best_cost:
-                best, best_cost = charger, (holder not in (None, agv.agv_id), cost)
+            if (key := (holder not in (None, agv.agv_id), cost)) < best_cost:
+                best, best_cost = charger, key
         if best is None and fallback is not None and (agv.soc < self.c.config.reserve_soc
                                                       or not self._any_within_margin(agv)):
             best = fallback  # no charger is within the margin, or it is in its reserve: waiting would only drain it

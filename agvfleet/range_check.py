@@ -137,7 +137,8 @@ class RangeGuard:
         """The AGV's reported SoC, less a round in front of ``charger`` (its nearest by default;
         none when range-blind), is below ``reserve_soc``: each push while it waits drains it
         toward a halt."""
-        charger = charger or (self.nearest_charger(agv.node) if agv.node is not None else None)
+        if self.enabled and charger is None and agv.node is not None:
+            charger = self.nearest_charger(agv.node)
         lap = self.round_soc(agv.agv_id, charger) if self.enabled and charger is not None else 0.0
         return agv.soc - lap < self.config.reserve_soc
 

@@ -557,8 +557,10 @@ def go_round(graph: nx.DiGraph, node: str, weight: str = "length") -> list[str]:
     best_length = math.inf
     view = nx.restricted_view(graph, [node], [])
     for entry in graph.predecessors(node):
+        if entry == node:  # (a self-loop)
+            continue
         for first in graph.successors(entry):
-            if first == node or entry == node:
+            if first == node:
                 continue
             try:
                 length, back = nx.bidirectional_dijkstra(view, first, entry, weight=weight)

@@ -87,6 +87,7 @@ def leave_dead_end(search: "Search", w: Walker, walkers: Iterable[Walker]) -> No
         bound = next((x for x in walkers if x.goal == w.tail and x is not w and x.alive), None)
         if bound is not None:
             clear_dead_end(search, bound)
+            search.run()  # (the one sent off acts now, as after set_goal)
 
 
 def _send_off(board: "Board", w: Walker, target: int, now_s: float) -> None:

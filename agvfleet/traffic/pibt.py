@@ -391,7 +391,6 @@ def _ready_idle(rule: PibtRule, w: Walker) -> None:
     for now (:func:`~agvfleet.traffic.giveway.leave_dead_end`)."""
     rule.search.ready(w)
     leave_dead_end(rule.search, w, rule.walkers.values())
-    rule.search.run()  # (the one sent off acts now)
 
 
 def _ready_unless_there(search: Search, w: Walker, goal: int) -> None:
