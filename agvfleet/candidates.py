@@ -192,7 +192,7 @@ class IdleCandidates:
         leg, costs = task.leg_base_s, self.c.costs
         if not costs.loads.by_type:  # no type has learned a load: every AGV's leg is the base
             return (lambda agv_id: leg), leg
-        least = min([1.0] + [f.multiplier(task.load) for f in costs.loads.by_type.values()])
+        least = costs.loads.least_multiplier(task.load)
         return (lambda agv_id: costs.load_multiplier(agv_id, task.load) * leg), least * leg
 
     def note_factor(self, agv_id: str) -> None:

@@ -452,13 +452,13 @@ class CostModel(CostBeliefs):
         self._version[agv_id] = self._version.get(agv_id, 0) + 1
         group = self._group.get(agv_id, "")
         empty = self._believed_empty(agv_id, own, i)
-        before = empty * self.loads.multiplier(group, load) if load > 0.0 else empty  # (returned)
+        before = empty * self.loads.multiplier(group, load, agv_id) if load > 0.0 else empty  # (returned)
         # the log-ratio to the belief empty: of a loaded arc, news of the load; of an empty one,
         # news of the AGV, against which its loaded arcs are read
         self.loads.observed(agv_id, group, math.log(observed_s) - math.log(empty), load,
                             self._cond[agv_id].P < SETTLED_VAR)
         if load > 0.0:  # the estimators learn the empty traversal
-            observed_s /= self.loads.multiplier(group, load)
+            observed_s /= self.loads.multiplier(group, load, agv_id)
         if self.fleet_prior and soc is not None and self._char_list[i]:
             self.curve.update(group, soc, math.log(observed_s / self._base_list[i])
                               - math.log(max(self._type_prior.get(agv_id, 1.0), MIN_COST_FRACTION)))
@@ -563,7 +563,7 @@ class CostModel(CostBeliefs):
         ``estimated``, or before the type's first loaded report)."""
         if type(load) is float and load == 0.0:  # empty (checked fast: every empty leg asks)
             return 1.0
-        return self.loads.multiplier(self._group.get(agv_id, ""), check_load("load", load))
+        return self.loads.multiplier(self._group.get(agv_id, ""), check_load("load", load), agv_id)
 
     def note_soc(self, agv_id: str, soc: float) -> None:
         """The SoC an AGV reported (any report): until its first traversal report, its prior

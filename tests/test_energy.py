@@ -321,7 +321,7 @@ def test_an_agv_taken_off_its_charger_has_charged_and_is_not_taken_off_again_at_
         assert gained >= 0.02 - 1e-6, (end.agv_id, end.time_s, gained)
 
 
-@pytest.mark.parametrize("seed", [4, 5, 7, 20])
+@pytest.mark.parametrize("seed", [4, 7, 8, 20])
 def test_an_agv_taken_off_for_a_queued_one_does_not_take_its_charger_back(seed):
     # Experiment VI's warehouse cell, paper robots, charge_enough 0.3: a charging AGV taken off
     # for one queued below the level had plugged straight back in (the queued one, waiting for a

@@ -136,6 +136,28 @@ def test_loaded_trips_do_not_pass_for_a_slower_agv(grid, per_arc):
     assert predicted == pytest.approx(base * 1.1 * 1.25, rel=0.03)
 
 
+def test_each_agv_learns_what_a_load_does_to_it_and_an_agv_without_loaded_reports_has_its_types(grid):
+    """Two AGVs of one type: a load makes W (a worn pack that sags) 2.5 times slower, N 1.2 times.
+    Each is believed by its own slope (one slope for the type cannot be right for both: it gates
+    one AGV's reports as outliers, or swings between them); an AGV of the type with no loaded
+    report yet has the type's."""
+    floor, ch = grid
+    costs = CostModel(floor, "estimated", characterisation=ch)
+    for agv in ("W", "N", "X"):
+        costs.register(agv, 1.0, "paper")
+    edges = list(floor.graph.edges)
+    for k in range(120):
+        u, v = edges[k % len(edges)]
+        load = 0.5 if (k // 6) % 2 else 0.0
+        base = costs.base_s[costs.arc_index[(u, v)]]
+        costs.observe("W", u, v, base * (2.5 if load else 1.0), soc=0.8, load=load)
+        costs.observe("N", u, v, base * (1.2 if load else 1.0), soc=0.8, load=load)
+    assert costs.load_multiplier("W", 0.5) == pytest.approx(2.5, rel=0.03)
+    assert costs.load_multiplier("N", 0.5) == pytest.approx(1.2, rel=0.03)
+    assert costs.load_multiplier("X", 0.5) == costs.loads.multiplier("paper", 0.5) != 1.0
+    assert costs.loads.least_multiplier(0.5) <= min(costs.load_multiplier(a, 0.5) for a in "WNX")
+
+
 def test_other_policies_ignore_the_load(grid):
     floor, ch = grid
     costs = CostModel(floor, "static", characterisation=ch)

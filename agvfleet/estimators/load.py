@@ -1,4 +1,4 @@
-"""The payload's effect on a traversal: one slope per vehicle type, learned on line."""
+"""The payload's effect on a traversal: one slope per vehicle type and one per AGV, learned on line."""
 
 from __future__ import annotations
 
@@ -26,8 +26,8 @@ class LoadFactor:
     reports) the gate is wide. ``reopen`` reports gated in a row are no outliers but a slope the
     filter has wrong (a first report from a slow zone, a changed drive): P goes back to ``p0``
     and the filter learns afresh from that report on. Empty traversals (L = 0) carry no news of
-    k. Learned per vehicle type: every loaded report of the type counts, so a few loaded arcs
-    give the slope.
+    k. Learned per vehicle type (every loaded report of the type counts, so a few loaded arcs
+    give the slope) and per AGV (:class:`LoadFactors`).
 
     Parameters
     ----------
@@ -103,9 +103,16 @@ SETTLED_VAR = 0.01
 FRESH_REPORTS = 10
 
 
+#: An AGV's own slope starts at its type's with this variance: a few of its loaded arcs move it.
+AGV_P0 = 0.05
+#: Process variance of an AGV's own slope per loaded report: it follows the pack as it drains
+#: (a worn pack sags more under load the lower its charge).
+AGV_Q = 1e-4
+
+
 class LoadFactors:
-    """One :class:`LoadFactor` per vehicle type (by name), learned from the contrast of loaded and
-    empty arcs within each AGV.
+    """One :class:`LoadFactor` per vehicle type (by name), and one per AGV, learned from the
+    contrast of loaded and empty arcs within each AGV.
 
     A loaded arc's log-ratio z = ln(observed / believed empty) also holds what the L1 has not yet
     learned of that AGV (a drained battery, worn tyres): an AGV that had only driven loaded would
@@ -114,6 +121,13 @@ class LoadFactors:
     ``SETTLED_VAR``: a first report's is the prior's error), and a loaded arc updates its type's
     slope with z less that mean, while the mean is fresh (``FRESH_REPORTS``). The AGV's own
     deviation cancels; what is left is the load's.
+
+    What a load does differs within a type: a worn pack sags under the load's current, so its
+    loaded arcs take longer, and more charge, than a new pack's (five times an empty arc's charge
+    against about twice, near empty). So the same z also updates the AGV's own slope, which
+    starts at its type's (variance ``AGV_P0``, process variance ``AGV_Q``: it follows the pack
+    as it drains), and an AGV with loaded reports of its own is believed by its own slope; one
+    without, by its type's.
 
     >>> loads = LoadFactors()
     >>> loads.observed("A", "paper", math.log(1.2), load=0.5)   # no empty arc of A yet: no news
@@ -124,18 +138,29 @@ class LoadFactors:
     ...     loads.observed("A", "paper", math.log(1.1 * 1.2), load=0.5)
     >>> round(loads.multiplier("paper", 0.5), 2), loads.multiplier("warehouse", 0.5)
     (1.2, 1.0)
+    >>> round(loads.multiplier("paper", 0.5, "A"), 2), round(loads.multiplier("paper", 0.5, "B"), 2)
+    (1.2, 1.2)
     """
 
-    __slots__ = ("by_type", "_empty")
+    __slots__ = ("by_type", "by_agv", "_empty")
 
     def __init__(self) -> None:
         self.by_type: dict[str, LoadFactor] = {}
+        self.by_agv: dict[str, LoadFactor] = {}
         self._empty: dict[str, tuple[float, int]] = {}  # agv -> (mean log-ratio of its empty arcs, reports since)
 
-    def multiplier(self, vehicle_type: str, load: float) -> float:
-        """The type's believed cost with ``load`` over its empty cost (1 before any news of it)."""
-        factor = self.by_type.get(vehicle_type)
+    def multiplier(self, vehicle_type: str, load: float, agv_id: str | None = None) -> float:
+        """The believed cost with ``load`` over the empty cost: the AGV's own slope once it has
+        loaded reports, else its type's (1 before any news of either)."""
+        factor = self.by_agv.get(agv_id) if agv_id is not None else None
+        if factor is None:
+            factor = self.by_type.get(vehicle_type)
         return 1.0 if factor is None else factor.multiplier(load)
+
+    def least_multiplier(self, load: float) -> float:
+        """The least multiplier with ``load`` of any type or AGV (at most 1): a bound for every AGV."""
+        return min([1.0] + [f.multiplier(load) for f in self.by_type.values()]
+                   + [f.multiplier(load) for f in self.by_agv.values()])
 
     def forget(self, agv_id: str) -> None:
         """The AGV's condition factor restarted (a charge): its empty arcs so far say nothing of it now."""
@@ -153,4 +178,8 @@ class LoadFactors:
             factor = self.by_type.get(vehicle_type)
             if factor is None:
                 factor = self.by_type[vehicle_type] = LoadFactor()
+            own = self.by_agv.get(agv_id)
+            if own is None:
+                own = self.by_agv[agv_id] = LoadFactor(q=AGV_Q, k0=factor.k, p0=max(factor.P, AGV_P0))
             factor.update(log_ratio - empty[0], load)
+            own.update(log_ratio - empty[0], load)
