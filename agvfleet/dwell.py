@@ -233,13 +233,14 @@ class DwellPoints:
         return min(1.0, max(held, demand, at_work))
 
     def _worth_the_charge(self, agv: Report, goal: str, gain_s: float) -> bool:
-        """The drive to ``goal`` leaves ``agv`` its reserve from there to a charger (range-aware),
-        and cuts the expected answer (``gain_s``) by more than the charger time its charge will
-        take, at :meth:`_price`."""
+        """The drive to ``goal`` leaves ``agv`` its reserve past the way on to a charger and a
+        round in front of it (range-aware, :meth:`~agvfleet.range_check.RangeGuard.onward_soc`, as
+        the range check keeps), and cuts the expected answer (``gain_s``) by more than the charger
+        time its charge will take, at :meth:`_price`."""
         c = self.c
         trip_soc = c.range.route_soc(agv.agv_id, agv.node, goal)
         if not math.isfinite(trip_soc) or c.range.enabled and \
-                agv.soc - trip_soc - c.range.to_charger_soc(agv.agv_id, goal) < c.config.reserve_soc:
+                agv.soc - trip_soc - c.range.onward_soc(agv.agv_id, goal) < c.config.reserve_soc:
             return False
         rate = c.chargers.rate(agv.agv_id)
         charger_s = trip_soc / rate if rate > 0.0 else 0.0

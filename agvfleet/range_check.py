@@ -50,6 +50,9 @@ class RangeGuard:
         self.enabled = bool(self.config.range_aware and chargers)
         self._nearest: np.ndarray | None = None  # node position -> position in chargers of the nearest
         self._rounds: dict[str, list[str]] = {}  # charger -> the round in front of it (go_round)
+        # (agv, charger) -> (the AGV's energy belief version, the round's charge): asked for each
+        # task and queued AGV, it costs a walk of the round (a whole one-way loop) on a miss
+        self._round_soc: dict[tuple[str, str], tuple[int, float]] = {}
         # (agv, task) -> (node, soc) of a failed check: the same AGV, still there with the same
         # charge, fails again without a search (an idle AGV is asked about every pending task)
         self._failed: dict[tuple[str, str], tuple[str, float]] = {}
@@ -114,6 +117,14 @@ class RangeGuard:
         charger = self.nearest_charger(node)
         return math.inf if charger is None else self.route_soc(agv_id, node, charger)
 
+    def onward_soc(self, agv_id: str, node: str) -> float:
+        """Predicted charge from ``node`` to its nearest charger and a round in front of it
+        (:meth:`round_soc`): what an AGV keeps in hand past a goal (inf when no charger can be reached)."""
+        charger = self.nearest_charger(node)
+        if charger is None:
+            return math.inf
+        return self.route_soc(agv_id, node, charger) + self.round_soc(agv_id, charger)
+
     # ------------------------------------------------------------ the check
     def need_soc(self, agv: Report, pickup: str, dropoff: str, load: float = 0.0) -> float:
         """Predicted charge of the task (payload fraction ``load``) for ``agv``, the way on to a
@@ -121,17 +132,20 @@ class RangeGuard:
         total = self.route_soc(agv.agv_id, agv.node, pickup)
         if math.isfinite(total):
             total += self.route_soc(agv.agv_id, pickup, dropoff, load)
-        charger = self.nearest_charger(dropoff)
-        if charger is None or not math.isfinite(total):
-            return math.inf
-        return total + self.route_soc(agv.agv_id, dropoff, charger) + self.round_soc(agv.agv_id, charger)
+        return total + self.onward_soc(agv.agv_id, dropoff) if math.isfinite(total) else math.inf
 
     def round_soc(self, agv_id: str, charger: str) -> float:
         """Predicted charge of the round in front of ``charger`` (:func:`~agvfleet.routing.go_round`)
         for this AGV: what it drives, pushed on, should the charger be held when it gets there."""
+        version = self.c.energy.costs.belief_version(agv_id)
+        hit = self._round_soc.get((agv_id, charger))
+        if hit is not None and hit[0] == version:
+            return hit[1]
         if charger not in self._rounds:
             self._rounds[charger] = go_round(self.c.model.floor.graph, charger)
-        return self.c.energy.path_soc(agv_id, self._rounds[charger])
+        soc = self.c.energy.path_soc(agv_id, self._rounds[charger])
+        self._round_soc[agv_id, charger] = (version, soc)
+        return soc
 
     def inside_reserve(self, agv: Report, charger: str | None = None) -> bool:
         """The AGV's reported SoC, less a round in front of ``charger`` (its nearest by default;

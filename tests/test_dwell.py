@@ -68,6 +68,26 @@ def test_an_agv_is_not_sent_where_it_would_not_reach_a_charger_with_its_reserve(
     assert "dwell" in set(sent.events.kind)
 
 
+def test_the_move_keeps_a_round_in_front_of_the_charger_as_the_range_check_does():
+    """The reserve past the dwell point is kept after the way on to its nearest charger and a
+    round in front of it (:meth:`RangeGuard.onward_soc`), as for a task: a charge that covers
+    the way on but not the round keeps the AGV where it is."""
+    import dataclasses
+
+    from agvfleet.model import FleetModel
+
+    model = FleetModel(_grid([{"id": "AGV1", "at": "J0_2", "soc": 0.9}], dwell="cover"))
+    model.env.run(until=0.5)
+    c = model.coordinator
+    guard, agv, reserve = c.range, c.reports["AGV1"], c.config.reserve_soc
+    trip, way_on = guard.route_soc("AGV1", "J0_2", "J2_2"), guard.to_charger_soc("AGV1", "J2_2")
+    lap = guard.round_soc("AGV1", guard.nearest_charger("J2_2"))
+    assert lap > 0.0 and guard.onward_soc("AGV1", "J2_2") == pytest.approx(way_on + lap)
+    short = dataclasses.replace(agv, soc=trip + way_on + reserve + lap / 2)
+    enough = dataclasses.replace(agv, soc=trip + way_on + reserve + 2 * lap)
+    assert not c.dwell._worth_the_charge(short, "J2_2", 1e9) and c.dwell._worth_the_charge(enough, "J2_2", 1e9)
+
+
 def test_a_drive_to_a_spot_must_save_more_than_the_charger_time_its_charge_costs():
     """The charge of the drive is priced at the share of the fleet at work (or of the chargers
     held or queued for): with every AGV idle it is free; with one of two at work, a drive whose

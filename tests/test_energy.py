@@ -525,6 +525,11 @@ def test_the_range_check_keeps_a_round_in_front_of_the_charger():
     assert _charging_in_reserve(model, agv, "K")
     c.reports["R"] = ok
     assert not _charging_in_reserve(model, agv, "K")
+    # the round's charge is kept until the AGV's energy beliefs change (a report), then found anew
+    assert guard.onward_soc("R", "E") == pytest.approx(guard.route_soc("R", "E", "K") + lap)
+    c.energy.observe("R", "A", "B", 0.9, 0.9 - 10 * c.energy.arc_soc("R", "A", "B"))
+    again = guard.round_soc("R", "K")
+    assert again == pytest.approx(c.energy.path_soc("R", list("ABCDEFA"))) and again > lap
 
 
 def test_an_agv_goes_to_a_charger_no_agv_stands_on_first():
