@@ -416,8 +416,8 @@ class CostModel(CostBeliefs):
         Returns the cost this policy predicted for that traversal *before* the report
         (for ``traversals.csv`` ``predicted_s``). Under ``estimated`` the report feeds the
         (AGV, arc) estimator (created on first use) and, for characterised arcs, the AGV's
-        condition factor, both with the load's effect (its type's learned
-        :class:`~agvfleet.estimators.load.LoadFactor`, which the report updates) taken out;
+        condition factor, both with the load's effect (its own learned slope, else its type's:
+        :class:`~agvfleet.estimators.load.LoadFactors`, which the report updates) taken out;
         the other policies ignore it. Report completed traversals only: a halted AGV's
         partial time is not a traversal time of the arc. O(1) in the fleet and the floor.
         """
@@ -559,8 +559,9 @@ class CostModel(CostBeliefs):
 
     def load_multiplier(self, agv_id: str, load: float) -> float:
         """How many times its empty cost the AGV is believed to take carrying payload fraction
-        ``load`` (its type's learned :class:`~agvfleet.estimators.load.LoadFactor`; 1 unless
-        ``estimated``, or before the type's first loaded report)."""
+        ``load`` (its own learned slope once it has one, else its type's:
+        :class:`~agvfleet.estimators.load.LoadFactors`; 1 unless ``estimated``, or before the
+        first loaded report of its type)."""
         if type(load) is float and load == 0.0:  # empty (checked fast: every empty leg asks)
             return 1.0
         return self.loads.multiplier(self._group.get(agv_id, ""), check_load("load", load), agv_id)

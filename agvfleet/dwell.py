@@ -15,7 +15,8 @@ time", EJOR 1993), solved greedily, one AGV at a time, on the L1's own costs:
   given where the other idle AGVs at least as fast wait (a slower one on the spot it picks,
   or bound for it, looks again);
 * it goes only when that cuts its own expected answer by ``DWELL_GAIN``, leaves it,
-  range-aware, the reserve from there to a charger, and saves more than the charger time the
+  range-aware, the reserve past the way from there to a charger and a round in front of it
+  (as the range check keeps), and saves more than the charger time the
   drive's charge will cost, priced at the largest of the share of the chargers held or queued
   for, the share of their time the fleet's charge drawn so far needs, and the share of the
   fleet at work or charging (an AGV-second at a charger is lost to work about that often);

@@ -89,6 +89,35 @@ def test_each_vehicle_type_has_its_own_slope_read_against_each_agvs_recent_empty
     assert paper.n_obs + paper.n_gated == seen + FRESH_REPORTS
 
 
+def test_the_least_multiplier_bounds_every_slope_in_use_and_a_gated_only_slope_is_not_used():
+    """``least_multiplier`` (kept, not searched, for the candidate bound) equals the least over every
+    type's slope and every AGV's that learned from a report of its own, after each report of a
+    random stream; an AGV whose own slope only gated reports is believed by its type's."""
+    rng = np.random.default_rng(11)
+    loads = LoadFactors()
+    slopes = {f"A{i}": float(rng.uniform(-0.2, 2.0)) for i in range(12)}
+    for _ in range(600):
+        agv = f"A{int(rng.integers(12))}"
+        vtype = "worn" if agv in ("A0", "A1", "A2") else "paper"
+        load = float(rng.choice([0.0, 0.5, 1.0]))
+        loads.observed(agv, vtype, slopes[agv] * load + 0.05 * float(rng.standard_normal()), load)
+        in_use = list(loads.by_type.values()) + [f for f in loads.by_agv.values() if f.n_obs > 0]
+        for L in (0.3, 1.0):
+            assert loads.least_multiplier(L) == min([1.0] + [f.multiplier(L) for f in in_use])
+        assert loads.least_multiplier(0.0) == 1.0
+    lone = LoadFactors()
+    for _ in range(40):                       # T's type learns a 1.2 slope from P ...
+        lone.observed("P", "paper", 0.0, 0.0)
+        lone.observed("P", "paper", math.log(1.2), 1.0)
+    lone.observed("T", "paper", 0.0, 0.0)
+    lone.observed("T", "paper", math.log(9.0), 1.0)   # ... T's first loaded arc is an outlier
+    assert lone.by_agv["T"].n_obs == 0
+    for _ in range(300):                      # the type's slope moves on: T, with none of its own, follows it
+        lone.observed("P", "paper", 0.0, 0.0)
+        lone.observed("P", "paper", math.log(1.4), 1.0)
+    assert lone.multiplier("paper", 1.0, "T") == lone.multiplier("paper", 1.0) == pytest.approx(1.4, rel=0.03)
+
+
 def test_an_agv_that_only_drives_loaded_does_not_teach_its_slowness_as_the_loads(grid):
     """The confound: a drained AGV doing loaded shuttles only. Its slowness stays its own (its
     condition factor), and its type's load multiplier stays 1 until some AGV contrasts both."""

@@ -142,25 +142,48 @@ class LoadFactors:
     (1.2, 1.2)
     """
 
-    __slots__ = ("by_type", "by_agv", "_empty")
+    __slots__ = ("by_type", "by_agv", "_empty", "_least_k", "_least_holder")
 
     def __init__(self) -> None:
         self.by_type: dict[str, LoadFactor] = {}
         self.by_agv: dict[str, LoadFactor] = {}
         self._empty: dict[str, tuple[float, int]] = {}  # agv -> (mean log-ratio of its empty arcs, reports since)
+        self._least_k: float | None = math.inf  # the least slope in use (None: to be found again) ...
+        self._least_holder: LoadFactor | None = None  # ... and whose it is
+
+    def _own(self, agv_id: str | None) -> LoadFactor | None:
+        """The AGV's own slope if it has learned from a report of its own (not only gated ones)."""
+        own = self.by_agv.get(agv_id) if agv_id is not None else None
+        return own if own is not None and own.n_obs > 0 else None
 
     def multiplier(self, vehicle_type: str, load: float, agv_id: str | None = None) -> float:
         """The believed cost with ``load`` over the empty cost: the AGV's own slope once it has
-        loaded reports, else its type's (1 before any news of either)."""
-        factor = self.by_agv.get(agv_id) if agv_id is not None else None
+        learned from loaded reports of its own, else its type's (1 before any news of either)."""
+        factor = self._own(agv_id)
         if factor is None:
             factor = self.by_type.get(vehicle_type)
         return 1.0 if factor is None else factor.multiplier(load)
 
     def least_multiplier(self, load: float) -> float:
-        """The least multiplier with ``load`` of any type or AGV (at most 1): a bound for every AGV."""
-        return min([1.0] + [f.multiplier(load) for f in self.by_type.values()]
-                   + [f.multiplier(load) for f in self.by_agv.values()])
+        """The least multiplier with ``load`` of any slope in use, type's or AGV's (at most 1): a
+        bound for every AGV. O(1) but when the AGV holding the least slope raised it: ``exp(k L)``
+        rises with k, so the least slope is kept."""
+        if not load > 0.0:
+            return 1.0
+        if self._least_k is None:
+            in_use = list(self.by_type.values()) + [f for f in self.by_agv.values() if f.n_obs > 0]
+            holder = min(in_use, key=lambda f: f.k, default=None)
+            self._least_k, self._least_holder = (math.inf, None) if holder is None else (holder.k, holder)
+        return min(1.0, math.exp(self._least_k * load))
+
+    def _moved(self, factor: LoadFactor) -> None:
+        """``factor`` (in use) took a report: keep the least slope (or find it again when its holder rose)."""
+        if self._least_k is None:
+            return
+        if factor.k <= self._least_k:
+            self._least_k, self._least_holder = factor.k, factor
+        elif factor is self._least_holder:
+            self._least_k = None
 
     def forget(self, agv_id: str) -> None:
         """The AGV's condition factor restarted (a charge): its empty arcs so far say nothing of it now."""
@@ -179,7 +202,11 @@ class LoadFactors:
             if factor is None:
                 factor = self.by_type[vehicle_type] = LoadFactor()
             own = self.by_agv.get(agv_id)
-            if own is None:
-                own = self.by_agv[agv_id] = LoadFactor(q=AGV_Q, k0=factor.k, p0=max(factor.P, AGV_P0))
+            if own is None:  # (it starts as sure as its type, at most; it restarts at AGV_P0)
+                own = self.by_agv[agv_id] = LoadFactor(q=AGV_Q, k0=factor.k, p0=AGV_P0)
+                own.P = max(factor.P, AGV_P0)
             factor.update(log_ratio - empty[0], load)
             own.update(log_ratio - empty[0], load)
+            self._moved(factor)
+            if own.n_obs > 0:
+                self._moved(own)
