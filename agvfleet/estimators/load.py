@@ -125,9 +125,10 @@ class LoadFactors:
     What a load does differs within a type: a worn pack sags under the load's current, so its
     loaded arcs take longer, and more charge, than a new pack's (five times an empty arc's charge
     against about twice, near empty). So the same z also updates the AGV's own slope, which
-    starts at its type's (variance ``AGV_P0``, process variance ``AGV_Q``: it follows the pack
-    as it drains), and an AGV with loaded reports of its own is believed by its own slope; one
-    without, by its type's.
+    starts at its type's, with the type's variance but at least ``AGV_P0`` (to which it
+    restarts), and process variance ``AGV_Q`` (it follows the pack as it drains). An AGV whose
+    own slope has learned from a report (not only gated ones) is believed by it; one without,
+    by its type's.
 
     >>> loads = LoadFactors()
     >>> loads.observed("A", "paper", math.log(1.2), load=0.5)   # no empty arc of A yet: no news
