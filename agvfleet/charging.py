@@ -310,8 +310,7 @@ class ChargerDispatch:
                 if cost < fallback_cost and need <= agv.soc:
                     fallback, fallback_cost = charger, cost
                 continue  # range-aware: not a free charger it might not reach (it queues for a nearer one)
-            # (one no AGV stands on first: an idle AGV pushed off its charger drives, and drains)
-            if (key := (holder not in (None, agv.agv_id), cost)) < best_cost:
+            if (key := _charger_rank(holder, agv.agv_id, cost)) < best_cost:
                 best, best_cost = charger, key
         if best is None and fallback is not None and (agv.soc < self.c.config.reserve_soc
                                                       or not self._any_within_margin(agv)):
@@ -347,9 +346,9 @@ class ChargerDispatch:
             if passes is not None and passes(waiter):
                 continue
             takes = [charger for charger in free if self._can_take(waiter, charger)]
-            if takes:  # (as reserve() ranks them: one no AGV stands on first, then the nearest)
-                free.remove(min(takes, key=lambda ch: (stands(ch) not in (None, waiter_id),
-                                                       self.c.planner.path(waiter_id, waiter.node, ch)[0])))
+            if takes:  # (as reserve() ranks them)
+                free.remove(min(takes, key=lambda ch: _charger_rank(
+                    stands(ch), waiter_id, self.c.planner.path(waiter_id, waiter.node, ch)[0])))
         return free
 
     def _within_margin(self, agv: Report, need_soc: float) -> bool:
@@ -393,6 +392,13 @@ class ChargerDispatch:
         for agv_id in woken:
             if agv_id in self.c.idle and agv_id not in self.c.assigned and agv_id not in self.of:
                 self.c.links[agv_id].wake(WakeReason.CHARGE)
+
+
+def _charger_rank(holder_id: str | None, agv_id: str, cost_s: float) -> tuple[bool, float]:
+    """How a free charger ranks for ``agv_id`` (lower first): one no other AGV stands on first --
+    an idle AGV pushed off its charger drives, and drains, for the one that takes it -- then by
+    the believed time there (``cost_s``)."""
+    return holder_id not in (None, agv_id), cost_s
 
 
 class ReserveSwap:
