@@ -41,6 +41,7 @@ from agvfleet.charging import ChargerDispatch
 from agvfleet.range_check import RangeGuard
 from agvfleet.closures import Refusals
 from agvfleet.dispatch import Dispatcher, PortGate
+from agvfleet.traffic.admission import AssignedTasks
 from agvfleet.costs import CostModel
 from agvfleet.domain import AgvState, AssignKind, Report, Task, TaskStatus
 from agvfleet.dwell import DwellPoints
@@ -95,7 +96,7 @@ class Coordinator(mesa.Agent):
         self.pending: list[Task] = []  # released, not yet assigned, in release order
         self._pinned_pending = 0  # how many of them are pinned to an AGV
         self.reports: dict[str, Report] = {}  # agv -> its last report
-        self.assigned: dict[str, Task] = {}  # agv -> the task it serves
+        self.assigned = AssignedTasks()  # agv -> the task it serves (and the ports they are bound for)
         self.links: dict[str, Any] = {}  # agv -> its command link
         self.idle: dict[str, Report] = {}  # agvs waiting for work -> their last report
         self.reassign = Reassigner(self)
@@ -294,7 +295,7 @@ class Coordinator(mesa.Agent):
 
     def task_loaded(self, task: Task) -> None:
         """The task's AGV has loaded it."""
-        task.pickup_s = self.model.env.now
+        self.assigned.loaded(task, self.model.env.now)
         task.status = TaskStatus.LOADED
         self.drop_unloaded(task)
         if self.pending and self.port_caps.limits() is not None:

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 from agvfleet.assignment import Candidate, Decision
 from agvfleet.domain import AgvState, AssignKind, Report, Task, TaskStatus
-from agvfleet.traffic.admission import PortCaps, bound_for, dead_end_ports, has_room, port_room, ports_held
+from agvfleet.traffic.admission import PortCaps, dead_end_ports, has_room, port_room, ports_held
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.coordinator import Coordinator
@@ -88,9 +88,7 @@ class Dispatcher:
                         break
                 continue
             c.assign(task, c.reports[decision.agv_id], decision, AssignKind.ASSIGN, None)
-            gone.add(task)
-            if bound is not None:
-                bound.update(ports_held(task, dead))
+            gone.add(task)  # (``bound`` counts it now: c.assigned keeps it)
         return gone
 
     def _reachable(self, task: Task, candidates: list, widen: bool = False) -> list:
@@ -183,10 +181,11 @@ class Dispatcher:
 
     def _port_bound(self) -> tuple[dict[str, int] | None, Counter | None]:
         """The caps per port now (:class:`PortGate`; None: no cap) and, under them, the AGVs
-        bound for each port."""
+        bound for each port (kept by ``c.assigned``, :class:`~agvfleet.traffic.admission.AssignedTasks`:
+        read only)."""
         gate = self.c.port_caps
         limits = gate.limits()
-        return limits, (bound_for(self.c.assigned.values(), gate.dead_ends) if limits is not None else None)
+        return limits, (self.c.assigned.count_ports(gate.dead_ends) if limits is not None else None)
 
     def _choose_in_range(self, task: Task, candidates: list[Candidate]) -> Decision:
         """``Planner.choose`` among the candidates whose range fits the task (the best is
@@ -215,7 +214,7 @@ class Dispatcher:
         candidates = c.candidates.all_available()
         limits, bound = self._port_bound()
         if limits is not None:  # at most as many per port as it may still take
-            allowed = []
+            allowed, bound = [], Counter(bound)  # (a copy: the batch's tasks are not given yet)
             dead = c.port_caps.dead_ends
             for task in unpinned:
                 if has_room(task, limits, bound, dead):
@@ -268,7 +267,7 @@ class PortGate:
         c = self.c
         if not isinstance(c.config.port_cap, str) or self.limits() is None:
             return
-        bound = bound_for(c.assigned.values(), self.dead_ends)
+        bound = c.assigned.count_ports(self.dead_ends)
         changes = self._caps.look(now, Counter(goals), bound)
         for port, change in changes:
             why = "AGVs bound for it jammed on 2 looks in 120 s" if change == "cut" else "no jam there for 120 s"

@@ -223,3 +223,54 @@ def test_port_caps_are_cut_on_jams_there_and_raised_when_calm():
         caps.look(30.0 + HOLD_S + k * CALM_S, Counter(), Counter())
     assert caps.cap["X"] == 6 and caps.look(1e4, Counter(), Counter()) == []  # never above its room
     assert caps.look(2e4, Counter({"Z": 3}), Counter({"Z": 3})) == []  # not a port: nothing to cap
+
+
+def test_the_kept_count_of_ports_bound_for_matches_a_fresh_count_after_every_change():
+    # c.assigned keeps bound_for of its tasks as tasks are given, loaded, taken over, returned and
+    # end: a dispatch reads it instead of counting every given task (1,000 at warehouse scale)
+    from agvfleet.domain import Task
+    from agvfleet.traffic.admission import AssignedTasks, bound_for
+
+    dead = frozenset({"X"})
+    t1, t2, t3 = Task("T1", "A", "X", 0.0), Task("T2", "X", "B", 0.0), Task("T3", "B", "A", 0.0)
+    given = AssignedTasks()
+    given["AGV1"] = t1  # given before the count starts: counted when it does
+    bound = given.count_ports(dead)
+    assert bound == bound_for([t1], dead) and given.count_ports(dead) is bound
+    given["AGV2"] = t2
+    given["AGV3"] = t3
+    given.loaded(t1, 5.0)
+    assert t1.pickup_s == 5.0 and +bound == bound_for(given.values(), dead) == {"X": 2, "B": 1}
+    del given["AGV3"]  # taken over: the same task to another AGV
+    given["AGV4"] = t3
+    assert given.pop("AGV2") is t2 and given.pop("AGV9", None) is None
+    assert +bound == bound_for(given.values(), dead) == {"X": 1, "B": 1}
+    given.pop("AGV1"), given.pop("AGV4")
+    assert not +bound and min(bound.values()) == 0
+    for change in (lambda: given.update({"AGV1": t1}), lambda: given.setdefault("AGV1", t1), given.clear,
+                   given.popitem):
+        with pytest.raises(TypeError):
+            change()
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_every_dispatch_reads_the_same_ports_bound_for_as_a_fresh_count(monkeypatch, seed):
+    # a run with a dead-end port held from when its task is given, port caps and re-assignments
+    # (1 and 2 in these seeds): after every dispatch the kept count equals bound_for over the given tasks
+    from agvfleet import dispatch
+    from agvfleet.traffic.admission import bound_for
+
+    looks = []
+    port_bound = dispatch.Dispatcher._port_bound
+
+    def checked(self):
+        limits, bound = port_bound(self)
+        if bound is not None:
+            fresh = bound_for(self.c.assigned.values(), self.c.port_caps.dead_ends)
+            looks.append(+bound == fresh and min(bound.values(), default=0) >= 0)
+        return limits, bound
+
+    monkeypatch.setattr(dispatch.Dispatcher, "_port_bound", checked)
+    model, res = run(parsed(_to_and_from_x(seed, "auto"), "<lane-port>"))
+    assert_invariants(model, res)
+    assert len(looks) > 20 and all(looks)

@@ -69,6 +69,9 @@ battle_royale, whose four ports are all dead ends, 22.3 -> 20.5: two tasks at on
 >>> given = [Task("T1", "B", "P", 0.0), Task("T2", "P", "B", 0.0, pickup_s=5.0)]
 >>> sorted(bound_for(given).items()), sorted(bound_for(given, frozenset({"P"})).items())
 ([('B', 2)], [('B', 2), ('P', 1)])
+>>> assigned = AssignedTasks(); assigned["AGV1"] = given[0]; bound = assigned.count_ports(frozenset())
+>>> assigned["AGV2"] = given[1]; assigned.loaded(given[0], 9.0); bound["B"], bound["P"]
+(1, 1)
 """
 
 from __future__ import annotations
@@ -80,7 +83,8 @@ from typing import Any, Iterable
 from agvfleet.domain import Task
 
 __all__ = ["Admission", "ADMISSION_MODES", "DECREASE", "HOLD_S", "JAMS_TO_CUT", "JAM_SHARE", "CALM_S",
-           "PORT_CAP_MODES", "PortCaps", "port_room", "dead_end_ports", "bound_for", "has_room", "ports_held"]
+           "PORT_CAP_MODES", "PortCaps", "port_room", "dead_end_ports", "bound_for", "has_room", "ports_held",
+           "AssignedTasks"]
 
 #: ``coordinator.admission``: ``auto`` (the cap above, on floors without the guarantee) or ``none``.
 ADMISSION_MODES = ("auto", "none")
@@ -244,6 +248,62 @@ def bound_for(tasks: Iterable[Task], dead_ends: frozenset[str] = frozenset()) ->
     bound = Counter(t.dropoff if t.pickup_s is not None else t.pickup for t in tasks)
     bound.update(t.dropoff for t in tasks if t.pickup_s is None and t.dropoff in dead_ends)
     return bound
+
+
+class AssignedTasks(dict):
+    """The coordinator's given tasks, AGV id -> its task, that keeps :func:`bound_for` of them up to
+    date once :meth:`count_ports` has been asked for it: a dispatch under port caps then reads the
+    count instead of going over every task given (1,000 of them at warehouse scale). A task's
+    ``pickup_s`` is set through :meth:`loaded` while it is here."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.bound: Counter | None = None  # None: not counted (no port caps)
+        self._dead_ends: frozenset[str] = frozenset()
+
+    def count_ports(self, dead_ends: frozenset[str]) -> Counter:
+        """Per port, the tasks here bound for it (:func:`bound_for`), kept from now on (read only)."""
+        if self.bound is None:
+            self._dead_ends, self.bound = dead_ends, bound_for(self.values(), dead_ends)
+        return self.bound
+
+    def _count(self, task: Task, step: int) -> None:
+        bound = self.bound
+        if task.pickup_s is not None:
+            bound[task.dropoff] += step
+        else:
+            for port in ports_held(task, self._dead_ends):
+                bound[port] += step
+
+    def __setitem__(self, agv_id: str, task: Task) -> None:
+        if self.bound is not None:
+            if agv_id in self:
+                self._count(self[agv_id], -1)
+            self._count(task, 1)
+        super().__setitem__(agv_id, task)
+
+    def __delitem__(self, agv_id: str) -> None:
+        if self.bound is not None:
+            self._count(self[agv_id], -1)
+        super().__delitem__(agv_id)
+
+    def pop(self, agv_id: str, *default: Any) -> Any:
+        if self.bound is not None and agv_id in self:
+            self._count(self[agv_id], -1)
+        return super().pop(agv_id, *default)
+
+    def loaded(self, task: Task, now_s: float) -> None:
+        """``task`` (given, here) was loaded at ``now_s``: its AGV is bound for its dropoff now."""
+        if self.bound is not None:
+            self._count(task, -1)
+        task.pickup_s = now_s
+        if self.bound is not None:
+            self._count(task, 1)
+
+    def _unkept(self, *args: Any, **kwargs: Any) -> Any:
+        raise TypeError("AssignedTasks changes one task at a time ([agv] = task, del, pop)")
+
+    update = setdefault = popitem = clear = __ior__ = _unkept
 
 
 def has_room(task: Task, cap: dict[str, int], bound: Counter, dead_ends: frozenset[str]) -> bool:
