@@ -228,6 +228,9 @@ def test_port_caps_are_cut_on_jams_there_and_raised_when_calm():
 def test_the_kept_count_of_ports_bound_for_matches_a_fresh_count_after_every_change():
     # c.assigned keeps bound_for of its tasks as tasks are given, loaded, taken over, returned and
     # end: a dispatch reads it instead of counting every given task (1,000 at warehouse scale)
+    import copy
+    import pickle
+
     from agvfleet.domain import Task
     from agvfleet.traffic.admission import AssignedTasks, bound_for
 
@@ -241,6 +244,11 @@ def test_the_kept_count_of_ports_bound_for_matches_a_fresh_count_after_every_cha
     given["AGV3"] = t3
     given.loaded(t1, 5.0)
     assert t1.pickup_s == 5.0 and +bound == bound_for(given.values(), dead) == {"X": 2, "B": 1}
+    twin = pickle.loads(pickle.dumps(given))  # (a copy keeps its items and its count)
+    ids = lambda tasks: {agv: t.task_id for agv, t in tasks.items()}  # noqa: E731
+    double = copy.copy(given)
+    assert ids(twin) == ids(given) == ids(double) and twin.bound == double.bound == bound
+    assert double.bound is not bound and +bound == bound_for(given.values(), dead)  # (the original's count untouched)
     del given["AGV3"]  # taken over: the same task to another AGV
     given["AGV4"] = t3
     assert given.pop("AGV2") is t2 and given.pop("AGV9", None) is None

@@ -300,10 +300,25 @@ class AssignedTasks(dict):
         if self.bound is not None:
             self._count(task, 1)
 
+    def __reduce__(self) -> tuple:
+        # a copy (copy, pickle) counts afresh: the default would set its items through
+        # __setitem__ before or after its state, and count them twice or into the original's count
+        return _assigned_tasks, (dict(self), self._dead_ends if self.bound is not None else None)
+
     def _unkept(self, *args: Any, **kwargs: Any) -> Any:
         raise TypeError("AssignedTasks changes one task at a time ([agv] = task, del, pop)")
 
     update = setdefault = popitem = clear = __ior__ = _unkept
+
+
+def _assigned_tasks(tasks: dict[str, Task], dead_ends: frozenset[str] | None) -> AssignedTasks:
+    """:class:`AssignedTasks` holding ``tasks``, counting ports bound for when ``dead_ends`` is given."""
+    out = AssignedTasks()
+    for agv_id, task in tasks.items():
+        out[agv_id] = task
+    if dead_ends is not None:
+        out.count_ports(dead_ends)
+    return out
 
 
 def has_room(task: Task, cap: dict[str, int], bound: Counter, dead_ends: frozenset[str]) -> bool:
