@@ -241,7 +241,10 @@ def test_the_kept_count_of_ports_bound_for_matches_a_fresh_count_after_every_cha
     bound = given.count_ports(dead)
     assert bound == bound_for([t1], dead) and given.count_ports(dead) is bound
     given["AGV2"] = t2
+    given["AGV3"] = t1  # (an entry overwritten: the old task is counted out)
     given["AGV3"] = t3
+    with pytest.raises(ValueError, match="dead_ends changed"):
+        given.count_ports(frozenset())
     given.loaded(t1, 5.0)
     assert t1.pickup_s == 5.0 and +bound == bound_for(given.values(), dead) == {"X": 2, "B": 1}
     twin = pickle.loads(pickle.dumps(given))  # (a copy keeps its items and its count)
@@ -264,7 +267,7 @@ def test_the_kept_count_of_ports_bound_for_matches_a_fresh_count_after_every_cha
 @pytest.mark.parametrize("seed", [1, 2])
 def test_every_dispatch_reads_the_same_ports_bound_for_as_a_fresh_count(monkeypatch, seed):
     # a run with a dead-end port held from when its task is given, port caps and re-assignments
-    # (1 and 2 in these seeds): after every dispatch the kept count equals bound_for over the given tasks
+    # (1 and 2 in these seeds): at every read of the kept count it equals bound_for over the given tasks
     from agvfleet import dispatch
     from agvfleet.traffic.admission import bound_for
 

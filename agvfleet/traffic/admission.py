@@ -262,9 +262,13 @@ class AssignedTasks(dict):
         self._dead_ends: frozenset[str] = frozenset()
 
     def count_ports(self, dead_ends: frozenset[str]) -> Counter:
-        """Per port, the tasks here bound for it (:func:`bound_for`), kept from now on (read only)."""
+        """Per port, the tasks here bound for it (:func:`bound_for`), kept from now on (read only;
+        ``dead_ends`` is fixed by the first call)."""
         if self.bound is None:
             self._dead_ends, self.bound = dead_ends, bound_for(self.values(), dead_ends)
+        elif dead_ends is not self._dead_ends and dead_ends != self._dead_ends:
+            raise ValueError(f"dead_ends changed from {sorted(self._dead_ends)} to {sorted(dead_ends)}: "
+                             "the count was kept for the first")
         return self.bound
 
     def _count(self, task: Task, step: int) -> None:
