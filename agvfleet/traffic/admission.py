@@ -84,7 +84,7 @@ from agvfleet.domain import Task
 
 __all__ = ["Admission", "ADMISSION_MODES", "DECREASE", "HOLD_S", "JAMS_TO_CUT", "JAM_SHARE", "CALM_S",
            "PORT_CAP_MODES", "PortCaps", "port_room", "dead_end_ports", "bound_for", "has_room", "ports_held",
-           "AssignedTasks"]
+           "ports_bound", "AssignedTasks"]
 
 #: ``coordinator.admission``: ``auto`` (the cap above, on floors without the guarantee) or ``none``.
 ADMISSION_MODES = ("auto", "none")
@@ -244,10 +244,13 @@ def bound_for(tasks: Iterable[Task], dead_ends: frozenset[str] = frozenset()) ->
     """Per port, the given tasks whose AGV drives there now: to its pickup until it has loaded,
     then to its dropoff. A port in ``dead_ends`` also counts the tasks to unload there from when
     they are given (:func:`ports_held`)."""
-    tasks = list(tasks)
-    bound = Counter(t.dropoff if t.pickup_s is not None else t.pickup for t in tasks)
-    bound.update(t.dropoff for t in tasks if t.pickup_s is None and t.dropoff in dead_ends)
-    return bound
+    return Counter(port for t in tasks for port in ports_bound(t, dead_ends))
+
+
+def ports_bound(task: Task, dead_ends: frozenset[str]) -> tuple[str, ...]:
+    """The ports a given task counts for in :func:`bound_for`: its dropoff once loaded, else the
+    ports it holds (:func:`ports_held`)."""
+    return (task.dropoff,) if task.pickup_s is not None else ports_held(task, dead_ends)
 
 
 class AssignedTasks(dict):
@@ -272,12 +275,8 @@ class AssignedTasks(dict):
         return self.bound
 
     def _count(self, task: Task, step: int) -> None:
-        bound = self.bound
-        if task.pickup_s is not None:
-            bound[task.dropoff] += step
-        else:
-            for port in ports_held(task, self._dead_ends):
-                bound[port] += step
+        for port in ports_bound(task, self._dead_ends):
+            self.bound[port] += step
 
     def __setitem__(self, agv_id: str, task: Task) -> None:
         if self.bound is not None:
