@@ -399,6 +399,7 @@ class CostModel(CostBeliefs):
         self._estimator_cls = type(prototype)
         self._needs_soc = bool(getattr(prototype, "uses_soc", False))
         self._new_estimator = fresh_copies(prototype)
+        self._prototype = prototype  # (never updated: it answers first_prediction)
         # arc-aware estimators (the ``euclidean`` baseline) get each arc's own length
         self._needs_length = ("length_cm" in inspect.signature(self._estimator_cls).parameters
                               and "length_cm" not in self.estimator_params)
@@ -489,22 +490,28 @@ class CostModel(CostBeliefs):
         """``observe`` with per-arc estimators: the (AGV, arc) estimate, the factor and the arc learn."""
         f_now = self._factor[agv_id]
         entry = own.get(i)
+        est = pred = None
         if entry is None:
             if self._needs_length:
                 est = self._estimator_cls(**self.estimator_params, length_cm=self.floor.graph.edges[u, v]["length"])
-            else:
+            elif self._needs_soc or (pred := self._prototype.first_prediction(observed_s)) is None:
                 est = self._new_estimator()
+            # (else none yet: most pairs of a large fleet see one report; the second makes it)
         else:
             est = entry.estimator
-        if self._needs_soc:
-            est.update(observed_s, soc=soc)
-        else:
-            est.update(observed_s)
-        # predict() is side-effect free: cached once per update so cost queries stay cheap
-        # (a battery-aware estimator then assumes the same SoC step as last time). Floored at
-        # MIN_COST_FRACTION of the reference: searches need positive weights, and a trend
-        # extrapolation can dive.
-        pred = est.predict()
+            if est is None:  # its second report: the estimator as the first would have left it
+                est = entry.estimator = self._new_estimator()
+                est.update(entry.first_s)
+        if est is not None:
+            if self._needs_soc:
+                est.update(observed_s, soc=soc)
+            else:
+                est.update(observed_s)
+            # predict() is side-effect free: cached once per update so cost queries stay cheap
+            # (a battery-aware estimator then assumes the same SoC step as last time). Floored at
+            # MIN_COST_FRACTION of the reference: searches need positive weights, and a trend
+            # extrapolation can dive.
+            pred = est.predict()
         if not pred == pred:
             raise ValueError(f"estimator {self.estimator!r} predicted {pred!r} for AGV {agv_id!r}, arc {u}->{v}")
         pred = max(pred, MIN_COST_FRACTION * self._base_list[i])
@@ -514,7 +521,7 @@ class CostModel(CostBeliefs):
             cond.update(observed_s, self._base_list[i])
             f_now = self._factor[agv_id] = max(cond.factor, MIN_COST_FRACTION)
         if entry is None:
-            entry = own[i] = ArcEstimate(est, pred, f_now, self._own_arrays[agv_id].add(i))
+            entry = own[i] = ArcEstimate(est, pred, f_now, self._own_arrays[agv_id].add(i), observed_s)
         else:
             entry.prediction_s = pred
             entry.factor_at_update = f_now

@@ -18,12 +18,16 @@ class ArcEstimate:
     update (s, floored at ``MIN_COST_FRACTION`` of the reference); ``factor_at_update`` the
     AGV's condition factor right after that update; ``slot`` the estimate's position in the
     AGV's :class:`OwnArcs` arrays. Its cost now is ``prediction_s * factor_now / factor_at_update``.
+    ``estimator`` is None after one report when the estimator could predict from it without one
+    (:meth:`~agvfleet.estimators.Estimator.first_prediction`); ``first_s``, that report's
+    time (s), makes it at the second.
     """
 
     estimator: Any
     prediction_s: float
     factor_at_update: float
     slot: int
+    first_s: float
 
 
 NO_ARCS = np.empty(0, dtype=np.int64)

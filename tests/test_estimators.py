@@ -221,6 +221,20 @@ def test_kf_matches_filterpy():
         assert est.P == pytest.approx(f.P[0, 0], abs=1e-9)
 
 
+@settings(max_examples=200, deadline=None)
+@given(y=st.floats(1e-6, 1e6), x0=st.one_of(st.none(), st.floats(1e-3, 1e3)), q=st.floats(0.0, 10.0),
+       r=st.floats(1e-6, 10.0), p0=st.floats(0.0, 10.0))
+def test_kf_first_prediction_is_the_float_one_update_gives(y, x0, q, r, p0):
+    fresh = create("kf", q=q, r=r, x0=x0, p0=p0)
+    told = fresh.first_prediction(y)
+    fresh.update(y)
+    assert told == fresh.predict()
+    assert fresh.first_prediction(y) is None  # (only a filter without observations knows)
+    with pytest.raises(ValueError):
+        create("kf").first_prediction(-1.0)
+    assert create("lsmw").first_prediction(y) is None  # the base: not known
+
+
 def test_kf_with_x0():
     est = create("kf", q=0.0, r=1.0, x0=2.0, p0=1.0)
     assert est.ready and est.predict() == 2.0

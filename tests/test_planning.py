@@ -138,6 +138,36 @@ def test_factor_and_estimates_replicate_their_filters(paper_map):
     assert costs.arc_cost_s("A", "P16", "P9") == ch[("P16", "P9")]
 
 
+@pytest.mark.parametrize("params", [{"q": 1e-3, "r": 1e-2}, {"q": 1e-3, "r": 1e-2, "x0": 2.5, "p0": 0.3}])
+def test_an_arcs_filter_made_at_its_second_report_holds_what_one_made_at_the_first_would(paper_map, params):
+    """Most (AGV, arc) pairs of a large fleet see one report: the KF's is then made at the
+    second (``first_prediction``), and every belief is the same float as an eager filter's."""
+    ch = {arc: 2.0 for arc in paper_map.graph.edges}
+    costs = CostModel(paper_map, "estimated", estimator="kf", estimator_params=params, characterisation=ch)
+    rng = np.random.default_rng(5)
+    arcs = list(paper_map.graph.edges)[:8]
+    eager: dict = {}  # arc -> a KF fed each of its reports
+    seen = set()  # the report counts checked
+    for _ in range(40):
+        u, v = arcs[rng.integers(len(arcs))]
+        y = float(rng.uniform(1.5, 3.0))
+        costs.observe("A", u, v, y)
+        kf = eager.setdefault((u, v), create("kf", **params))
+        kf.update(y)
+        entry = costs._own["A"][costs.arc_index[(u, v)]]
+        seen.add(min(kf.n_obs, 3))
+        assert entry.prediction_s == max(kf.predict(), 0.1 * 2.0)
+        if kf.n_obs == 1:
+            assert entry.estimator is None
+        else:
+            assert (entry.estimator.n_obs, entry.estimator.x, entry.estimator.P) == (kf.n_obs, kf.x, kf.P)
+    assert seen == {1, 2, 3}  # (a first, a second and a later report were checked)
+    # an estimator that cannot tell its first prediction is made at the first report, as before
+    windowed = CostModel(paper_map, "estimated", estimator="lsmw", characterisation=ch)
+    windowed.observe("A", "P5", "P16", 2.1)
+    assert windowed._own["A"][windowed.arc_index[("P5", "P16")]].estimator.n_obs == 1
+
+
 def test_soc_only_for_estimators_that_use_it(paper_map):
     ch = {arc: 2.0 for arc in paper_map.graph.edges}
     costs = CostModel(paper_map, "estimated", estimator="kf", characterisation=ch)

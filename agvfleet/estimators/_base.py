@@ -111,6 +111,13 @@ class Estimator:
         """The constructor parameters (so that ``create(name, **est.params())`` clones it fresh)."""
         return {}
 
+    def first_prediction(self, y: float) -> float | None:
+        """What ``predict()`` of this estimator, still without observations, would say after
+        ``update(y)`` alone, when that is a function of ``y`` it can give without updating
+        (None: not known, update a copy). A fleet's estimator per (AGV, arc) mostly sees one
+        report in a run; this lets its keeper make the estimator only at the second."""
+        return None
+
     def __copy__(self) -> "Estimator":
         """An independent estimator in this state: a window (a deque) is copied too, so that
         updating the copy never changes the original."""

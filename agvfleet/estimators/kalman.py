@@ -83,6 +83,19 @@ class KF(Estimator):
             raise self._not_ready()
         return x
 
+    def first_prediction(self, y: float) -> float | None:
+        """x(1|1) of a filter without observations, as ``update(y)`` would make it: ``y`` itself when
+        ``x0`` is None, else ``x0 + K (y - x0)`` with ``K = (p0 + q) / (p0 + q + r)`` (the same
+        operations in the same order, so the same float)."""
+        if self.n_obs:
+            return None
+        y = check_observation(y)
+        x = self.x
+        if x != x:
+            return y
+        p = self.P + self.q
+        return x + p / (p + self.r) * (y - x)
+
 
 class KFTrend(Estimator):
     """Level + slope (constant-velocity) Kalman filter, one step = one observation.
