@@ -17,7 +17,7 @@ from typing import Any, Callable, Iterator, TypeVar
 
 import networkx as nx
 
-__all__ = ["gc_paused", "full_collections_rare", "arcs_of", "FULL_COLLECTION_EVERY"]
+__all__ = ["gc_paused", "collections_rare", "arcs_of", "FULL_COLLECTION_EVERY", "YOUNG_COLLECTION_AFTER"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 
@@ -59,27 +59,35 @@ def gc_paused(func: _F) -> _F:
 #: 600 s: 8 full passes took 2.3 s of 21.8 s and freed 93 objects.
 FULL_COLLECTION_EVERY = 100
 
+#: While a run goes, a young-generation collection after this many more allocations than
+#: deallocations of tracked objects (Python's default is 700). Most of a run's objects (reports,
+#: events, search state) die young by reference counting; a young pass traverses the rest, which
+#: at 700 it does every few arcs driven. 1,000 AGVs on the warehouse for 300 s: the collector's
+#: time fell from about 2.0 s to 1.0 s, the peak memory stayed at 599 MB.
+YOUNG_COLLECTION_AFTER = 10_000
+
 
 @contextlib.contextmanager
-def full_collections_rare(every: int = FULL_COLLECTION_EVERY) -> Iterator[None]:
-    """Run the body with Python's full (oldest-generation) collections ``every`` middle-generation
-    collections at most; the young generations are collected as usual, so short-lived garbage
-    cycles (finished simpy processes) still go at once. The thresholds are restored after.
+def collections_rare(young: int = YOUNG_COLLECTION_AFTER, every: int = FULL_COLLECTION_EVERY) -> Iterator[None]:
+    """Run the body with Python's young-generation collections after ``young`` net allocations
+    at least, and full (oldest-generation) ones ``every`` middle-generation collections at most;
+    short-lived garbage cycles (finished simpy processes) still go within ``young`` allocations.
+    The thresholds are restored after.
 
     >>> before = gc.get_threshold()
-    >>> with full_collections_rare(50):
-    ...     gc.get_threshold()[2]
-    50
+    >>> with collections_rare(5000, 50):
+    ...     gc.get_threshold()[0] >= 5000, gc.get_threshold()[2]
+    (True, 50)
     >>> gc.get_threshold() == before
     True
     """
-    young, middle, full = gc.get_threshold()
-    gc.set_threshold(young, middle, max(full, every))
+    first, middle, full = gc.get_threshold()
+    gc.set_threshold(max(first, young), middle, max(full, every))
     try:
         yield
     finally:
         now = gc.get_threshold()
-        gc.set_threshold(now[0], now[1], full)
+        gc.set_threshold(first, now[1], full)
 
 
 def arcs_of(g: nx.DiGraph) -> list[tuple[Any, Any, dict]]:

@@ -22,7 +22,7 @@ import sys
 import mesa
 
 from agvfleet.agents import AGV, Port
-from agvfleet.bulk import arcs_of, full_collections_rare, gc_paused
+from agvfleet.bulk import arcs_of, collections_rare, gc_paused
 from agvfleet.checks import is_number
 from agvfleet.commissioning import characterise
 from agvfleet.coordinator import Coordinator
@@ -163,7 +163,7 @@ class FleetModel(mesa.Model):
         """Run to the end (``until`` or every task ended) and return the results."""
         total = self.until_s if self.until_s is not None else None
         bar = _progress(total, progress)
-        with full_collections_rare():
+        with collections_rare():
             while self.running and not self.finished and not self.env.stopped:
                 before = self.env.now
                 self._skip_quiet_steps()

@@ -545,12 +545,13 @@ def test_a_bad_step_is_a_value_error_naming_it(step_s):
         FleetModel(load_builtin("paper-fig"), step_s=step_s)
 
 
-def test_a_run_collects_the_oldest_generation_rarely_and_restores_the_thresholds():
-    """Full garbage collections find next to nothing in a run (agvfleet.bulk.full_collections_rare):
-    while the model runs they come at most every FULL_COLLECTION_EVERY middle ones; after, as before."""
+def test_a_run_collects_rarely_and_restores_the_thresholds():
+    """Garbage collections find little in a run (agvfleet.bulk.collections_rare): while the model
+    runs, young ones come after YOUNG_COLLECTION_AFTER net allocations at least and full ones at
+    most every FULL_COLLECTION_EVERY middle ones; after, as before."""
     import gc
 
-    from agvfleet.bulk import FULL_COLLECTION_EVERY
+    from agvfleet.bulk import FULL_COLLECTION_EVERY, YOUNG_COLLECTION_AFTER
 
     before = gc.get_threshold()
     model = FleetModel(load_builtin("paper-map").with_overrides(until_s=120.0))
@@ -562,5 +563,6 @@ def test_a_run_collects_the_oldest_generation_rarely_and_restores_the_thresholds
 
     model.env.process(spy(model.env))
     model.run(progress=False)
-    assert seen and seen[0][2] >= FULL_COLLECTION_EVERY and seen[0][:2] == before[:2]
+    assert seen and seen[0][0] >= YOUNG_COLLECTION_AFTER and seen[0][1] == before[1]
+    assert seen[0][2] >= FULL_COLLECTION_EVERY
     assert gc.get_threshold() == before
