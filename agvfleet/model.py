@@ -163,16 +163,16 @@ class FleetModel(mesa.Model):
         """Run to the end (``until`` or every task ended) and return the results."""
         total = self.until_s if self.until_s is not None else None
         bar = _progress(total, progress)
-        with collections_rare():
+        with collections_rare():  # (the result too: a full pass over the run's heap finds next to nothing)
             while self.running and not self.finished and not self.env.stopped:
                 before = self.env.now
                 self._skip_quiet_steps()
                 self.step()
                 if bar is not None:
                     bar.update(self.env.now - before)
-        if bar is not None:
-            bar.close()
-        return self.result()
+            if bar is not None:
+                bar.close()
+            return self.result()
 
     def _skip_quiet_steps(self) -> None:
         """Move the clock over whole steps in which nothing is scheduled (a task released
@@ -290,9 +290,10 @@ def run_scenario(scenario: Scenario, out_dir=None, **overrides) -> RunResult:
     figures = overrides.pop("figures", True)
     if overrides.get("stream_to") is not None and out_dir is None:
         out_dir = overrides["stream_to"]
-    result = FleetModel(scenario, **overrides).run(progress=progress)
-    if out_dir is not None:
-        result.write(out_dir, figures=figures)
+    with collections_rare():  # (writing the files too)
+        result = FleetModel(scenario, **overrides).run(progress=progress)
+        if out_dir is not None:
+            result.write(out_dir, figures=figures)
     return result
 
 

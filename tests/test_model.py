@@ -566,3 +566,29 @@ def test_a_run_collects_rarely_and_restores_the_thresholds():
     assert seen and seen[0][0] >= YOUNG_COLLECTION_AFTER and seen[0][1] == before[1]
     assert seen[0][2] >= FULL_COLLECTION_EVERY
     assert gc.get_threshold() == before
+
+
+def test_a_runs_result_and_files_are_made_with_collections_rare_too(monkeypatch, tmp_path):
+    """After the last step the heap is the run's: a full pass then (Python's thresholds back)
+    would go over all of it to find next to nothing, so the result and the files are made
+    under ``collections_rare`` as well."""
+    import gc
+
+    from agvfleet.bulk import YOUNG_COLLECTION_AFTER
+    from agvfleet.model import run_scenario
+    from agvfleet.records import RunResult
+
+    before, seen = gc.get_threshold(), {}
+    result, write = FleetModel.result, RunResult.write
+
+    def spy(name, method):
+        def spied(self, *args, **kwargs):
+            seen[name] = gc.get_threshold()
+            return method(self, *args, **kwargs)
+        return spied
+
+    monkeypatch.setattr(FleetModel, "result", spy("result", result))
+    monkeypatch.setattr(RunResult, "write", spy("write", write))
+    run_scenario(load_builtin("paper-map").with_overrides(until_s=60.0), tmp_path, figures=False, progress=False)
+    assert seen["result"][0] >= YOUNG_COLLECTION_AFTER and seen["write"][0] >= YOUNG_COLLECTION_AFTER
+    assert gc.get_threshold() == before
