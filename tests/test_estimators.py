@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agvfleet.estimators import (ConditionFactor, KalmanBank, NotReadyError, create,
+from agvfleet.estimators import (KF, ConditionFactor, KalmanBank, NotReadyError, create,
                                  error_summary, names, run_series)
 from agvfleet.estimators.synthetic import battery_like_series
 from agvfleet.floor import heuristic_time_s
@@ -233,6 +233,12 @@ def test_kf_first_prediction_is_the_float_one_update_gives(y, x0, q, r, p0):
     with pytest.raises(ValueError):
         create("kf").first_prediction(-1.0)
     assert create("lsmw").first_prediction(y) is None  # the base: not known
+
+    class Halving(KF):  # another update: the KF's first prediction is not its
+        def update(self, y, soc=None):
+            super().update(y / 2)
+
+    assert Halving().first_prediction(y) is None
 
 
 def test_kf_with_x0():

@@ -86,8 +86,9 @@ class KF(Estimator):
     def first_prediction(self, y: float) -> float | None:
         """x(1|1) of a filter without observations, as ``update(y)`` would make it: ``y`` itself when
         ``x0`` is None, else ``x0 + K (y - x0)`` with ``K = (p0 + q) / (p0 + q + r)`` (the same
-        operations in the same order, so the same float)."""
-        if self.n_obs:
+        operations in the same order, so the same float). None once it has observations, and in a
+        subclass that changes ``update`` (it knows its own first prediction, or updates a copy)."""
+        if self.n_obs or type(self).update is not KF.update:
             return None
         y = check_observation(y)
         x = self.x
