@@ -80,9 +80,11 @@ def collections_rare(young: int = YOUNG_COLLECTION_AFTER, every: int = FULL_COLL
     (True, 50)
     >>> gc.get_threshold() == before
     True
+
+    Automatic collection switched off (a threshold of 0) stays off.
     """
     first, middle, full = gc.get_threshold()
-    gc.set_threshold(max(first, young), middle, max(full, every))
+    gc.set_threshold(max(first, young) if first else 0, middle, max(full, every))  # (0: kept off)
     try:
         yield
     finally:

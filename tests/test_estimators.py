@@ -241,6 +241,17 @@ def test_kf_first_prediction_is_the_float_one_update_gives(y, x0, q, r, p0):
     assert Halving().first_prediction(y) is None
 
 
+def test_kf_first_prediction_is_none_where_one_update_leaves_no_state():
+    """p0 + q beyond the floats: the gain is NaN, update() leaves x NaN and predict() raises; the
+    coordinator then makes the filter at the first report, as always, and fails there."""
+    huge = create("kf", p0=1e308, q=1e308)
+    assert huge.first_prediction(2.0) is None
+    huge.update(2.0)
+    with pytest.raises(NotReadyError):
+        huge.predict()
+    assert create("kf", x0=1.0, p0=1e308, q=1e308).first_prediction(2.0) is None
+
+
 def test_kf_with_x0():
     est = create("kf", q=0.0, r=1.0, x0=2.0, p0=1.0)
     assert est.ready and est.predict() == 2.0

@@ -568,6 +568,21 @@ def test_a_run_collects_rarely_and_restores_the_thresholds():
     assert gc.get_threshold() == before
 
 
+def test_collections_rare_keeps_automatic_collection_off_when_it_was():
+    import gc
+
+    from agvfleet.bulk import collections_rare
+
+    before = gc.get_threshold()
+    try:
+        gc.set_threshold(0, before[1], before[2])
+        with collections_rare():
+            assert gc.get_threshold()[0] == 0
+        assert gc.get_threshold() == (0, before[1], before[2])
+    finally:
+        gc.set_threshold(*before)
+
+
 def test_a_runs_result_and_files_are_made_with_collections_rare_too(monkeypatch, tmp_path):
     """After the last step the heap is the run's: a full pass then (Python's thresholds back)
     would go over all of it to find next to nothing, so the result and the files are made

@@ -86,16 +86,18 @@ class KF(Estimator):
     def first_prediction(self, y: float) -> float | None:
         """x(1|1) of a filter without observations, as ``update(y)`` would make it: ``y`` itself when
         ``x0`` is None, else ``x0 + K (y - x0)`` with ``K = (p0 + q) / (p0 + q + r)`` (the same
-        operations in the same order, so the same float). None once it has observations, and in a
-        subclass that changes ``update`` (it knows its own first prediction, or updates a copy)."""
-        if self.n_obs or type(self).update is not KF.update:
+        operations in the same order, so the same float). None once it has observations, when
+        ``K`` is not a number (``p0 + q`` overflows: ``update`` leaves no state to predict from),
+        and in a subclass that changes ``update`` or ``predict`` (it knows its own, or updates a copy)."""
+        if self.n_obs or type(self).update is not KF.update or type(self).predict is not KF.predict:
             return None
         y = check_observation(y)
-        x = self.x
-        if x != x:
-            return y
         p = self.P + self.q
-        return x + p / (p + self.r) * (y - x)
+        k = p / (p + self.r)
+        if k != k:
+            return None
+        x = self.x
+        return y if x != x else x + k * (y - x)
 
 
 class KFTrend(Estimator):
