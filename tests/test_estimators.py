@@ -230,20 +230,20 @@ def test_kf_first_prediction_is_the_float_one_update_gives(y, x0, q, r, p0):
     fresh.update(y)
     assert told == fresh.predict()
     assert fresh.first_prediction(y) is None  # (only a filter without observations knows)
+
+
+def test_kf_first_prediction_is_none_where_it_cannot_know_and_checks_its_observation():
     with pytest.raises(ValueError):
         create("kf").first_prediction(-1.0)
-    assert create("lsmw").first_prediction(y) is None  # the base: not known
+    assert create("lsmw").first_prediction(2.0) is None  # the base: not known
 
     class Halving(KF):  # another update: the KF's first prediction is not its
         def update(self, y, soc=None):
             super().update(y / 2)
 
-    assert Halving().first_prediction(y) is None
-
-
-def test_kf_first_prediction_is_none_where_one_update_leaves_no_state():
-    """p0 + q beyond the floats: the gain is NaN, update() leaves x NaN and predict() raises; the
-    coordinator then makes the filter at the first report, as always, and fails there."""
+    assert Halving().first_prediction(2.0) is None
+    # p0 + q beyond the floats: the gain is NaN, update() leaves x NaN and predict() raises; the
+    # coordinator then makes the filter at the first report, as always, and fails there
     huge = create("kf", p0=1e308, q=1e308)
     assert huge.first_prediction(2.0) is None
     huge.update(2.0)
