@@ -29,7 +29,6 @@ re-check triggers (:mod:`agvfleet.reassignment`), the range check and the charge
 
 from __future__ import annotations
 
-import bisect
 from typing import TYPE_CHECKING, Any
 
 import mesa
@@ -46,6 +45,7 @@ from agvfleet.costs import CostModel
 from agvfleet.domain import AgvState, AssignKind, Report, Task, TaskStatus
 from agvfleet.dwell import DwellPoints
 from agvfleet.energy import EnergyModel
+from agvfleet.pending import PendingTasks
 from agvfleet.reassignment import Reassigner
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -93,8 +93,7 @@ class Coordinator(mesa.Agent):
         self.chargers = ChargerDispatch(self)
         self._prior: dict[str, float] = {}  # agv -> the time condition factor of its type before reports
         self._reference_type = model.scenario.vehicle_type(model.scenario.reference_type)
-        self.pending: list[Task] = []  # released, not yet assigned, in release order
-        self._pinned_pending = 0  # how many of them are pinned to an AGV
+        self.pending = PendingTasks()  # released, not yet assigned, in release order
         self.reports: dict[str, Report] = {}  # agv -> its last report
         self.assigned = AssignedTasks()  # agv -> the task it serves (and the ports they are bound for)
         self.links: dict[str, Any] = {}  # agv -> its command link
@@ -240,7 +239,7 @@ class Coordinator(mesa.Agent):
         if not self.pending:
             return
         now = self.model.env.now
-        gone: set[Task] = self.dispatcher.pinned(self.pending) if self._pinned_pending else set()
+        gone: set[Task] = self.dispatcher.pinned(self.pending) if self.pending.pinned else set()
         admission = self.model.traffic_rule.admission  # (None: no cap on the AGVs at work)
         room = len(self.reports) if admission is None else admission.room(len(self.assigned))
         if self.idle and len(self.pending) > len(gone) and room > 0:  # an unpinned task needs an idle AGV
@@ -249,8 +248,7 @@ class Coordinator(mesa.Agent):
             else:
                 gone |= self.dispatcher.each(self.pending, room)
         if gone:
-            self.pending = [t for t in self.pending if t not in gone]
-            self._pinned_pending -= sum(1 for t in gone if t.pinned_agv is not None)
+            self.pending.take_out(gone)
         if self.chargers.to_wake:
             self.chargers.wake_charge_first()
         if self.pending:
@@ -259,19 +257,11 @@ class Coordinator(mesa.Agent):
 
     def _add_pending(self, task: Task) -> None:
         """Queue a released or returned task, kept in release order."""
-        if self.pending and (self.pending[-1].release_s, self.pending[-1].task_id) > (task.release_s, task.task_id):
-            bisect.insort(self.pending, task, key=lambda t: (t.release_s, t.task_id))
-        else:
-            self.pending.append(task)
-        if task.pinned_agv is not None:
-            self._pinned_pending += 1
+        self.pending.add(task)
 
     def withdraw(self, task: Task) -> None:
         """Take a task out of the queue (it failed while pending); no-op if not queued."""
-        if task in self.pending:
-            self.pending.remove(task)
-            if task.pinned_agv is not None:
-                self._pinned_pending -= 1
+        self.pending.withdraw(task)
 
     def assign(self, task: Task, agv: Report, decision: Decision, kind: AssignKind, previous: Report | None) -> None:
         """Give ``task`` to ``agv`` (``kind``: ``assign`` or ``reassign``, from ``previous``) and command it."""

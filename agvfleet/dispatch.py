@@ -19,6 +19,7 @@ from agvfleet.traffic.admission import PortCaps, dead_end_ports, has_room, port_
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.coordinator import Coordinator
+    from agvfleet.pending import PendingTasks
 
 __all__ = ["Dispatcher", "PortGate", "RANGE_FAILED_TASKS"]
 
@@ -56,18 +57,24 @@ class Dispatcher:
                 gone.add(task)
         return gone
 
-    def each(self, pending: list[Task], room: int) -> set[Task]:
+    def each(self, pending: PendingTasks, room: int) -> set[Task]:
         """Unpinned tasks one at a time, oldest first, each to its best idle AGV in range;
         at most ``room`` of them (the admission cap, :mod:`agvfleet.traffic.admission`)."""
         c = self.c
         gone, out_of_range = set(), 0
         limits, bound = self._port_bound()
         dead = c.port_caps.dead_ends
-        todo = pending
+        open_ports = left = None
         if bound is not None:  # the tasks whose pickup may take one more (ports only fill here)
             open_ports = {p for p, cap in limits.items() if bound[p] < cap}
-            todo = [t for t in pending if t.pickup in open_ports]
-        for task in todo:
+            left = pending.waiting_at(open_ports)  # (the walk ends past the last: the backlog may be long)
+        for task in pending:
+            if open_ports is not None:
+                if not left:
+                    break
+                if task.pickup not in open_ports:
+                    continue
+                left -= 1
             if len(gone) >= room:
                 break
             if task.pinned_agv is not None:

@@ -285,3 +285,29 @@ def test_every_dispatch_reads_the_same_ports_bound_for_as_a_fresh_count(monkeypa
     model, res = run(parsed(_to_and_from_x(seed, "auto"), "<lane-port>"))
     assert_invariants(model, res)
     assert len(looks) > 20 and all(looks)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_every_dispatch_walks_the_queue_only_as_far_as_its_last_task_at_an_open_port(monkeypatch, seed):
+    # under port caps a dispatch looks only at tasks whose pickup may take one more AGV, and ends
+    # its walk past the last of them, counted by the queue (PendingTasks.at_pickup): at every
+    # dispatch that count equals a fresh one, and the tasks it gives are among those
+    from agvfleet import dispatch
+
+    looks = []
+    each = dispatch.Dispatcher.each
+
+    def checked(self, pending, room):
+        limits, bound = self._port_bound()
+        open_ports = {p for p, cap in limits.items() if bound[p] < cap}
+        at_open = [t for t in pending if t.pickup in open_ports]
+        counted = pending.waiting_at(open_ports)
+        gone = each(self, pending, room)
+        looks.append((counted == len(at_open), len(at_open), len(pending), gone <= set(at_open)))
+        return gone
+
+    monkeypatch.setattr(dispatch.Dispatcher, "each", checked)
+    model, res = run(parsed(_to_and_from_x(seed, "auto"), "<lane-port>"))
+    assert_invariants(model, res)
+    assert len(looks) > 20 and all(same and inside for same, _, _, inside in looks)
+    assert any(0 < n_open < n for _, n_open, n, _ in looks)  # (tasks waiting at a full port, and some not)
