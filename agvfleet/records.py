@@ -426,14 +426,16 @@ def seconds_as_float(df: pd.DataFrame) -> pd.DataFrame:
 
 def csv_text(df: pd.DataFrame, header: bool = True, float_format: str = FLOAT_FORMAT) -> str:
     """``df.to_csv(index=False, header=header, float_format=float_format, lineterminator="\\n")``,
-    byte for byte, about 4x faster: each column formatted in one pass, then Python's csv writer
-    (the one pandas uses, same quoting). Columns of other than numpy float, int, bool, object
-    or pandas string dtype (pandas 3's default for text) go to pandas.
+    byte for byte, about 6x faster: each column formatted in one pass, and the rows joined with
+    commas when no text needs quotes (else Python's csv writer, the one pandas uses, quotes
+    them). Columns of other than numpy float, int, bool, object or pandas string dtype
+    (pandas 3's default for text) go to pandas.
 
     >>> csv_text(pd.DataFrame({"t_s": [1.0, float("nan")], "id": ["a,b", None], "n": [3, 4]}))
     't_s,id,n\\n1.000000,"a,b",3\\n,,4\\n'
     """
     columns, na = [], pd.NA
+    plain = len(df.columns) > 1  # (a lone empty field is quoted: the csv writer decides those)
     for name in df.columns:
         col = df[name]
         kind = col.dtype.kind if isinstance(col.dtype, np.dtype) else ""
@@ -441,23 +443,36 @@ def csv_text(df: pd.DataFrame, header: bool = True, float_format: str = FLOAT_FO
             kind = "O"
         values = col.tolist()
         if kind == "f":
-            columns.append(["" if v != v else float_format % v for v in values])
+            texts = (["" if v != v else float_format % v for v in values] if np.isnan(col.to_numpy()).any()
+                     else list(map(float_format.__mod__, values)))
         elif kind in ("i", "u", "b"):
-            columns.append([str(v) for v in values])
+            texts = list(map(str, values))
         elif kind == "O":
-            columns.append(["" if v is None or v is na or (type(v) is float and v != v) else str(v)
-                            for v in values])
+            texts = ["" if v is None or v is na or (type(v) is float and v != v) else str(v) for v in values]
+            if plain:
+                joined = "\x00".join(texts)
+                plain = not any(c in joined for c in _QUOTED_IF)
         else:
             columns = None
             break
+        columns.append(texts)
     if columns is None or not len(df.columns):
         return df.to_csv(index=False, header=header, float_format=float_format, lineterminator="\n")
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     if header:
         writer.writerow([str(c) for c in df.columns])
-    writer.writerows(zip(*columns))
+    if plain and len(df):
+        out.write("\n".join(map(",".join, zip(*columns))))
+        out.write("\n")
+    elif not plain:
+        writer.writerows(zip(*columns))
     return out.getvalue()
+
+
+#: Characters a field may be quoted for (the csv writer's delimiter, its quote, line ends): a
+#: text with one goes to the writer.
+_QUOTED_IF = (",", '"', "\r", "\n")
 
 
 def frame(rows: list[tuple], columns: list[str]) -> pd.DataFrame:

@@ -7,6 +7,8 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from agvfleet.model import FleetModel
 from agvfleet.records import FLOAT_FORMAT, TABLE_NAMES, csv_text, seconds_as_float
@@ -62,3 +64,33 @@ def test_every_table_of_a_run_is_written_as_pandas_writes_it(name):
         assert len(df) > 0 or table == "events"
         assert csv_text(df) == _pandas(df), table
     assert np.isfinite(result.summary["sim_time_s"])
+
+
+# a column of one kind, ``rows`` long: floats (also not finite), ints, bools, or text from an
+# alphabet with what the csv writer quotes for (and what it does not), missing as None or NaN
+_TEXT = st.one_of(st.none(), st.just(math.nan), st.text(alphabet='ab ,"\r\n\x00\u00e9', max_size=4))
+_COLUMN = st.sampled_from(["float", "int", "bool", "text"])
+
+
+@st.composite
+def _frames(draw):
+    rows = draw(st.integers(0, 6))
+    columns = {}
+    for k, kind in enumerate(draw(st.lists(_COLUMN, min_size=1, max_size=4))):
+        if kind == "float":
+            values = draw(st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=rows, max_size=rows))
+        elif kind == "int":
+            values = draw(st.lists(st.integers(-2**63, 2**63 - 1), min_size=rows, max_size=rows))
+        elif kind == "bool":
+            values = draw(st.lists(st.booleans(), min_size=rows, max_size=rows))
+        else:
+            values = pd.Series(draw(st.lists(_TEXT, min_size=rows, max_size=rows)), dtype=object)
+        columns[f"{kind}{k}"] = values
+    return pd.DataFrame(columns)
+
+
+@settings(max_examples=300, deadline=None)
+@given(_frames(), st.booleans())
+def test_any_frame_of_these_kinds_comes_out_as_pandas_writes_it(df, header):
+    # the rows are joined with commas when no text needs quotes, else the csv writer quotes them
+    assert csv_text(df, header=header) == _pandas(df, header=header)
