@@ -9,11 +9,12 @@ OUT ?= results
 JOBS ?= 2
 SCENARIO ?=
 
-# An interpreter >= 3.12: $(PYTHON) if given, else the first of these that qualifies.
-PY_CANDIDATES := $(PYTHON) python3.13 python3.12 python3 \
-	$(wildcard $(HOME)/.pyenv/versions/3.1[2-9]*/bin/python3) \
-	$(wildcard /root/.pyenv/versions/3.1[2-9]*/bin/python3) \
-	$(wildcard /usr/local/bin/python3.1[2-9]) $(wildcard /usr/bin/python3.1[2-9])
+# An interpreter >= 3.12: $(PYTHON) if given, else the first of these that qualifies, the newest
+# first (3.13 runs the warehouse benchmark 3-9 % faster than 3.12, with byte-identical outputs).
+PY_MINORS := 19 18 17 16 15 14 13 12
+PY_CANDIDATES := $(PYTHON) $(foreach m,$(PY_MINORS),python3.$(m)) python3 \
+	$(foreach m,$(PY_MINORS),$(sort $(wildcard $(HOME)/.pyenv/versions/3.$(m).*/bin/python3 \
+	  /root/.pyenv/versions/3.$(m).*/bin/python3)) $(wildcard /usr/local/bin/python3.$(m) /usr/bin/python3.$(m)))
 FIND_PY := for p in $(PY_CANDIDATES); do \
 	  command -v $$p >/dev/null 2>&1 || [ -x "$$p" ] || continue; \
 	  if $$p -c 'import sys; sys.exit(0 if sys.version_info >= (3, 12) else 1)' 2>/dev/null; then echo $$p; break; fi; \
