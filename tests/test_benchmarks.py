@@ -37,6 +37,7 @@ def test_bench_traffic_times_the_warehouse_and_one_traversal():
     bench = _load("bench_traffic")
     run = bench.time_warehouse(30, 60.0, "pibt")
     assert run["traversals"] > 0 and run["wall_s"] > 0 and run["lifts"] == 0 and run["deadlocks"] == 0
+    assert run["bare_events_m"] * run["bare_event_us"] == pytest.approx(run["wall_s"])  # (the wall in bare events)
     assert bench.warehouse(30, 60.0, "reserve").coordinator.traffic == "reserve"
     assert bench.per_traversal("pibt", "euclidean") > 1.0  # a traversal costs more than one bare event
     g = bench.guarantee_at_scale(40, 10, 120.0)
