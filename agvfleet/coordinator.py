@@ -221,7 +221,7 @@ class Coordinator(mesa.Agent):
         """A task is released at its pickup port: queue it (and assign what can be)."""
         self.model.ports[task.pickup].release(task)
         self.dwell.released(task)
-        self._add_pending(task)
+        self.pending.add(task)
         if dispatch:
             self.dispatch()
 
@@ -254,14 +254,6 @@ class Coordinator(mesa.Agent):
         if self.pending:
             self.chargers.unplug_due()
             self.model.check_starvation(now)
-
-    def _add_pending(self, task: Task) -> None:
-        """Queue a released or returned task, kept in release order."""
-        self.pending.add(task)
-
-    def withdraw(self, task: Task) -> None:
-        """Take a task out of the queue (it failed while pending); no-op if not queued."""
-        self.pending.withdraw(task)
 
     def assign(self, task: Task, agv: Report, decision: Decision, kind: AssignKind, previous: Report | None) -> None:
         """Give ``task`` to ``agv`` (``kind``: ``assign`` or ``reassign``, from ``previous``) and command it."""
@@ -325,7 +317,7 @@ class Coordinator(mesa.Agent):
             task.pickup_s = None
             self.model.record_event("task_returned", agv, task.pickup, task.task_id)
             self.model.ports[task.pickup].release(task)
-            self._add_pending(task)
+            self.pending.add(task)
         if agv.agv_id in self.chargers.of:
             self.chargers.release(agv.agv_id)
         self.dispatch()

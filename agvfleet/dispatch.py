@@ -173,7 +173,7 @@ class Dispatcher:
         c.drop_unloaded(task)
         task.status, task.agv_id = TaskStatus.PENDING, None
         c.model.record_event("task_returned", c.reports[agv_id], task.pickup, why)
-        c._add_pending(task)
+        c.pending.add(task)
 
     def givable(self, tasks: list[Task]) -> list[Task]:
         """Those of ``tasks`` an AGV could be given now: under the admission cap, their ports with room."""

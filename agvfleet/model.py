@@ -27,6 +27,7 @@ from agvfleet.checks import is_number
 from agvfleet.commissioning import characterise
 from agvfleet.coordinator import Coordinator
 from agvfleet.domain import AssignKind, Task, TaskStatus
+from agvfleet.pending import release_order
 from agvfleet.physics import Physics, StandardNormals
 from agvfleet.records import (AssignmentRow, EventRow, Records, RunRecords, RunResult, TaskRow, TraversalRow,
                               run_summary)
@@ -192,7 +193,7 @@ class FleetModel(mesa.Model):
     def _releaser(self):
         """Release tasks at their times; tasks released together are dispatched together
         (so that batch assignment sees them all)."""
-        queue = sorted(self.tasks, key=lambda t: (t.release_s, t.task_id))
+        queue = sorted(self.tasks, key=release_order)
         k = 0
         while k < len(queue):
             release_s = queue[k].release_s
@@ -217,7 +218,7 @@ class FleetModel(mesa.Model):
             return
         task.status = TaskStatus.FAILED
         task.reason = reason
-        self.coordinator.withdraw(task)
+        self.coordinator.pending.withdraw(task)  # (no-op if not queued)
         self.ports[task.pickup].withdraw(task)
         self.record_event("task_failed", None, task.pickup, f"{task.task_id}: {reason}")
         self.task_ended(task)
