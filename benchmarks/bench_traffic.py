@@ -4,7 +4,9 @@
    vehicle type) with 1,000 AGVs, every one busy, 600 simulated seconds, under ``pibt+lanes``
    (the scenario's alternating lanes), ``pibt`` (no lanes) and ``reserve``: wall time from the
    start (scenario read) to the files written -- also in bare simpy events timed right before
-   the run, which divides the shared machine's speed of the hour out --, traversals, lifts, deadlocks. The LSMART simulator (Yan et al., arXiv 2602.15721, 2026) reports 1,000
+   the run, which divides the shared machine's speed of the hour out --, traversals, lifts, deadlocks; and
+   ``pibt+lanes`` once more under ``euclidean``, which learns nothing per AGV and arc: what the
+   learning costs in wall time. The LSMART simulator (Yan et al., arXiv 2602.15721, 2026) reports 1,000
    robots on this map for 600 s in 268 s of wall time on a 16-core desktop.
 2. End to end, what one traversal costs at 100 AGVs on ``grid:25x25`` (every AGV busy), in
    bare simpy events timed in the same process right before each run; medians of repeats.
@@ -35,25 +37,28 @@ from experiments import exp5_traffic
 LSMART_WALL_S = 268.0  # 1,000 robots, this map, 600 simulated s, 16 cores (arXiv 2602.15721)
 
 
-def warehouse(agvs: int, until_s: float, variant: str):
+def warehouse(agvs: int, until_s: float, variant: str, policy: str | None = None):
     """Experiment V's scenario (one definition of it) under the traffic ``variant``
-    (``pibt+lanes``, ``pibt``, ``reserve``: :data:`experiments.exp5_traffic.VARIANTS`)."""
+    (``pibt+lanes``, ``pibt``, ``reserve``: :data:`experiments.exp5_traffic.VARIANTS`) and
+    ``policy`` (None: the scenario's, ``estimated``)."""
     data = exp5_traffic.scenario(agvs, until_s, variant)
+    if policy is not None:
+        data["coordinator"]["policy"] = policy
     return parse_scenario(data, source=f"<bench warehouse {agvs} {variant}>")
 
 
-def time_warehouse(agvs: int, until_s: float, traffic: str) -> dict:
+def time_warehouse(agvs: int, until_s: float, traffic: str, policy: str | None = None) -> dict:
     """One run's wall time (s), and the same in bare simpy events timed right before it
     (``bare_events_m``, millions: the machine's speed of the hour divided out)."""
     gc.collect()  # the runs before leave cyclic garbage: not this run's cost
     bare = bare_simpy_event_s()
     start = time.perf_counter()
-    scenario = warehouse(agvs, until_s, traffic)
+    scenario = warehouse(agvs, until_s, traffic, policy)
     with tempfile.TemporaryDirectory() as out:
         result = run_scenario(scenario, out, figures=False, progress=False)
     wall = time.perf_counter() - start
     s = result.summary
-    return {"traffic": traffic, "wall_s": wall, "bare_events_m": wall / bare / 1e6, "bare_event_us": bare * 1e6,
+    return {"traffic": traffic, "policy": scenario.coordinator.policy, "wall_s": wall, "bare_events_m": wall / bare / 1e6, "bare_event_us": bare * 1e6,
             "traversals": s["traversals"], "lifts": s["lifts"],
             "deadlocks": s["deadlocks"], "completed": s["tasks"]["completed"]}
 
@@ -99,12 +104,14 @@ def main(argv=None) -> dict:
     args = parser.parse_args(argv)
     agvs, until_s, repeats = (200, 120.0, 1) if args.quick else (1000, 600.0, args.repeats)
     runs = {t: time_warehouse(agvs, until_s, t) for t in exp5_traffic.RULES}
+    # what learning the costs takes: the same run with nothing learned per AGV and arc
+    runs["pibt+lanes euclidean"] = time_warehouse(agvs, until_s, "pibt+lanes", "euclidean")
     print(f"warehouse-10-20-10-2-1, {agvs} busy AGVs, {until_s:.0f} simulated s, wall from start to files written:")
-    print(f"{'traffic':>10} {'wall s':>7} {'M bare events':>14} {'traversals':>11} {'lifts':>6} {'deadlocks':>10} "
-          f"{'tasks done':>11}")
+    print(f"{'traffic':>10} {'policy':>10} {'wall s':>7} {'M bare events':>14} {'traversals':>11} {'lifts':>6} "
+          f"{'deadlocks':>10} {'tasks done':>11}")
     for r in runs.values():
-        print(f"{r['traffic']:>10} {r['wall_s']:>7.1f} {r['bare_events_m']:>14.1f} {r['traversals']:>11} {r['lifts']:>6} "
-              f"{r['deadlocks']:>10} {r['completed']:>11}")
+        print(f"{r['traffic']:>10} {r['policy']:>10} {r['wall_s']:>7.1f} {r['bare_events_m']:>14.1f} {r['traversals']:>11} "
+              f"{r['lifts']:>6} {r['deadlocks']:>10} {r['completed']:>11}")
     bare_us = statistics.median(r["bare_event_us"] for r in runs.values())
     print(f"(a bare simpy event took {bare_us:.3f} us this run: 30 s of wall time is {30.0 / bare_us:.1f} M of them)")
     ratio = runs["pibt+lanes"]["traversals"] / max(runs["reserve"]["traversals"], 1)

@@ -39,6 +39,8 @@ def test_bench_traffic_times_the_warehouse_and_one_traversal():
     assert run["traversals"] > 0 and run["wall_s"] > 0 and run["lifts"] == 0 and run["deadlocks"] == 0
     assert run["bare_events_m"] * run["bare_event_us"] == pytest.approx(run["wall_s"])  # (the wall in bare events)
     assert bench.warehouse(30, 60.0, "reserve").coordinator.traffic == "reserve"
+    assert run["policy"] == "estimated" == bench.warehouse(30, 60.0, "pibt").coordinator.policy  # the scenario's
+    assert bench.warehouse(30, 60.0, "pibt", "euclidean").coordinator.policy == "euclidean"  # what learning costs
     assert bench.per_traversal("pibt", "euclidean") > 1.0  # a traversal costs more than one bare event
     g = bench.guarantee_at_scale(40, 10, 120.0)
     assert g["guaranteed"] and g["traversals"] > 0 and g["lifts"] == g["stuck"] == g["failed"] == 0
