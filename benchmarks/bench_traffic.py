@@ -4,10 +4,11 @@
    vehicle type) with 1,000 AGVs, every one busy, 600 simulated seconds, under ``pibt+lanes``
    (the scenario's alternating lanes), ``pibt`` (no lanes) and ``reserve``: wall time from the
    start (scenario read) to the files written -- also in bare simpy events timed right before
-   the run, which divides the shared machine's speed of the hour out --, traversals, lifts, deadlocks; and
-   ``pibt+lanes`` once more under ``euclidean``, which learns nothing per AGV and arc: what the
-   learning costs in wall time. The LSMART simulator (Yan et al., arXiv 2602.15721, 2026) reports 1,000
-   robots on this map for 600 s in 268 s of wall time on a 16-core desktop.
+   the run, which divides the shared machine's speed of the hour out --, traversals, lifts,
+   deadlocks; and ``pibt+lanes`` once more under ``euclidean``, which learns nothing per AGV
+   and arc: what the learning costs in wall time. Medians of repeats, the variants run in
+   turn. The LSMART simulator (Yan et al., arXiv 2602.15721, 2026) reports 1,000 robots on
+   this map for 600 s in 268 s of wall time on a 16-core desktop.
 2. End to end, what one traversal costs at 100 AGVs on ``grid:25x25`` (every AGV busy), in
    bare simpy events timed in the same process right before each run; medians of repeats.
 3. Where the floor gives PIBT its guarantee, at scale: 1,000 busy AGVs on ``grid:50x50`` (40 %
@@ -58,9 +59,29 @@ def time_warehouse(agvs: int, until_s: float, traffic: str, policy: str | None =
         result = run_scenario(scenario, out, figures=False, progress=False)
     wall = time.perf_counter() - start
     s = result.summary
-    return {"traffic": traffic, "policy": scenario.coordinator.policy, "wall_s": wall, "bare_events_m": wall / bare / 1e6, "bare_event_us": bare * 1e6,
+    return {"traffic": traffic, "policy": scenario.coordinator.policy, "wall_s": wall,
+            "bare_events_m": wall / bare / 1e6, "bare_event_us": bare * 1e6,
             "traversals": s["traversals"], "lifts": s["lifts"],
             "deadlocks": s["deadlocks"], "completed": s["tasks"]["completed"]}
+
+
+def warehouse_medians(agvs: int, until_s: float, variants: list[tuple[str, str | None]], repeats: int) -> dict:
+    """:func:`time_warehouse` of each (traffic, policy) in ``variants``, ``repeats`` rounds of all of
+    them in turn (a slow spell of the machine hits every variant alike): per variant its first
+    run with the medians of ``wall_s``, ``bare_events_m`` and ``bare_event_us``, keyed by the
+    traffic (and the policy, when one is given). The runs of a variant must agree in every count
+    (same scenario and seed, same outputs), or it raises RuntimeError."""
+    rounds = [[time_warehouse(agvs, until_s, traffic, policy) for traffic, policy in variants] for _ in range(repeats)]
+    runs = {}
+    for k, (traffic, policy) in enumerate(variants):
+        these = [r[k] for r in rounds]
+        counts = {(x["traversals"], x["lifts"], x["deadlocks"], x["completed"]) for x in these}
+        if len(counts) > 1:
+            raise RuntimeError(f"{traffic} {policy or ''}: repeats of one scenario and seed differ: {sorted(counts)}")
+        medians = {key: statistics.median(x[key] for x in these)
+                   for key in ("wall_s", "bare_events_m", "bare_event_us")}
+        runs[traffic if policy is None else f"{traffic} {policy}"] = dict(these[0], **medians)
+    return runs
 
 
 def grid_scenario(traffic: str, policy: str):
@@ -103,10 +124,11 @@ def main(argv=None) -> dict:
     parser.add_argument("--quick", action="store_true", help="200 AGVs for 120 s, one repeat")
     args = parser.parse_args(argv)
     agvs, until_s, repeats = (200, 120.0, 1) if args.quick else (1000, 600.0, args.repeats)
-    runs = {t: time_warehouse(agvs, until_s, t) for t in exp5_traffic.RULES}
-    # what learning the costs takes: the same run with nothing learned per AGV and arc
-    runs["pibt+lanes euclidean"] = time_warehouse(agvs, until_s, "pibt+lanes", "euclidean")
-    print(f"warehouse-10-20-10-2-1, {agvs} busy AGVs, {until_s:.0f} simulated s, wall from start to files written:")
+    # the last: what learning the costs takes, the same run with nothing learned per AGV and arc
+    variants = [(t, None) for t in exp5_traffic.RULES] + [("pibt+lanes", "euclidean")]
+    runs = warehouse_medians(agvs, until_s, variants, repeats)
+    print(f"warehouse-10-20-10-2-1, {agvs} busy AGVs, {until_s:.0f} simulated s, wall from start to files written "
+          f"(median of {repeats}):")
     print(f"{'traffic':>10} {'policy':>10} {'wall s':>7} {'M bare events':>14} {'traversals':>11} {'lifts':>6} "
           f"{'deadlocks':>10} {'tasks done':>11}")
     for r in runs.values():

@@ -41,6 +41,9 @@ def test_bench_traffic_times_the_warehouse_and_one_traversal():
     assert bench.warehouse(30, 60.0, "reserve").coordinator.traffic == "reserve"
     assert run["policy"] == "estimated" == bench.warehouse(30, 60.0, "pibt").coordinator.policy  # the scenario's
     assert bench.warehouse(30, 60.0, "pibt", "euclidean").coordinator.policy == "euclidean"  # what learning costs
+    runs = bench.warehouse_medians(20, 30.0, [("pibt", None), ("pibt", "euclidean")], 2)
+    assert list(runs) == ["pibt", "pibt euclidean"] and runs["pibt euclidean"]["policy"] == "euclidean"
+    assert all(r["wall_s"] > 0 and r["traversals"] > 0 for r in runs.values())
     assert bench.per_traversal("pibt", "euclidean") > 1.0  # a traversal costs more than one bare event
     g = bench.guarantee_at_scale(40, 10, 120.0)
     assert g["guaranteed"] and g["traversals"] > 0 and g["lifts"] == g["stuck"] == g["failed"] == 0
