@@ -4,10 +4,10 @@
    vehicle type) with 1,000 AGVs, every one busy, 600 simulated seconds, under ``pibt+lanes``
    (the scenario's alternating lanes), ``pibt`` (no lanes) and ``reserve``: wall time from the
    start (scenario read) to the files written -- also in bare simpy events timed right before
-   the run, which divides the shared machine's speed of the hour out --, traversals, lifts,
-   deadlocks; and ``pibt+lanes`` once more under ``euclidean``, which learns nothing per AGV
-   and arc: what the learning costs in wall time. Medians of repeats, the variants run in
-   turn. The LSMART simulator (Yan et al., arXiv 2602.15721, 2026) reports 1,000 robots on
+   and after the run, which divides the shared machine's speed of the hour out --,
+   traversals, lifts, deadlocks; and ``pibt+lanes`` once more under ``euclidean``, which
+   learns nothing per AGV and arc: what the learning costs in wall time. Medians of
+   repeats, the variants run in turn. The LSMART simulator (Yan et al., arXiv 2602.15721, 2026) reports 1,000 robots on
    this map for 600 s in 268 s of wall time on a 16-core desktop.
 2. End to end, what one traversal costs at 100 AGVs on ``grid:25x25`` (every AGV busy), in
    bare simpy events timed in the same process right before each run; medians of repeats.
@@ -49,15 +49,17 @@ def warehouse(agvs: int, until_s: float, variant: str, policy: str | None = None
 
 
 def time_warehouse(agvs: int, until_s: float, traffic: str, policy: str | None = None) -> dict:
-    """One run's wall time (s), and the same in bare simpy events timed right before it
-    (``bare_events_m``, millions: the machine's speed of the hour divided out)."""
+    """One run's wall time (s), and the same in bare simpy events timed right before and right
+    after it, their mean (``bare_events_m``, millions: the machine's speed of the hour divided
+    out; over a half-minute run it drifts)."""
     gc.collect()  # the runs before leave cyclic garbage: not this run's cost
-    bare = bare_simpy_event_s()
+    before = bare_simpy_event_s()
     start = time.perf_counter()
     scenario = warehouse(agvs, until_s, traffic, policy)
     with tempfile.TemporaryDirectory() as out:
         result = run_scenario(scenario, out, figures=False, progress=False)
     wall = time.perf_counter() - start
+    bare = 0.5 * (before + bare_simpy_event_s())
     s = result.summary
     return {"traffic": traffic, "policy": scenario.coordinator.policy, "wall_s": wall,
             "bare_events_m": wall / bare / 1e6, "bare_event_us": bare * 1e6,
