@@ -7,8 +7,9 @@
    and after the run, which divides the shared machine's speed of the hour out --,
    traversals, lifts, deadlocks; and ``pibt+lanes`` once more under ``euclidean``, which
    learns nothing per AGV and arc: what the learning costs in wall time. Medians of
-   repeats, the variants run in turn. The LSMART simulator (Yan et al., arXiv 2602.15721, 2026) reports 1,000 robots on
-   this map for 600 s in 268 s of wall time on a 16-core desktop.
+   repeats, the variants run in turn. The LSMART simulator (Yan et al., arXiv 2602.15721,
+   2026) reports 1,000 robots on this map for 600 s in 268 s of wall time on a 16-core
+   desktop.
 2. End to end, what one traversal costs at 100 AGVs on ``grid:25x25`` (every AGV busy), in
    bare simpy events timed in the same process right before each run; medians of repeats.
 3. Where the floor gives PIBT its guarantee, at scale: 1,000 busy AGVs on ``grid:50x50`` (40 %
