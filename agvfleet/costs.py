@@ -41,15 +41,8 @@ Fleet prior (``fleet_prior``)
     characterised arc); its first report starts its condition factor there.
 
 Traffic costs
-    What the fleet as a whole has learned of each arc, for the traffic rule's
-    cost-to-go (``traffic_s``): the reference cost scaled by the arc's *condition*,
-    an exponentially weighted mean (gain ``ARC_GAIN``) of ln(observed_s / (reference x
-    the reporting AGV's factor)) over every report on that arc -- so a slow zone learned
-    from one AGV's report steers every AGV around it, while an AGV's own slowness (its
-    factor) does not. ``traffic_s`` moves only when an arc's condition has moved by more
-    than ``ARC_REFRESH`` since it last did (``traffic_version`` counts those moves), so
-    distance fields built on it stay valid for many reports. Under ``euclidean`` and
-    ``static`` it is the reference cost, fixed.
+    What the fleet as a whole has learned of each arc, for the traffic rule's cost-to-go
+    (``traffic_s``, :mod:`agvfleet.arc_costs`).
 
 Example
 -------
@@ -77,125 +70,13 @@ from .estimators._base import fresh_copies
 from .estimators.condition import ConditionFactor
 from .estimators.fleet_curve import FleetCurve, soc_bin
 from .estimators.load import SETTLED_VAR, LoadFactors
-from .floor import ShopFloor, heuristic_time_s
+from .arc_costs import ARC_GAIN, ARC_REFRESH, MIN_COST_FRACTION, ArcCosts
+from .floor import ShopFloor
 from .own_arcs import NO_ARCS, NO_COSTS, ArcEstimate, OwnArcs
 from .policies import POLICIES
 
-#: An estimate, and an AGV's condition factor, is never believed below this fraction of the reference
-#: (shortest-path searches need positive weights; no AGV is 10x faster than the reference).
-MIN_COST_FRACTION = 0.1
-#: Gain of an arc's fleet-level condition (traffic costs) per report on it.
-ARC_GAIN = 0.2
-#: An arc's traffic cost moves when its condition has moved by more than this fraction.
-ARC_REFRESH = 0.25
 __all__ = ["POLICIES", "MIN_COST_FRACTION", "ARC_GAIN", "ARC_REFRESH", "ArcEstimate", "ArcCosts", "CostBeliefs",
            "CostModel"]
-
-
-class ArcCosts:
-    """The floor's arcs, their reference cost (s) under a policy, and the fleet-level traffic costs.
-
-    What every AGV shares: the base costs and what the fleet as a whole has learned of each
-    arc (module docstring, "Traffic costs"). :class:`CostModel` adds the per-AGV beliefs.
-
-    Attributes
-    ----------
-    nodes : list[str]
-        Node ids, in the floor's order; ``node_index`` maps id -> position.
-    arcs : list[(u, v)]
-        Arcs sorted by (tail position, head position); ``arc_index`` maps (u, v) -> position.
-    tail_idx, head_idx : numpy int arrays
-        Node positions of each arc's ends.
-    base_s : numpy float array
-        The AGV-independent reference cost of each arc (s): heuristic for ``euclidean``,
-        the characterisation (or heuristic fallback) otherwise. Fixed for the run.
-    characterised : numpy bool array
-        Which arcs have a characterisation.
-    traffic_s : numpy float array
-        Each arc's traffic cost (s); inf while the arc is believed closed.
-    """
-
-    def __init__(self, floor: ShopFloor, policy: str,
-                 characterisation: dict[tuple[str, str], float] | None) -> None:
-        if policy not in POLICIES:
-            raise ValueError(f"policy={policy!r} is unknown (expected one of {', '.join(POLICIES)})")
-        self.floor = floor
-        self.policy = policy
-        g = floor.graph
-        self.nodes: list[str] = list(g.nodes)
-        self.node_index: dict[str, int] = {n: i for i, n in enumerate(self.nodes)}
-        ni = self.node_index
-        self.arcs: list[tuple[str, str]] = sorted(g.edges, key=lambda e: (ni[e[0]], ni[e[1]]))
-        self.arc_index: dict[tuple[str, str], int] = {a: i for i, a in enumerate(self.arcs)}
-        self.tail_idx = np.array([ni[u] for u, _ in self.arcs], dtype=np.int32)
-        self.head_idx = np.array([ni[v] for _, v in self.arcs], dtype=np.int32)
-        self.heuristic_s = np.array([heuristic_time_s(g.edges[a]["length"]) for a in self.arcs])
-        self.base_s = self._reference_costs(characterisation)
-        self.base_s.flags.writeable = False
-        base = self.base_s
-        self.traffic_s = base.copy()
-        self.traffic_version = 0
-        #: arcs the L1 believes closed (an AGV refused them): their traffic cost is inf meanwhile
-        self.closed_arcs: set[int] = set()
-        self.closure_version = 0  # counts closures and re-openings (fields are rebuilt at once)
-        self._arc_log = [0.0] * len(base)  # the condition now, as a log-ratio
-        self._arc_log_used = [0.0] * len(base)  # ... as traffic_s has it
-        self._log_refresh = math.log1p(ARC_REFRESH)
-        self._base_list = base.tolist()  # python floats: cheaper than numpy scalars per report
-        self._char_list = self.characterised.tolist()
-
-    def _reference_costs(self, characterisation: dict[tuple[str, str], float] | None) -> np.ndarray:
-        """Each arc's reference cost (s) under the policy; sets ``characterised``."""
-        policy = self.policy
-        if policy != "euclidean" and characterisation is None:
-            raise ValueError(f"characterisation is required for policy {policy!r} "
-                             "(a dict (u, v) -> measured traversal time, s)")
-        self.characterised = np.zeros(len(self.arcs), dtype=bool)
-        base = self.heuristic_s.copy()
-        if policy != "euclidean":
-            for arc, t in characterisation.items():  # type: ignore[union-attr]
-                i = self.arc_index.get(tuple(arc))  # type: ignore[arg-type]
-                if i is None:
-                    raise ValueError(f"characterisation[{arc!r}]: no such arc on floor {self.floor.name!r}")
-                if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) or t <= 0:
-                    raise ValueError(f"characterisation[{arc!r}]={t!r} must be a finite time > 0 s")
-                base[i] = float(t)
-                self.characterised[i] = True
-        return base
-
-    def _arc(self, u: str, v: str) -> int:
-        try:
-            return self.arc_index[(u, v)]
-        except (KeyError, TypeError):  # TypeError: an unhashable node id
-            raise ValueError(f"arc ({u!r}, {v!r}) is not on floor {self.floor.name!r}") from None
-
-    def _learn_arc(self, i: int, log_ratio: float) -> None:
-        """One report's ln(observed / (reference x the AGV's factor)) on arc ``i``."""
-        log = self._arc_log[i]
-        log += ARC_GAIN * (min(max(log_ratio, -50.0), 50.0) - log)
-        self._arc_log[i] = log
-        if abs(log - self._arc_log_used[i]) > self._log_refresh and i not in self.closed_arcs:
-            self._arc_log_used[i] = log
-            self.traffic_s[i] = self._base_list[i] * max(math.exp(log), MIN_COST_FRACTION)
-            self.traffic_version += 1
-
-    def close_arc(self, u: str, v: str) -> None:
-        """Believe ``u -> v`` closed (an AGV refused it): no traffic field leads over it."""
-        i = self._arc(u, v)
-        if i not in self.closed_arcs:
-            self.closed_arcs.add(i)
-            self.traffic_s[i] = math.inf
-            self.traffic_version += 1
-            self.closure_version += 1
-
-    def reopen_arc(self, u: str, v: str) -> None:
-        """Believe ``u -> v`` passable again (time to try it): its traffic cost as learned before."""
-        i = self._arc(u, v)
-        if i in self.closed_arcs:
-            self.closed_arcs.discard(i)
-            self.traffic_s[i] = self._base_list[i] * max(math.exp(self._arc_log_used[i]), MIN_COST_FRACTION)
-            self.traffic_version += 1
-            self.closure_version += 1
 
 
 class CostBeliefs(ArcCosts):
@@ -343,6 +224,9 @@ class CostModel(CostBeliefs):
         ``estimated`` only: believe an AGV that has not reported by its type's fleet curve at its
         reported SoC (module docstring, "Fleet prior"; :meth:`register`, :meth:`note_soc`), not
         only by its type's reference (False).
+    learns_traffic : bool
+        Learn the arcs' traffic costs from the reports (default); off where nothing plans on
+        them (the energy model's costs, :mod:`agvfleet.energy`).
 
     The floor's arcs and reference costs are :class:`ArcCosts`'s attributes; ``agv_dependent``
     is True when costs differ per AGV (the ``estimated`` policy).
@@ -351,8 +235,10 @@ class CostModel(CostBeliefs):
     def __init__(self, floor: ShopFloor, policy: str, estimator: str = "kf",
                  estimator_params: dict | None = None,
                  characterisation: dict[tuple[str, str], float] | None = None,
-                 factor_params: dict | None = None, per_arc: bool = True, fleet_prior: bool = False) -> None:
+                 factor_params: dict | None = None, per_arc: bool = True, fleet_prior: bool = False,
+                 learns_traffic: bool = True) -> None:
         super().__init__(floor, policy, characterisation)
+        self.learns_traffic = bool(learns_traffic)
         self.agv_dependent = policy == "estimated"
         self.per_arc = bool(per_arc)
         self.fleet_prior = bool(fleet_prior) and self.agv_dependent
@@ -422,7 +308,10 @@ class CostModel(CostBeliefs):
         the other policies ignore it. Report completed traversals only: a halted AGV's
         partial time is not a traversal time of the arc. O(1) in the fleet and the floor.
         """
-        i = self._arc(u, v)
+        try:
+            i = self.arc_index[(u, v)]
+        except (KeyError, TypeError):
+            i = self._arc(u, v)  # (raises, naming the arc)
         given = observed_s
         if type(observed_s) is not float:  # the usual case, checked fast; then numpy's, not bools
             try:
@@ -432,7 +321,7 @@ class CostModel(CostBeliefs):
         if not 0.0 < observed_s < math.inf:
             raise ValueError(f"observed_s={given!r} must be a finite traversal time > 0 s "
                              f"(AGV {agv_id!r}, arc {u}->{v})")
-        if not (type(load) is float and load == 0.0):
+        if type(load) is not float or not 0.0 <= load <= 1.0:  # (a float in [0, 1]: checked fast)
             load = check_load("load", load)
         if soc is None and self._needs_soc:
             raise ValueError(f"soc=None: estimator {self.estimator!r} needs the state of charge "
@@ -442,54 +331,58 @@ class CostModel(CostBeliefs):
             return self._base_list[i]
         own = self._own.get(agv_id)
         if own is None:  # its first report: its condition factor starts at its prior
-            self._version[agv_id] = self.belief_version(agv_id)  # never back to a number it had
-            prior = self._prior_factor(agv_id)
-            self._soc_bin.pop(agv_id, None)
-            own = self._own[agv_id] = {}
-            self._own_arrays[agv_id] = OwnArcs()
-            params = self.factor_params if prior == 1.0 else dict(self.factor_params, factor0=prior)
-            self._cond[agv_id] = ConditionFactor(**params)
-            self._factor[agv_id] = max(self._cond[agv_id].factor, MIN_COST_FRACTION)
-        self._version[agv_id] = self._version.get(agv_id, 0) + 1
+            own = self._first_report(agv_id)
+        self._version[agv_id] += 1
         group = self._group.get(agv_id, "")
-        empty = self._believed_empty(agv_id, own, i)
-        before = empty * self.loads.multiplier(group, load, agv_id) if load > 0.0 else empty  # (returned)
+        # the AGV's cost of the arc without a load, as believed now: its own estimate with the
+        # staleness rule, or its condition factor x the reference
+        entry = own.get(i) if self.per_arc else None
+        f_now = self._factor[agv_id]
+        empty = f_now * self._base_list[i] if entry is None else entry.prediction_s * f_now / entry.factor_at_update
+        loads = self.loads
+        before = empty * loads.multiplier(group, load, agv_id) if load > 0.0 else empty  # (returned)
         # the log-ratio to the belief empty: of a loaded arc, news of the load; of an empty one,
         # news of the AGV, against which its loaded arcs are read
-        self.loads.observed(agv_id, group, math.log(observed_s) - math.log(empty), load,
-                            self._cond[agv_id].P < SETTLED_VAR)
+        cond = self._cond[agv_id]
+        loads.observed(agv_id, group, math.log(observed_s) - math.log(empty), load, cond.P < SETTLED_VAR)
         if load > 0.0:  # the estimators learn the empty traversal
-            observed_s /= self.loads.multiplier(group, load, agv_id)
+            observed_s /= loads.multiplier(group, load, agv_id)
         if self.fleet_prior and soc is not None and self._char_list[i]:
             self.curve.update(group, soc, math.log(observed_s / self._base_list[i])
                               - math.log(max(self._type_prior.get(agv_id, 1.0), MIN_COST_FRACTION)))
         if not self.per_arc:  # the AGV's condition factor only: no estimator per arc (its memory
-            self._observe_factor_only(agv_id, i, observed_s)  # would grow to fleet x arcs)
+            self._observe_factor_only(agv_id, cond, i, observed_s)  # would grow to fleet x arcs)
         else:
-            self._observe_own_arc(agv_id, own, i, u, v, observed_s, soc)
+            self._observe_own_arc(agv_id, own, entry, cond, i, u, v, observed_s, soc)
         return before
 
-    def _believed_empty(self, agv_id: str, own: dict[int, ArcEstimate], i: int) -> float:
-        """The AGV's cost of arc ``i`` without a load, as believed now (s): its own estimate with
-        the staleness rule, or its condition factor x the reference."""
-        entry = own.get(i) if self.per_arc else None
-        f_now = self._factor[agv_id]
-        return f_now * self._base_list[i] if entry is None else entry.prediction_s * f_now / entry.factor_at_update
+    def _first_report(self, agv_id: str) -> dict[int, ArcEstimate]:
+        """The AGV's first report: its condition factor starts at its prior; its own estimates, none yet."""
+        self._version[agv_id] = self.belief_version(agv_id)  # never back to a number it had
+        prior = self._prior_factor(agv_id)
+        self._soc_bin.pop(agv_id, None)
+        own = self._own[agv_id] = {}
+        self._own_arrays[agv_id] = OwnArcs()
+        params = self.factor_params if prior == 1.0 else dict(self.factor_params, factor0=prior)
+        self._cond[agv_id] = ConditionFactor(**params)
+        self._factor[agv_id] = max(self._cond[agv_id].factor, MIN_COST_FRACTION)
+        return own
 
-    def _observe_factor_only(self, agv_id: str, i: int, observed_s: float) -> None:
+    def _observe_factor_only(self, agv_id: str, cond: ConditionFactor, i: int, observed_s: float) -> None:
         """``observe`` without per-arc estimators: only the AGV's condition factor learns."""
         if self._char_list[i]:
-            cond = self._cond[agv_id]
             cond.update(observed_s, self._base_list[i])
             f_now = self._factor[agv_id] = max(cond.factor, MIN_COST_FRACTION)
             if f_now < self.fleet_min_factor:
                 self.fleet_min_factor = f_now
 
-    def _observe_own_arc(self, agv_id: str, own: dict[int, ArcEstimate], i: int, u: str, v: str,
-                         observed_s: float, soc: float | None) -> None:
-        """``observe`` with per-arc estimators: the (AGV, arc) estimate, the factor and the arc learn."""
+    def _observe_own_arc(self, agv_id: str, own: dict[int, ArcEstimate], entry: ArcEstimate | None,
+                         cond: ConditionFactor, i: int, u: str, v: str, observed_s: float,
+                         soc: float | None) -> None:
+        """``observe`` with per-arc estimators: the (AGV, arc) estimate (``entry``, None before
+        its first report), the factor and the arc learn."""
         f_now = self._factor[agv_id]
-        entry = own.get(i)
+        base_s = self._base_list[i]
         est = pred = None
         if entry is None:
             if self._needs_length:
@@ -514,18 +407,19 @@ class CostModel(CostBeliefs):
             pred = est.predict()
         if not pred == pred:
             raise ValueError(f"estimator {self.estimator!r} predicted {pred!r} for AGV {agv_id!r}, arc {u}->{v}")
-        pred = max(pred, MIN_COST_FRACTION * self._base_list[i])
+        pred = max(pred, MIN_COST_FRACTION * base_s)
         if self._char_list[i]:
-            self._learn_arc(i, math.log(observed_s) - math.log(f_now * self._base_list[i]))
-            cond = self._cond[agv_id]
-            cond.update(observed_s, self._base_list[i])
+            if self.learns_traffic:
+                self._learn_arc(i, math.log(observed_s) - math.log(f_now * base_s))
+            cond.update(observed_s, base_s)
             f_now = self._factor[agv_id] = max(cond.factor, MIN_COST_FRACTION)
+        arrays = self._own_arrays[agv_id]
         if entry is None:
-            entry = own[i] = ArcEstimate(est, pred, f_now, self._own_arrays[agv_id].add(i), observed_s)
+            entry = own[i] = ArcEstimate(est, pred, f_now, arrays.add(i), observed_s)
         else:
             entry.prediction_s = pred
             entry.factor_at_update = f_now
-        self._own_arrays[agv_id].ratio[entry.slot] = pred / f_now
+        arrays.ratio[entry.slot] = pred / f_now
         if f_now < self.fleet_min_factor:
             self.fleet_min_factor = f_now
 

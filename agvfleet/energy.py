@@ -75,7 +75,7 @@ class EnergyModel:
         if estimator in BASELINE_ESTIMATORS or estimator not in estimator_names():
             estimator, estimator_params = "kf", {}
         self.costs = CostModel(floor, "estimated", estimator, dict(estimator_params or {}), reference_s,
-                               per_arc=per_arc)
+                               per_arc=per_arc, learns_traffic=False)
         self._soc_per_s: dict[str, float] = {}  # agv -> SoC fraction per second at nominal draw
         self._prior: dict[str, float] = {}  # agv -> its prior condition factor
         self._last: dict[str, float] = {}  # agv -> the prediction (SoC) for its last reported arc

@@ -301,6 +301,16 @@ def test_the_coordinator_learns_energy_per_arc_only_under_estimated():
         assert model.coordinator.energy.costs.per_arc is per_arc
 
 
+def test_the_energy_beliefs_learn_no_traffic_costs_and_the_time_beliefs_do():
+    """Traffic steers by the time beliefs' arc conditions; the energy model's would be read by
+    nothing, so it does not learn them (``learns_traffic=False``)."""
+    model, _ = run(parsed(CORRIDOR, policy="estimated"))
+    energy, times = model.coordinator.energy.costs, model.coordinator.costs
+    assert (energy.learns_traffic, times.learns_traffic) == (False, True)
+    assert energy.n_reports > 0 and energy._arc_log == [0.0] * len(energy.arcs)
+    assert any(log != 0.0 for log in times._arc_log)
+
+
 def test_an_agv_taken_off_its_charger_has_charged_and_is_not_taken_off_again_at_once():
     # Experiment VI's warehouse cell with the paper robot: eight AGVs, six chargers, tasks waiting.
     # Once an AGV was taken off for a task its next report failed by a rounding: it went back

@@ -359,6 +359,17 @@ def test_condition_factor_transfers_to_unseen_arc():
         cf.update(1.0, 0.0)
     with pytest.raises(ValueError, match="nan"):
         cf.update(math.nan, 1.0)
+    with pytest.raises(ValueError, match="reference_s"):
+        cf.update(1.0, math.inf)
+    with pytest.raises(ValueError, match="observation"):
+        cf.update(True, 1.0)
+    # numpy floats and ints take the checked path, and learn as the same Python floats do
+    plain, mixed = ConditionFactor(), ConditionFactor()
+    plain.update(2.0, 1.5)
+    mixed.update(np.float64(2.0), 1.5)
+    plain.update(3.0, 2.0)
+    mixed.update(3, np.float32(2.0))
+    assert (mixed.factor, mixed.P, mixed.n_obs) == (plain.factor, plain.P, plain.n_obs)
 
 
 def test_kalman_bank_matches_scalar_kf():

@@ -57,11 +57,15 @@ class ConditionFactor:
 
     def update(self, observed_s: float, reference_s: float) -> None:
         """Ingest one traversal: the observed time and that arc's reference time (both s, > 0)."""
-        obs = check_observation(observed_s)
-        try:
-            ref = check_observation(reference_s)
-        except ValueError:
-            raise ValueError(f"reference_s={reference_s!r} must be a finite number > 0 seconds") from None
+        if type(observed_s) is float and type(reference_s) is float and 0.0 < observed_s < math.inf \
+                and 0.0 < reference_s < math.inf:  # (the usual case, checked fast: once per report)
+            obs, ref = observed_s, reference_s
+        else:
+            obs = check_observation(observed_s)
+            try:
+                ref = check_observation(reference_s)
+            except ValueError:
+                raise ValueError(f"reference_s={reference_s!r} must be a finite number > 0 seconds") from None
         ratio = obs / ref
         # the ratio can underflow to 0 (5e-324 s) or overflow: then the logs apart
         z = math.log(ratio) if 0.0 < ratio < math.inf else math.log(obs) - math.log(ref)

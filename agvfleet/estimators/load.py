@@ -160,10 +160,10 @@ class LoadFactors:
     def multiplier(self, vehicle_type: str, load: float, agv_id: str | None = None) -> float:
         """The believed cost with ``load`` over the empty cost: the AGV's own slope once it has
         learned from loaded reports of its own, else its type's (1 before any news of either)."""
-        factor = self._own(agv_id)
-        if factor is None:
+        factor = self.by_agv.get(agv_id) if agv_id is not None else None  # (``_own``, inlined: asked
+        if factor is None or factor.n_obs <= 0:                              # twice per loaded report)
             factor = self.by_type.get(vehicle_type)
-        return 1.0 if factor is None else factor.multiplier(load)
+        return 1.0 if factor is None or not load > 0.0 else math.exp(factor.k * load)
 
     def least_multiplier(self, load: float) -> float:
         """The least multiplier with ``load`` of any slope in use, type's or AGV's (at most 1): a
