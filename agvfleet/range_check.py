@@ -56,7 +56,8 @@ class RangeGuard:
         # (agv, task) -> (node, soc) of a failed check: the same AGV, still there with the same
         # charge, fails again without a search (an idle AGV is asked about every pending task)
         self._failed: dict[tuple[str, str], tuple[str, float]] = {}
-        self._passed: dict[str, tuple[str, float, float]] = {}  # agv -> (task, need, slack) of its last pass
+        # agv -> (task, need, slack, soc) of its last pass
+        self._passed: dict[str, tuple[str, float, float, float]] = {}
         self.passed_over = 0  # range checks failed (each recorded as a ``range`` event)
 
     def still_fits(self, agv: Report, task_id: str, pickup: str, dropoff: str, load: float,
@@ -67,13 +68,15 @@ class RangeGuard:
         first when a charge would make the task fit). Checked again only when the arc took more
         than ``RECHECK_SURPRISE`` times its prediction, when the slack left over the reserve at
         the last check was less than the task's need then (a battery that drains twice as fast
-        as believed would not finish it), or when the AGV's last passed check was for another
-        task -- else the check stands, at no cost."""
+        as believed would not finish it), when the AGV has used more than that slack since (on
+        its way, it would have spent no more than the need; one pushed about or circling a
+        jam spends it without coming nearer), or when the AGV's last passed check was for
+        another task -- else the check stands, at no cost."""
         if not self.enabled or agv.node is None or agv.soc_start is None:
             return True
         passed = self._passed.get(agv.agv_id)
         if passed is not None and passed[0] == task_id and passed[2] >= passed[1] and \
-                agv.soc_start - agv.soc <= RECHECK_SURPRISE * arc_soc:
+                passed[3] - agv.soc <= passed[2] and agv.soc_start - agv.soc <= RECHECK_SURPRISE * arc_soc:
             return True
         return self.fits(agv, pickup, dropoff, task_id, load)
 
@@ -171,7 +174,7 @@ class RangeGuard:
         need = self.need_soc(agv, pickup, dropoff, load)
         reserve = self.config.reserve_soc
         if agv.soc - need >= reserve:
-            self._passed[agv.agv_id] = (key[1], need, agv.soc - need - reserve)
+            self._passed[agv.agv_id] = (key[1], need, agv.soc - need - reserve, agv.soc)
             return True
         self._failed[key] = (agv.node, agv.soc)
         self.passed_over += 1

@@ -97,6 +97,25 @@ def test_the_range_check_uses_the_reserve_and_a_charger_after_the_dropoff():
     assert c.range.fits(dataclasses.replace(low, soc=need + c.config.reserve_soc + 1e-6), "P1", "P2")
 
 
+def test_a_passed_range_check_is_made_again_once_the_agv_has_used_its_slack():
+    """A check passed with a slack over the reserve at least the task's need stands while the
+    AGV spends less than that slack -- on its way it spends no more than the need -- but one
+    pushed about or circling a jam spends it arc by arc, each as predicted: the check is made
+    again then, and the task no longer fits."""
+    model = FleetModel(parsed(two_agvs(0.9), "t.yaml"))
+    c = model.coordinator
+    low = dataclasses.replace(c.reports["LOW"], node="J1")
+    need = c.range.need_soc(low, "P1", "P2")
+    assert c.range.fits(low, "P1", "P2", "T1")
+    slack = low.soc - need - c.config.reserve_soc
+    assert slack >= need
+    step = 0.002  # each arc takes what it was predicted to: no surprise
+    within = dataclasses.replace(low, soc=low.soc - slack + 0.01, soc_start=low.soc - slack + 0.01 + step)
+    assert c.range.still_fits(within, "T1", "P1", "P2", 0.0, step)
+    spent = dataclasses.replace(low, soc=low.soc - slack - 0.01, soc_start=low.soc - slack - 0.01 + step)
+    assert not c.range.still_fits(spent, "T1", "P1", "P2", 0.0, step)
+
+
 def test_energy_estimate_within_10_percent_after_a_handful_of_traversals():
     floor = ShopFloor.builtin("paper-map")
     u, v = "J1", "J2"
