@@ -196,10 +196,16 @@ class Dispatcher:
 
     def _choose_in_range(self, task: Task, candidates: list[Candidate]) -> Decision:
         """``Planner.choose`` among the candidates whose range fits the task (the best is
-        checked; one that does not fit is passed over, and charges first when that helps)."""
+        checked; one that does not fit is passed over, and charges first when that helps).
+
+        A local candidate set (``candidates.near``) holds the best few only: past its best, the
+        choice goes on among every available AGV, found once, less those that failed the check
+        for this task and stand where they did with the charge they had (they would fail again:
+        a task no AGV in reach can do is not costed again for each of them, at each dispatch)."""
         c = self.c
         cands = c.clearing.apply(task, list(candidates))
         failed: set[str] = set()
+        pool = None
         while True:
             decision = c.planner.choose(task.pickup, task.dropoff, cands, c.config.load_s, c.config.unload_s,
                                         load=task.load)
@@ -207,9 +213,10 @@ class Dispatcher:
                                                         task.task_id, task.load):
                 return decision
             failed.add(decision.agv_id)
-            # a local candidate set (``candidates.near``) holds the best few only: go on among all
-            cands = c.clearing.apply(task, [cand for cand in self._reachable(task, c.candidates.all_available())
-                                            if cand.agv_id not in failed])
+            if pool is None:
+                pool = [cand for cand in self._reachable(task, c.candidates.all_available())
+                        if not c.range.failed_before(c.reports[cand.agv_id], task.task_id)]
+            cands = c.clearing.apply(task, [cand for cand in pool if cand.agv_id not in failed])
             if not cands:
                 return Decision(None, math.inf, "range", None)  # every candidate out of range
 

@@ -159,15 +159,28 @@ class RangeGuard:
         lap = self.round_soc(agv.agv_id, charger) if self.enabled and charger is not None else 0.0
         return agv.soc - lap < self.config.reserve_soc
 
+    def _as_checked(self, agv: Report) -> Report:
+        """The report a check reads: an AGV under way as the L1 believes it arrives, the arc's charge spent."""
+        if agv.heading is None:
+            return agv
+        return dataclasses.replace(agv, node=agv.heading, heading=None, soc=max(
+            0.0, agv.soc - self.c.energy.arc_soc(agv.agv_id, agv.node, agv.heading)))
+
+    def failed_before(self, agv: Report, task_id: str) -> bool:
+        """``agv`` failed the check for ``task_id`` and stands where it did, with the charge it had:
+        :meth:`fits` would fail it again (at no cost, with nothing recorded)."""
+        if not self.enabled or agv.node is None:
+            return False
+        agv = self._as_checked(agv)
+        return self._failed.get((agv.agv_id, task_id)) == (agv.node, agv.soc)
+
     def fits(self, agv: Report, pickup: str, dropoff: str, task_id: str = "", load: float = 0.0) -> bool:
         """True when ``agv`` can do the task (payload fraction ``load``) and still reach a charger
         with the reserve in hand.
         When not, and a charge would make it fit, the AGV is marked to charge first."""
         if not self.enabled or agv.node is None:
             return True
-        if agv.heading is not None:  # under way: as the L1 believes it arrives, the arc's charge spent
-            agv = dataclasses.replace(agv, node=agv.heading, heading=None, soc=max(
-                0.0, agv.soc - self.c.energy.arc_soc(agv.agv_id, agv.node, agv.heading)))
+        agv = self._as_checked(agv)
         key = (agv.agv_id, task_id or f"{pickup}->{dropoff}")
         if self._failed.get(key) == (agv.node, agv.soc):
             return False

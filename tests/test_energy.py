@@ -116,6 +116,32 @@ def test_a_passed_range_check_is_made_again_once_the_agv_has_used_its_slack():
     assert not c.range.still_fits(spent, "T1", "P1", "P2", 0.0, step)
 
 
+def test_a_task_beyond_every_agvs_range_is_not_costed_again_for_each_agv_at_each_dispatch(monkeypatch):
+    """A 3 km lane: the task needs more than a full battery of any paper robot. Each idle AGV is
+    costed and passed over once; later dispatches, the AGVs standing where they did with the
+    charge they had, pass over all of them with one choice (it took a choice per AGV at every
+    dispatch, and a large fleet on a large floor crawled: MovingAI maze-128-128-2, 80 paper
+    robots, 30 min, 11 s -> 2 s)."""
+    lane = {"name": "long", "until": 60,
+            "floor": {"nodes": [{"id": "C", "x": 0, "y": -100, "kind": "charger"}, {"id": "P1", "x": 0, "y": 0, "kind": "port"}]
+                      + [{"id": f"J{i}", "x": 3000 * i, "y": 0, "kind": "junction"} for i in range(1, 100)]
+                      + [{"id": "P2", "x": 300000, "y": 0, "kind": "port"}],
+                      "arcs": [{"from": "C", "to": "P1"}, {"from": "P1", "to": "J1"}]
+                      + [{"from": f"J{i}", "to": f"J{i + 1}"} for i in range(1, 99)] + [{"from": "J99", "to": "P2"}]},
+            "fleet": [{"id": f"AGV{k}", "at": n, "soc": 0.9} for k, n in enumerate(["P1", "J1", "J2", "J3", "J4", "J5"])],
+            "tasks": [{"id": "T1", "pickup": "P1", "dropoff": "P2"}]}
+    model, result = run(parsed(lane))
+    c = model.coordinator
+    (task,) = list(c.pending)
+    assert (result.events.kind == "range").sum() == 6  # each AGV costed once, and passed over
+    choices = []
+    real_choose = c.planner.choose
+    monkeypatch.setattr(c.planner, "choose", lambda *a, **k: choices.append(1) or real_choose(*a, **k))
+    passed_over = c.range.passed_over
+    again = c.dispatcher._choose_in_range(task, c.candidates.all_available())
+    assert again.agv_id is None and len(choices) == 1 and c.range.passed_over == passed_over
+
+
 def test_energy_estimate_within_10_percent_after_a_handful_of_traversals():
     floor = ShopFloor.builtin("paper-map")
     u, v = "J1", "J2"
