@@ -152,16 +152,11 @@ class LoadFactors:
         self._least_k: float | None = math.inf  # the least slope in use (None: to be found again) ...
         self._least_holder: LoadFactor | None = None  # ... and whose it is
 
-    def _own(self, agv_id: str | None) -> LoadFactor | None:
-        """The AGV's own slope if it has learned from a report of its own (not only gated ones)."""
-        own = self.by_agv.get(agv_id) if agv_id is not None else None
-        return own if own is not None and own.n_obs > 0 else None
-
     def multiplier(self, vehicle_type: str, load: float, agv_id: str | None = None) -> float:
         """The believed cost with ``load`` over the empty cost: the AGV's own slope once it has
         learned from loaded reports of its own, else its type's (1 before any news of either)."""
-        factor = self.by_agv.get(agv_id) if agv_id is not None else None  # (``_own``, inlined: asked
-        if factor is None or factor.n_obs <= 0:                              # twice per loaded report)
+        factor = self.by_agv.get(agv_id) if agv_id is not None else None
+        if factor is None or factor.n_obs <= 0:  # (its own slope only once it learned from a report)
             factor = self.by_type.get(vehicle_type)
         return 1.0 if factor is None or not load > 0.0 else math.exp(factor.k * load)
 
