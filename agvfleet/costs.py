@@ -308,10 +308,7 @@ class CostModel(CostBeliefs):
         the other policies ignore it. Report completed traversals only: a halted AGV's
         partial time is not a traversal time of the arc. O(1) in the fleet and the floor.
         """
-        try:
-            i = self.arc_index[(u, v)]
-        except (KeyError, TypeError):
-            i = self._arc(u, v)  # (raises, naming the arc)
+        i = self._arc(u, v)
         given = observed_s
         if type(observed_s) is not float:  # the usual case, checked fast; then numpy's, not bools
             try:

@@ -158,7 +158,7 @@ class LoadFactors:
         factor = self.by_agv.get(agv_id) if agv_id is not None else None
         if factor is None or factor.n_obs <= 0:  # (its own slope only once it learned from a report)
             factor = self.by_type.get(vehicle_type)
-        return 1.0 if factor is None or not load > 0.0 else math.exp(factor.k * load)
+        return 1.0 if factor is None else factor.multiplier(load)
 
     def least_multiplier(self, load: float) -> float:
         """The least multiplier with ``load`` of any slope in use, type's or AGV's (at most 1): a
