@@ -62,6 +62,7 @@ class Dispatcher:
         at most ``room`` of them (the admission cap, :mod:`agvfleet.traffic.admission`)."""
         c = self.c
         gone, out_of_range = set(), 0
+        beyond: list[tuple[Task, str]] = []  # tasks no AGV could do from a full charge
         limits, bound = self._port_bound()
         dead = c.port_caps.dead_ends
         open_ports = left = None
@@ -90,12 +91,18 @@ class Dispatcher:
             decision = self._choose_in_range(task, candidates)
             if decision.agv_id is None:  # no idle AGV can reach this pickup (yet), or in range
                 if decision.runner_up_agv_id == "range":
+                    why = c.range.beyond_every_agv(task)
+                    if why is not None:  # no charge would make it fit: it fails (after the walk)
+                        beyond.append((task, why))
+                        continue
                     out_of_range += 1
                     if out_of_range >= RANGE_FAILED_TASKS:
                         break
                 continue
             c.assign(task, c.reports[decision.agv_id], decision, AssignKind.ASSIGN, None)
             gone.add(task)  # (``bound`` counts it now: c.assigned keeps it)
+        for task, why in beyond:
+            c.model.fail_task(task, why)  # (it leaves the queue)
         return gone
 
     def _reachable(self, task: Task, candidates: list, widen: bool = False) -> list:
@@ -201,7 +208,8 @@ class Dispatcher:
         A local candidate set (``candidates.near``) holds the best few only: past its best, the
         choice goes on among every available AGV, found once, less those that failed the check
         for this task and stand where they did with the charge they had (they would fail again:
-        a task no AGV in reach can do is not costed again for each of them, at each dispatch)."""
+        a task no AGV in reach can do is not costed again for each of them, at each dispatch). A task
+        no AGV could do even from a full charge (``RangeGuard.beyond_every_agv``) is not looked at further."""
         c = self.c
         cands = c.clearing.apply(task, list(candidates))
         failed: set[str] = set()
@@ -213,6 +221,8 @@ class Dispatcher:
                                                         task.task_id, task.load):
                 return decision
             failed.add(decision.agv_id)
+            if pool is None and c.range.beyond_every_agv(task) is not None:
+                return Decision(None, math.inf, "range", None)  # no charge would make it fit any AGV
             if pool is None:
                 pool = [cand for cand in self._reachable(task, c.candidates.all_available())
                         if not c.range.failed_before(c.reports[cand.agv_id], task.task_id)]

@@ -121,6 +121,13 @@ class EnergyModel:
         arcs = np.array([index[(a, b)] for a, b in zip(nodes, nodes[1:])], dtype=np.int64)
         return self.costs.path_cost_s(agv_id, arcs) * self._soc_per_s[agv_id] * self.costs.load_multiplier(agv_id, load)
 
+    def least_soc(self, agv_id: str, reference_s: float, load: float = 0.0) -> float:
+        """A lower bound (SoC) of the believed charge of any path whose reference energies add up
+        to ``reference_s`` or more (s at nominal draw), carrying ``load``: the AGV believes no arc
+        below ``lower_ratio`` times its reference (:meth:`CostModel.lower_ratio`)."""
+        return (reference_s * self.costs.lower_ratio(agv_id) * self._soc_per_s[agv_id]
+                * self.costs.load_multiplier(agv_id, load))
+
     def factor(self, agv_id: str) -> float:
         """The AGV's energy condition factor (1: as the reference)."""
         return self.costs.factor(agv_id)

@@ -19,9 +19,11 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from agvfleet.charging import UNPLUG_GAIN
-from agvfleet.domain import Report
+from agvfleet.domain import AgvState, Report, Task
 from agvfleet.routing import go_round
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -59,6 +61,9 @@ class RangeGuard:
         # agv -> (task, need, slack, soc) of its last pass
         self._passed: dict[str, tuple[str, float, float, float]] = {}
         self.passed_over = 0  # range checks failed (each recorded as a ``range`` event)
+        # task -> why no AGV could do it from a full charge (None: one could), judged once
+        self._beyond: dict[str, str | None] = {}
+        self._reference_graph: csr_matrix | None = None  # the energy model's reference costs, for _reference_legs
 
     def still_fits(self, agv: Report, task_id: str, pickup: str, dropoff: str, load: float,
                    arc_soc: float) -> bool:
@@ -206,6 +211,60 @@ class RangeGuard:
                                   f"{agv.agv_id} passed over for {task_id}: soc {agv.soc:.4f} - need {need:.4f} "
                                   f"< reserve {reserve:.2f}" + ("; charges first" if chargeable else ""))
         return False
+
+    def beyond_every_agv(self, task: Task) -> str | None:
+        """Why no AGV of the fleet could do ``task`` even from a full charge (None: one could).
+
+        Asked when the best idle AGV failed the check for it. Each AGV not halted is judged on its
+        own energy beliefs as if it stood at the charger nearest the pickup (by base time) charged
+        to ``charge_to``: the way to the pickup, the task, the way on to a charger and a round there
+        must leave ``reserve_soc`` (:meth:`need_soc`). An AGV is searched for only when a lower
+        bound of that need (its least believed charge per reference, on the reference-energy
+        shortest paths) fits; the first that could ends the search. Judged once per task, on the
+        beliefs of then -- not while an AGV at work holds more than ``charge_to`` (it may do the
+        task from where it is). Open-RMF's task planner refuses such a request (``limited_capacity``).
+        """
+        if not self.enabled:
+            return None
+        if task.task_id in self._beyond:
+            return self._beyond[task.task_id]
+        c, cfg = self.c, self.config
+        agvs = [r for r in c.reports.values() if r.state != AgvState.HALTED]
+        if any(r.soc > cfg.charge_to and not c.available(r) for r in agvs):
+            return None  # (judged later, not kept)
+        to_pickup = c.planner.base_to(task.pickup)
+        index = c.planner.node_index
+        charger = min(self.chargers, key=lambda ch: (to_pickup[index[ch]], ch))
+        to, on, away = self._reference_legs(charger, task.pickup, task.dropoff)
+        best, room = (math.inf, ""), cfg.charge_to - cfg.reserve_soc
+        energy, why = c.energy, None
+        for r in agvs:
+            need = energy.least_soc(r.agv_id, to + away) + energy.least_soc(r.agv_id, on, task.load)
+            if need <= room:  # (it might fit: searched)
+                start = dataclasses.replace(r, node=charger, heading=None, soc=cfg.charge_to)
+                need = self.need_soc(start, task.pickup, task.dropoff, task.load)
+                if need <= room:
+                    break
+            best = min(best, (need, r.agv_id))
+        else:
+            why = (f"beyond the range of every AGV: the best ({best[1] or 'none'}), fully charged "
+                   f"({cfg.charge_to:.2f}) at {charger}, would need {best[0]:.3f} or more of its charge for the "
+                   f"way to the pickup, the task and on to a charger; at most {room:.2f} may be spent "
+                   f"(charge_to less reserve_soc)")
+        self._beyond[task.task_id] = why
+        return why
+
+    def _reference_legs(self, charger: str, pickup: str, dropoff: str) -> tuple[float, float, float]:
+        """Reference energies (s at nominal draw) of the cheapest ``charger -> pickup``,
+        ``pickup -> dropoff`` and ``dropoff ->`` any charger (inf: no way)."""
+        costs = self.c.energy.costs
+        if self._reference_graph is None:
+            n = len(costs.nodes)
+            self._reference_graph = csr_matrix((costs.base_s, (costs.tail_idx, costs.head_idx)), shape=(n, n))
+        index = costs.node_index
+        dist = dijkstra(self._reference_graph, directed=True, indices=[index[charger], index[pickup], index[dropoff]])
+        away = min(float(dist[2, index[ch]]) for ch in self.chargers)
+        return float(dist[0, index[pickup]]), float(dist[1, index[dropoff]]), away
 
     def can_reach_charger(self, agv: Report) -> bool:
         """False when the AGV's reported SoC is below the predicted charge to every charger."""

@@ -116,30 +116,81 @@ def test_a_passed_range_check_is_made_again_once_the_agv_has_used_its_slack():
     assert not c.range.still_fits(spent, "T1", "P1", "P2", 0.0, step)
 
 
-def test_a_task_beyond_every_agvs_range_is_not_costed_again_for_each_agv_at_each_dispatch(monkeypatch):
-    """A 3 km lane: the task needs more than a full battery of any paper robot. Each idle AGV is
-    costed and passed over once; later dispatches, the AGVs standing where they did with the
-    charge they had, pass over all of them with one choice (it took a choice per AGV at every
-    dispatch, and a large fleet on a large floor crawled: MovingAI maze-128-128-2, 80 paper
-    robots, 30 min, 11 s -> 2 s)."""
-    lane = {"name": "long", "until": 60,
+def long_lane(fleet: list[dict]) -> dict:
+    """A 3 km lane from a charger: its task needs more than a full battery of any paper robot."""
+    return {"name": "long", "until": 60,
             "floor": {"nodes": [{"id": "C", "x": 0, "y": -100, "kind": "charger"}, {"id": "P1", "x": 0, "y": 0, "kind": "port"}]
                       + [{"id": f"J{i}", "x": 3000 * i, "y": 0, "kind": "junction"} for i in range(1, 100)]
                       + [{"id": "P2", "x": 300000, "y": 0, "kind": "port"}],
                       "arcs": [{"from": "C", "to": "P1"}, {"from": "P1", "to": "J1"}]
                       + [{"from": f"J{i}", "to": f"J{i + 1}"} for i in range(1, 99)] + [{"from": "J99", "to": "P2"}]},
-            "fleet": [{"id": f"AGV{k}", "at": n, "soc": 0.9} for k, n in enumerate(["P1", "J1", "J2", "J3", "J4", "J5"])],
-            "tasks": [{"id": "T1", "pickup": "P1", "dropoff": "P2"}]}
-    model, result = run(parsed(lane))
+            "fleet": fleet, "tasks": [{"id": "T1", "pickup": "P1", "dropoff": "P2"}]}
+
+
+PAPER_ROBOTS_ON_THE_LANE = [{"id": f"AGV{k}", "at": n, "soc": 0.9} for k, n in enumerate(["P1", "J1", "J2", "J3", "J4", "J5"])]
+
+
+def test_a_task_beyond_every_idle_agvs_range_is_not_costed_again_for_each_agv_at_each_dispatch(monkeypatch):
+    """The paper robots cannot do the lane's task; a warehouse AGV charging at C could, once
+    charged, so the task waits. Each idle AGV is costed and passed over once; later dispatches,
+    the AGVs standing where they did with the charge they had, pass over all of them with one
+    choice (it took a choice per AGV at every dispatch, and a large fleet on a large floor
+    crawled: MovingAI maze-128-128-2, 80 paper robots, 30 min, 11 s -> 2 s)."""
+    big = {"id": "BIG", "at": "C", "soc": 0.05, "type": "warehouse"}
+    model, result = run(parsed(long_lane(PAPER_ROBOTS_ON_THE_LANE + [big])))
     c = model.coordinator
     (task,) = list(c.pending)
-    assert (result.events.kind == "range").sum() == 6  # each AGV costed once, and passed over
+    assert (result.events.kind == "range").sum() == 6  # each idle AGV costed once, and passed over
+    assert c.range.beyond_every_agv(task) is None  # (BIG, fully charged, could)
     choices = []
     real_choose = c.planner.choose
     monkeypatch.setattr(c.planner, "choose", lambda *a, **k: choices.append(1) or real_choose(*a, **k))
     passed_over = c.range.passed_over
     again = c.dispatcher._choose_in_range(task, c.candidates.all_available())
     assert again.agv_id is None and len(choices) == 1 and c.range.passed_over == passed_over
+
+
+def test_a_task_beyond_every_agvs_range_even_fully_charged_fails_with_the_reason():
+    """No paper robot could do the lane's task from a full charge: it fails at its first dispatch,
+    saying why, instead of waiting to the horizon (Open-RMF's planner: ``limited_capacity``);
+    no AGV is sent to charge for it. A task a charge would make fit is not failed
+    (test_range_blind_dispatch_completes_after_charging)."""
+    _, result = run(parsed(long_lane(PAPER_ROBOTS_ON_THE_LANE)))
+    (task,) = result.tasks.itertuples()
+    assert task.status == "failed" and math.isnan(task.assigned_s)
+    assert task.reason.startswith("beyond the range of every AGV: the best (AGV") and "fully charged (0.95) at C" in task.reason
+    need = float(task.reason.split("would need ")[1].split(" ")[0])
+    assert need > 0.95 - 0.10
+    failed = result.events[result.events.kind == "task_failed"]
+    assert len(failed) == 1 and failed.time_s.iloc[0] == 0.0
+    assert not (result.events.kind == "charge_start").any()
+
+
+def test_the_least_charge_bound_never_exceeds_the_checked_need():
+    """``beyond_every_agv`` searches an AGV only when its lower bound fits: the bound must hold
+    for learned beliefs too (own arcs believed below the AGV's factor), on every leg."""
+    data = {"name": "g", "seed": 3, "until": 1500, "floor": {"layout": "grid:5x5"},
+            "fleet": {"count": 4, "soc": [0.3, 1.0]}, "tasks": {"generator": {"rate_per_hour": 60, "until": 1500}},
+            "coordinator": {"policy": "estimated"}}
+    model, _ = run(parsed(data))
+    c = model.coordinator
+    guard, energy = c.range, c.energy
+    assert any(energy.costs.n_own_arcs(a) for a in c.reports)  # (learned per arc)
+    costs = energy.costs
+    for r in c.reports.values():  # arc by arc: some own arcs are believed below the AGV's factor
+        for k, (u, v) in enumerate(costs.arcs):
+            assert energy.least_soc(r.agv_id, float(costs.base_s[k])) <= energy.arc_soc(r.agv_id, u, v) * (1 + 1e-12)
+    rng = np.random.default_rng(0)
+    nodes = list(model.floor.graph.nodes)
+    for _ in range(40):
+        pickup, dropoff = (str(x) for x in rng.choice(nodes, 2, replace=False))
+        load = float(rng.choice([0.0, 1.0]))
+        for charger in model.floor.chargers:
+            to, on, away = guard._reference_legs(charger, pickup, dropoff)
+            for r in c.reports.values():
+                bound = energy.least_soc(r.agv_id, to + away) + energy.least_soc(r.agv_id, on, load)
+                start = dataclasses.replace(r, node=charger, heading=None, soc=0.95)
+                assert bound <= guard.need_soc(start, pickup, dropoff, load) * (1 + 1e-9)
 
 
 def test_energy_estimate_within_10_percent_after_a_handful_of_traversals():
