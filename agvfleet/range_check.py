@@ -236,6 +236,9 @@ class RangeGuard:
         index = c.planner.node_index
         charger = min(self.chargers, key=lambda ch: (to_pickup[index[ch]], ch))
         to, on, away = self._reference_legs(charger, task.pickup, task.dropoff)
+        if not math.isfinite(to + on + away):  # a question of the way, not of range (a valid floor has one)
+            self._beyond[task.task_id] = None
+            return None
         best, room = (math.inf, ""), cfg.charge_to - cfg.reserve_soc
         energy, why = c.energy, None
         for r in agvs:
