@@ -114,7 +114,7 @@ def _names(text: str | None, fmt: str) -> Any:
     """``--ports 8`` (a count, for movingai) or ``--ports a,b,c``."""
     if text is None:
         return None
-    if fmt == "movingai" and text.strip().isdigit():
+    if fmt == "movingai" and text.strip().isdecimal():
         return int(text)
     return [t.strip() for t in text.split(",") if t.strip()]
 

@@ -207,6 +207,7 @@ class Coordinator(mesa.Agent):
         """After an arc: learn its time; re-check the AGV's task on news."""
         u, v = r.arc
         predicted = self.costs.observe(r.agv_id, u, v, r.observed_s, r.soc_start, r.load)
+        self.assigned.moved(r.agv_id, v)  # (a loaded AGV out of its pickup's dead-end zones frees them)
         self.refusals.arc_passed(u, v)
         if r.soc_start is not None:
             self.dispatcher.give_back_out_of_range(r, self.energy.observe(r.agv_id, u, v, r.soc_start, r.soc, r.load))

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 from agvfleet.assignment import Candidate, Decision
 from agvfleet.domain import AgvState, AssignKind, Report, Task, TaskStatus
-from agvfleet.traffic.admission import PortCaps, dead_end_ports, has_room, port_room, ports_held
+from agvfleet.traffic.admission import NO_ZONES, PortCaps, dead_end_ports, dead_end_zones, has_room, port_room, ports_held
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.coordinator import Coordinator
@@ -64,7 +64,7 @@ class Dispatcher:
         gone, out_of_range = set(), 0
         beyond: list[tuple[Task, str]] = []  # tasks no AGV could do from a full charge
         limits, bound = self._port_bound()
-        dead = c.port_caps.dead_ends
+        dead, zones = c.port_caps.dead_ends, c.port_caps.zones
         open_ports = left = None
         if bound is not None:  # the tasks whose pickup may take one more (ports only fill here)
             open_ports = {p for p, cap in limits.items() if bound[p] < cap}
@@ -80,7 +80,7 @@ class Dispatcher:
                 break
             if task.pinned_agv is not None:
                 continue
-            if bound is not None and not has_room(task, limits, bound, dead):
+            if bound is not None and not has_room(task, limits, bound, dead, zones):
                 continue  # (a port of it has as many AGVs bound for it as it may: the task waits)
             candidates = c.candidates.near(task, c.clearing.slack_s(task))
             if not candidates:  # no idle AGV is available: the rest waits too
@@ -191,7 +191,8 @@ class Dispatcher:
         limits, bound = self._port_bound()
         if bound is None:
             return list(tasks)
-        return [t for t in tasks if has_room(t, limits, bound, c.port_caps.dead_ends)]
+        gate = c.port_caps
+        return [t for t in tasks if has_room(t, limits, bound, gate.dead_ends, gate.zones)]
 
     def _port_bound(self) -> tuple[dict[str, int] | None, Counter | None]:
         """The caps per port now (:class:`PortGate`; None: no cap) and, under them, the AGVs
@@ -199,7 +200,7 @@ class Dispatcher:
         read only)."""
         gate = self.c.port_caps
         limits = gate.limits()
-        return limits, (self.c.assigned.count_ports(gate.dead_ends) if limits is not None else None)
+        return limits, (self.c.assigned.count_ports(gate.dead_ends, gate.zones) if limits is not None else None)
 
     def _choose_in_range(self, task: Task, candidates: list[Candidate]) -> Decision:
         """``Planner.choose`` among the candidates whose range fits the task (the best is
@@ -239,10 +240,10 @@ class Dispatcher:
         limits, bound = self._port_bound()
         if limits is not None:  # at most as many per port as it may still take
             allowed, bound = [], Counter(bound)  # (a copy: the batch's tasks are not given yet)
-            dead = c.port_caps.dead_ends
+            dead, zones = c.port_caps.dead_ends, c.port_caps.zones
             for task in unpinned:
-                if has_room(task, limits, bound, dead):
-                    bound.update(ports_held(task, dead))
+                if has_room(task, limits, bound, dead, zones):
+                    bound.update(ports_held(task, dead, zones))
                     allowed.append(task)
             unpinned = allowed
         unpinned = [t for t in unpinned if not c.refusals.cut_off(t.pickup, t.dropoff)]  # (those wait)
@@ -271,6 +272,7 @@ class PortGate:
         self.c = coordinator
         self._caps: PortCaps | None = None  # made when first needed
         self.dead_ends: frozenset[str] = frozenset()  # ports held from when a task is given (ports_held)
+        self.zones = NO_ZONES  # the floor's dead-end zones, each with its cap (dead_end_zones)
 
     def limits(self) -> dict[str, int] | None:
         """Per port, the AGVs that may be bound for it at once; None: no cap now."""
@@ -281,8 +283,11 @@ class PortGate:
         if self._caps is None:
             floor = c.model.floor
             self.dead_ends = dead_end_ports(floor.graph, floor.ports)
-            self._caps = PortCaps({p: cap for p in floor.ports} if isinstance(cap, int)
-                                  else port_room(floor.graph, floor.ports))
+            if isinstance(cap, int):
+                self._caps = PortCaps({p: cap for p in floor.ports})
+            else:  # (a zone's cap stays: jams cut only ports' -- their goals are ports)
+                self.zones = dead_end_zones(floor.graph, floor.ports, floor.chargers)
+                self._caps = PortCaps({**port_room(floor.graph, floor.ports), **self.zones.cap})
         return self._caps.cap
 
     def jams(self, now: float, goals: list[str]) -> None:
@@ -291,7 +296,7 @@ class PortGate:
         c = self.c
         if not isinstance(c.config.port_cap, str) or self.limits() is None:
             return
-        bound = c.assigned.count_ports(self.dead_ends)
+        bound = c.assigned.count_ports(self.dead_ends, self.zones)
         changes = self._caps.look(now, Counter(goals), bound)
         for port, change in changes:
             why = "AGVs bound for it jammed on 2 looks in 120 s" if change == "cut" else "no jam there for 120 s"

@@ -116,6 +116,7 @@ class Task:
     decided_s: float = 0.0
     leg_base_s: float | None = None  # base-cost pickup -> dropoff time (for quick re-checks)
     load: float = DEFAULT_PAYLOAD  # payload fraction carried from pickup to dropoff
+    zones_to_leave: tuple = ()  # loaded: its pickup's dead-end zones its AGV is still in (port caps)
 
     @property
     def loaded(self) -> bool:

@@ -251,7 +251,7 @@ def frame_times(end_s: float, speed: float | None = None, from_s: float | None =
 
 # ------------------------------------------------------------------ pictures
 def _natural(text: str) -> tuple:
-    return tuple(int(p) if p.isdigit() else p for p in re.split(r"(\d+)", str(text)))
+    return tuple(int(p) if p.isdecimal() else p for p in re.split(r"(\d+)", str(text)))
 
 
 def _frames_px(run: RunResult, image: FloorImage, times: np.ndarray) -> tuple[Positions, np.ndarray, np.ndarray]:

@@ -223,7 +223,7 @@ def default_of(record: type, name: str) -> Any:
 
 def natural_key(task_id: str) -> tuple:
     """Sort key for ids: G2 before G10, so generated ids sort the way they were numbered."""
-    return tuple((0, int(p), "") if p.isdigit() else (1, 0, p) for p in re.split(r"(\d+)", task_id))
+    return tuple((0, int(p), "") if p.isdecimal() else (1, 0, p) for p in re.split(r"(\d+)", task_id))
 
 
 def plain(value: Any) -> Any:

@@ -189,7 +189,7 @@ def _check(frame: pd.DataFrame, source: str, columns: tuple[str, ...], positive:
     for i, (_, record) in enumerate(frame.iterrows(), start=1):
         raw_arc = record["arc"]
         arc = "" if raw_arc is None or (isinstance(raw_arc, float) and math.isnan(raw_arc)) else str(raw_arc).strip()
-        if isinstance(raw_arc, (float, np.floating)) and arc.endswith(".0") and arc[:-2].isdigit():
+        if isinstance(raw_arc, (float, np.floating)) and arc.endswith(".0") and arc[:-2].isdecimal():
             arc = arc[:-2]  # a numeric frame turned 516 into 516.0 (a csv's text "7.0" stays)
         if not arc:
             raise TableError(source, _cell(i, "", "arc"), "empty arc name")

@@ -52,7 +52,7 @@ _SPAN_COLUMNS = ["agv_id", "start_s", "end_s", "state"]
 _DROVE_FROM = re.compile(r"then it drove \S+ from ([0-9.]+) s")
 
 def _natural(text: str) -> tuple:
-    return tuple(int(p) if p.isdigit() else p for p in re.split(r"(\d+)", str(text)))
+    return tuple(int(p) if p.isdecimal() else p for p in re.split(r"(\d+)", str(text)))
 
 
 def state_spans(traversals: pd.DataFrame, tasks: pd.DataFrame, events: pd.DataFrame, end_s: float) -> pd.DataFrame:

@@ -277,7 +277,7 @@ def test_every_dispatch_reads_the_same_ports_bound_for_as_a_fresh_count(monkeypa
     def checked(self):
         limits, bound = port_bound(self)
         if bound is not None:
-            fresh = bound_for(self.c.assigned.values(), self.c.port_caps.dead_ends)
+            fresh = bound_for(self.c.assigned.values(), self.c.port_caps.dead_ends, self.c.port_caps.zones)
             looks.append(+bound == fresh and min(bound.values(), default=0) >= 0)
         return limits, bound
 
@@ -311,3 +311,67 @@ def test_every_dispatch_walks_the_queue_only_as_far_as_its_last_task_at_an_open_
     assert_invariants(model, res)
     assert len(looks) > 20 and all(same and inside for same, _, _, inside in looks)
     assert any(0 < n_open < n for _, n_open, n, _ in looks)  # (tasks waiting at a full port, and some not)
+
+
+def _wing_floor() -> dict:
+    """A loop of four (ports A, C) and, behind its node D, a single-track wing D - E - F - G with
+    ports F and G (G at its end): one zone behind D and one behind E, each with one dead end."""
+    def node(i, x, y, kind="junction"):
+        return {"id": i, "x": x, "y": y, "kind": kind}
+    nodes = [node("A", 0, 0, "port"), node("B", 300, 0), node("C", 300, 300, "port"), node("D", 0, 300),
+             node("E", 0, 600), node("F", 0, 900, "port"), node("G", 0, 1200, "port")]
+    arcs = [{"from": u, "to": v} for u, v in (("A", "B"), ("B", "C"), ("C", "D"), ("D", "A"), ("D", "E"), ("E", "F"), ("F", "G"))]
+    return {"nodes": nodes, "arcs": arcs}
+
+
+def test_dead_end_zones_of_a_wing_and_their_caps():
+    from agvfleet.floor import ShopFloor
+    from agvfleet.traffic.admission import dead_end_zones
+    floor = parsed({"name": "wing", "floor": _wing_floor(), "fleet": {"count": 1}}).floor
+    zones = dead_end_zones(floor.graph, floor.ports, floor.chargers)
+    assert zones.of == {"F": (("zone", "D"), ("zone", "E")), "G": (("zone", "D"), ("zone", "E"))}
+    assert zones.cap == {("zone", "D"): 1, ("zone", "E"): 1}  # (G, the wing's one dead end)
+    assert zones.nodes[("zone", "D")] == frozenset("EFG")
+    grid = ShopFloor.builtin("grid:4x4")  # biconnected: no zone
+    assert not dead_end_zones(grid.graph, grid.ports, grid.chargers).of
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_a_single_track_wing_takes_one_task_at_a_time_and_frees_it_once_its_agv_is_out(monkeypatch, seed):
+    """Tasks between the loop's ports and the wing's: at every dispatch the kept count of each
+    zone equals a fresh one and stays within its cap; a loaded AGV frees its pickup's zones on
+    leaving them (before it unloads); every task is done, with no lift."""
+    from agvfleet import coordinator, dispatch
+    from agvfleet.traffic.admission import bound_for
+
+    tasks = [{"id": f"T{i}", "pickup": ("F", "G", "A", "C")[i % 4], "dropoff": ("A", "C", "G", "F")[i % 4],
+              "release": 15.0 * i} for i in range(16)]
+    data = {"name": "wing", "seed": seed, "until": 7200, "floor": _wing_floor(), "fleet": {"count": 3},
+            "tasks": tasks, "coordinator": {"policy": "euclidean", "port_cap": "always"}}
+    looks, freed = [], []
+    port_bound = dispatch.Dispatcher._port_bound
+
+    def checked(self):
+        limits, bound = port_bound(self)
+        gate = self.c.port_caps
+        fresh = bound_for(self.c.assigned.values(), gate.dead_ends, gate.zones)
+        looks.append(+bound == fresh and all(bound[k] <= cap for k, cap in gate.zones.cap.items()))
+        return limits, bound
+
+    moved = coordinator.Coordinator._traversed
+
+    def traversed(self, r):
+        task = self.assigned.get(r.agv_id)
+        before = task.zones_to_leave if task is not None else ()
+        out = moved(self, r)
+        if before and not task.zones_to_leave and task.dropoff_s is None:
+            freed.append(task.task_id)
+        return out
+
+    monkeypatch.setattr(dispatch.Dispatcher, "_port_bound", checked)
+    monkeypatch.setattr(coordinator.Coordinator, "_traversed", traversed)
+    model, res = run(parsed(data))
+    assert_invariants(model, res)
+    assert len(looks) > 10 and all(looks)
+    assert set(res.tasks.status) == {"completed"} and res.summary["lifts"] == 0
+    assert freed  # a task from F or G freed the wing on its way out, before its dropoff

@@ -367,3 +367,15 @@ def test_movingai_default_counts_shrink_to_fit_a_small_map_but_asked_counts_do_n
     assert (len(load_floor(tiny, chargers=1).ports), len(load_floor(tiny, chargers=1).chargers)) == (2, 1)
     with pytest.raises(FloorFileError, match="8 ports and 2 chargers do not fit on 9 free cells"):
         load_floor(path, ports=8, chargers=2)  # counts the user asked for are never shrunk
+
+
+@pytest.mark.parametrize("size", ["\u00b2", "\u2462", "1\u00b2"])  # superscript two, circled three: digits, not decimals
+def test_movingai_a_size_of_unicode_digits_is_a_clear_error_not_a_traceback(size):
+    with pytest.raises(FloorFileError, match="height must be a whole number"):
+        movingai.load_text(f"type octile\nheight {size}\nwidth 2\nmap\n..\n..\n", "odd.map")
+
+
+def test_task_ids_with_unicode_digits_sort_without_error():
+    from agvfleet.scenario_config import natural_key
+    ids = ["T\u00b2", "T10", "T2", "T\u0663"]  # superscript two; Arabic-Indic three (a decimal: 3)
+    assert sorted(ids, key=natural_key) == ["T2", "T\u0663", "T10", "T\u00b2"]

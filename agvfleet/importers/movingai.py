@@ -129,7 +129,7 @@ def _parse(text: str, source: str) -> np.ndarray:
 
 
 def _size(words: list[str], key: str, line: int, source: str) -> int:
-    if len(words) != 1 or not words[0].isdigit() or int(words[0]) < 1:
+    if len(words) != 1 or not words[0].isdecimal() or int(words[0]) < 1:
         raise FloorFileError(source, f"line {line}", f"{key} must be a whole number >= 1, got {' '.join(words)!r}")
     return int(words[0])
 

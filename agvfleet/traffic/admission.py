@@ -57,6 +57,17 @@ with 12 AGVs, 10.7 tasks/h and 35 lifts with dead ends counted as other ports, 1
 hotel with 12, 12.2 and 20, 15.0 and 0; office with 12, 54.6 and 0, 67.3 and 0. With 5 AGVs on
 battle_royale, whose four ports are all dead ends, 22.3 -> 20.5: two tasks at once at most.)
 
+A dead-end *zone* is the same at the scale of a branch (:func:`dead_end_zones`): the nodes behind
+a cut vertex of the floor, away from its largest biconnected part, that hold at least two
+destinations (ports, chargers) -- a building behind one door on a campus road map, a wing of
+corridors. Two AGVs that meet head-on in its single-track corridors pass only if one backs out
+into a side branch, so at most as many tasks may be bound into it at once as it has places to
+step aside: its dead ends, and its nodes on a cycle. A task holds the zones of its pickup and
+of its dropoff from when it is given, and those of its pickup until its AGV, loaded, has driven
+out of them. Zones nest; each has its own cap, which stays (jams do not cut it). (Open-RMF
+campus, 22 and 29 warehouse AGVs, 4 seeds x 2 h: 10 lifts in 34,777 traversals, the longest stall
+1,525 s, 629 tasks without; 2 in 38,776, 810 s, 780 tasks with them.)
+
 >>> import networkx as nx
 >>> lane = nx.DiGraph(); nx.add_path(lane, ["P", "A", "B", "C"]); nx.add_path(lane, ["C", "B", "A", "P"])
 >>> port_room(lane, ["P", "B"])
@@ -78,13 +89,14 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from typing import Any, Iterable
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Mapping
 
 from agvfleet.domain import Task
 
 __all__ = ["Admission", "ADMISSION_MODES", "DECREASE", "HOLD_S", "JAMS_TO_CUT", "JAM_SHARE", "CALM_S",
            "PORT_CAP_MODES", "PortCaps", "port_room", "dead_end_ports", "bound_for", "has_room", "ports_held",
-           "ports_bound", "AssignedTasks"]
+           "ports_bound", "AssignedTasks", "PortZones", "NO_ZONES", "dead_end_zones", "ZONE_DESTINATIONS"]
 
 #: ``coordinator.admission``: ``auto`` (the cap above, on floors without the guarantee) or ``none``.
 ADMISSION_MODES = ("auto", "none")
@@ -105,6 +117,9 @@ JAMS_TO_CUT = 2
 JAM_SHARE = 0.1
 #: ... and this long (s) without a jam raises it by one.
 CALM_S = 120.0
+#: A dead-end branch is a zone (its own cap) when it holds at least this many ports and chargers:
+#: a corridor to one port is that port's (its room, a dead end's cap of one).
+ZONE_DESTINATIONS = 2
 
 
 class Admission:
@@ -191,6 +206,61 @@ def port_room(graph: Any, ports: Iterable[str]) -> dict[str, int]:
             for p in ports}
 
 
+@dataclass(frozen=True)
+class PortZones:
+    """The floor's dead-end zones (module docstring): per port, the keys of the zones it lies in
+    (``("zone", entrance)``, outermost first); per zone, its nodes and its cap."""
+
+    of: Mapping[str, tuple] = field(default_factory=dict)
+    nodes: Mapping[tuple, frozenset] = field(default_factory=dict)
+    cap: Mapping[tuple, int] = field(default_factory=dict)
+
+    def around(self, *ports: str) -> list[tuple]:
+        """The zones of ``ports``, each once, in order."""
+        return list(dict.fromkeys(k for p in ports for k in self.of.get(p, ())))
+
+
+NO_ZONES = PortZones()
+
+
+def dead_end_zones(graph: Any, ports: Iterable[str], chargers: Iterable[str] = ()) -> PortZones:
+    """The zones of ``graph`` (the floor, arcs either way): behind each cut vertex, away from the
+    largest biconnected part, the nodes holding at least ``ZONE_DESTINATIONS`` of ``ports`` and
+    ``chargers``, with at least one port; its cap: its dead ends (one neighbour) and its nodes on
+    a cycle, at least one -- where AGVs can step aside to let one pass.
+
+    >>> import networkx as nx
+    >>> g = nx.cycle_graph(["A", "B", "C"]); nx.add_path(g, ["C", "D", "P1"]); g.add_edge("D", "P2")
+    >>> zones = dead_end_zones(g.to_directed(), ["A", "P1", "P2"])
+    >>> zones.of["P1"], zones.cap, sorted(zones.nodes[("zone", "C")])
+    ((('zone', 'C'), ('zone', 'D')), {('zone', 'C'): 2, ('zone', 'D'): 2}, ['D', 'P1', 'P2'])
+    """
+    import networkx as nx
+
+    around = nx.Graph(graph.to_undirected(as_view=True))
+    blocks = [b for b in nx.biconnected_components(around)]
+    if not blocks:
+        return NO_ZONES
+    core = max(blocks, key=lambda b: (len(b), sorted(map(str, b))))
+    on_cycle = set().union(*(b for b in blocks if len(b) >= 3))
+    ports, chargers = list(ports), set(chargers)
+    of: dict[str, list] = {}
+    nodes, cap = {}, {}
+    for cut in sorted(nx.articulation_points(around), key=str):
+        rest = around.subgraph(n for n in around if n != cut)
+        behind = frozenset(n for part in nx.connected_components(rest) if not part & core for n in part)
+        inside = [p for p in ports if p in behind]
+        if not inside or len(inside) + len(chargers & behind) < ZONE_DESTINATIONS:
+            continue
+        key = ("zone", cut)
+        nodes[key] = behind
+        cap[key] = max(1, sum(1 for n in behind if around.degree(n) == 1 or n in on_cycle))
+        for p in inside:
+            of.setdefault(p, []).append(key)
+    # outermost first: a zone inside another is smaller
+    return PortZones({p: tuple(sorted(keys, key=lambda k: -len(nodes[k]))) for p, keys in of.items()}, nodes, cap)
+
+
 class PortCaps:
     """The caps on AGVs bound for each port (module docstring), cut on jams there and raised
     when calm.
@@ -240,17 +310,22 @@ class PortCaps:
         return changes
 
 
-def bound_for(tasks: Iterable[Task], dead_ends: frozenset[str] = frozenset()) -> Counter:
+def bound_for(tasks: Iterable[Task], dead_ends: frozenset[str] = frozenset(), zones: PortZones = NO_ZONES) -> Counter:
     """Per port, the given tasks whose AGV drives there now: to its pickup until it has loaded,
     then to its dropoff. A port in ``dead_ends`` also counts the tasks to unload there from when
-    they are given (:func:`ports_held`)."""
-    return Counter(port for t in tasks for port in ports_bound(t, dead_ends))
+    they are given (:func:`ports_held`); a zone (``zones``), the tasks it holds."""
+    return Counter(port for t in tasks for port in ports_bound(t, dead_ends, zones))
 
 
-def ports_bound(task: Task, dead_ends: frozenset[str]) -> tuple[str, ...]:
-    """The ports a given task counts for in :func:`bound_for`: its dropoff once loaded, else the
-    ports it holds (:func:`ports_held`)."""
-    return (task.dropoff,) if task.pickup_s is not None else ports_held(task, dead_ends)
+def ports_bound(task: Task, dead_ends: frozenset[str], zones: PortZones = NO_ZONES) -> tuple:
+    """The ports a given task counts for in :func:`bound_for`: once loaded, its dropoff, the
+    dropoff's zones and the pickup's zones its AGV has not left yet (``task.zones_to_leave``);
+    else the ports it holds (:func:`ports_held`)."""
+    if task.pickup_s is None:
+        return ports_held(task, dead_ends, zones)
+    if not zones.of:
+        return (task.dropoff,)
+    return (task.dropoff, *dict.fromkeys(zones.around(task.dropoff) + list(task.zones_to_leave)))
 
 
 class AssignedTasks(dict):
@@ -263,20 +338,37 @@ class AssignedTasks(dict):
         super().__init__()
         self.bound: Counter | None = None  # None: not counted (no port caps)
         self._dead_ends: frozenset[str] = frozenset()
+        self._zones = NO_ZONES
 
-    def count_ports(self, dead_ends: frozenset[str]) -> Counter:
-        """Per port, the tasks here bound for it (:func:`bound_for`), kept from now on (read only;
-        ``dead_ends`` is fixed by the first call)."""
+    def count_ports(self, dead_ends: frozenset[str], zones: PortZones = NO_ZONES) -> Counter:
+        """Per port and zone, the tasks here bound for it (:func:`bound_for`), kept from now on
+        (read only; ``dead_ends`` and ``zones`` are fixed by the first call)."""
         if self.bound is None:
-            self._dead_ends, self.bound = dead_ends, bound_for(self.values(), dead_ends)
+            self._dead_ends, self._zones = dead_ends, zones
+            self.bound = bound_for(self.values(), dead_ends, zones)
         elif dead_ends is not self._dead_ends and dead_ends != self._dead_ends:
             raise ValueError(f"dead_ends changed from {sorted(self._dead_ends)} to {sorted(dead_ends)}: "
                              "the count was kept for the first")
+        elif zones is not self._zones and zones != self._zones:
+            raise ValueError("zones changed: the count was kept for the first")
         return self.bound
 
     def _count(self, task: Task, step: int) -> None:
-        for port in ports_bound(task, self._dead_ends):
+        for port in ports_bound(task, self._dead_ends, self._zones):
             self.bound[port] += step
+
+    def moved(self, agv_id: str, node: str) -> None:
+        """``agv_id`` reported itself at ``node``: a loaded task's pickup zones it has driven out
+        of are no longer held (:func:`ports_bound`)."""
+        task = self.get(agv_id)
+        if task is None or not task.zones_to_leave or self.bound is None:
+            return
+        nodes = self._zones.nodes
+        still = tuple(k for k in task.zones_to_leave if node in nodes[k])
+        if still != task.zones_to_leave:
+            self._count(task, -1)
+            task.zones_to_leave = still
+            self._count(task, 1)
 
     def __setitem__(self, agv_id: str, task: Task) -> None:
         if self.bound is not None:
@@ -300,13 +392,14 @@ class AssignedTasks(dict):
         if self.bound is not None:
             self._count(task, -1)
         task.pickup_s = now_s
+        task.zones_to_leave = tuple(k for k in self._zones.around(task.pickup) if k not in self._zones.of.get(task.dropoff, ()))
         if self.bound is not None:
             self._count(task, 1)
 
     def __reduce__(self) -> tuple:
         # a copy (copy, pickle) counts afresh: the default would set its items through
         # __setitem__ before or after its state, and count them twice or into the original's count
-        return _assigned_tasks, (dict(self), self._dead_ends if self.bound is not None else None)
+        return _assigned_tasks, (dict(self), self._dead_ends if self.bound is not None else None, self._zones)
 
     def _unkept(self, *args: Any, **kwargs: Any) -> Any:
         raise TypeError("AssignedTasks changes one task at a time ([agv] = task, del, pop)")
@@ -314,26 +407,31 @@ class AssignedTasks(dict):
     update = setdefault = popitem = clear = __ior__ = _unkept
 
 
-def _assigned_tasks(tasks: dict[str, Task], dead_ends: frozenset[str] | None) -> AssignedTasks:
+def _assigned_tasks(tasks: dict[str, Task], dead_ends: frozenset[str] | None,
+                   zones: PortZones = NO_ZONES) -> AssignedTasks:
     """:class:`AssignedTasks` holding ``tasks``, counting ports bound for when ``dead_ends`` is given."""
     out = AssignedTasks()
     for agv_id, task in tasks.items():
         out[agv_id] = task
     if dead_ends is not None:
-        out.count_ports(dead_ends)
+        out.count_ports(dead_ends, zones)
     return out
 
 
-def has_room(task: Task, cap: dict[str, int], bound: Counter, dead_ends: frozenset[str]) -> bool:
-    """True when every port ``task`` would hold (:func:`ports_held`) has fewer than its ``cap``
-    of tasks ``bound`` for it: the task may be given now."""
-    return bound[task.pickup] < cap[task.pickup] and (
-        task.dropoff not in dead_ends or bound[task.dropoff] < cap[task.dropoff])
+def has_room(task: Task, cap: dict, bound: Counter, dead_ends: frozenset[str], zones: PortZones = NO_ZONES) -> bool:
+    """True when every port and zone ``task`` would hold (:func:`ports_held`) has fewer than its
+    ``cap`` of tasks ``bound`` for it: the task may be given now."""
+    if not (bound[task.pickup] < cap[task.pickup] and (
+            task.dropoff not in dead_ends or bound[task.dropoff] < cap[task.dropoff])):
+        return False
+    return all(bound[k] < cap[k] for k in zones.around(task.pickup, task.dropoff)) if zones.of else True
 
 
-def ports_held(task: Task, dead_ends: frozenset[str]) -> tuple[str, ...]:
+def ports_held(task: Task, dead_ends: frozenset[str], zones: PortZones = NO_ZONES) -> tuple:
     """The ports a task given now counts for (:func:`bound_for`): its pickup, and its dropoff
     too when that is a dead end. A dead-end port is held for a task from when it is given, as
     openTCS's single-vehicle blocks are: an AGV sent to unload there while another works there
-    waits on its only way out, and the two can pass only by backing out of the lane."""
-    return (task.pickup, task.dropoff) if task.dropoff in dead_ends else (task.pickup,)
+    waits on its only way out, and the two can pass only by backing out of the lane. So are the
+    zones of its pickup and dropoff (``zones``, :func:`dead_end_zones`)."""
+    held = (task.pickup, task.dropoff) if task.dropoff in dead_ends else (task.pickup,)
+    return (*held, *zones.around(task.pickup, task.dropoff)) if zones.of else held
