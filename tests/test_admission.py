@@ -329,9 +329,14 @@ def test_dead_end_zones_of_a_wing_and_their_caps():
     from agvfleet.traffic.admission import dead_end_zones
     floor = parsed({"name": "wing", "floor": _wing_floor(), "fleet": {"count": 1}}).floor
     zones = dead_end_zones(floor.graph, floor.ports, floor.chargers)
-    assert zones.of == {"F": (("zone", "D"), ("zone", "E")), "G": (("zone", "D"), ("zone", "E"))}
-    assert zones.cap == {("zone", "D"): 1, ("zone", "E"): 1}  # (G, the wing's one dead end)
+    # behind D and, inside it, behind E: the same two ports and the same cap, so only D's is kept
+    assert zones.of == {"F": (("zone", "D"),), "G": (("zone", "D"),)}
+    assert zones.cap == {("zone", "D"): 1}  # (G, the wing's one dead end)
     assert zones.nodes[("zone", "D")] == frozenset("EFG")
+    charged = dead_end_zones(floor.graph, ["A", "C", "F"], ["G"])  # a port and a charger: a zone too
+    assert charged.of == {"F": (("zone", "D"),)}
+    lone = dead_end_zones(floor.graph, ["A", "C", "F"])  # one destination: its port's rule does it
+    assert not lone.of
     grid = ShopFloor.builtin("grid:4x4")  # biconnected: no zone
     assert not dead_end_zones(grid.graph, grid.ports, grid.chargers).of
 

@@ -227,38 +227,81 @@ def dead_end_zones(graph: Any, ports: Iterable[str], chargers: Iterable[str] = (
     """The zones of ``graph`` (the floor, arcs either way): behind each cut vertex, away from the
     largest biconnected part, the nodes holding at least ``ZONE_DESTINATIONS`` of ``ports`` and
     ``chargers``, with at least one port; its cap: its dead ends (one neighbour) and its nodes on
-    a cycle, at least one -- where AGVs can step aside to let one pass.
+    a cycle, at least one -- where AGVs can step aside to let one pass. A zone inside another
+    with the same destinations and cap is left out (it binds only when the outer one does).
+    Linear in the floor: one pass over its block-cut tree.
 
     >>> import networkx as nx
     >>> g = nx.cycle_graph(["A", "B", "C"]); nx.add_path(g, ["C", "D", "P1"]); g.add_edge("D", "P2")
     >>> zones = dead_end_zones(g.to_directed(), ["A", "P1", "P2"])
-    >>> zones.of["P1"], zones.cap, sorted(zones.nodes[("zone", "C")])
-    ((('zone', 'C'), ('zone', 'D')), {('zone', 'C'): 2, ('zone', 'D'): 2}, ['D', 'P1', 'P2'])
+    >>> zones.of, zones.cap, sorted(zones.nodes[("zone", "C")])
+    ({'P1': (('zone', 'C'),), 'P2': (('zone', 'C'),)}, {('zone', 'C'): 2}, ['D', 'P1', 'P2'])
     """
     import networkx as nx
 
     around = nx.Graph(graph.to_undirected(as_view=True))
-    blocks = [b for b in nx.biconnected_components(around)]
-    if not blocks:
+    blocks = [frozenset(b) for b in nx.biconnected_components(around)]
+    if len(blocks) < 2:  # (biconnected: nothing is behind anything)
         return NO_ZONES
-    core = max(blocks, key=lambda b: (len(b), sorted(map(str, b))))
-    on_cycle = set().union(*(b for b in blocks if len(b) >= 3))
-    ports, chargers = list(ports), set(chargers)
-    of: dict[str, list] = {}
-    nodes, cap = {}, {}
-    for cut in sorted(nx.articulation_points(around), key=str):
-        rest = around.subgraph(n for n in around if n != cut)
-        behind = frozenset(n for part in nx.connected_components(rest) if not part & core for n in part)
-        inside = [p for p in ports if p in behind]
-        if not inside or len(inside) + len(chargers & behind) < ZONE_DESTINATIONS:
+    seen: set = set()
+    cuts = {v for b in blocks for v in b if v in seen or seen.add(v)}  # (nodes in two blocks or more)
+    core = max(range(len(blocks)), key=lambda i: (len(blocks[i]), sorted(map(str, blocks[i]))))
+    blocks_of: dict[Any, list[int]] = {}
+    for i, block in enumerate(blocks):
+        for v in block & cuts:
+            blocks_of.setdefault(v, []).append(i)
+    # the block-cut tree from the core, depth first: graph nodes in its order, so that what lies
+    # behind a cut vertex is one run of them (its own position + 1 up to its subtree's end)
+    order: list[Any] = []
+    first: dict[Any, int] = {}  # cut vertex -> its position in order
+    last: dict[Any, int] = {}  # cut vertex -> the end of its subtree's run
+    parent_cut: dict[Any, Any] = {}  # cut vertex -> the cut vertex above it (None: the core's)
+    stack: list[tuple] = [("B", core, None)]
+    seen_blocks = {core}
+    while stack:
+        kind, item, above = stack.pop()
+        if kind == "end":
+            last[item] = len(order)
             continue
+        if kind == "B":
+            order.extend(sorted((v for v in blocks[item] if v not in cuts), key=str))
+            for v in sorted((v for v in blocks[item] if v in cuts and v not in first), key=str):
+                stack.append(("C", v, above))
+            continue
+        first[item] = len(order)
+        order.append(item)
+        parent_cut[item] = above
+        stack.append(("end", item, None))
+        for i in sorted(blocks_of[item], reverse=True):
+            if i not in seen_blocks:
+                seen_blocks.add(i)
+                stack.append(("B", i, item))
+    ports, chargers = set(ports), set(chargers)
+    on_cycle = set().union(*(b for b in blocks if len(b) >= 3))
+    n_port, n_dest, n_aside = [0], [0], [0]  # running counts along order
+    for v in order:
+        n_port.append(n_port[-1] + (v in ports))
+        n_dest.append(n_dest[-1] + (v in ports or v in chargers))
+        n_aside.append(n_aside[-1] + (around.degree(v) == 1 or v in on_cycle))
+    of: dict[str, list] = {}
+    nodes, cap, kept_as = {}, {}, {}
+    for cut in sorted(first, key=lambda c: first[c]):  # outer ones first
+        lo, hi = first[cut] + 1, last[cut]
+        dests, zone_cap = n_dest[hi] - n_dest[lo], max(1, n_aside[hi] - n_aside[lo])
+        above = parent_cut[cut]
+        kept_as[cut] = kept_as.get(above) if above is not None else None
+        if n_port[hi] - n_port[lo] < 1 or dests < ZONE_DESTINATIONS:
+            continue
+        if kept_as[cut] == (dests, zone_cap):
+            continue  # (the same as the zone it lies in)
+        kept_as[cut] = (dests, zone_cap)
         key = ("zone", cut)
-        nodes[key] = behind
-        cap[key] = max(1, sum(1 for n in behind if around.degree(n) == 1 or n in on_cycle))
-        for p in inside:
-            of.setdefault(p, []).append(key)
-    # outermost first: a zone inside another is smaller
-    return PortZones({p: tuple(sorted(keys, key=lambda k: -len(nodes[k]))) for p, keys in of.items()}, nodes, cap)
+        nodes[key] = frozenset(order[lo:hi])
+        cap[key] = zone_cap
+        for p in order[lo:hi]:
+            if p in ports:
+                of.setdefault(p, []).append(key)
+    return PortZones({p: tuple(of[p]) for p in sorted(of, key=str)}, nodes, cap)
 
 
 class PortCaps:
