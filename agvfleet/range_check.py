@@ -220,9 +220,9 @@ class RangeGuard:
         to ``charge_to``: the way to the pickup, the task, the way on to a charger and a round there
         must leave ``reserve_soc`` (:meth:`need_soc`). An AGV is searched for only when a lower
         bound of that need (its least believed charge per reference, on the reference-energy
-        shortest paths) fits; the first that could ends the search. Judged once per task, on the
-        beliefs of then -- not while an AGV at work holds more than ``charge_to`` (it may do the
-        task from where it is). Open-RMF's task planner refuses such a request (``limited_capacity``).
+        shortest paths) fits; one that reported more than ``charge_to`` is judged from where it is
+        too; the first that could ends the search. Judged once per task, on the beliefs of then.
+        Open-RMF's task planner refuses such a request (``limited_capacity``).
         """
         if not self.enabled:
             return None
@@ -230,8 +230,6 @@ class RangeGuard:
             return self._beyond[task.task_id]
         c, cfg = self.c, self.config
         agvs = [r for r in c.reports.values() if r.state != AgvState.HALTED]
-        if any(r.soc > cfg.charge_to and not c.available(r) for r in agvs):
-            return None  # (judged later, not kept)
         to_pickup = c.planner.base_to(task.pickup)
         index = c.planner.node_index
         charger = min(self.chargers, key=lambda ch: (to_pickup[index[ch]], ch))
@@ -247,6 +245,10 @@ class RangeGuard:
                 start = dataclasses.replace(r, node=charger, heading=None, soc=cfg.charge_to)
                 need = self.need_soc(start, task.pickup, task.dropoff, task.load)
                 if need <= room:
+                    break
+            if r.soc > cfg.charge_to and r.node is not None:  # more than a charge gives: from where it is
+                here = self._as_checked(r)
+                if here.soc - self.need_soc(here, task.pickup, task.dropoff, task.load) >= cfg.reserve_soc:
                     break
             best = min(best, (need, r.agv_id))
         else:

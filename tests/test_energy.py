@@ -166,6 +166,22 @@ def test_a_task_beyond_every_agvs_range_even_fully_charged_fails_with_the_reason
     assert not (result.events.kind == "charge_start").any()
 
 
+def test_a_task_an_agv_at_work_holding_more_than_a_charge_gives_can_do_is_not_failed():
+    """``charge_to`` 0.5: from a charger no AGV could do the corridor's T1, but AGV1, busy with
+    T0 (to Q, beside the corridor) at SoC 0.95, can from where it is: T1 waits for it and is
+    done (judged from a charger only, it failed)."""
+    data = dict(CORRIDOR, fleet=[{"id": "AGV1", "at": "P1", "soc": 0.95}, {"id": "AGV2", "at": "C", "soc": 0.3}],
+                tasks=[{"id": "T0", "pickup": "P1", "dropoff": "Q", "release": 0},
+                       {"id": "T1", "pickup": "P1", "dropoff": "P2", "release": 1}])
+    data["floor"] = dict(data["floor"], nodes=data["floor"]["nodes"] + [{"id": "Q", "x": 3000, "y": 300, "kind": "port"}],
+                         arcs=data["floor"]["arcs"] + [{"from": "J1", "to": "Q"}])
+    data["coordinator"] = dict(data["coordinator"], charge_to=0.5)
+    _, result = run(parsed(data))
+    tasks = result.tasks.set_index("task_id")
+    assert list(tasks.status) == ["completed", "completed"] and tasks.agv_id["T1"] == "AGV1"
+    assert (result.events.kind == "range").any()  # (AGV2 was passed over for T1)
+
+
 def test_the_least_charge_bound_never_exceeds_the_checked_need():
     """``beyond_every_agv`` searches an AGV only when its lower bound fits: the bound must hold
     for learned beliefs too (own arcs believed below the AGV's factor), on every leg."""
