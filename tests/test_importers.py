@@ -379,3 +379,14 @@ def test_task_ids_with_unicode_digits_sort_without_error():
     from agvfleet.scenario_config import natural_key
     ids = ["T\u00b2", "T10", "T2", "T\u0663"]  # superscript two; Arabic-Indic three (a decimal: 3)
     assert sorted(ids, key=natural_key) == ["T2", "T\u0663", "T10", "T\u00b2"]
+
+
+def test_a_files_charger_named_as_a_port_is_said_in_the_notes():
+    floor = load_floor(DATA / "hotel.building.yaml")
+    charger, port = floor.chargers[0], floor.ports[0]
+    as_port = load_floor(DATA / "hotel.building.yaml", ports=[port, charger])
+    assert charger in as_port.ports and charger not in as_port.chargers
+    assert any("chargers named as ports are ports, not chargers: " + charger in n for n in as_port.notes)
+    as_charger = load_floor(DATA / "hotel.building.yaml", chargers=[port])
+    assert any("ports named as chargers are chargers, not ports: " + port in n for n in as_charger.notes)
+    assert not any("named as" in n for n in floor.notes)
