@@ -107,12 +107,13 @@ def finish(raw: RawFloor, ports: Sequence[Any] | None = None, chargers: Sequence
     keep_label = _core_label(raw, label, component, ports_i)
     kept = np.flatnonzero(label == keep_label)
     notes = list(raw.notes)
-    turned = [raw.ids[c] for c in raw.chargers if c in set(port_set or ())]
-    if turned and charger_set is None:
-        notes.append(f"{len(turned)} of the file's chargers named as ports are ports, not chargers: {names_list(turned)}")
-    turned = [raw.ids[p] for p in file_ports if p in set(charger_set or ())]
-    if turned and port_set is None:
-        notes.append(f"{len(turned)} of the file's ports named as chargers are chargers, not ports: {names_list(turned)}")
+    for file_kind, named, other, kind in ((raw.chargers, port_set, charger_set, ("chargers", "ports")),
+                                          (file_ports, charger_set, port_set, ("ports", "chargers"))):
+        named = set(named or ()) if other is None else set()  # (both overridden: nothing turned)
+        turned = [raw.ids[i] for i in file_kind if i in named]
+        if turned:
+            notes.append(f"{len(turned)} of the file's {kind[0]} named as {kind[1]} are {kind[1]}, not "
+                         f"{kind[0]}: {names_list(turned)}")
     if place is not None and (port_set is None or charger_set is None):
         placed_ports, placed_chargers = place(kept)
         ports_i = ports_i if port_set is not None else placed_ports

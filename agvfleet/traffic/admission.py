@@ -246,36 +246,7 @@ def dead_end_zones(graph: Any, ports: Iterable[str], chargers: Iterable[str] = (
     seen: set = set()
     cuts = {v for b in blocks for v in b if v in seen or seen.add(v)}  # (nodes in two blocks or more)
     core = max(range(len(blocks)), key=lambda i: (len(blocks[i]), sorted(map(str, blocks[i]))))
-    blocks_of: dict[Any, list[int]] = {}
-    for i, block in enumerate(blocks):
-        for v in block & cuts:
-            blocks_of.setdefault(v, []).append(i)
-    # the block-cut tree from the core, depth first: graph nodes in its order, so that what lies
-    # behind a cut vertex is one run of them (its own position + 1 up to its subtree's end)
-    order: list[Any] = []
-    first: dict[Any, int] = {}  # cut vertex -> its position in order
-    last: dict[Any, int] = {}  # cut vertex -> the end of its subtree's run
-    parent_cut: dict[Any, Any] = {}  # cut vertex -> the cut vertex above it (None: the core's)
-    stack: list[tuple] = [("B", core, None)]
-    seen_blocks = {core}
-    while stack:
-        kind, item, above = stack.pop()
-        if kind == "end":
-            last[item] = len(order)
-            continue
-        if kind == "B":
-            order.extend(sorted((v for v in blocks[item] if v not in cuts), key=str))
-            for v in sorted((v for v in blocks[item] if v in cuts and v not in first), key=str):
-                stack.append(("C", v, above))
-            continue
-        first[item] = len(order)
-        order.append(item)
-        parent_cut[item] = above
-        stack.append(("end", item, None))
-        for i in sorted(blocks_of[item], reverse=True):
-            if i not in seen_blocks:
-                seen_blocks.add(i)
-                stack.append(("B", i, item))
+    order, first, last, parent_cut = _block_cut_order(blocks, cuts, core)
     ports, chargers = set(ports), set(chargers)
     on_cycle = set().union(*(b for b in blocks if len(b) >= 3))
     n_port, n_dest, n_aside = [0], [0], [0]  # running counts along order
@@ -302,6 +273,41 @@ def dead_end_zones(graph: Any, ports: Iterable[str], chargers: Iterable[str] = (
             if p in ports:
                 of.setdefault(p, []).append(key)
     return PortZones({p: tuple(of[p]) for p in sorted(of, key=str)}, nodes, cap)
+
+
+def _block_cut_order(blocks: list[frozenset], cuts: set, core: int) -> tuple[list, dict, dict, dict]:
+    """The floor's nodes in a depth-first order of its block-cut tree from block ``core``, so that
+    what lies behind a cut vertex is one run of them: (the order; per cut vertex its position,
+    the end of its subtree's run, and the cut vertex above it, None below the core)."""
+    blocks_of: dict[Any, list[int]] = {}
+    for i, block in enumerate(blocks):
+        for v in block & cuts:
+            blocks_of.setdefault(v, []).append(i)
+    order: list[Any] = []
+    first: dict[Any, int] = {}  # cut vertex -> its position in order
+    last: dict[Any, int] = {}  # cut vertex -> the end of its subtree's run
+    parent_cut: dict[Any, Any] = {}  # cut vertex -> the cut vertex above it (None: the core's)
+    stack: list[tuple] = [("B", core, None)]
+    seen_blocks = {core}
+    while stack:
+        kind, item, above = stack.pop()
+        if kind == "end":
+            last[item] = len(order)
+            continue
+        if kind == "B":
+            order.extend(sorted((v for v in blocks[item] if v not in cuts), key=str))
+            for v in sorted((v for v in blocks[item] if v in cuts and v not in first), key=str):
+                stack.append(("C", v, above))
+            continue
+        first[item] = len(order)
+        order.append(item)
+        parent_cut[item] = above
+        stack.append(("end", item, None))
+        for i in sorted(blocks_of[item], reverse=True):
+            if i not in seen_blocks:
+                seen_blocks.add(i)
+                stack.append(("B", i, item))
+    return order, first, last, parent_cut
 
 
 class PortCaps:
