@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 from agvfleet.assignment import Candidate, Decision
 from agvfleet.domain import AgvState, AssignKind, Report, Task, TaskStatus
-from agvfleet.traffic.admission import NO_ZONES, PortCaps, dead_end_ports, dead_end_zones, has_room, port_room, ports_held
+from agvfleet.traffic.admission import NO_ZONES, PortCaps, dead_end_ports, dead_end_zones, has_room, port_room, ports_bound, ports_held
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.coordinator import Coordinator
@@ -285,22 +285,37 @@ class PortGate:
             self.dead_ends = dead_end_ports(floor.graph, floor.ports)
             if isinstance(cap, int):
                 self._caps = PortCaps({p: cap for p in floor.ports})
-            else:  # (a zone's cap stays: jams cut only ports' -- their goals are ports)
+            else:  # (a zone's cap is cut by jams of AGVs in it: jams)
                 self.zones = dead_end_zones(floor.graph, floor.ports, floor.chargers)
                 self._caps = PortCaps({**port_room(floor.graph, floor.ports), **self.zones.cap})
         return self._caps.cap
 
-    def jams(self, now: float, goals: list[str]) -> None:
-        """A watchdog look found AGVs driving to ``goals`` due a joint plan or a lift: the caps
-        follow the jams (``auto`` or ``always``; ``port_cap`` events); a raised one dispatches."""
+    def jams(self, now: float, goals: list[str], inside: list[tuple[str, str]] = ()) -> None:
+        """A watchdog look found AGVs driving to ``goals`` due a joint plan or a lift, standing
+        where ``inside`` says ((AGV id, node) each): the caps follow the jams (``auto`` or
+        ``always``; ``port_cap`` events) -- a port's those of the AGVs bound for it, a dead-end
+        zone's those of the AGVs in it whose tasks hold it; a raised one dispatches."""
         c = self.c
         if not isinstance(c.config.port_cap, str) or self.limits() is None:
             return
         bound = c.assigned.count_ports(self.dead_ends, self.zones)
-        changes = self._caps.look(now, Counter(goals), bound)
-        for port, change in changes:
-            why = "AGVs bound for it jammed on 2 looks in 120 s" if change == "cut" else "no jam there for 120 s"
-            c.model.record_event("port_cap", None, port, f"{change}: at most {self._caps.cap[port]} AGVs "
-                                 f"bound for it ({bound[port]} now), {why}")
+        jammed = Counter(goals)
+        if self.zones.of:  # a zone's cap follows the jams of the AGVs in it that it holds
+            for agv_id, node in inside:
+                task = c.assigned.get(agv_id)
+                if task is not None:
+                    jammed.update(k for k in ports_bound(task, self.dead_ends, self.zones)
+                                  if type(k) is tuple and node in self.zones.nodes[k])
+        changes = self._caps.look(now, jammed, bound)
+        for key, change in changes:
+            cut = change == "cut"
+            if type(key) is tuple:  # a dead-end zone, named by the cut vertex it lies behind
+                node, what = key[1], "tasks holding the dead-end zone behind it"
+                why = "AGVs in it jammed on 2 looks in 120 s" if cut else "no jam in it for 120 s"
+            else:
+                node, what = key, "AGVs bound for it"
+                why = "AGVs bound for it jammed on 2 looks in 120 s" if cut else "no jam there for 120 s"
+            c.model.record_event("port_cap", None, node, f"{change}: at most {self._caps.cap[key]} {what} "
+                                 f"({bound[key]} now), {why}")
         if any(change == "raised" for _, change in changes):
             c.dispatch()

@@ -380,3 +380,42 @@ def test_a_single_track_wing_takes_one_task_at_a_time_and_frees_it_once_its_agv_
     assert len(looks) > 10 and all(looks)
     assert set(res.tasks.status) == {"completed"} and res.summary["lifts"] == 0
     assert freed  # a task from F or G freed the wing on its way out, before its dropoff
+
+
+def _fork_floor() -> dict:
+    """A loop of four (ports A, C) and, behind its node D, a fork D - E with three one-node rooms
+    F, G, H off E, each a port: one zone behind D, of E and the rooms, whose cap is 3."""
+    nodes = [{"id": i, "x": x, "y": y, "kind": kind} for i, x, y, kind in (
+        ("A", 0, 0, "port"), ("B", 300, 0, "junction"), ("C", 300, 300, "port"), ("D", 0, 300, "junction"),
+        ("E", 0, 600, "junction"), ("F", -300, 600, "port"), ("G", 0, 900, "port"), ("H", 300, 600, "port"))]
+    arcs = [{"from": u, "to": v} for u, v in (("A", "B"), ("B", "C"), ("C", "D"), ("D", "A"), ("D", "E"),
+                                               ("E", "F"), ("E", "G"), ("E", "H"))]
+    return {"nodes": nodes, "arcs": arcs}
+
+
+@pytest.mark.parametrize("standing, cut", [(("E", "F"), True), (("A", "B"), False)])
+def test_a_zones_cap_is_cut_only_by_jams_of_agvs_inside_it(standing, cut):
+    """Three tasks into the fork's zone; two of their AGVs due a joint plan on two looks in
+    ``HOLD_S``: standing in the zone they cut its cap to ``DECREASE`` of the tasks holding it
+    (recorded at its entrance) -- a head-on meeting in its single-track corridors --, standing
+    outside it (queued on the loop, say) they do not; calm raises it back by one to its room."""
+    from agvfleet.domain import Task
+
+    model = FleetModel(parsed({"name": "fork", "floor": _fork_floor(), "fleet": {"count": 3},
+                               "coordinator": {"port_cap": "always"}}))
+    c = model.coordinator
+    gate = c.port_caps
+    zone = ("zone", "D")
+    assert gate.limits()[zone] == 3 and gate.zones.nodes[zone] == frozenset("EFGH")
+    for k, room in enumerate("FGH", start=1):
+        c.assigned[f"AGV{k}"] = Task(f"T{k}", room, "A", 0.0)
+    inside = [("AGV1", standing[0]), ("AGV2", standing[1])]
+    for now in (0.0, 30.0):
+        gate.jams(now, ["F", "G"], inside)
+    assert gate.limits()[zone] == (math.floor(DECREASE * 3) if cut else 3)
+    events = model.records.events
+    assert [(e.kind, e.node) for e in events] == ([("port_cap", "D")] if cut else [])
+    if cut:
+        assert "at most 2 tasks holding the dead-end zone behind it (3 now)" in events[0].detail
+        gate.jams(30.0 + CALM_S, [], [])
+        assert gate.limits()[zone] == 3 and events[-1].detail.startswith("raised: at most 3 tasks")

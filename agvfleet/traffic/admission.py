@@ -64,9 +64,17 @@ corridors. Two AGVs that meet head-on in its single-track corridors pass only if
 into a side branch, so at most as many tasks may be bound into it at once as it has places to
 step aside: its dead ends, and its nodes on a cycle. A task holds the zones of its pickup and
 of its dropoff from when it is given, and those of its pickup until its AGV, loaded, has driven
-out of them. Zones nest; each has its own cap, which stays (jams do not cut it). (Open-RMF
-campus, 22 and 29 warehouse AGVs, 4 seeds x 2 h: 10 lifts in 34,777 traversals, the longest stall
-1,525 s, 629 tasks without; 2 in 38,776, 810 s, 780 tasks with them.)
+out of them. Zones nest; each has its own cap. (Open-RMF campus, 22 and 29 warehouse AGVs, 4
+seeds x 2 h: 10 lifts in 34,777 traversals, the longest stall 1,525 s, 629 tasks without; 2 in
+38,776, 810 s, 780 tasks with them.) A zone's cap follows the jams *in* it as a port's does:
+a watchdog look finding AGVs due a joint plan or a lift that stand in the zone and whose tasks
+hold it, the second such look within ``HOLD_S``, cuts it to ``DECREASE`` of the tasks holding
+it; calm raises it back to its room. AGVs jammed outside it (queued at its door, in the open
+part of the floor) do not: there the zone is not what jams. (Open-RMF hotel_full, a tree of 131
+nodes, 26 paper robots, 6 seeds x 1 h: 5 lifts in 3,463 traversals, the longest stall 1,457 s,
+109 tasks with fixed zone caps; 0 in 3,408, 1,010 s, 112 tasks so. MovingAI maze-32-32-4, 60
+paper robots, 6 seeds: 650 tasks, 1 lift -> 662, 0; cut by jams anywhere instead: 101 tasks
+on seed 1, 136 fixed, 118 so.)
 
 >>> import networkx as nx
 >>> lane = nx.DiGraph(); nx.add_path(lane, ["P", "A", "B", "C"]); nx.add_path(lane, ["C", "B", "A", "P"])
@@ -338,7 +346,7 @@ class PortCaps:
         plan or a lift and ``bound`` AGVs bound for it. Returns the changes, (port, ``"cut"`` or
         ``"raised"``), in port order."""
         changes = []
-        for port in sorted(p for p in jammed if p in self.cap):
+        for port in sorted((p for p in jammed if p in self.cap), key=str):  # (zones' keys are tuples)
             self._calm_since_s[port] = now_s
             jams = [t for t in self._jams_s.get(port, ()) if now_s - t < HOLD_S] + [now_s]
             self._jams_s[port] = jams
@@ -349,7 +357,7 @@ class PortCaps:
                     self.cap[port] = cap
                     self._lowered.add(port)
                     changes.append((port, "cut"))
-        for port in sorted(self._lowered - set(jammed)):
+        for port in sorted(self._lowered - set(jammed), key=str):
             if now_s - self._calm_since_s.get(port, 0.0) >= CALM_S:
                 self.cap[port] += 1
                 self._calm_since_s[port] = now_s

@@ -199,7 +199,8 @@ class Watchdog:
                     self._plan(w, stalled) or self._preempt(w, stalled)  # (again every round until one is found)
             self._admit(now, len(due), guaranteed)
             goals = [self.board.nodes[w.goal] for _, _, w in due if w.goal != NO_GOAL]
-            self.rule.model.coordinator.port_caps.jams(now, goals)  # (the caps per port follow too)
+            inside = [(w.agv.agv_id, self.board.nodes[w.tail]) for _, _, w in due if w.goal != NO_GOAL]
+            self.rule.model.coordinator.port_caps.jams(now, goals, inside)  # (the caps per port follow too)
             if self.plans > plans_before:
                 self._look_states = LOOK_STATES
             elif self.budget.states < self._look_states:  # it searched and found nothing: a crowd
