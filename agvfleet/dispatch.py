@@ -64,7 +64,7 @@ class Dispatcher:
         gone, out_of_range = set(), 0
         beyond: list[tuple[Task, str]] = []  # tasks no AGV could do from a full charge
         limits, bound = self._port_bound()
-        dead, zones = c.port_caps.dead_ends, c.port_caps.zones
+        dead, zones, holding = c.port_caps.dead_ends, c.port_caps.zones, c.port_caps.holding
         open_ports = left = None
         if bound is not None:  # the tasks whose pickup may take one more (ports only fill here)
             open_ports = {p for p, cap in limits.items() if bound[p] < cap}
@@ -80,7 +80,7 @@ class Dispatcher:
                 break
             if task.pinned_agv is not None:
                 continue
-            if bound is not None and not has_room(task, limits, bound, dead, zones):
+            if bound is not None and not has_room(task, limits, bound, dead, zones, holding, c.assigned.unloading):
                 continue  # (a port of it has as many AGVs bound for it as it may: the task waits)
             candidates = c.candidates.near(task, c.clearing.slack_s(task))
             if not candidates:  # no idle AGV is available: the rest waits too
@@ -192,7 +192,7 @@ class Dispatcher:
         if bound is None:
             return list(tasks)
         gate = c.port_caps
-        return [t for t in tasks if has_room(t, limits, bound, gate.dead_ends, gate.zones)]
+        return [t for t in tasks if has_room(t, limits, bound, gate.dead_ends, gate.zones, gate.holding, c.assigned.unloading)]
 
     def _port_bound(self) -> tuple[dict[str, int] | None, Counter | None]:
         """The caps per port now (:class:`PortGate`; None: no cap) and, under them, the AGVs
@@ -239,11 +239,13 @@ class Dispatcher:
         candidates = c.candidates.all_available()
         limits, bound = self._port_bound()
         if limits is not None:  # at most as many per port as it may still take
-            allowed, bound = [], Counter(bound)  # (a copy: the batch's tasks are not given yet)
-            dead, zones = c.port_caps.dead_ends, c.port_caps.zones
+            allowed, bound = [], Counter(bound)  # (copies: the batch's tasks are not given yet)
+            unloading = Counter(c.assigned.unloading)
+            dead, zones, holding = c.port_caps.dead_ends, c.port_caps.zones, c.port_caps.holding
             for task in unpinned:
-                if has_room(task, limits, bound, dead, zones):
+                if has_room(task, limits, bound, dead, zones, holding, unloading):
                     bound.update(ports_held(task, dead, zones))
+                    unloading[task.dropoff] += 1
                     allowed.append(task)
             unpinned = allowed
         unpinned = [t for t in unpinned if not c.refusals.cut_off(t.pickup, t.dropoff)]  # (those wait)
@@ -273,6 +275,11 @@ class PortGate:
         self._caps: PortCaps | None = None  # made when first needed
         self.dead_ends: frozenset[str] = frozenset()  # ports held from when a task is given (ports_held)
         self.zones = NO_ZONES  # the floor's dead-end zones, each with its cap (dead_end_zones)
+
+    @property
+    def holding(self) -> set:
+        """The ports jammed lately, which hold their dropoffs too (:class:`PortCaps`)."""
+        return self._caps.holding if self._caps is not None else set()
 
     def limits(self) -> dict[str, int] | None:
         """Per port, the AGVs that may be bound for it at once; None: no cap now."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections import Counter
 
 import pandas as pd
 import pytest
@@ -419,3 +420,39 @@ def test_a_zones_cap_is_cut_only_by_jams_of_agvs_inside_it(standing, cut):
         assert "at most 2 tasks holding the dead-end zone behind it (3 now)" in events[0].detail
         gate.jams(30.0 + CALM_S, [], [])
         assert gate.limits()[zone] == 3 and events[-1].detail.startswith("raised: at most 3 tasks")
+
+
+def test_a_jammed_port_holds_its_dropoffs_until_calm():
+    """Loaded AGVs converge on a dropoff whatever its cap (which holds tasks back by their
+    pickup): once the watchdog finds AGVs bound for a port jammed, a task to unload there waits
+    while as many tasks as the port's cap are given to unload there; others go on; after
+    ``CALM_S`` without a jam there it is given again. The count of tasks to unload per port
+    follows every change of the given tasks."""
+    from agvfleet.domain import Task
+    from agvfleet.traffic.admission import bound_for
+
+    model = FleetModel(parsed({"name": "fork", "floor": _fork_floor(), "fleet": {"count": 8},
+                               "coordinator": {"port_cap": "always"}}))
+    c = model.coordinator
+    gate = c.port_caps
+    cap = gate.limits()["A"]
+    assert "A" not in gate.dead_ends and 1 < cap < 7
+    for k in range(1, cap + 1):  # cap tasks from C to unload at A, loaded: bound for A
+        c.assigned[f"AGV{k}"] = task = Task(f"T{k}", "C", "A", 0.0)
+        c.assigned.loaded(task, 1.0)
+    to_a, to_g = Task("N1", "C", "A", 0.0), Task("N2", "C", "G", 0.0)
+    assert c.dispatcher.givable([to_a, to_g]) == [to_a, to_g]  # no jam: the dropoff is not held
+    gate.jams(0.0, ["A"], [])
+    assert gate.holding == {"A"} and c.dispatcher.givable([to_a, to_g]) == [to_g]
+    c.assigned.pop("AGV1")  # one fewer to unload at A: room for one more
+    assert c.assigned.unloading["A"] == cap - 1 and c.dispatcher.givable([to_a]) == [to_a]
+    c.assigned["AGV1"] = Task("T1", "C", "A", 0.0)
+    gate.jams(60.0, [], [])  # calm, not yet for CALM_S
+    assert c.dispatcher.givable([to_a]) == []
+    gate.jams(CALM_S, [], [])
+    assert not gate.holding and c.dispatcher.givable([to_a]) == [to_a]
+    c.assigned["AGV2"] = Task("T2", "C", "G", 0.0)  # a task replaced, another taken away
+    del c.assigned["AGV3"]
+    fresh = Counter(t.dropoff for t in c.assigned.values())
+    assert +c.assigned.unloading == fresh
+    assert +c.assigned.bound == bound_for(c.assigned.values(), gate.dead_ends, gate.zones)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from builders import arcs, line_floor, node, parsed, run, scenario
 from fleet_checks import assert_invariants
+from agvfleet.domain import Task
 
 
 
@@ -102,7 +103,7 @@ def test_a_drive_to_a_spot_must_save_more_than_the_charger_time_its_charge_costs
     charger_s = c.range.route_soc("AGV1", "J0_2", "J2_2") / c.chargers.rate("AGV1")
     assert 5.0 < charger_s < 10.0
     assert c.dwell._price("AGV1") == 0.0 and c.dwell._worth_the_charge(agv, "J2_2", 0.1)  # both idle: free
-    c.assigned["AGV2"] = None  # as if at work (the price counts the AGVs with a task)
+    c.assigned["AGV2"] = Task("T1", "J4_2", "J0_2", 0.0)  # as if at work (the price counts the AGVs with a task)
     assert c.dwell._price("AGV1") == pytest.approx(0.5)
     assert not c.dwell._worth_the_charge(agv, "J2_2", 0.4 * charger_s)
     assert c.dwell._worth_the_charge(agv, "J2_2", 0.6 * charger_s)
@@ -118,7 +119,7 @@ def test_an_agv_that_stayed_for_the_price_looks_again_when_another_turning_idle_
     model.env.run(until=0.5)
     c, dwell = model.coordinator, model.coordinator.dwell
     dwell.goal["AGV1"], dwell._priced_out["AGV1"] = "", (3.0, 10.0)
-    c.assigned["AGV2"] = None  # at work: the price is 0.5
+    c.assigned["AGV2"] = Task("T1", "J4_2", "J0_2", 0.0)  # at work: the price is 0.5
     dwell.place(c.reports["AGV2"], dwell.spell("AGV2"))
     assert dwell.goal["AGV1"] == "" and "AGV1" in dwell._priced_out
     del c.assigned["AGV2"]  # idle too: the price is 0

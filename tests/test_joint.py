@@ -258,12 +258,14 @@ def test_nine_busy_agvs_on_the_hotel_map_keep_their_plans_and_need_no_lift():
       moves already made: 46 of 87 were, seeds 1-3, before this rule);
     - a search that ran out of the look's budget is tried again on the next looks, up to
       ``LIFT_BY_S``, before an operator is called (the AGV of seed 5 was lifted after 372 s);
-    - no lift at all under the admission cap (the default). Without the cap (as the first two
-      rules are tested: more jams) the rules before these two lifted twice; since AGVs follow
-      one another (platoons) a few seeds lift without the cap, none with it."""
+    - no lift at all under the admission and port caps (the defaults). Without them (as the first
+      two rules are tested: more jams; since the caps of dead-end zones follow their jams, with
+      the port caps the rule runs 3 times in the six hours, without them 81) a few seeds lift,
+      none with them."""
     preempted = 0
     for seed in range(1, 7):
-        _, result = _busy_tree_run("hotel", seed, agvs=9, until_s=3600, rate_per_hour=90, admission="none")
+        _, result = _busy_tree_run("hotel", seed, agvs=9, until_s=3600, rate_per_hour=90, admission="none",
+                                   port_cap="none")
         events = result.events[result.events.kind == "watchdog"]
         started = {(t, agv) for t, agv, detail in zip(events.time_s, events.agv_id, events.detail)
                    if ": joint plan of" in detail}
@@ -275,7 +277,7 @@ def test_nine_busy_agvs_on_the_hotel_map_keep_their_plans_and_need_no_lift():
         _, capped = _busy_tree_run("hotel", seed, agvs=9, until_s=3600, rate_per_hour=90)
         events = capped.events[capped.events.kind == "watchdog"]
         assert capped.summary["lifts"] == 0, events.detail[events.detail.str.contains("lift")].tolist()
-    assert preempted >= 5  # (the rule was exercised: 8 times since the load-aware costs, 11+ before)
+    assert preempted >= 5  # (the rule was exercised: 81 times)
 
 
 def test_agvs_a_joint_plan_lets_go_are_watched_again(monkeypatch):

@@ -49,6 +49,16 @@ warehouse bench, 1,000 AGVs: 1,209 tasks in 600 s with no cap there, 1,662 with 
 Experiment III: no change). ``always`` caps every port under either rule; a whole number caps
 every port at that many.
 
+A port's cap counts the AGVs driving there; a task is held back by its pickup's. Loaded AGVs
+converge on a dropoff regardless: 400 AGVs on MovingAI random-32-32-10 (8 ports), 21 loaded
+AGVs bound for one port whose room is 6, a crowd at the map's edge that joint plans could not
+sort out (11 lifts in 30 min). So a port the watchdog found jammed (:attr:`PortCaps.holding`:
+a jam look within ``CALM_S``, or its cap still cut) holds its dropoffs too: a task to unload
+there waits while as many tasks as its cap are given to unload there. (movingai_lifts, 4 seeds
+x 30 min: random-32-32-10 400 AGVs 1,668 tasks and 12 lifts -> 1,720 and 0; 200 AGVs 1,749 ->
+1,748; maze-32-32-4 100 AGVs 276 -> 295, 200 AGVs 312 -> 310, lifts unchanged. Holding every
+dropoff from the start instead: 831 -> 721 tasks at 200 AGVs, two seeds.)
+
 A port at a dead end (one neighbour: the end of a lane, as the goals of Open-RMF's road maps
 are) has room for one, and a task holds it from when it is given, whether the AGV is to load or
 to unload there (:func:`ports_held`): a task waits while another AGV has a task at its pickup or
@@ -331,6 +341,10 @@ class PortCaps:
     ----------
     cap : dict
         Per port, the AGVs that may be bound for it at once now.
+    holding : set
+        The ports whose AGVs jammed within ``CALM_S`` (or whose cap is still below its room):
+        a task to unload there waits while as many tasks as its cap are given to unload there
+        (:func:`has_room`).
     """
 
     def __init__(self, room: dict[str, int]):
@@ -340,6 +354,7 @@ class PortCaps:
         self._cut_s: dict[str, float] = {}
         self._calm_since_s: dict[str, float] = {}
         self._lowered: set[str] = set()  # ports below their room
+        self.holding: set[str] = set()  # ports jammed within CALM_S: they hold their dropoffs too
 
     def look(self, now_s: float, jammed: Counter, bound: Counter) -> list[tuple[str, str]]:
         """One watchdog look at ``now_s`` (s): per port, ``jammed`` AGVs bound for it due a joint
@@ -348,6 +363,8 @@ class PortCaps:
         changes = []
         for port in sorted((p for p in jammed if p in self.cap), key=str):  # (zones' keys are tuples)
             self._calm_since_s[port] = now_s
+            if type(port) is str:  # (a port: a zone is no dropoff)
+                self.holding.add(port)
             jams = [t for t in self._jams_s.get(port, ()) if now_s - t < HOLD_S] + [now_s]
             self._jams_s[port] = jams
             if now_s - self._cut_s.get(port, -math.inf) >= HOLD_S and len(jams) >= JAMS_TO_CUT:
@@ -357,12 +374,16 @@ class PortCaps:
                     self.cap[port] = cap
                     self._lowered.add(port)
                     changes.append((port, "cut"))
+        for port in [p for p in self.holding if p not in jammed and p not in self._lowered]:
+            if now_s - self._calm_since_s.get(port, 0.0) >= CALM_S:
+                self.holding.discard(port)
         for port in sorted(self._lowered - set(jammed), key=str):
             if now_s - self._calm_since_s.get(port, 0.0) >= CALM_S:
                 self.cap[port] += 1
                 self._calm_since_s[port] = now_s
                 if self.cap[port] >= self.room[port]:
                     self._lowered.discard(port)
+                    self.holding.discard(port)
                 changes.append((port, "raised"))
         return changes
 
@@ -394,6 +415,7 @@ class AssignedTasks(dict):
     def __init__(self) -> None:
         super().__init__()
         self.bound: Counter | None = None  # None: not counted (no port caps)
+        self.unloading: Counter = Counter()  # per port, the tasks here to unload there
         self._dead_ends: frozenset[str] = frozenset()
         self._zones = NO_ZONES
 
@@ -428,20 +450,26 @@ class AssignedTasks(dict):
             self._count(task, 1)
 
     def __setitem__(self, agv_id: str, task: Task) -> None:
-        if self.bound is not None:
-            if agv_id in self:
+        if agv_id in self:
+            self.unloading[self[agv_id].dropoff] -= 1
+            if self.bound is not None:
                 self._count(self[agv_id], -1)
+        if self.bound is not None:
             self._count(task, 1)
+        self.unloading[task.dropoff] += 1
         super().__setitem__(agv_id, task)
 
     def __delitem__(self, agv_id: str) -> None:
+        self.unloading[self[agv_id].dropoff] -= 1
         if self.bound is not None:
             self._count(self[agv_id], -1)
         super().__delitem__(agv_id)
 
     def pop(self, agv_id: str, *default: Any) -> Any:
-        if self.bound is not None and agv_id in self:
-            self._count(self[agv_id], -1)
+        if agv_id in self:
+            self.unloading[self[agv_id].dropoff] -= 1
+            if self.bound is not None:
+                self._count(self[agv_id], -1)
         return super().pop(agv_id, *default)
 
     def loaded(self, task: Task, now_s: float) -> None:
@@ -475,11 +503,15 @@ def _assigned_tasks(tasks: dict[str, Task], dead_ends: frozenset[str] | None,
     return out
 
 
-def has_room(task: Task, cap: dict, bound: Counter, dead_ends: frozenset[str], zones: PortZones = NO_ZONES) -> bool:
+def has_room(task: Task, cap: dict, bound: Counter, dead_ends: frozenset[str], zones: PortZones = NO_ZONES,
+             holding: Iterable[str] = (), unloading: Counter | None = None) -> bool:
     """True when every port and zone ``task`` would hold (:func:`ports_held`) has fewer than its
-    ``cap`` of tasks ``bound`` for it: the task may be given now."""
+    ``cap`` of tasks ``bound`` for it, and its dropoff, if in ``holding`` (jammed), fewer than its
+    cap of tasks given to unload there (``unloading``): the task may be given now."""
     if not (bound[task.pickup] < cap[task.pickup] and (
             task.dropoff not in dead_ends or bound[task.dropoff] < cap[task.dropoff])):
+        return False
+    if task.dropoff in holding and unloading[task.dropoff] >= cap[task.dropoff]:
         return False
     return all(bound[k] < cap[k] for k in zones.around(task.pickup, task.dropoff)) if zones.of else True
 
