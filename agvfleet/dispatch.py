@@ -292,7 +292,7 @@ class PortGate:
             self.dead_ends = dead_end_ports(floor.graph, floor.ports)
             if isinstance(cap, int):
                 self._caps = PortCaps({p: cap for p in floor.ports})
-            else:  # (a zone's cap is cut by jams of AGVs in it: jams)
+            else:  # (a zone's cap is cut too, by jams of the AGVs in it: jams)
                 self.zones = dead_end_zones(floor.graph, floor.ports, floor.chargers)
                 self._caps = PortCaps({**port_room(floor.graph, floor.ports), **self.zones.cap})
         return self._caps.cap

@@ -506,12 +506,13 @@ def _assigned_tasks(tasks: dict[str, Task], dead_ends: frozenset[str] | None,
 def has_room(task: Task, cap: dict, bound: Counter, dead_ends: frozenset[str], zones: PortZones = NO_ZONES,
              holding: Iterable[str] = (), unloading: Counter | None = None) -> bool:
     """True when every port and zone ``task`` would hold (:func:`ports_held`) has fewer than its
-    ``cap`` of tasks ``bound`` for it, and its dropoff, if in ``holding`` (jammed), fewer than its
-    cap of tasks given to unload there (``unloading``): the task may be given now."""
+    ``cap`` of tasks ``bound`` for it, and its dropoff, if in ``holding`` (jammed ports), fewer
+    than its cap of the tasks given to unload there (``unloading``, per port; None: no count, no
+    hold): the task may be given now."""
     if not (bound[task.pickup] < cap[task.pickup] and (
             task.dropoff not in dead_ends or bound[task.dropoff] < cap[task.dropoff])):
         return False
-    if task.dropoff in holding and unloading[task.dropoff] >= cap[task.dropoff]:
+    if unloading is not None and task.dropoff in holding and unloading[task.dropoff] >= cap[task.dropoff]:
         return False
     return all(bound[k] < cap[k] for k in zones.around(task.pickup, task.dropoff)) if zones.of else True
 
