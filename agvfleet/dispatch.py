@@ -301,11 +301,13 @@ class PortGate:
         """A watchdog look found AGVs driving to ``goals`` due a joint plan or a lift, standing
         where ``inside`` says ((AGV id, node) each): the caps follow the jams (``auto`` or
         ``always``; ``port_cap`` events) -- a port's those of the AGVs bound for it, a dead-end
-        zone's those of the AGVs in it whose tasks hold it; a raised one dispatches."""
+        zone's those of the AGVs in it whose tasks hold it; a raised one, or a port's hold on its
+        dropoffs ending, dispatches."""
         c = self.c
         if not isinstance(c.config.port_cap, str) or self.limits() is None:
             return
         bound = c.assigned.count_ports(self.dead_ends, self.zones)
+        held_before = set(self._caps.holding)
         jammed = Counter(goals)
         if self.zones.of:  # a zone's cap follows the jams of the AGVs in it that it holds
             for agv_id, node in inside:
@@ -324,5 +326,5 @@ class PortGate:
                 why = "AGVs bound for it jammed on 2 looks in 120 s" if cut else "no jam there for 120 s"
             c.model.record_event("port_cap", None, node, f"{change}: at most {self._caps.cap[key]} {what} "
                                  f"({bound[key]} now), {why}")
-        if any(change == "raised" for _, change in changes):
-            c.dispatch()
+        if any(change == "raised" for _, change in changes) or held_before - self._caps.holding:
+            c.dispatch()  # (a port that holds its dropoffs no more may take one now)

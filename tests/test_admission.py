@@ -252,6 +252,7 @@ def test_the_kept_count_of_ports_bound_for_matches_a_fresh_count_after_every_cha
     ids = lambda tasks: {agv: t.task_id for agv, t in tasks.items()}  # noqa: E731
     double = copy.copy(given)
     assert ids(twin) == ids(given) == ids(double) and twin.bound == double.bound == bound
+    assert +twin.unloading == +double.unloading == +given.unloading == Counter(t.dropoff for t in given.values())
     assert double.bound is not bound and +bound == bound_for(given.values(), dead)  # (the original's count untouched)
     del given["AGV3"]  # taken over: the same task to another AGV
     given["AGV4"] = t3
@@ -279,7 +280,9 @@ def test_every_dispatch_reads_the_same_ports_bound_for_as_a_fresh_count(monkeypa
         limits, bound = port_bound(self)
         if bound is not None:
             fresh = bound_for(self.c.assigned.values(), self.c.port_caps.dead_ends, self.c.port_caps.zones)
-            looks.append(+bound == fresh and min(bound.values(), default=0) >= 0)
+            unloading = Counter(t.dropoff for t in self.c.assigned.values())
+            looks.append(+bound == fresh and min(bound.values(), default=0) >= 0
+                         and +self.c.assigned.unloading == unloading)
         return limits, bound
 
     monkeypatch.setattr(dispatch.Dispatcher, "_port_bound", checked)
@@ -456,3 +459,25 @@ def test_a_jammed_port_holds_its_dropoffs_until_calm():
     fresh = Counter(t.dropoff for t in c.assigned.values())
     assert +c.assigned.unloading == fresh
     assert +c.assigned.bound == bound_for(c.assigned.values(), gate.dead_ends, gate.zones)
+
+
+def test_a_task_held_by_its_jammed_dropoff_is_given_when_the_hold_ends():
+    """The look that ends a port's hold on its dropoffs dispatches: a task waiting only for that
+    is given at once to an idle AGV, not at the next release or idle AGV."""
+    from agvfleet.domain import Task
+
+    model = FleetModel(parsed({"name": "fork", "floor": _fork_floor(), "fleet": {"count": 8},
+                               "coordinator": {"port_cap": "always", "policy": "euclidean"}}))
+    model.env.run(until=0.5)  # (the AGVs have reported: idle)
+    c, gate = model.coordinator, model.coordinator.port_caps
+    cap = gate.limits()["A"]
+    for k in range(1, cap + 1):
+        c.assigned[f"AGV{k}"] = task = Task(f"T{k}", "C", "A", 0.0)
+        c.assigned.loaded(task, 0.5)
+    gate.jams(1.0, ["A"], [])
+    to_a = Task("N1", "C", "A", 1.0)
+    c.release(to_a)
+    assert to_a in c.pending and to_a.agv_id is None  # held: A has its cap of tasks to unload there
+    gate.jams(1.0 + CALM_S, [], [])
+    assert not gate.holding and to_a not in c.pending
+    assert to_a.agv_id is not None and c.assigned[to_a.agv_id] is to_a

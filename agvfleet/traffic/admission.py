@@ -108,7 +108,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping
+from typing import Any, Container, Iterable, Mapping
 
 from agvfleet.domain import Task
 
@@ -340,7 +340,7 @@ class PortCaps:
     Attributes
     ----------
     cap : dict
-        Per port, the AGVs that may be bound for it at once now.
+        Per port (and dead-end zone key), the AGVs (tasks) that may be bound for it at once now.
     holding : set
         The ports whose AGVs jammed within ``CALM_S`` (or whose cap is still below its room):
         a task to unload there waits while as many tasks as its cap are given to unload there
@@ -354,12 +354,13 @@ class PortCaps:
         self._cut_s: dict[str, float] = {}
         self._calm_since_s: dict[str, float] = {}
         self._lowered: set[str] = set()  # ports below their room
-        self.holding: set[str] = set()  # ports jammed within CALM_S: they hold their dropoffs too
+        self.holding: set[str] = set()  # ports jammed within CALM_S or still cut: they hold their dropoffs
 
     def look(self, now_s: float, jammed: Counter, bound: Counter) -> list[tuple[str, str]]:
-        """One watchdog look at ``now_s`` (s): per port, ``jammed`` AGVs bound for it due a joint
-        plan or a lift and ``bound`` AGVs bound for it. Returns the changes, (port, ``"cut"`` or
-        ``"raised"``), in port order."""
+        """One watchdog look at ``now_s`` (s): per port (or zone key), ``jammed`` AGVs due a joint
+        plan or a lift -- bound for the port, or standing in the zone that their tasks hold -- and
+        ``bound`` AGVs (tasks) bound for it; ``holding`` follows. Returns the changes, (key,
+        ``"cut"`` or ``"raised"``): the cuts, then the raises, each in order of ``str(key)``."""
         changes = []
         for port in sorted((p for p in jammed if p in self.cap), key=str):  # (zones' keys are tuples)
             self._calm_since_s[port] = now_s
@@ -410,7 +411,9 @@ class AssignedTasks(dict):
     """The coordinator's given tasks, AGV id -> its task, that keeps :func:`bound_for` of them up to
     date once :meth:`count_ports` has been asked for it: a dispatch under port caps then reads the
     count instead of going over every task given (1,000 of them at warehouse scale). A task's
-    ``pickup_s`` is set through :meth:`loaded` while it is here."""
+    ``pickup_s`` is set through :meth:`loaded` while it is here. ``unloading`` -- per port, the
+    tasks here to unload there (a jammed port's hold on its dropoffs, :func:`has_room`) -- is kept
+    always."""
 
     def __init__(self) -> None:
         super().__init__()
@@ -450,13 +453,14 @@ class AssignedTasks(dict):
             self._count(task, 1)
 
     def __setitem__(self, agv_id: str, task: Task) -> None:
+        dropoff = task.dropoff  # (read first: anything but a task leaves the counts as they were)
         if agv_id in self:
             self.unloading[self[agv_id].dropoff] -= 1
             if self.bound is not None:
                 self._count(self[agv_id], -1)
         if self.bound is not None:
             self._count(task, 1)
-        self.unloading[task.dropoff] += 1
+        self.unloading[dropoff] += 1
         super().__setitem__(agv_id, task)
 
     def __delitem__(self, agv_id: str) -> None:
@@ -504,7 +508,7 @@ def _assigned_tasks(tasks: dict[str, Task], dead_ends: frozenset[str] | None,
 
 
 def has_room(task: Task, cap: dict, bound: Counter, dead_ends: frozenset[str], zones: PortZones = NO_ZONES,
-             holding: Iterable[str] = (), unloading: Counter | None = None) -> bool:
+             holding: Container[str] = (), unloading: Counter | None = None) -> bool:
     """True when every port and zone ``task`` would hold (:func:`ports_held`) has fewer than its
     ``cap`` of tasks ``bound`` for it, and its dropoff, if in ``holding`` (jammed ports), fewer
     than its cap of the tasks given to unload there (``unloading``, per port; None: no count, no
