@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 from agvfleet.assignment import Candidate, Decision
 from agvfleet.domain import AgvState, AssignKind, Report, Task, TaskStatus
-from agvfleet.traffic.admission import NO_ZONES, PortCaps, dead_end_ports, dead_end_zones, has_room, port_room, ports_bound, ports_held
+from agvfleet.traffic.admission import CALM_S, HOLD_S, JAMS_TO_CUT, NO_ZONES, PortCaps, dead_end_ports, dead_end_zones, has_room, port_room, ports_bound, ports_held
 
 if TYPE_CHECKING:  # pragma: no cover
     from agvfleet.coordinator import Coordinator
@@ -64,7 +64,7 @@ class Dispatcher:
         gone, out_of_range = set(), 0
         beyond: list[tuple[Task, str]] = []  # tasks no AGV could do from a full charge
         limits, bound = self._port_bound()
-        dead, zones, holding = c.port_caps.dead_ends, c.port_caps.zones, c.port_caps.holding
+        gate = c.port_caps
         open_ports = left = None
         if bound is not None:  # the tasks whose pickup may take one more (ports only fill here)
             open_ports = {p for p, cap in limits.items() if bound[p] < cap}
@@ -80,7 +80,7 @@ class Dispatcher:
                 break
             if task.pinned_agv is not None:
                 continue
-            if bound is not None and not has_room(task, limits, bound, dead, zones, holding, c.assigned.unloading):
+            if bound is not None and not gate.admits(task, limits, bound, c.assigned.unloading):
                 continue  # (a port of it has as many AGVs bound for it as it may: the task waits)
             candidates = c.candidates.near(task, c.clearing.slack_s(task))
             if not candidates:  # no idle AGV is available: the rest waits too
@@ -191,8 +191,7 @@ class Dispatcher:
         limits, bound = self._port_bound()
         if bound is None:
             return list(tasks)
-        gate = c.port_caps
-        return [t for t in tasks if has_room(t, limits, bound, gate.dead_ends, gate.zones, gate.holding, c.assigned.unloading)]
+        return [t for t in tasks if c.port_caps.admits(t, limits, bound, c.assigned.unloading)]
 
     def _port_bound(self) -> tuple[dict[str, int] | None, Counter | None]:
         """The caps per port now (:class:`PortGate`; None: no cap) and, under them, the AGVs
@@ -240,11 +239,10 @@ class Dispatcher:
         limits, bound = self._port_bound()
         if limits is not None:  # at most as many per port as it may still take
             allowed, bound = [], Counter(bound)  # (copies: the batch's tasks are not given yet)
-            unloading = Counter(c.assigned.unloading)
-            dead, zones, holding = c.port_caps.dead_ends, c.port_caps.zones, c.port_caps.holding
+            unloading, gate = Counter(c.assigned.unloading), c.port_caps
             for task in unpinned:
-                if has_room(task, limits, bound, dead, zones, holding, unloading):
-                    bound.update(ports_held(task, dead, zones))
+                if gate.admits(task, limits, bound, unloading):
+                    bound.update(ports_held(task, gate.dead_ends, gate.zones))
                     unloading[task.dropoff] += 1
                     allowed.append(task)
             unpinned = allowed
@@ -280,6 +278,11 @@ class PortGate:
     def holding(self) -> set:
         """The ports jammed lately, which hold their dropoffs too (:class:`PortCaps`)."""
         return self._caps.holding if self._caps is not None else set()
+
+    def admits(self, task: Task, limits: dict[str, int], bound: Counter, unloading: Counter) -> bool:
+        """``task`` may be given now under ``limits`` (:meth:`limits`), with ``bound`` tasks bound
+        for each port and zone and ``unloading`` to unload at each port (:func:`has_room`)."""
+        return has_room(task, limits, bound, self.dead_ends, self.zones, self.holding, unloading)
 
     def limits(self) -> dict[str, int] | None:
         """Per port, the AGVs that may be bound for it at once; None: no cap now."""
@@ -319,11 +322,11 @@ class PortGate:
         for key, change in changes:
             cut = change == "cut"
             if type(key) is tuple:  # a dead-end zone, named by the cut vertex it lies behind
-                node, what = key[1], "tasks holding the dead-end zone behind it"
-                why = "AGVs in it jammed on 2 looks in 120 s" if cut else "no jam in it for 120 s"
+                node, what, who, where = key[1], "tasks holding the dead-end zone behind it", "in it", "in it"
             else:
-                node, what = key, "AGVs bound for it"
-                why = "AGVs bound for it jammed on 2 looks in 120 s" if cut else "no jam there for 120 s"
+                node, what, who, where = key, "AGVs bound for it", "bound for it", "there"
+            why = (f"AGVs {who} jammed on {JAMS_TO_CUT} looks in {HOLD_S:.0f} s" if cut
+                   else f"no jam {where} for {CALM_S:.0f} s")
             c.model.record_event("port_cap", None, node, f"{change}: at most {self._caps.cap[key]} {what} "
                                  f"({bound[key]} now), {why}")
         if any(change == "raised" for _, change in changes) or held_before - self._caps.holding:
